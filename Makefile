@@ -1,0 +1,89 @@
+# armpose: one entry point for building, testing, benchmarking and the demo.
+# Everything is built out of tree under build/.
+
+BUILD      ?= build
+HOST       := $(BUILD)/host
+SAN        := $(BUILD)/host-san
+PYTHON     := .venv/bin/python
+PYENV      := PYTHONPATH=scripts
+
+CC         ?= cc
+WARNINGS   := -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion \
+              -Wstrict-prototypes -Wmissing-prototypes -Werror
+CPPFLAGS   := -Ifirmware -Ihal -Ihost_sim -MMD -MP
+TEST_DEFS  := -DTEST_SOURCE_DIR=\"$(CURDIR)/tests\"
+CFLAGS     := -std=c99 -O2 -g $(WARNINGS)
+SANITIZE   := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+LDLIBS     := -lm
+
+FIRMWARE_SRC := $(wildcard firmware/*.c)
+HOST_SIM_SRC := $(filter-out host_sim/armpose_sim.c,$(wildcard host_sim/*.c))
+TEST_SUPPORT := $(wildcard tests/support/*.c)
+TEST_SRC     := $(wildcard tests/test_*.c)
+LIB_SRC      := $(FIRMWARE_SRC) $(HOST_SIM_SRC)
+
+host_objs  = $(patsubst %.c,$(1)/obj/%.o,$(2))
+
+SIM        := $(HOST)/armpose-sim
+SIM_SAN    := $(SAN)/armpose-sim
+BENCH      := $(HOST)/bench-estimator
+TESTS      := $(patsubst tests/%.c,$(SAN)/tests/%,$(TEST_SRC))
+
+.SECONDARY:
+.DELETE_ON_ERROR:
+.PHONY: all help deps test test-c test-python demo bench clean
+all: $(SIM)
+
+help:
+	@echo "make            build $(SIM)"
+	@echo "make test       every test suite (C with ASan/UBSan, Python); ends with 'N passed, N failed'"
+	@echo "make demo       simulate a 20 s fast session, replay it, print accuracy, plots in $(BUILD)/demo/"
+	@echo "make bench      speed and memory figures, one 'name: value unit' per line"
+	@echo "make deps       install missing Debian packages (as root) and the .venv"
+	@echo "make clean      remove $(BUILD)/"
+
+deps:
+	@scripts/install-deps.sh
+
+# Release build: what the benchmarks and the demo run.
+$(HOST)/obj/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
+
+$(SIM): $(call host_objs,$(HOST),$(LIB_SRC) host_sim/armpose_sim.c)
+	$(CC) $(CFLAGS) $^ -o $@ $(LDLIBS)
+
+$(BENCH): $(call host_objs,$(HOST),$(LIB_SRC) tests/bench/bench_estimator.c)
+	$(CC) $(CFLAGS) $^ -o $@ $(LDLIBS)
+
+# Sanitized build: what the tests run.
+$(SAN)/obj/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) -Itests/support $(TEST_DEFS) $(CFLAGS) $(SANITIZE) -c $< -o $@
+
+$(SIM_SAN): $(call host_objs,$(SAN),$(LIB_SRC) host_sim/armpose_sim.c)
+	$(CC) $(CFLAGS) $(SANITIZE) $^ -o $@ $(LDLIBS)
+
+$(SAN)/tests/%: $(call host_objs,$(SAN),$(LIB_SRC) $(TEST_SUPPORT)) $(SAN)/obj/tests/%.o
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(SANITIZE) $^ -o $@ -lcmocka $(LDLIBS)
+
+test: deps
+	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM)
+	@tests/run-suites.sh $(TESTS) -- $(PYTHON)
+
+demo: deps $(SIM)
+	@mkdir -p $(BUILD)/demo
+	$(PYENV) $(PYTHON) -m armpose.simulate --scenario fast --duration 20 --seed 1 \
+	    --output $(BUILD)/demo/session.csv
+	$(SIM) --input $(BUILD)/demo/session.csv --output $(BUILD)/demo/posture.csv
+	$(PYENV) $(PYTHON) -m armpose.evaluate --session $(BUILD)/demo/session.csv \
+	    --posture $(BUILD)/demo/posture.csv --plots $(BUILD)/demo
+
+bench: deps $(SIM) $(BENCH)
+	@$(PYENV) $(PYTHON) -m armpose.bench --sim $(SIM) --bench $(BENCH) --workdir $(BUILD)/bench
+
+clean:
+	rm -rf $(BUILD)
+
+-include $(shell find $(BUILD) -name '*.d' 2>/dev/null)

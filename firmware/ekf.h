@@ -1,0 +1,55 @@
+/* Kalman filter of section 2.6 over x = [Omega (3), b (3), Q_s (4)] with the corrections of
+ * DESIGN.md 2.11-2.14: stable Gauss-Markov rate, bias random walk, Q' = Q * exp(Omega dt),
+ * linear measurements z = G x (eq 39) applied one scalar at a time (R is diagonal), P kept
+ * symmetric. */
+#ifndef ARMPOSE_EKF_H
+#define ARMPOSE_EKF_H
+
+#include <stdbool.h>
+
+#include "quaternion.h"
+
+#define EKF_STATE_SIZE 10
+#define EKF_RATE 0
+#define EKF_BIAS 3
+#define EKF_QUAT 6
+
+typedef struct {
+    float rate_time_constant_s;
+    float rate_sigma_radps;
+    float bias_walk_radps_rthz;
+    float quat_walk_rthz;
+} ekf_process_noise_t;
+
+typedef struct {
+    float x[EKF_STATE_SIZE];
+    float p[EKF_STATE_SIZE][EKF_STATE_SIZE];
+    /* Discrete process model for cached_dt_s, recomputed only when dt changes. */
+    float cached_dt_s;
+    float rate_decay;
+    float rate_var;
+    float bias_var;
+    float quat_var;
+} ekf_t;
+
+void ekf_init(ekf_t *ekf, quat_t attitude, float rate_var, float bias_var, float quat_var);
+/* The prediction comes in two halves so that the gyro sample of an interval can drive the
+ * attitude over that same interval: the inverted sensor filter returns the mean rate over
+ * the sample period, and integrating the previous sample's rate instead would lag the
+ * attitude by a whole period (1 ms, ~1e-3 rad at 1 rad/s). A step is
+ *   ekf_predict_rate -> ekf_update_gyro -> ekf_propagate_attitude -> ekf_update_attitude.
+ * Rate: Omega' = a Omega with a = exp(-dt/tau) (stable Gauss-Markov), b' = b. */
+void ekf_predict_rate(ekf_t *ekf, const ekf_process_noise_t *noise, float dt_s);
+/* Attitude: Q' = Q * exp(Omega dt), body rate on the right (DESIGN.md 2.13). */
+void ekf_propagate_attitude(ekf_t *ekf, float dt_s);
+/* Gyro measurement xi = Omega + b + n for the axes with use_axis set. */
+void ekf_update_gyro(ekf_t *ekf, vec3_t gyro_radps, float variance, const bool use_axis[3]);
+/* Attitude measurement; q is sign-aligned with the state first (double cover). The state
+ * quaternion is renormalised after the update. */
+void ekf_update_attitude(ekf_t *ekf, quat_t attitude, float variance);
+
+quat_t ekf_attitude(const ekf_t *ekf);
+vec3_t ekf_rate(const ekf_t *ekf);
+vec3_t ekf_bias(const ekf_t *ekf);
+
+#endif

@@ -1,0 +1,348 @@
+#include "estimator.h"
+
+#include <math.h>
+#include <stddef.h>
+
+#include "arm_kinematics.h"
+
+#define DEG_TO_RAD 0.01745329251994329577f
+#define STANDARD_GRAVITY 9.81f
+
+void estimator_config_default(estimator_config_t *config)
+{
+    *config = (estimator_config_t){
+        .upper_arm_m = 0.30f,
+        .forearm_m = 0.27f,
+        .accel_a_m = 0.10f,
+        .accel_b_m = 0.22f,
+        .gravity_mps2 = STANDARD_GRAVITY,
+        .handle_offset = QUAT_IDENTITY,
+
+        .rate_time_constant_s = 0.5f,
+        .rate_sigma_radps = 1.5f,
+        .bias_walk_radps_rthz = 1e-5f,
+        .quat_walk_rthz = 1e-6f,
+        .gyro_sigma_radps = 7e-3f,
+        .attitude_sigma = 1e-3f,
+        .initial_rate_var = 1.0f,
+        .initial_bias_var = 0.03f * 0.03f,
+        .initial_quat_var = 1e-4f,
+
+        .gn_iterations = 2,
+        .gn_initial_iterations = 30,
+        .gn_step_tolerance = 1e-6f,
+        .gn_damping = 1e-6f,
+        .gn_gravity_sigma_mps2 = 0.05f,
+        .gn_wrist_sigma_m = 1e-3f,
+
+        .gate_enabled = true,
+        .accel_range_mps2 = 1.7f * STANDARD_GRAVITY,
+        .gyro_range_radps = 150.0f * DEG_TO_RAD,
+        .saturation_fraction = 0.97f,
+        .gravity_gate_mps2 = 1.0f,
+        .gate_holdoff_s = 0.05f,
+
+        .accel_filter_hz = 50.0f,
+        .gyro_filter_hz = 40.0f,
+
+        .max_accel_mps2 = 20.0f * STANDARD_GRAVITY,
+        .max_rate_radps = 20.0f,
+        .hand_norm_tolerance = 0.05f,
+        .min_wrist_distance_m = 0.01f,
+        .max_gap_s = 0.1f,
+
+        .settle_time_s = 1.0f,
+        .gimbal_flag_rad = 1.0f * DEG_TO_RAD,
+    };
+}
+
+static bool all_finite(const float *values, size_t count)
+{
+    for (size_t i = 0; i < count; i++) {
+        if (!isfinite(values[i])) {
+            return false;
+        }
+    }
+    return true;
+}
+
+estimator_error_t estimator_config_validate(const estimator_config_t *c)
+{
+    if (c == NULL) {
+        return ESTIMATOR_ERROR_NULL;
+    }
+    const float values[] = {
+        c->upper_arm_m, c->forearm_m, c->accel_a_m, c->accel_b_m, c->gravity_mps2,
+        c->handle_offset.w, c->handle_offset.x, c->handle_offset.y, c->handle_offset.z,
+        c->rate_time_constant_s, c->rate_sigma_radps, c->bias_walk_radps_rthz,
+        c->quat_walk_rthz, c->gyro_sigma_radps, c->attitude_sigma, c->initial_rate_var,
+        c->initial_bias_var, c->initial_quat_var, c->gn_step_tolerance, c->gn_damping,
+        c->gn_gravity_sigma_mps2, c->gn_wrist_sigma_m, c->accel_range_mps2,
+        c->gyro_range_radps, c->saturation_fraction, c->gravity_gate_mps2, c->gate_holdoff_s,
+        c->accel_filter_hz, c->gyro_filter_hz, c->max_accel_mps2, c->max_rate_radps,
+        c->hand_norm_tolerance, c->min_wrist_distance_m, c->max_gap_s, c->settle_time_s,
+        c->gimbal_flag_rad,
+    };
+    if (!all_finite(values, sizeof values / sizeof values[0])) {
+        return ESTIMATOR_ERROR_NOT_FINITE;
+    }
+    if (!(c->upper_arm_m > 0.0f) || !(c->forearm_m > 0.0f) || !(c->gravity_mps2 > 0.0f) ||
+        !(c->accel_a_m >= 0.0f) || !(c->accel_a_m <= c->upper_arm_m) ||
+        !(c->accel_b_m >= 0.0f) || !(c->accel_b_m <= c->upper_arm_m) ||
+        !(fabsf(c->accel_b_m - c->accel_a_m) >= 1e-3f) ||
+        !(fabsf(quat_norm(c->handle_offset) - 1.0f) <= 1e-3f)) {
+        return ESTIMATOR_ERROR_GEOMETRY;
+    }
+    if (!(c->rate_time_constant_s > 0.0f) || !(c->rate_sigma_radps > 0.0f) ||
+        !(c->bias_walk_radps_rthz >= 0.0f) || !(c->quat_walk_rthz >= 0.0f) ||
+        !(c->gyro_sigma_radps > 0.0f) || !(c->attitude_sigma > 0.0f) ||
+        !(c->initial_rate_var > 0.0f) || !(c->initial_bias_var > 0.0f) ||
+        !(c->initial_quat_var > 0.0f) || c->gn_iterations < 1 || c->gn_iterations > 100 ||
+        c->gn_initial_iterations < 1 || c->gn_initial_iterations > 1000 ||
+        !(c->gn_step_tolerance >= 0.0f) || !(c->gn_damping >= 0.0f) ||
+        !(c->gn_damping < 1.0f) || !(c->gn_gravity_sigma_mps2 > 0.0f) ||
+        !(c->gn_wrist_sigma_m > 0.0f)) {
+        return ESTIMATOR_ERROR_TUNING;
+    }
+    if (!(c->accel_range_mps2 > 0.0f) || !(c->gyro_range_radps > 0.0f) ||
+        !(c->saturation_fraction > 0.0f) || !(c->saturation_fraction <= 1.0f) ||
+        !(c->gravity_gate_mps2 > 0.0f) || !(c->gate_holdoff_s >= 0.0f)) {
+        return ESTIMATOR_ERROR_GATE;
+    }
+    if (!(c->accel_filter_hz >= 0.0f) || !(c->gyro_filter_hz >= 0.0f)) {
+        return ESTIMATOR_ERROR_FILTER;
+    }
+    if (!(c->max_accel_mps2 > 0.0f) || !(c->max_rate_radps > 0.0f) ||
+        !(c->hand_norm_tolerance > 0.0f) || !(c->hand_norm_tolerance < 1.0f) ||
+        !(c->min_wrist_distance_m >= 0.0f) || !(c->max_gap_s > 0.0f) ||
+        !(c->settle_time_s >= 0.0f) || !(c->gimbal_flag_rad >= 0.0f) ||
+        !(c->gimbal_flag_rad < 1.5f)) {
+        return ESTIMATOR_ERROR_LIMITS;
+    }
+    return ESTIMATOR_OK;
+}
+
+const char *estimator_error_string(estimator_error_t error)
+{
+    switch (error) {
+    case ESTIMATOR_OK:
+        return "ok";
+    case ESTIMATOR_ERROR_NULL:
+        return "null argument";
+    case ESTIMATOR_ERROR_NOT_FINITE:
+        return "a configuration value is not finite";
+    case ESTIMATOR_ERROR_GEOMETRY:
+        return "invalid geometry: lengths must be positive, accelerometer distances within the "
+               "upper arm and apart, the handle offset a unit quaternion";
+    case ESTIMATOR_ERROR_TUNING:
+        return "invalid filter or Gauss-Newton tuning: noise terms must be positive";
+    case ESTIMATOR_ERROR_GATE:
+        return "invalid saturation gate: ranges and threshold must be positive";
+    case ESTIMATOR_ERROR_FILTER:
+        return "invalid sensor filter corner: must be >= 0 (0 disables)";
+    case ESTIMATOR_ERROR_LIMITS:
+        return "invalid input limits";
+    }
+    return "unknown error";
+}
+
+estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_t *config)
+{
+    if (estimator == NULL) {
+        return ESTIMATOR_ERROR_NULL;
+    }
+    estimator->started = false;
+    estimator_error_t error = estimator_config_validate(config);
+    if (error != ESTIMATOR_OK) {
+        return error;
+    }
+    estimator->config = *config;
+    (void)two_point_gravity_init(&estimator->gravity, config->accel_a_m, config->accel_b_m);
+    estimator->solver = (attitude_solver_t){
+        .gravity_weight = 1.0f / config->gn_gravity_sigma_mps2,
+        .wrist_weight = 1.0f / config->gn_wrist_sigma_m,
+        .damping = config->gn_damping,
+        .step_tolerance = config->gn_step_tolerance,
+        .gravity_mps2 = config->gravity_mps2,
+    };
+    estimator->process_noise = (ekf_process_noise_t){
+        .rate_time_constant_s = config->rate_time_constant_s,
+        .rate_sigma_radps = config->rate_sigma_radps,
+        .bias_walk_radps_rthz = config->bias_walk_radps_rthz,
+        .quat_walk_rthz = config->quat_walk_rthz,
+    };
+    estimator->gimbal_sine = sinf(config->gimbal_flag_rad);
+    sensor_filter_inverse_init(&estimator->accel_a_filter, config->accel_filter_hz);
+    sensor_filter_inverse_init(&estimator->accel_b_filter, config->accel_filter_hz);
+    sensor_filter_inverse_init(&estimator->gyro_filter, config->gyro_filter_hz);
+    estimator_reset(estimator);
+    return ESTIMATOR_OK;
+}
+
+void estimator_reset(estimator_t *estimator)
+{
+    sensor_filter_inverse_reset(&estimator->accel_a_filter);
+    sensor_filter_inverse_reset(&estimator->accel_b_filter);
+    sensor_filter_inverse_reset(&estimator->gyro_filter);
+    estimator->last = (estimator_output_t){
+        .qs = QUAT_IDENTITY,
+        .qe = QUAT_IDENTITY,
+        .qw = QUAT_IDENTITY,
+    };
+    estimator->pending_dt_s = 0.0f;
+    estimator->gate_remaining_s = 0.0f;
+    estimator->time_since_start_s = 0.0f;
+    estimator->started = false;
+}
+
+static bool vec3_finite(vec3_t v)
+{
+    return isfinite(v.x) && isfinite(v.y) && isfinite(v.z);
+}
+
+static bool sample_acceptable(const estimator_t *estimator, const estimator_sample_t *s)
+{
+    const estimator_config_t *c = &estimator->config;
+    if (!vec3_finite(s->gyro_radps) || !vec3_finite(s->accel_a_mps2) ||
+        !vec3_finite(s->accel_b_mps2) || !vec3_finite(s->wrist_m) || !isfinite(s->hand.w) ||
+        !isfinite(s->hand.x) || !isfinite(s->hand.y) || !isfinite(s->hand.z)) {
+        return false;
+    }
+    if (estimator->started && !(s->dt_s > 0.0f && isfinite(s->dt_s))) {
+        return false;
+    }
+    return vec3_norm(s->accel_a_mps2) <= c->max_accel_mps2 &&
+           vec3_norm(s->accel_b_mps2) <= c->max_accel_mps2 &&
+           vec3_norm(s->gyro_radps) <= c->max_rate_radps &&
+           fabsf(quat_norm(s->hand) - 1.0f) <= c->hand_norm_tolerance &&
+           vec3_norm(s->wrist_m) >= c->min_wrist_distance_m;
+}
+
+static bool exceeds(vec3_t v, float limit)
+{
+    return fabsf(v.x) >= limit || fabsf(v.y) >= limit || fabsf(v.z) >= limit;
+}
+
+static uint32_t reject(estimator_t *estimator, const estimator_sample_t *sample,
+                       estimator_output_t *output)
+{
+    if (estimator->started && sample->dt_s > 0.0f && isfinite(sample->dt_s)) {
+        estimator->pending_dt_s += sample->dt_s;
+    }
+    *output = estimator->last;
+    output->flags = (estimator->last.flags &
+                     (ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_TRACKING)) |
+                    ESTIMATOR_FLAG_INPUT_REJECTED;
+    return output->flags;
+}
+
+uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *sample,
+                          estimator_output_t *output)
+{
+    const estimator_config_t *c = &estimator->config;
+    if (!sample_acceptable(estimator, sample)) {
+        return reject(estimator, sample, output);
+    }
+    uint32_t flags = sample->sensor_flags &
+                     (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED);
+    float dt = sample->dt_s + estimator->pending_dt_s;
+    estimator->pending_dt_s = 0.0f;
+    if (estimator->started && dt > c->max_gap_s) {
+        estimator_reset(estimator);
+        flags |= ESTIMATOR_FLAG_RESTARTED;
+    }
+
+    /* Saturation is judged on what the sensors put out, before the filter inversion. */
+    float accel_limit = c->saturation_fraction * c->accel_range_mps2;
+    float gyro_limit = c->saturation_fraction * c->gyro_range_radps;
+    if (exceeds(sample->accel_a_mps2, accel_limit) || exceeds(sample->accel_b_mps2, accel_limit)) {
+        flags |= ESTIMATOR_FLAG_ACCEL_SATURATED;
+    }
+    const bool gyro_usable[3] = {fabsf(sample->gyro_radps.x) < gyro_limit,
+                                 fabsf(sample->gyro_radps.y) < gyro_limit,
+                                 fabsf(sample->gyro_radps.z) < gyro_limit};
+    if (!gyro_usable[0] || !gyro_usable[1] || !gyro_usable[2]) {
+        flags |= ESTIMATOR_FLAG_GYRO_SATURATED;
+    }
+
+    vec3_t accel_a = sensor_filter_inverse_apply(&estimator->accel_a_filter, sample->accel_a_mps2, dt);
+    vec3_t accel_b = sensor_filter_inverse_apply(&estimator->accel_b_filter, sample->accel_b_mps2, dt);
+    vec3_t gyro = sensor_filter_inverse_apply(&estimator->gyro_filter, sample->gyro_radps, dt);
+
+    bool out_of_reach;
+    float elbow_sine = arm_elbow_sine(sample->wrist_m, c->upper_arm_m, c->forearm_m, &out_of_reach);
+    if (out_of_reach) {
+        flags |= ESTIMATOR_FLAG_WRIST_OUT_OF_REACH;
+    }
+    attitude_measurement_t measurement = {
+        .gravity = two_point_gravity(&estimator->gravity, accel_a, accel_b),
+        .wrist = sample->wrist_m,
+        .wrist_upper_arm = arm_wrist_in_upper_arm(elbow_sine, c->upper_arm_m, c->forearm_m),
+    };
+    quat_t hand = quat_multiply(quat_normalise(sample->hand), c->handle_offset);
+
+    bool gate_condition = (flags & ESTIMATOR_FLAG_ACCEL_SATURATED) != 0 ||
+                          fabsf(vec3_norm(measurement.gravity) - c->gravity_mps2) >
+                              c->gravity_gate_mps2;
+    if (gate_condition) {
+        estimator->gate_remaining_s = c->gate_holdoff_s;
+    }
+    bool gated = c->gate_enabled && (gate_condition || estimator->gate_remaining_s > 0.0f);
+    if (!gate_condition) {
+        estimator->gate_remaining_s = fmaxf(0.0f, estimator->gate_remaining_s - dt);
+    }
+
+    if (!estimator->started) {
+        if (gated) {
+            /* No attitude to start from: wait for a sample the gate lets through. */
+            *output = estimator->last;
+            output->flags = flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY;
+            return output->flags;
+        }
+        attitude_fit_t fit =
+            attitude_global_fit(&estimator->solver, &measurement, c->gn_initial_iterations);
+        ekf_init(&estimator->ekf, fit.attitude, c->initial_rate_var, c->initial_bias_var,
+                 c->initial_quat_var);
+        estimator->started = true;
+        estimator->time_since_start_s = 0.0f;
+        posture_compute(&estimator->posture, fit.attitude, elbow_sine, hand, NULL,
+                        estimator->gimbal_sine);
+    } else {
+        ekf_predict_rate(&estimator->ekf, &estimator->process_noise, dt);
+        ekf_update_gyro(&estimator->ekf, gyro, c->gyro_sigma_radps * c->gyro_sigma_radps,
+                        gyro_usable);
+        ekf_propagate_attitude(&estimator->ekf, dt);
+        if (gated) {
+            flags |= ESTIMATOR_FLAG_GYRO_ONLY;
+        } else {
+            attitude_fit_t fit = attitude_gauss_newton(&estimator->solver, &measurement,
+                                                       ekf_attitude(&estimator->ekf),
+                                                       c->gn_iterations);
+            ekf_update_attitude(&estimator->ekf, fit.attitude,
+                                c->attitude_sigma * c->attitude_sigma);
+        }
+        estimator->time_since_start_s += dt;
+        posture_compute(&estimator->posture, ekf_attitude(&estimator->ekf), elbow_sine, hand,
+                        &estimator->posture, estimator->gimbal_sine);
+    }
+
+    flags |= estimator->time_since_start_s < c->settle_time_s ? ESTIMATOR_FLAG_INITIALISING
+                                                               : ESTIMATOR_FLAG_TRACKING;
+    if (estimator->posture.gimbal_shoulder) {
+        flags |= ESTIMATOR_FLAG_GIMBAL_THETA2;
+    }
+    if (estimator->posture.gimbal_wrist) {
+        flags |= ESTIMATOR_FLAG_GIMBAL_THETA6;
+    }
+    estimator_output_t *last = &estimator->last;
+    last->qs = estimator->posture.qs;
+    last->qe = estimator->posture.qe;
+    last->qw = estimator->posture.qw;
+    for (int i = 0; i < 7; i++) {
+        last->theta_rad[i] = estimator->posture.theta_rad[i];
+    }
+    last->gyro_bias_radps = ekf_bias(&estimator->ekf);
+    last->flags = flags;
+    *output = *last;
+    return flags;
+}

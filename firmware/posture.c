@@ -1,0 +1,29 @@
+#include "posture.h"
+
+#include <math.h>
+#include <stddef.h>
+
+#include "arm_kinematics.h"
+#include "euler_zxz.h"
+
+void posture_compute(posture_t *posture, quat_t qs, float elbow_sine, quat_t hand,
+                     const posture_t *previous, float gimbal_sine)
+{
+    float theta4 = asinf(elbow_sine);
+    quat_t qe = arm_elbow_quat(theta4);
+    quat_t qw = quat_multiply(quat_conjugate(quat_multiply(qs, qe)), hand);
+    /* The robot's hand quaternion may come with either sign; keep Q_w's continuous. */
+    if (previous != NULL && quat_dot(qw, previous->qw) < 0.0f) {
+        qw = (quat_t){-qw.w, -qw.x, -qw.y, -qw.z};
+    }
+    bool lock_shoulder = zxz_from_quat(qs, previous != NULL ? &previous->theta_rad[0] : NULL,
+                                       &posture->theta_rad[0]);
+    bool lock_wrist = zxz_from_quat(qw, previous != NULL ? &previous->theta_rad[4] : NULL,
+                                    &posture->theta_rad[4]);
+    posture->theta_rad[3] = theta4;
+    posture->qs = qs;
+    posture->qe = qe;
+    posture->qw = qw;
+    posture->gimbal_shoulder = lock_shoulder || fabsf(sinf(posture->theta_rad[1])) < gimbal_sine;
+    posture->gimbal_wrist = lock_wrist || fabsf(sinf(posture->theta_rad[5])) < gimbal_sine;
+}

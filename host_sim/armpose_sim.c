@@ -1,0 +1,548 @@
+/* armpose-sim: replays a session CSV through the estimator and writes the posture CSV
+ * (DESIGN.md section 5). Run with --help for the options, formats and exit codes. */
+#define _POSIX_C_SOURCE 200809L
+
+#include <errno.h>
+#include <float.h>
+#include <math.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "estimator.h"
+#include "posture_writer.h"
+#include "session_reader.h"
+
+#define PROGRAM "armpose-sim"
+
+enum {
+    EXIT_SUCCESS_CODE = 0,
+    EXIT_DATA_ERROR = 1,          /* bad input file, I/O failure */
+    EXIT_USAGE_ERROR = 2          /* command line or configuration */
+};
+
+typedef struct {
+    const char *input;
+    const char *output;
+    bool quiet;
+    bool help;
+    estimator_config_t config;
+} options_t;
+
+/* ---------------------------------------------------------------------------------------
+ * Temporary output: a path the signal handler can unlink, so an interrupted run leaves no
+ * stray file next to the output. Written before the handler is armed, read only by it. */
+
+static char temp_path[4096];
+static volatile sig_atomic_t temp_exists = 0;
+
+static void on_fatal_signal(int sig)
+{
+    if (temp_exists) {
+        (void)unlink(temp_path); /* async-signal-safe */
+    }
+    (void)signal(sig, SIG_DFL);
+    (void)raise(sig);
+}
+
+static void arm_signal_handlers(void)
+{
+    static const int signals[] = {SIGINT, SIGTERM, SIGHUP, SIGPIPE};
+    struct sigaction action;
+    size_t i;
+
+    memset(&action, 0, sizeof action);
+    action.sa_handler = on_fatal_signal;
+    (void)sigemptyset(&action.sa_mask);
+    for (i = 0; i < sizeof signals / sizeof signals[0]; i++) {
+        (void)sigaction(signals[i], &action, NULL);
+    }
+}
+
+static void remove_temp(void)
+{
+    if (temp_exists) {
+        temp_exists = 0;
+        (void)unlink(temp_path);
+    }
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Command line */
+
+static void print_help(FILE *out)
+{
+    estimator_config_t d;
+    estimator_config_default(&d);
+    fprintf(out,
+            "usage: " PROGRAM " --input SESSION.csv --output POSTURE.csv [options]\n"
+            "\n"
+            "Replays a recorded or simulated session through the arm posture estimator\n"
+            "(one estimator update per row) and writes one posture row per session row.\n"
+            "\n"
+            "Options (a value may also be given as --option=VALUE):\n"
+            "  --input PATH             session CSV to read; '-' reads standard input\n"
+            "  --output PATH            posture CSV to write; '-' writes standard output.\n"
+            "                           A file is written to PATH.tmp.XXXXXX beside it and\n"
+            "                           renamed to PATH only on success; on any error it is\n"
+            "                           removed and PATH is left as it was. With '-' a\n"
+            "                           failed run may leave partial output behind.\n"
+            "  --upper-arm M            upper arm length l_u (default %g m)\n"
+            "  --forearm M              forearm length l_f (default %g m)\n"
+            "  --accel-a M              distance of accelerometer A from the shoulder\n"
+            "                           centre (default %g m)\n"
+            "  --accel-b M              distance of accelerometer B (default %g m)\n"
+            "  --sensor-filter-hz ACC,GYRO\n"
+            "                           corner frequencies of the sensors' first-order output\n"
+            "                           filters, inverted before fusion (default %g,%g Hz);\n"
+            "                           0 disables the inversion of that sensor, 0,0 both\n"
+            "  --no-gate                disable the saturation gate (by default no attitude\n"
+            "                           update while a sensor saturates or |g| is off)\n"
+            "  --handle-offset Q0,Q1,Q2,Q3\n"
+            "                           robot handle frame to hand frame, unit quaternion,\n"
+            "                           scalar first: Q_H = hand * offset (default %g,%g,%g,%g)\n"
+            "  --quiet                  no summary line on standard error\n"
+            "  -h, --help               this text\n"
+            "Option values must be finite numbers; each option may be given once.\n"
+            "\n"
+            "Session file (input): CSV; '#' comment lines and blank lines before one header\n"
+            "row, then one row per sample, LF or CRLF line ends. Columns are found by name in\n"
+            "any order; other columns are ignored. Required:\n"
+            "  t (s, strictly increasing), gyro_x gyro_y gyro_z (rad/s, body rates),\n"
+            "  acc_a_x acc_a_y acc_a_z acc_b_x acc_b_y acc_b_z (m/s^2, specific force at A\n"
+            "  and B), wrist_x wrist_y wrist_z (m, base frame), hand_q0..hand_q3 (robot\n"
+            "  handle orientation, scalar first). Each sample's dt is its t minus the\n"
+            "  previous t. nan or inf in a sensor column is not a file error: the estimator\n"
+            "  rejects that sample, repeats the last posture and sets flag 64.\n"
+            "\n"
+            "Posture file (output): CSV header\n"
+            "  " "t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3,theta1,...,theta7,\n"
+            "  bias_x,bias_y,bias_z,flags\n"
+            "  t with 6 decimals; quaternions (upper arm in base, forearm in upper arm, hand\n"
+            "  in forearm), joint angles (rad) and gyro bias (rad/s) with 9; flags is the\n"
+            "  estimator's status word: 1 initialising, 2 tracking, 4 gyro-only (gate),\n"
+            "  8 wrist out of reach, 16/32 theta2/theta6 near gimbal lock, 64 input rejected,\n"
+            "  128 accelerometer saturated, 256 gyro saturated, 512 restarted after a gap.\n"
+            "\n"
+            "At the end a summary (samples, rejected, gyro-only) goes to standard error.\n"
+            "\n"
+            "Exit status: 0 success; 1 data or I/O error (the message names FILE:LINE and\n"
+            "the column); 2 usage or configuration error.\n",
+            (double)d.upper_arm_m, (double)d.forearm_m, (double)d.accel_a_m,
+            (double)d.accel_b_m, (double)d.accel_filter_hz, (double)d.gyro_filter_hz,
+            (double)d.handle_offset.w, (double)d.handle_offset.x, (double)d.handle_offset.y,
+            (double)d.handle_offset.z);
+}
+
+#if defined(__GNUC__)
+__attribute__((format(printf, 1, 2)))
+#endif
+static int usage_error(const char *format, ...)
+{
+    va_list args;
+    fputs(PROGRAM ": ", stderr);
+    va_start(args, format);
+    vfprintf(stderr, format, args);
+    va_end(args);
+    fputs("\nTry '" PROGRAM " --help'.\n", stderr);
+    return EXIT_USAGE_ERROR;
+}
+
+/* Exactly `count` comma-separated finite numbers that also fit a float. */
+static bool parse_floats(const char *text, float *values, size_t count)
+{
+    const char *p = text;
+    size_t i;
+    for (i = 0; i < count; i++) {
+        char *end = NULL;
+        double value;
+        /* strtod would skip leading white space and accept an empty field as 0 via no
+         * conversion; both are refused. */
+        if (*p == '\0' || *p == ',' || *p == ' ' || (*p >= '\t' && *p <= '\r')) {
+            return false;
+        }
+        errno = 0;
+        value = strtod(p, &end);
+        if (end == p || !isfinite(value) || fabs(value) > (double)FLT_MAX) {
+            return false;
+        }
+        values[i] = (float)value;
+        p = end;
+        if (i + 1 < count) {
+            if (*p != ',') {
+                return false;
+            }
+            p++;
+        }
+    }
+    return *p == '\0';
+}
+
+typedef enum {
+    OPT_INPUT,
+    OPT_OUTPUT,
+    OPT_UPPER_ARM,
+    OPT_FOREARM,
+    OPT_ACCEL_A,
+    OPT_ACCEL_B,
+    OPT_SENSOR_FILTER,
+    OPT_NO_GATE,
+    OPT_HANDLE_OFFSET,
+    OPT_QUIET,
+    OPT_HELP,
+    OPT_COUNT
+} option_id_t;
+
+static const struct {
+    const char *name;
+    bool takes_value;
+    const char *value_name;
+} option_table[OPT_COUNT] = {
+    [OPT_INPUT] = {"--input", true, "PATH"},
+    [OPT_OUTPUT] = {"--output", true, "PATH"},
+    [OPT_UPPER_ARM] = {"--upper-arm", true, "M"},
+    [OPT_FOREARM] = {"--forearm", true, "M"},
+    [OPT_ACCEL_A] = {"--accel-a", true, "M"},
+    [OPT_ACCEL_B] = {"--accel-b", true, "M"},
+    [OPT_SENSOR_FILTER] = {"--sensor-filter-hz", true, "ACC,GYRO"},
+    [OPT_NO_GATE] = {"--no-gate", false, NULL},
+    [OPT_HANDLE_OFFSET] = {"--handle-offset", true, "Q0,Q1,Q2,Q3"},
+    [OPT_QUIET] = {"--quiet", false, NULL},
+    [OPT_HELP] = {"--help", false, NULL},
+};
+
+/* EXIT_SUCCESS_CODE, or the exit status of a usage error already reported. */
+static int parse_options(int argc, char **argv, options_t *options)
+{
+    bool seen[OPT_COUNT] = {false};
+    int i;
+
+    memset(options, 0, sizeof *options);
+    estimator_config_default(&options->config);
+
+    for (i = 1; i < argc; i++) {
+        const char *arg = argv[i];
+        const char *value = NULL;
+        size_t name_length;
+        unsigned id;
+        float numbers[4];
+
+        if (strcmp(arg, "-h") == 0) {
+            arg = "--help";
+        }
+        if (strncmp(arg, "--", 2) != 0 || arg[2] == '\0') {
+            return usage_error("unexpected argument '%s' (options start with --)", arg);
+        }
+        name_length = strcspn(arg, "=");
+        for (id = 0; id < OPT_COUNT; id++) {
+            if (strlen(option_table[id].name) == name_length &&
+                strncmp(option_table[id].name, arg, name_length) == 0) {
+                break;
+            }
+        }
+        if (id == OPT_COUNT) {
+            return usage_error("unknown option '%.*s'", (int)name_length, arg);
+        }
+        if (seen[id]) {
+            return usage_error("%s given more than once", option_table[id].name);
+        }
+        seen[id] = true;
+        if (option_table[id].takes_value) {
+            if (arg[name_length] == '=') {
+                value = arg + name_length + 1;
+            } else if (i + 1 < argc) {
+                value = argv[++i];
+            } else {
+                return usage_error("%s needs a value (%s)", option_table[id].name,
+                                   option_table[id].value_name);
+            }
+        } else if (arg[name_length] == '=') {
+            return usage_error("%s takes no value", option_table[id].name);
+        }
+
+        switch ((option_id_t)id) {
+        case OPT_INPUT:
+        case OPT_OUTPUT:
+            if (value[0] == '\0') {
+                return usage_error("%s: empty path", option_table[id].name);
+            }
+            if (id == OPT_INPUT) {
+                options->input = value;
+            } else {
+                options->output = value;
+            }
+            break;
+        case OPT_UPPER_ARM:
+        case OPT_FOREARM:
+        case OPT_ACCEL_A:
+        case OPT_ACCEL_B:
+            if (!parse_floats(value, numbers, 1)) {
+                return usage_error("%s: not a finite number: '%s'", option_table[id].name,
+                                   value);
+            }
+            if (id == OPT_UPPER_ARM) {
+                options->config.upper_arm_m = numbers[0];
+            } else if (id == OPT_FOREARM) {
+                options->config.forearm_m = numbers[0];
+            } else if (id == OPT_ACCEL_A) {
+                options->config.accel_a_m = numbers[0];
+            } else {
+                options->config.accel_b_m = numbers[0];
+            }
+            break;
+        case OPT_SENSOR_FILTER:
+            if (!parse_floats(value, numbers, 2)) {
+                return usage_error("%s: expected two finite numbers ACC,GYRO, got '%s'",
+                                   option_table[id].name, value);
+            }
+            options->config.accel_filter_hz = numbers[0];
+            options->config.gyro_filter_hz = numbers[1];
+            break;
+        case OPT_HANDLE_OFFSET:
+            if (!parse_floats(value, numbers, 4)) {
+                return usage_error("%s: expected four finite numbers Q0,Q1,Q2,Q3, got '%s'",
+                                   option_table[id].name, value);
+            }
+            options->config.handle_offset =
+                (quat_t){numbers[0], numbers[1], numbers[2], numbers[3]};
+            break;
+        case OPT_NO_GATE:
+            options->config.gate_enabled = false;
+            break;
+        case OPT_QUIET:
+            options->quiet = true;
+            break;
+        case OPT_HELP:
+            options->help = true;
+            break;
+        case OPT_COUNT:
+            break;
+        }
+    }
+    if (options->help) {
+        return EXIT_SUCCESS_CODE;
+    }
+    if (options->input == NULL) {
+        return usage_error("--input is required");
+    }
+    if (options->output == NULL) {
+        return usage_error("--output is required");
+    }
+    return EXIT_SUCCESS_CODE;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Run */
+
+static double now_s(void)
+{
+    struct timespec ts;
+    if (clock_gettime(CLOCK_MONOTONIC, &ts) != 0) {
+        return 0.0;
+    }
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Opens the temporary output beside `path`: same directory, so the final rename is atomic
+ * and cannot cross file systems. */
+static FILE *open_temp_output(const char *path)
+{
+    int fd;
+    mode_t mask;
+    FILE *file;
+    int n = snprintf(temp_path, sizeof temp_path, "%s.tmp.XXXXXX", path);
+
+    if (n < 0 || (size_t)n >= sizeof temp_path) {
+        errno = ENAMETOOLONG;
+        return NULL;
+    }
+    fd = mkstemp(temp_path);
+    if (fd < 0) {
+        return NULL;
+    }
+    temp_exists = 1;
+    /* mkstemp creates the file 0600; the output should get the permissions any other
+     * newly created file would. */
+    mask = umask(0);
+    (void)umask(mask);
+    (void)fchmod(fd, (mode_t)(0666 & ~mask));
+    file = fdopen(fd, "wb");
+    if (file == NULL) {
+        int saved = errno;
+        (void)close(fd);
+        remove_temp();
+        errno = saved;
+    }
+    return file;
+}
+
+typedef struct {
+    unsigned long samples;
+    unsigned long rejected;
+    unsigned long gyro_only;
+    unsigned long restarts;
+} counts_t;
+
+/* Streams every row through the estimator. EXIT_SUCCESS_CODE or EXIT_DATA_ERROR, with the
+ * message already printed. */
+static int replay(session_reader_t *reader, estimator_t *estimator, posture_writer_t *writer,
+                  const char *output_name, counts_t *counts)
+{
+    session_row_t row;
+    estimator_output_t output;
+    double previous_t = 0.0;
+    session_status_t status;
+
+    while ((status = session_reader_next(reader, &row)) == SESSION_OK) {
+        uint32_t flags;
+        if (counts->samples > 0) {
+            /* In double: t of a long session has too few float digits left for 1 ms. The
+             * reader guarantees the difference is positive; it can only overflow a float
+             * for absurd gaps, which restart the estimator anyway. */
+            double dt = row.t - previous_t;
+            row.sample.dt_s = dt < 1e30 ? (float)dt : 1e30f;
+        }
+        previous_t = row.t;
+        flags = estimator_update(estimator, &row.sample, &output);
+        counts->samples++;
+        counts->rejected += (flags & ESTIMATOR_FLAG_INPUT_REJECTED) != 0;
+        counts->gyro_only += (flags & ESTIMATOR_FLAG_GYRO_ONLY) != 0;
+        counts->restarts += (flags & ESTIMATOR_FLAG_RESTARTED) != 0;
+        if (!posture_writer_write(writer, row.t, &output)) {
+            break;
+        }
+    }
+    if (status == SESSION_ERROR) {
+        fprintf(stderr, PROGRAM ": %s\n", session_reader_error(reader)->message);
+        return EXIT_DATA_ERROR;
+    }
+    if (!posture_writer_flush(writer)) {
+        fprintf(stderr, PROGRAM ": %s: write error: %s\n", output_name,
+                strerror(writer->error_number));
+        return EXIT_DATA_ERROR;
+    }
+    return EXIT_SUCCESS_CODE;
+}
+
+int main(int argc, char **argv)
+{
+    options_t options;
+    static estimator_t estimator; /* large; no need for it on the stack */
+    session_reader_t reader;
+    posture_writer_t writer;
+    estimator_error_t init_error;
+    counts_t counts = {0, 0, 0, 0};
+    FILE *in = NULL;
+    FILE *out = NULL;
+    bool to_stdout;
+    const char *input_name;
+    double started;
+    int status;
+
+    status = parse_options(argc, argv, &options);
+    if (status != EXIT_SUCCESS_CODE) {
+        return status;
+    }
+    if (options.help) {
+        print_help(stdout);
+        return fflush(stdout) == 0 ? EXIT_SUCCESS_CODE : EXIT_DATA_ERROR;
+    }
+    init_error = estimator_init(&estimator, &options.config);
+    if (init_error != ESTIMATOR_OK) {
+        return usage_error("invalid configuration: %s", estimator_error_string(init_error));
+    }
+
+    started = now_s();
+    to_stdout = strcmp(options.output, "-") == 0;
+    input_name = strcmp(options.input, "-") == 0 ? "<stdin>" : options.input;
+    in = strcmp(options.input, "-") == 0 ? stdin : fopen(options.input, "rb");
+    if (in == NULL) {
+        fprintf(stderr, PROGRAM ": %s: %s\n", options.input, strerror(errno));
+        return EXIT_DATA_ERROR;
+    }
+    /* The header is read before the output is created: a wrong file fails without touching
+     * the output directory. */
+    if (session_reader_open(&reader, in, input_name) != SESSION_OK) {
+        fprintf(stderr, PROGRAM ": %s\n", session_reader_error(&reader)->message);
+        session_reader_close(&reader);
+        if (in != stdin) {
+            (void)fclose(in);
+        }
+        return EXIT_DATA_ERROR;
+    }
+
+    if (to_stdout) {
+        out = stdout;
+    } else {
+        arm_signal_handlers();
+        out = open_temp_output(options.output);
+        if (out == NULL) {
+            fprintf(stderr, PROGRAM ": cannot create a temporary file beside %s: %s\n",
+                    options.output, strerror(errno));
+            status = EXIT_DATA_ERROR;
+        }
+    }
+    if (status == EXIT_SUCCESS_CODE && !posture_writer_open(&writer, out)) {
+        fprintf(stderr, PROGRAM ": %s: %s\n", options.output, strerror(writer.error_number));
+        posture_writer_close(&writer);
+        status = EXIT_DATA_ERROR;
+    } else if (status == EXIT_SUCCESS_CODE) {
+        status = replay(&reader, &estimator, &writer, to_stdout ? "<stdout>" : options.output,
+                        &counts);
+        posture_writer_close(&writer);
+    }
+    session_reader_close(&reader);
+    if (in != stdin) {
+        (void)fclose(in);
+    }
+
+    if (to_stdout) {
+        if (status == EXIT_SUCCESS_CODE && fflush(stdout) != 0) {
+            fprintf(stderr, PROGRAM ": <stdout>: write error: %s\n", strerror(errno));
+            status = EXIT_DATA_ERROR;
+        }
+    } else if (out != NULL) {
+        /* fclose reports what the last fflush could not: delayed write errors, disk full on
+         * network file systems. Only then is the output complete. */
+        if (fclose(out) != 0 && status == EXIT_SUCCESS_CODE) {
+            fprintf(stderr, PROGRAM ": %s: write error: %s\n", options.output,
+                    strerror(errno));
+            status = EXIT_DATA_ERROR;
+        }
+        if (status == EXIT_SUCCESS_CODE) {
+            if (rename(temp_path, options.output) != 0) {
+                fprintf(stderr, PROGRAM ": cannot rename %s to %s: %s\n", temp_path,
+                        options.output, strerror(errno));
+                status = EXIT_DATA_ERROR;
+            } else {
+                temp_exists = 0;
+            }
+        }
+        if (status != EXIT_SUCCESS_CODE) {
+            remove_temp();
+        }
+    }
+
+    if (status == EXIT_SUCCESS_CODE) {
+        double elapsed = now_s() - started;
+        if (writer.nonfinite_values > 0) {
+            /* Cannot happen with a correct estimator; say so loudly if it does. */
+            fprintf(stderr, PROGRAM ": warning: %lu non-finite output values written as nan\n",
+                    writer.nonfinite_values);
+        }
+        if (!options.quiet) {
+            fprintf(stderr,
+                    PROGRAM ": %lu samples, %lu rejected, %lu gyro-only, %lu restarts"
+                            " (%.2f s, %.0f samples/s)\n",
+                    counts.samples, counts.rejected, counts.gyro_only, counts.restarts,
+                    elapsed, elapsed > 0.0 ? (double)counts.samples / elapsed : 0.0);
+        }
+    }
+    return status;
+}

@@ -1,0 +1,689 @@
+/* Session CSV reader: see session_reader.h for the accepted layout.
+ *
+ * Speed is the point of most of the structure here: the file is read in large chunks into
+ * one buffer and rows are split in place with memchr, columns that are not needed are only
+ * stepped over, and numbers in the form every writer produces are converted without strtod
+ * (which is several times slower and locale dependent). Nothing in the input is trusted:
+ * every length is checked before use and every failure ends in a message naming the file,
+ * line and column. */
+#include "session_reader.h"
+
+#include <errno.h>
+#include <float.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define SLOT_NONE 0xffu
+/* Large reads amortise the calls; more than one line, so that a refill after moving the
+ * unread rest of a line to the front always has room to complete it. */
+#define BUFFER_BYTES (16u * SESSION_MAX_LINE)
+/* Longest field handed to strtod; a longer one is not a number any writer produces. */
+#define FALLBACK_MAX 400u
+/* How much of an offending field a message quotes. */
+#define QUOTE_MAX 40u
+
+static const char *const column_names[SESSION_COL_COUNT] = {
+    "t",
+    "gyro_x", "gyro_y", "gyro_z",
+    "acc_a_x", "acc_a_y", "acc_a_z",
+    "acc_b_x", "acc_b_y", "acc_b_z",
+    "wrist_x", "wrist_y", "wrist_z",
+    "hand_q0", "hand_q1", "hand_q2", "hand_q3",
+};
+
+const char *session_column_name(session_column_t column)
+{
+    if ((unsigned)column >= SESSION_COL_COUNT) {
+        return "?";
+    }
+    return column_names[column];
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Numbers */
+
+/* Exactly representable powers of ten: 10^22 is the largest (5^22 < 2^53). */
+static const double exact_pow10[23] = {
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11,
+    1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+};
+
+#define MAX_FAST_DIGITS 19        /* 10^19 - 1 < 2^64 */
+#define EXACT_SIGNIFICAND (UINT64_C(1) << 53)
+
+static bool is_digit(char c)
+{
+    return c >= '0' && c <= '9';
+}
+
+/* strtod on a bounded copy: the field is not NUL-terminated in the line buffer. */
+static bool parse_double_slow(const char *text, size_t length, double *value)
+{
+    char copy[FALLBACK_MAX + 1];
+    char *end = NULL;
+    double result;
+
+    if (length == 0 || length > FALLBACK_MAX) {
+        return false;
+    }
+    /* strtod skips leading white space of any kind; a field must not start with any. */
+    if (text[0] == ' ' || (text[0] >= '\t' && text[0] <= '\r')) {
+        return false;
+    }
+    memcpy(copy, text, length);
+    copy[length] = '\0';
+    /* An embedded NUL would end strtod's view early; the end check below catches it. */
+    errno = 0;
+    result = strtod(copy, &end);
+    if (end != copy + length) {
+        return false;
+    }
+    /* ERANGE is fine: overflow gives +-inf (rejected downstream like any non-finite value),
+     * underflow gives a denormal or zero, both the closest doubles there are. */
+    *value = result;
+    return true;
+}
+
+bool session_parse_double(const char *text, size_t length, double *value)
+{
+    const char *p = text;
+    const char *const end = text + length;
+    bool negative = false;
+    uint64_t significand = 0;
+    int digits = 0;               /* significant digits in significand */
+    int scale = 0;                /* decimal exponent contributed by the digit positions */
+    bool any_digit = false;
+    long exponent = 0;
+    long power;
+    double result;
+
+    if (p < end && (*p == '+' || *p == '-')) {
+        negative = *p == '-';
+        p++;
+    }
+    for (; p < end && is_digit(*p); p++) {
+        any_digit = true;
+        if (digits == 0 && *p == '0') {
+            continue;             /* leading zeros carry no information */
+        }
+        if (digits == MAX_FAST_DIGITS) {
+            return parse_double_slow(text, length, value);
+        }
+        significand = significand * 10u + (uint64_t)(*p - '0');
+        digits++;
+    }
+    if (p < end && *p == '.') {
+        p++;
+        for (; p < end && is_digit(*p); p++) {
+            any_digit = true;
+            scale--;
+            if (digits == 0 && *p == '0') {
+                continue;
+            }
+            if (digits == MAX_FAST_DIGITS) {
+                return parse_double_slow(text, length, value);
+            }
+            significand = significand * 10u + (uint64_t)(*p - '0');
+            digits++;
+        }
+    }
+    if (!any_digit) {
+        return parse_double_slow(text, length, value); /* inf, nan, or not a number */
+    }
+    if (p < end && (*p == 'e' || *p == 'E')) {
+        bool exponent_negative = false;
+        p++;
+        if (p < end && (*p == '+' || *p == '-')) {
+            exponent_negative = *p == '-';
+            p++;
+        }
+        if (p == end || !is_digit(*p)) {
+            return false;         /* "1e", "1e+": strtod would stop early too */
+        }
+        for (; p < end && is_digit(*p); p++) {
+            /* Saturate: beyond this the value is 0 or inf whatever the digits, and the
+             * slow path will say which. */
+            if (exponent < 100000) {
+                exponent = exponent * 10 + (*p - '0');
+            }
+        }
+        if (exponent_negative) {
+            exponent = -exponent;
+        }
+    }
+    if (p != end) {
+        return parse_double_slow(text, length, value); /* hex float, junk after the number */
+    }
+
+    if (significand == 0) {
+        *value = negative ? -0.0 : 0.0;
+        return true;
+    }
+    power = exponent + scale;
+    if (power >= 0 && power <= 22) {
+        result = (double)significand * exact_pow10[power];
+    } else if (power < 0 && power >= -22) {
+        result = (double)significand / exact_pow10[-power];
+    } else if (power > 22 && power <= 22 + 15 && significand < EXACT_SIGNIFICAND) {
+        /* A short significand with a large exponent (e.g. 12e30): shift the excess digits
+         * into the significand while it stays exact, then one exact-power multiply. */
+        long excess = power - 22;
+        uint64_t shifted = significand;
+        while (excess > 0 && shifted < EXACT_SIGNIFICAND / 10u) {
+            shifted *= 10u;
+            excess--;
+        }
+        if (excess > 0) {
+            return parse_double_slow(text, length, value);
+        }
+        result = (double)shifted * exact_pow10[22];
+    } else {
+        return parse_double_slow(text, length, value);
+    }
+    *value = negative ? -result : result;
+    return true;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Errors */
+
+/* Quotes a field for a message: bounded, and with control and non-ASCII bytes escaped so a
+ * binary file cannot garble the terminal. */
+static void quote_field(char *out, size_t out_size, const char *text, size_t length,
+                        char quote)
+{
+    static const char hex[] = "0123456789abcdef";
+    size_t used = 0;
+    size_t i;
+    bool truncated = length > QUOTE_MAX;
+    size_t shown = truncated ? QUOTE_MAX : length;
+
+    /* Worst case per byte is 4 output characters; out_size is sized by the callers. */
+    out[used++] = quote;
+    for (i = 0; i < shown && used + 8 < out_size; i++) {
+        unsigned char c = (unsigned char)text[i];
+        if (c == (unsigned char)quote || c == '\\') {
+            out[used++] = '\\';
+            out[used++] = (char)c;
+        } else if (c < 0x20 || c >= 0x7f) {
+            out[used++] = '\\';
+            out[used++] = 'x';
+            out[used++] = hex[c >> 4];
+            out[used++] = hex[c & 0xfu];
+        } else {
+            out[used++] = (char)c;
+        }
+    }
+    out[used++] = quote;
+    if (truncated && used + 4 < out_size) {
+        memcpy(out + used, "...", 3);
+        used += 3;
+    }
+    out[used] = '\0';
+}
+
+#if defined(__GNUC__)
+__attribute__((format(printf, 4, 5)))
+#endif
+static session_status_t fail(session_reader_t *reader, unsigned long line, long column,
+                             const char *format, ...)
+{
+    session_error_t *error = &reader->error;
+    int prefix;
+    va_list args;
+
+    error->line = line;
+    error->column = column;
+    if (line > 0) {
+        prefix = snprintf(error->message, sizeof error->message, "%s:%lu: ", reader->name,
+                          line);
+    } else {
+        prefix = snprintf(error->message, sizeof error->message, "%s: ", reader->name);
+    }
+    if (prefix < 0 || (size_t)prefix >= sizeof error->message) {
+        prefix = 0;
+    }
+    va_start(args, format);
+    (void)vsnprintf(error->message + prefix, sizeof error->message - (size_t)prefix, format,
+                    args);
+    va_end(args);
+    reader->failed = true;
+    return SESSION_ERROR;
+}
+
+/* Shortest %g form that reads back as the same double, so that "t=0.119" is printed as
+ * written and not as 0.11899999999999999. */
+static void format_shortest(char *out, size_t out_size, double value)
+{
+    int precision;
+    for (precision = 1; precision < 17; precision++) {
+        (void)snprintf(out, out_size, "%.*g", precision, value);
+        if (strtod(out, NULL) == value) {
+            return;
+        }
+    }
+    (void)snprintf(out, out_size, "%.17g", value);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Lines */
+
+/* Next line without its ending, in place in the buffer (valid until the next call). */
+static session_status_t read_line(session_reader_t *reader, char **line, size_t *length)
+{
+    for (;;) {
+        char *begin = reader->buffer + reader->start;
+        size_t available = reader->end - reader->start;
+        char *newline = memchr(begin, '\n', available);
+        size_t n;
+
+        if (newline != NULL || (reader->eof && available > 0)) {
+            size_t line_length = newline != NULL ? (size_t)(newline - begin) : available;
+            reader->start += newline != NULL ? line_length + 1 : line_length;
+            reader->line++;
+            if (line_length > 0 && begin[line_length - 1] == '\r') {
+                line_length--;    /* CRLF */
+            }
+            if (line_length > SESSION_MAX_LINE) {
+                return fail(reader, reader->line, 0, "line longer than %u bytes",
+                            SESSION_MAX_LINE);
+            }
+            *line = begin;
+            *length = line_length;
+            return SESSION_OK;
+        }
+        if (reader->eof) {
+            return SESSION_END;
+        }
+        /* +1 for a CR that may still precede the newline. */
+        if (available > SESSION_MAX_LINE + 1) {
+            return fail(reader, reader->line + 1, 0, "line longer than %u bytes",
+                        SESSION_MAX_LINE);
+        }
+        if (reader->start > 0) {
+            memmove(reader->buffer, begin, available);
+            reader->start = 0;
+            reader->end = available;
+        }
+        n = fread(reader->buffer + reader->end, 1, reader->capacity - reader->end,
+                  reader->file);
+        reader->end += n;
+        if (n == 0) {
+            if (ferror(reader->file)) {
+                int saved = errno;
+                return fail(reader, 0, 0, "read error: %s",
+                            saved != 0 ? strerror(saved) : "I/O error");
+            }
+            reader->eof = true;
+        }
+    }
+}
+
+static bool is_blank(char c)
+{
+    return c == ' ' || c == '\t';
+}
+
+static void trim(const char **begin, const char **end)
+{
+    while (*begin < *end && is_blank(**begin)) {
+        (*begin)++;
+    }
+    while (*end > *begin && is_blank((*end)[-1])) {
+        (*end)--;
+    }
+}
+
+static bool is_blank_line(const char *line, size_t length)
+{
+    size_t i;
+    for (i = 0; i < length; i++) {
+        if (!is_blank(line[i])) {
+            return false;
+        }
+    }
+    return true;
+}
+
+/* '#' after optional blanks, like the Python reader. */
+static bool is_comment_line(const char *line, size_t length)
+{
+    size_t i = 0;
+    while (i < length && is_blank(line[i])) {
+        i++;
+    }
+    return i < length && line[i] == '#';
+}
+
+static size_t count_fields(const char *line, size_t length)
+{
+    size_t fields = 1;
+    const char *p = line;
+    const char *const end = line + length;
+    const char *comma;
+    while ((comma = memchr(p, ',', (size_t)(end - p))) != NULL) {
+        fields++;
+        p = comma + 1;
+    }
+    return fields;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Header */
+
+typedef struct {
+    const char *text;
+    size_t length;
+} name_t;
+
+static session_status_t check_names(session_reader_t *reader, const name_t *names)
+{
+    size_t i;
+    size_t j;
+    for (i = 0; i < reader->field_count; i++) {
+        if (names[i].length == 0) {
+            return fail(reader, reader->line, (long)i + 1, "field %lu has an empty column name",
+                        (unsigned long)i + 1);
+        }
+        if (names[i].text[0] == '"') {
+            return fail(reader, reader->line, (long)i + 1,
+                        "field %lu: quoted column names are not supported",
+                        (unsigned long)i + 1);
+        }
+        /* Quadratic, once per file, over ~60 names: cheaper than anything cleverer. */
+        for (j = 0; j < i; j++) {
+            if (names[j].length == names[i].length &&
+                memcmp(names[j].text, names[i].text, names[i].length) == 0) {
+                char quoted[QUOTE_MAX * 4 + 8];
+                quote_field(quoted, sizeof quoted, names[i].text, names[i].length, '\'');
+                return fail(reader, reader->line, (long)i + 1,
+                            "duplicate column %s (fields %lu and %lu)", quoted,
+                            (unsigned long)j + 1, (unsigned long)i + 1);
+            }
+        }
+    }
+    return SESSION_OK;
+}
+
+static session_status_t parse_header(session_reader_t *reader, const char *line,
+                                     size_t length)
+{
+    const char *p = line;
+    const char *const end = line + length;
+    size_t field = 0;
+    size_t i;
+    name_t *names;
+    session_status_t status;
+    char missing[SESSION_COL_COUNT * 12];
+    size_t missing_count = 0;
+    size_t missing_used = 0;
+
+    reader->field_count = count_fields(line, length);
+    if (reader->field_count > SESSION_MAX_COLUMNS) {
+        return fail(reader, reader->line, 0, "%lu columns, at most %u are supported",
+                    (unsigned long)reader->field_count, SESSION_MAX_COLUMNS);
+    }
+    reader->field_slot = malloc(reader->field_count);
+    names = malloc(reader->field_count * sizeof *names);
+    if (reader->field_slot == NULL || names == NULL) {
+        free(names);
+        return fail(reader, reader->line, 0, "out of memory");
+    }
+    for (;;) {
+        const char *comma = memchr(p, ',', (size_t)(end - p));
+        const char *name = p;
+        const char *name_end = comma != NULL ? comma : end;
+        trim(&name, &name_end);
+        names[field].text = name;
+        names[field].length = (size_t)(name_end - name);
+        field++;
+        if (comma == NULL) {
+            break;
+        }
+        p = comma + 1;
+    }
+    /* Same rules as the Python reader (scripts/armpose/session.py): a malformed header is
+     * rejected even where it only concerns columns that would be ignored, since it means
+     * the writer was broken. */
+    status = check_names(reader, names);
+    if (status != SESSION_OK) {
+        free(names);
+        return status;
+    }
+
+    for (i = 0; i < SESSION_COL_COUNT; i++) {
+        reader->slot_field[i] = 0;
+    }
+    for (field = 0; field < reader->field_count; field++) {
+        unsigned slot;
+        reader->field_slot[field] = SLOT_NONE;
+        for (slot = 0; slot < SESSION_COL_COUNT; slot++) {
+            if (strlen(column_names[slot]) == names[field].length &&
+                memcmp(column_names[slot], names[field].text, names[field].length) == 0) {
+                reader->field_slot[field] = (uint8_t)slot;
+                reader->slot_field[slot] = (long)field + 1;
+                break;
+            }
+        }
+    }
+    free(names);
+
+    missing[0] = '\0';
+    for (i = 0; i < SESSION_COL_COUNT; i++) {
+        if (reader->slot_field[i] == 0) {
+            int n = snprintf(missing + missing_used, sizeof missing - missing_used, "%s'%s'",
+                             missing_count > 0 ? ", " : "", column_names[i]);
+            if (n > 0 && (size_t)n < sizeof missing - missing_used) {
+                missing_used += (size_t)n;
+            }
+            missing_count++;
+        }
+    }
+    if (missing_count > 0) {
+        return fail(reader, reader->line, 0, "missing column%s %s",
+                    missing_count > 1 ? "s" : "", missing);
+    }
+    return SESSION_OK;
+}
+
+session_status_t session_reader_open(session_reader_t *reader, FILE *file, const char *name)
+{
+    char *line = NULL;
+    size_t length = 0;
+    session_status_t status;
+
+    memset(reader, 0, sizeof *reader);
+    (void)snprintf(reader->name, sizeof reader->name, "%s", name != NULL ? name : "session");
+    reader->file = file;
+    if (file == NULL) {
+        return fail(reader, 0, 0, "no file");
+    }
+    reader->capacity = BUFFER_BYTES;
+    reader->buffer = malloc(reader->capacity);
+    if (reader->buffer == NULL) {
+        return fail(reader, 0, 0, "out of memory");
+    }
+
+    for (;;) {
+        status = read_line(reader, &line, &length);
+        if (status == SESSION_ERROR) {
+            return status;
+        }
+        if (status == SESSION_END) {
+            return fail(reader, 0, 0, reader->line == 0
+                                          ? "empty file: no header row"
+                                          : "no header row (only comments or blank lines)");
+        }
+        /* An editor's byte order mark: harmless, but it would end up in the first name. */
+        if (reader->line == 1 && length >= 3 && memcmp(line, "\xef\xbb\xbf", 3) == 0) {
+            line += 3;
+            length -= 3;
+        }
+        if (is_comment_line(line, length) || is_blank_line(line, length)) {
+            continue;
+        }
+        return parse_header(reader, line, length);
+    }
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Rows */
+
+static float to_float(double value)
+{
+    /* Out-of-range double to float conversion is undefined behaviour in C; such a value is
+     * as unusable as inf, so it becomes inf and the estimator rejects the sample. */
+    if (value > (double)FLT_MAX) {
+        return INFINITY;
+    }
+    if (value < -(double)FLT_MAX) {
+        return -INFINITY;
+    }
+    return (float)value;
+}
+
+static session_status_t field_count_error(session_reader_t *reader, size_t fields)
+{
+    return fail(reader, reader->line, 0, "%lu field%s, the header has %lu%s",
+                (unsigned long)fields, fields == 1 ? "" : "s",
+                (unsigned long)reader->field_count,
+                reader->eof && reader->start == reader->end && fields < reader->field_count
+                    ? " (truncated file?)"
+                    : "");
+}
+
+static session_status_t parse_row(session_reader_t *reader, const char *line, size_t length,
+                                  session_row_t *row)
+{
+    double values[SESSION_COL_COUNT];
+    const char *p = line;
+    const char *const end = line + length;
+    size_t field = 0;
+    estimator_sample_t *s = &row->sample;
+
+    for (;;) {
+        const char *comma = memchr(p, ',', (size_t)(end - p));
+        const char *field_end = comma != NULL ? comma : end;
+
+        if (field >= reader->field_count) {
+            return field_count_error(reader, count_fields(line, length));
+        }
+        if (reader->field_slot[field] != SLOT_NONE) {
+            unsigned slot = reader->field_slot[field];
+            const char *text = p;
+            const char *text_end = field_end;
+            trim(&text, &text_end);
+            if (!session_parse_double(text, (size_t)(text_end - text), &values[slot])) {
+                char quoted[QUOTE_MAX * 4 + 8];
+                size_t fields = count_fields(line, length);
+                /* A wrong field count explains a bad value better than the value itself. */
+                if (fields != reader->field_count) {
+                    return field_count_error(reader, fields);
+                }
+                quote_field(quoted, sizeof quoted, text, (size_t)(text_end - text), '"');
+                return fail(reader, reader->line, (long)field + 1,
+                            "column '%s': %s: %s", column_names[slot],
+                            text == text_end ? "empty value" : "not a number", quoted);
+            }
+        }
+        field++;
+        if (comma == NULL) {
+            break;
+        }
+        p = comma + 1;
+    }
+    if (field != reader->field_count) {
+        return field_count_error(reader, field);
+    }
+
+    if (!isfinite(values[SESSION_COL_T])) {
+        char quoted[QUOTE_MAX * 4 + 8];
+        (void)snprintf(quoted, sizeof quoted, "%g", values[SESSION_COL_T]);
+        return fail(reader, reader->line, reader->slot_field[SESSION_COL_T],
+                    "column 't': time must be finite, got %s", quoted);
+    }
+    if (reader->have_previous_t && !(values[SESSION_COL_T] > reader->previous_t)) {
+        char now[32];
+        char before[32];
+        format_shortest(now, sizeof now, values[SESSION_COL_T]);
+        format_shortest(before, sizeof before, reader->previous_t);
+        return fail(reader, reader->line, reader->slot_field[SESSION_COL_T],
+                    "t=%s does not increase (previous %s)", now, before);
+    }
+    reader->have_previous_t = true;
+    reader->previous_t = values[SESSION_COL_T];
+
+    row->t = values[SESSION_COL_T];
+    s->dt_s = 0.0f;
+    s->gyro_radps.x = to_float(values[SESSION_COL_GYRO_X]);
+    s->gyro_radps.y = to_float(values[SESSION_COL_GYRO_Y]);
+    s->gyro_radps.z = to_float(values[SESSION_COL_GYRO_Z]);
+    s->accel_a_mps2.x = to_float(values[SESSION_COL_ACC_A_X]);
+    s->accel_a_mps2.y = to_float(values[SESSION_COL_ACC_A_Y]);
+    s->accel_a_mps2.z = to_float(values[SESSION_COL_ACC_A_Z]);
+    s->accel_b_mps2.x = to_float(values[SESSION_COL_ACC_B_X]);
+    s->accel_b_mps2.y = to_float(values[SESSION_COL_ACC_B_Y]);
+    s->accel_b_mps2.z = to_float(values[SESSION_COL_ACC_B_Z]);
+    s->wrist_m.x = to_float(values[SESSION_COL_WRIST_X]);
+    s->wrist_m.y = to_float(values[SESSION_COL_WRIST_Y]);
+    s->wrist_m.z = to_float(values[SESSION_COL_WRIST_Z]);
+    s->hand.w = to_float(values[SESSION_COL_HAND_Q0]);
+    s->hand.x = to_float(values[SESSION_COL_HAND_Q1]);
+    s->hand.y = to_float(values[SESSION_COL_HAND_Q2]);
+    s->hand.z = to_float(values[SESSION_COL_HAND_Q3]);
+    s->sensor_flags = 0;
+    return SESSION_OK;
+}
+
+session_status_t session_reader_next(session_reader_t *reader, session_row_t *row)
+{
+    char *line = NULL;
+    size_t length = 0;
+
+    if (reader->failed) {
+        return SESSION_ERROR;
+    }
+    if (reader->field_slot == NULL) {
+        return fail(reader, 0, 0, "reader used without a successful open");
+    }
+    for (;;) {
+        session_status_t status = read_line(reader, &line, &length);
+        if (status != SESSION_OK) {
+            return status;
+        }
+        if (is_blank_line(line, length)) {
+            if (reader->pending_blank_line == 0) {
+                reader->pending_blank_line = reader->line;
+            }
+            continue;
+        }
+        if (reader->pending_blank_line != 0) {
+            return fail(reader, reader->pending_blank_line, 0,
+                        "blank line inside the data (more rows follow at line %lu)",
+                        reader->line);
+        }
+        if (is_comment_line(line, length)) {
+            return fail(reader, reader->line, 0,
+                        "comment lines are only allowed before the header");
+        }
+        return parse_row(reader, line, length, row);
+    }
+}
+
+const session_error_t *session_reader_error(const session_reader_t *reader)
+{
+    return &reader->error;
+}
+
+void session_reader_close(session_reader_t *reader)
+{
+    free(reader->buffer);
+    free(reader->field_slot);
+    reader->buffer = NULL;
+    reader->field_slot = NULL;
+    reader->capacity = 0;
+    reader->start = 0;
+    reader->end = 0;
+}

@@ -1,0 +1,122 @@
+/* Streaming reader of the session CSV (DESIGN.md section 5).
+ *
+ * Accepted layout:
+ *   - an optional UTF-8 byte order mark, then '#' comment lines (blanks may precede the
+ *     '#') and blank lines;
+ *   - one header row naming the columns; columns are found by name, in any order, and
+ *     every column that is not required is skipped without being converted. Names must be
+ *     non-empty and unique, the ignored ones included (the rules of the Python reader,
+ *     scripts/armpose/session.py): a malformed header means a broken writer;
+ *   - one data row per sample with exactly as many fields as the header.
+ * Fields may be surrounded by spaces or tabs. Lines may end in LF or CRLF. Quoted fields are
+ * not supported (the session writers never quote). Blank lines are tolerated at the end of
+ * the file only: a blank line followed by more data is an error, since it usually means two
+ * files were concatenated or a writer was interrupted. A '#' line after the header is an
+ * error too.
+ *
+ * Values: the required sensor columns accept anything strtod accepts, including nan and inf.
+ * Non-finite sensor values are deliberately NOT a file error: they are what a broken sensor
+ * channel looks like, and the estimator's job is to reject such a sample and flag it
+ * (ESTIMATOR_FLAG_INPUT_REJECTED). A value beyond the float range becomes +-inf for the same
+ * reason. The time column is different: it structures the file, so t must be finite and
+ * strictly increasing.
+ *
+ * Every error names the file and line, and the column when one field is at fault:
+ *   session.csv:57: column 'gyro_y': not a number: "abc"
+ * Once an error is reported the reader stays in the error state. */
+#ifndef ARMPOSE_SESSION_READER_H
+#define ARMPOSE_SESSION_READER_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "estimator.h"
+
+/* Longest accepted line, without its line ending. A row of the simulator's ~60 columns is
+ * about 1.5 kB; anything near this limit is not a session file. */
+#define SESSION_MAX_LINE 65536u
+/* Most header fields accepted; it bounds the one-off duplicate check (quadratic). */
+#define SESSION_MAX_COLUMNS 1024u
+
+typedef enum {
+    SESSION_OK = 0,
+    SESSION_END,                  /* no more rows; not an error */
+    SESSION_ERROR                 /* see session_reader_error() */
+} session_status_t;
+
+/* The required columns, in the order of session_column_names(). */
+typedef enum {
+    SESSION_COL_T = 0,
+    SESSION_COL_GYRO_X,
+    SESSION_COL_GYRO_Y,
+    SESSION_COL_GYRO_Z,
+    SESSION_COL_ACC_A_X,
+    SESSION_COL_ACC_A_Y,
+    SESSION_COL_ACC_A_Z,
+    SESSION_COL_ACC_B_X,
+    SESSION_COL_ACC_B_Y,
+    SESSION_COL_ACC_B_Z,
+    SESSION_COL_WRIST_X,
+    SESSION_COL_WRIST_Y,
+    SESSION_COL_WRIST_Z,
+    SESSION_COL_HAND_Q0,
+    SESSION_COL_HAND_Q1,
+    SESSION_COL_HAND_Q2,
+    SESSION_COL_HAND_Q3,
+    SESSION_COL_COUNT
+} session_column_t;
+
+typedef struct {
+    double t;                     /* s, finite, strictly increasing */
+    /* Every sensor field filled; dt_s and sensor_flags are left 0 for the caller, which
+     * knows the previous sample's time. */
+    estimator_sample_t sample;
+} session_row_t;
+
+typedef struct {
+    unsigned long line;           /* 1-based; 0 when the error is not about a line */
+    long column;                  /* 1-based field number; 0 when not about one field */
+    char message[512];            /* complete: "NAME:LINE: column 'x': ..." */
+} session_error_t;
+
+typedef struct {
+    FILE *file;                   /* not owned */
+    char name[256];
+    char *buffer;                 /* window on the file: [start, end) is unread */
+    size_t capacity;
+    size_t start;
+    size_t end;
+    bool eof;
+    bool failed;
+    unsigned long line;           /* lines consumed so far */
+    unsigned long pending_blank_line; /* first blank line after the header, if any */
+    size_t field_count;           /* of the header */
+    uint8_t *field_slot;          /* per header field: session_column_t, or SLOT_NONE */
+    long slot_field[SESSION_COL_COUNT]; /* 1-based field number of each required column */
+    bool have_previous_t;
+    double previous_t;
+    session_error_t error;
+} session_reader_t;
+
+/* Reads comments and the header. `name` is used in messages (copied, truncated to fit).
+ * On SESSION_ERROR the error is set; session_reader_close must be called in every case. */
+session_status_t session_reader_open(session_reader_t *reader, FILE *file, const char *name);
+/* SESSION_OK with *row filled, SESSION_END after the last row, or SESSION_ERROR. */
+session_status_t session_reader_next(session_reader_t *reader, session_row_t *row);
+const session_error_t *session_reader_error(const session_reader_t *reader);
+/* Frees the buffers; does not close the FILE. Safe on a zeroed or failed reader. */
+void session_reader_close(session_reader_t *reader);
+
+const char *session_column_name(session_column_t column);
+
+/* The number parser used for every required field, exposed for tests: the whole of
+ * text[0, length) must be a number (no surrounding blanks). The usual decimal form
+ * [-+]digits[.digits][(e|E)[-+]digits] with up to 19 significant digits is converted
+ * directly, within 1 ulp of the correctly rounded double (exact when the significand is
+ * below 2^53 and the power of ten is exact); anything else (inf, nan, hex floats, longer
+ * significands, extreme exponents) goes to strtod. Returns false if it is not a number. */
+bool session_parse_double(const char *text, size_t length, double *value);
+
+#endif

@@ -1,0 +1,1 @@
+"""armpose host tools: the float64 estimator twin, the session simulator and the evaluation."""

@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Runs every suite and ends with one line "N passed, N failed[, N skipped]" over all of them.
+# Usage: run-suites.sh CMOCKA_BINARY... -- PYTHON
+# A suite that crashes or whose output cannot be read counts as one failure.
+set -u
+passed=0 failed=0 skipped=0
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+
+count() { # pattern file -> first integer in the matching line, 0 if none
+    grep -Eo "$1" "$2" | grep -Eo '[0-9]+' | head -n1 || true
+}
+
+run_cmocka() {
+    local bin=$1
+    "$bin" >"$log" 2>&1
+    local rc=$?
+    local p f
+    p=$(count '\[  PASSED  \] [0-9]+' "$log")
+    f=$(count '\[  FAILED  \] [0-9]+' "$log")
+    p=${p:-0} f=${f:-0}
+    if ((rc != 0 && f == 0)); then f=1; fi
+    if ((p == 0 && f == 0)); then f=1; fi
+    passed=$((passed + p)) failed=$((failed + f))
+    if ((f > 0)); then
+        cat "$log"
+    fi
+    printf '%-48s %4d passed, %d failed\n' "$(basename "$bin")" "$p" "$f"
+}
+
+run_pytest() {
+    local python=$1
+    PYTHONPATH=scripts "$python" -m pytest tests/python -q -rs -p no:cacheprovider >"$log" 2>&1
+    local rc=$?
+    local summary p f e s
+    summary=$(grep -E '^(=+ )?[0-9]+ (passed|failed|error|skipped)|no tests ran' "$log" | tail -n1)
+    p=$(grep -Eo '[0-9]+ passed' <<<"$summary" | grep -Eo '[0-9]+' || true)
+    f=$(grep -Eo '[0-9]+ failed' <<<"$summary" | grep -Eo '[0-9]+' || true)
+    e=$(grep -Eo '[0-9]+ errors?' <<<"$summary" | grep -Eo '[0-9]+' || true)
+    s=$(grep -Eo '[0-9]+ skipped' <<<"$summary" | grep -Eo '[0-9]+' || true)
+    p=${p:-0} f=$((${f:-0} + ${e:-0})) s=${s:-0}
+    if ((rc != 0 && f == 0)); then f=1; fi
+    passed=$((passed + p)) failed=$((failed + f)) skipped=$((skipped + s))
+    if ((f > 0 || s > 0)); then
+        cat "$log"
+    fi
+    printf '%-48s %4d passed, %d failed, %d skipped\n' "pytest tests/python" "$p" "$f" "$s"
+}
+
+cmocka=()
+while (($#)) && [[ $1 != -- ]]; do cmocka+=("$1"); shift; done
+shift || true
+python=${1:-.venv/bin/python}
+
+for bin in "${cmocka[@]}"; do run_cmocka "$bin"; done
+run_pytest "$python"
+
+if ((skipped > 0)); then
+    echo "$passed passed, $failed failed, $skipped skipped"
+else
+    echo "$passed passed, $failed failed"
+fi
+((failed == 0))

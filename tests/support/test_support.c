@@ -1,0 +1,108 @@
+#include "test_support.h"
+
+#include <math.h>
+#include <stdio.h>
+
+static uint64_t next(test_rng_t *rng)
+{
+    /* xorshift64*: deterministic across platforms, unlike rand(). */
+    rng->state ^= rng->state >> 12;
+    rng->state ^= rng->state << 25;
+    rng->state ^= rng->state >> 27;
+    return rng->state * 2685821657736338717ull;
+}
+
+float test_uniform(test_rng_t *rng, float lo, float hi)
+{
+    float unit = (float)(next(rng) >> 40) * (1.0f / 16777216.0f);
+    return lo + (hi - lo) * unit;
+}
+
+vec3_t test_random_vec3(test_rng_t *rng, float lo, float hi)
+{
+    return (vec3_t){test_uniform(rng, lo, hi), test_uniform(rng, lo, hi),
+                    test_uniform(rng, lo, hi)};
+}
+
+test_rng_t test_rng_seeded(uint64_t seed)
+{
+    /* splitmix64 scrambles the seed; its output is 0 for no input. */
+    uint64_t z = seed + 0x9e3779b97f4a7c15ull;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    z ^= z >> 31;
+    return (test_rng_t){z != 0 ? z : 0x9e3779b97f4a7c15ull};
+}
+
+vec3_t test_random_unit_vec3(test_rng_t *rng)
+{
+    /* Uniform on the sphere: uniform z and uniform azimuth. */
+    float z = test_uniform(rng, -1.0f, 1.0f);
+    float phi = test_uniform(rng, 0.0f, 6.28318530718f);
+    float r = sqrtf(fmaxf(0.0f, 1.0f - z * z));
+    return (vec3_t){r * cosf(phi), r * sinf(phi), z};
+}
+
+quat_t test_quat_axis_angle(vec3_t axis, double angle)
+{
+    double s = sin(0.5 * angle);
+    return (quat_t){(float)cos(0.5 * angle), (float)(s * (double)axis.x),
+                    (float)(s * (double)axis.y), (float)(s * (double)axis.z)};
+}
+
+double test_norm_d(vec3_t v)
+{
+    double x = (double)v.x, y = (double)v.y, z = (double)v.z;
+    return sqrt(x * x + y * y + z * z);
+}
+
+quat_t test_random_quat(test_rng_t *rng)
+{
+    /* Shoemake's method: uniform on SO(3). */
+    float u1 = test_uniform(rng, 0.0f, 1.0f);
+    float u2 = test_uniform(rng, 0.0f, 6.28318530718f);
+    float u3 = test_uniform(rng, 0.0f, 6.28318530718f);
+    float a = sqrtf(1.0f - u1), b = sqrtf(u1);
+    return (quat_t){a * sinf(u2), a * cosf(u2), b * sinf(u3), b * cosf(u3)};
+}
+
+void assert_near_impl(float actual, float expected, float tolerance, const char *what,
+                      const char *file, int line)
+{
+    if (!(fabsf(actual - expected) <= tolerance)) {
+        print_error("%s = %.9g, expected %.9g within %.3g (off by %.3g)\n", what,
+                    (double)actual, (double)expected, (double)tolerance,
+                    (double)fabsf(actual - expected));
+        _fail(file, line);
+    }
+}
+
+void assert_same_rotation_impl(quat_t actual, quat_t expected, float tolerance, const char *file,
+                               int line)
+{
+    float sign = quat_dot(actual, expected) < 0.0f ? -1.0f : 1.0f;
+    float worst = fmaxf(fmaxf(fabsf(sign * actual.w - expected.w), fabsf(sign * actual.x - expected.x)),
+                        fmaxf(fabsf(sign * actual.y - expected.y), fabsf(sign * actual.z - expected.z)));
+    if (!(worst <= tolerance)) {
+        print_error("quaternion [%.9g %.9g %.9g %.9g], expected [%.9g %.9g %.9g %.9g] within %.3g\n",
+                    (double)actual.w, (double)actual.x, (double)actual.y, (double)actual.z,
+                    (double)expected.w, (double)expected.x, (double)expected.y,
+                    (double)expected.z, (double)tolerance);
+        _fail(file, line);
+    }
+}
+
+void assert_quat_near_impl(quat_t actual, quat_t expected, float tolerance, const char *what,
+                           const char *file, int line)
+{
+    float worst = fmaxf(fmaxf(fabsf(actual.w - expected.w), fabsf(actual.x - expected.x)),
+                        fmaxf(fabsf(actual.y - expected.y), fabsf(actual.z - expected.z)));
+    if (!(worst <= tolerance)) {
+        print_error("%s = [%.9g %.9g %.9g %.9g], expected [%.9g %.9g %.9g %.9g] within %.3g "
+                    "(off by %.3g)\n",
+                    what, (double)actual.w, (double)actual.x, (double)actual.y, (double)actual.z,
+                    (double)expected.w, (double)expected.x, (double)expected.y,
+                    (double)expected.z, (double)tolerance, (double)worst);
+        _fail(file, line);
+    }
+}

@@ -1,0 +1,487 @@
+/* The estimator pipeline: configuration checks, every input rejection path, the status word,
+ * and agreement with the float64 twin on committed golden vectors. */
+#include "test_support.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "arm_kinematics.h"
+#include "estimator.h"
+
+#define DEG 0.01745329251994329577f
+#define GOLDEN_DIR TEST_SOURCE_DIR "/golden"
+
+static const float resting_theta[7] = {20.0f * DEG, 45.0f * DEG, 10.0f * DEG, 5.0f * DEG,
+                                       10.0f * DEG, 40.0f * DEG, -10.0f * DEG};
+static const vec3_t resting_bias = {0.02f, -0.01f, 0.025f};
+
+/* A sensor at rest reads R^T [0, 0, +g] (DESIGN.md 1.5); the gyros read their bias. */
+static estimator_sample_t resting_sample(const float theta[7])
+{
+    arm_pose_t pose = arm_forward(theta, 0.30f, 0.27f);
+    vec3_t gravity = quat_rotate_inverse(pose.qs, (vec3_t){0.0f, 0.0f, 9.81f});
+    return (estimator_sample_t){
+        .dt_s = 1e-3f,
+        .gyro_radps = resting_bias,
+        .accel_a_mps2 = gravity,
+        .accel_b_mps2 = gravity,
+        .wrist_m = pose.wrist_m,
+        .hand = pose.qh,
+    };
+}
+
+static void assert_output_finite(const estimator_output_t *out)
+{
+    const float *values[] = {&out->qs.w, &out->qs.x, &out->qs.y, &out->qs.z,
+                             &out->qe.w, &out->qe.x, &out->qe.y, &out->qe.z,
+                             &out->qw.w, &out->qw.x, &out->qw.y, &out->qw.z,
+                             &out->gyro_bias_radps.x, &out->gyro_bias_radps.y,
+                             &out->gyro_bias_radps.z};
+    for (size_t i = 0; i < sizeof values / sizeof values[0]; i++) {
+        assert_true(isfinite(*values[i]));
+    }
+    for (int i = 0; i < 7; i++) {
+        assert_true(isfinite(out->theta_rad[i]));
+    }
+}
+
+static int setup_tracking(void **state)
+{
+    estimator_t *est = malloc(sizeof *est);
+    assert_non_null(est);
+    estimator_config_t config;
+    estimator_config_default(&config);
+    assert_int_equal(estimator_init(est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    estimator_output_t out;
+    for (int i = 0; i < 1500; i++) {
+        estimator_update(est, &sample, &out);
+    }
+    assert_true(out.flags & ESTIMATOR_FLAG_TRACKING);
+    *state = est;
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    free(*state);
+    return 0;
+}
+
+static void test_default_config_is_valid(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    assert_int_equal(estimator_config_validate(&config), ESTIMATOR_OK);
+    assert_int_equal(estimator_config_validate(NULL), ESTIMATOR_ERROR_NULL);
+    assert_int_equal(estimator_init(NULL, &config), ESTIMATOR_ERROR_NULL);
+}
+
+typedef void (*config_change_t)(estimator_config_t *c);
+static void zero_upper_arm(estimator_config_t *c) { c->upper_arm_m = 0.0f; }
+static void negative_forearm(estimator_config_t *c) { c->forearm_m = -0.27f; }
+static void coincident_accelerometers(estimator_config_t *c) { c->accel_b_m = c->accel_a_m; }
+static void accelerometer_past_elbow(estimator_config_t *c) { c->accel_b_m = 0.35f; }
+static void non_unit_offset(estimator_config_t *c) { c->handle_offset.w = 2.0f; }
+static void nan_length(estimator_config_t *c) { c->accel_a_m = NAN; }
+static void infinite_sigma(estimator_config_t *c) { c->gyro_sigma_radps = INFINITY; }
+static void zero_gyro_sigma(estimator_config_t *c) { c->gyro_sigma_radps = 0.0f; }
+static void zero_iterations(estimator_config_t *c) { c->gn_iterations = 0; }
+static void zero_time_constant(estimator_config_t *c) { c->rate_time_constant_s = 0.0f; }
+static void fraction_above_one(estimator_config_t *c) { c->saturation_fraction = 1.5f; }
+static void negative_holdoff(estimator_config_t *c) { c->gate_holdoff_s = -1.0f; }
+static void negative_corner(estimator_config_t *c) { c->accel_filter_hz = -1.0f; }
+static void zero_norm_tolerance(estimator_config_t *c) { c->hand_norm_tolerance = 0.0f; }
+static void zero_gap(estimator_config_t *c) { c->max_gap_s = 0.0f; }
+
+static void test_config_errors(void **state)
+{
+    (void)state;
+    const struct {
+        config_change_t change;
+        estimator_error_t expected;
+    } cases[] = {
+        {zero_upper_arm, ESTIMATOR_ERROR_GEOMETRY},
+        {negative_forearm, ESTIMATOR_ERROR_GEOMETRY},
+        {coincident_accelerometers, ESTIMATOR_ERROR_GEOMETRY},
+        {accelerometer_past_elbow, ESTIMATOR_ERROR_GEOMETRY},
+        {non_unit_offset, ESTIMATOR_ERROR_GEOMETRY},
+        {nan_length, ESTIMATOR_ERROR_NOT_FINITE},
+        {infinite_sigma, ESTIMATOR_ERROR_NOT_FINITE},
+        {zero_gyro_sigma, ESTIMATOR_ERROR_TUNING},
+        {zero_iterations, ESTIMATOR_ERROR_TUNING},
+        {zero_time_constant, ESTIMATOR_ERROR_TUNING},
+        {fraction_above_one, ESTIMATOR_ERROR_GATE},
+        {negative_holdoff, ESTIMATOR_ERROR_GATE},
+        {negative_corner, ESTIMATOR_ERROR_FILTER},
+        {zero_norm_tolerance, ESTIMATOR_ERROR_LIMITS},
+        {zero_gap, ESTIMATOR_ERROR_LIMITS},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        estimator_config_t config;
+        estimator_config_default(&config);
+        cases[i].change(&config);
+        estimator_t est;
+        assert_int_equal(estimator_init(&est, &config), cases[i].expected);
+        assert_string_not_equal(estimator_error_string(cases[i].expected), "unknown error");
+    }
+}
+
+static void test_converges_at_rest(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    estimator_output_t out;
+    for (int i = 0; i < 2000; i++) {
+        estimator_update(est, &sample, &out);
+    }
+    assert_output_finite(&out);
+    assert_int_equal(out.flags, ESTIMATOR_FLAG_TRACKING);
+    /* Noiseless data: the fixed point is the truth, up to float rounding of the fit. */
+    for (int i = 0; i < 7; i++) {
+        assert_near(out.theta_rad[i], resting_theta[i], 2e-5f);
+    }
+    /* The bias is observable at rest through the attitude; 3.5 s in it is within 2e-4. */
+    assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
+}
+
+typedef void (*sample_change_t)(estimator_sample_t *s);
+static void nan_gyro(estimator_sample_t *s) { s->gyro_radps.y = NAN; }
+static void infinite_accel(estimator_sample_t *s) { s->accel_b_mps2.z = INFINITY; }
+static void nan_wrist(estimator_sample_t *s) { s->wrist_m.x = NAN; }
+static void nan_hand(estimator_sample_t *s) { s->hand.z = NAN; }
+static void huge_accel(estimator_sample_t *s) { s->accel_a_mps2.x = 21.0f * 9.81f; }
+static void huge_rate(estimator_sample_t *s) { s->gyro_radps.z = 20.5f; }
+static void long_hand(estimator_sample_t *s) { s->hand.w *= 1.2f; s->hand.x *= 1.2f; s->hand.y *= 1.2f; s->hand.z *= 1.2f; }
+static void zero_hand(estimator_sample_t *s) { s->hand = (quat_t){0.0f, 0.0f, 0.0f, 0.0f}; }
+static void wrist_at_origin(estimator_sample_t *s) { s->wrist_m = (vec3_t){0.0f, 0.0f, 0.0f}; }
+static void zero_dt(estimator_sample_t *s) { s->dt_s = 0.0f; }
+static void negative_dt(estimator_sample_t *s) { s->dt_s = -1e-3f; }
+static void nan_dt(estimator_sample_t *s) { s->dt_s = NAN; }
+
+static void test_rejected_inputs_leave_state_untouched(void **state)
+{
+    estimator_t *est = *state;
+    const sample_change_t changes[] = {nan_gyro, infinite_accel, nan_wrist, nan_hand,
+                                       huge_accel, huge_rate, long_hand, zero_hand,
+                                       wrist_at_origin, zero_dt, negative_dt, nan_dt};
+    estimator_sample_t good = resting_sample(resting_theta);
+    for (size_t i = 0; i < sizeof changes / sizeof changes[0]; i++) {
+        estimator_output_t before, out;
+        estimator_update(est, &good, &before);
+        ekf_t ekf_before = est->ekf;
+        estimator_sample_t bad = good;
+        changes[i](&bad);
+        uint32_t flags = estimator_update(est, &bad, &out);
+        assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
+        assert_int_equal(out.flags, flags);
+        assert_memory_equal(&est->ekf, &ekf_before, sizeof ekf_before);
+        assert_memory_equal(out.theta_rad, before.theta_rad, sizeof out.theta_rad);
+        assert_memory_equal(&out.qs, &before.qs, sizeof out.qs);
+        /* The next good sample continues where the last good one left off. */
+        flags = estimator_update(est, &good, &out);
+        assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING);
+        assert_output_finite(&out);
+        for (int j = 0; j < 7; j++) {
+            assert_near(out.theta_rad[j], resting_theta[j], 1e-4f);
+        }
+    }
+}
+
+static void test_rejected_time_is_carried_over(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t good = resting_sample(resting_theta);
+    estimator_sample_t bad = good;
+    nan_gyro(&bad);
+    estimator_output_t out;
+    for (int i = 0; i < 5; i++) {
+        estimator_update(est, &bad, &out);
+    }
+    assert_near(est->pending_dt_s, 5e-3f, 1e-9f);
+    estimator_update(est, &good, &out);
+    assert_near(est->pending_dt_s, 0.0f, 0.0f);
+    assert_near(est->ekf.cached_dt_s, 6e-3f, 1e-9f);
+}
+
+static void test_rejected_before_start(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t bad = resting_sample(resting_theta);
+    nan_hand(&bad);
+    estimator_output_t out;
+    assert_int_equal(estimator_update(&est, &bad, &out), ESTIMATOR_FLAG_INPUT_REJECTED);
+    assert_output_finite(&out);
+    assert_false(est.started);
+}
+
+static void test_gap_restarts(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.dt_s = 0.5f;
+    estimator_output_t out;
+    uint32_t flags = estimator_update(est, &sample, &out);
+    assert_int_equal(flags, ESTIMATOR_FLAG_RESTARTED | ESTIMATOR_FLAG_INITIALISING);
+    assert_output_finite(&out);
+}
+
+static void test_saturation_gate_and_holdoff(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t good = resting_sample(resting_theta);
+    estimator_sample_t saturated = good;
+    saturated.accel_b_mps2.x = 1.7f * 9.81f;
+    estimator_output_t out;
+    uint32_t flags = estimator_update(est, &saturated, &out);
+    assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_GYRO_ONLY |
+                                ESTIMATOR_FLAG_ACCEL_SATURATED);
+    /* Hold-off 50 ms at 1 kHz. The first good sample still trips the |g| test: the filter
+     * inversion differences it against the saturated one. So 1 + 50 samples stay gyro-only,
+     * one more where float rounding leaves a sliver of hold-off. */
+    int gyro_only = 0;
+    for (int i = 0; i < 60; i++) {
+        flags = estimator_update(est, &good, &out);
+        gyro_only += (flags & ESTIMATOR_FLAG_GYRO_ONLY) != 0;
+    }
+    assert_in_range(gyro_only, 51, 52);
+    assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING);
+}
+
+static void test_gate_can_be_disabled(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    config.gate_enabled = false;
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.accel_b_mps2.x = 1.7f * 9.81f;
+    estimator_output_t out;
+    uint32_t flags = 0;
+    for (int i = 0; i < 3; i++) {
+        flags = estimator_update(&est, &sample, &out);
+    }
+    assert_int_equal(flags, ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_ACCEL_SATURATED);
+}
+
+static void test_first_sample_waits_for_the_gate(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.accel_a_mps2 = vec3_scale(sample.accel_a_mps2, 1.5f); /* |g| far from 9.81 */
+    estimator_output_t out;
+    assert_int_equal(estimator_update(&est, &sample, &out),
+                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY);
+    assert_false(est.started);
+    assert_output_finite(&out);
+}
+
+static void test_saturated_gyro_axis_is_not_used(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.gyro_radps.y = 3.0f; /* beyond 150 deg/s */
+    estimator_output_t out;
+    vec3_t bias_before = ekf_bias(&est->ekf);
+    uint32_t flags = estimator_update(est, &sample, &out);
+    assert_true(flags & ESTIMATOR_FLAG_GYRO_SATURATED);
+    assert_false(flags & ESTIMATOR_FLAG_GYRO_ONLY);
+    /* A 3 rad/s reading on y through the update would move the y bias by ~1e-3 at least. */
+    assert_near(ekf_bias(&est->ekf).y, bias_before.y, 1e-5f);
+}
+
+static void test_wrist_out_of_reach_is_clipped(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.wrist_m = vec3_scale(sample.wrist_m, 0.6f / vec3_norm(sample.wrist_m));
+    estimator_output_t out;
+    uint32_t flags = estimator_update(est, &sample, &out);
+    assert_true(flags & ESTIMATOR_FLAG_WRIST_OUT_OF_REACH);
+    assert_near(out.theta_rad[3], 1.57079633f, 1e-6f);
+    assert_output_finite(&out);
+}
+
+static void test_gimbal_postures_are_flagged_and_finite(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
+    const float theta[7] = {20.0f * DEG, 0.0f, 10.0f * DEG, 5.0f * DEG,
+                            10.0f * DEG, 0.0f, -10.0f * DEG};
+    estimator_sample_t sample = resting_sample(theta);
+    estimator_output_t out;
+    uint32_t flags = 0;
+    for (int i = 0; i < 1200; i++) {
+        flags = estimator_update(&est, &sample, &out);
+    }
+    assert_true(flags & ESTIMATOR_FLAG_GIMBAL_THETA2);
+    assert_true(flags & ESTIMATOR_FLAG_GIMBAL_THETA6);
+    assert_output_finite(&out);
+    /* Only the sums are defined at theta2 = theta6 = 0. */
+    assert_near(out.theta_rad[0] + out.theta_rad[2], theta[0] + theta[2], 1e-3f);
+    assert_near(out.theta_rad[4] + out.theta_rad[6], theta[4] + theta[6], 1e-3f);
+}
+
+static void test_handle_offset(void **state)
+{
+    (void)state;
+    const quat_t offset = quat_normalise((quat_t){0.9f, 0.1f, -0.3f, 0.2f});
+    estimator_config_t config;
+    estimator_config_default(&config);
+    config.handle_offset = offset;
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    /* The robot reports the handle: Q_R = Q_H * offset^-1. */
+    sample.hand = quat_multiply(sample.hand, quat_conjugate(offset));
+    estimator_output_t out;
+    for (int i = 0; i < 300; i++) {
+        estimator_update(&est, &sample, &out);
+    }
+    for (int i = 4; i < 7; i++) {
+        assert_near(out.theta_rad[i], resting_theta[i], 5e-5f);
+    }
+}
+
+/* Golden vectors: the CSV files in tests/golden hold a simulated session's inputs and the float64
+ * twin's outputs (scripts/armpose/golden.py). */
+typedef struct {
+    double t;
+    estimator_sample_t sample;
+    float theta[7];
+    quat_t qs;
+    vec3_t bias;
+    uint32_t flags;
+} golden_row_t;
+
+static bool read_golden_row(FILE *f, golden_row_t *row)
+{
+    double v[37];
+    for (int i = 0; i < 37; i++) {
+        if (fscanf(f, i == 0 ? "%lf" : ",%lf", &v[i]) != 1) {
+            return false;
+        }
+    }
+    row->t = v[0];
+    row->sample.gyro_radps = (vec3_t){(float)v[1], (float)v[2], (float)v[3]};
+    row->sample.accel_a_mps2 = (vec3_t){(float)v[4], (float)v[5], (float)v[6]};
+    row->sample.accel_b_mps2 = (vec3_t){(float)v[7], (float)v[8], (float)v[9]};
+    row->sample.wrist_m = (vec3_t){(float)v[10], (float)v[11], (float)v[12]};
+    row->sample.hand = (quat_t){(float)v[13], (float)v[14], (float)v[15], (float)v[16]};
+    row->sample.sensor_flags = 0;
+    row->qs = (quat_t){(float)v[17], (float)v[18], (float)v[19], (float)v[20]};
+    for (int i = 0; i < 7; i++) {
+        row->theta[i] = (float)v[21 + i];
+    }
+    row->bias = (vec3_t){(float)v[28], (float)v[29], (float)v[30]};
+    row->flags = (uint32_t)v[31];
+    return true;
+}
+
+static void run_golden(const char *name)
+{
+    char path[512];
+    snprintf(path, sizeof path, "%s/%s", GOLDEN_DIR, name);
+    FILE *f = fopen(path, "r");
+    if (f == NULL) {
+        fail_msg("cannot open %s", path);
+    }
+    char header[4096];
+    assert_non_null(fgets(header, sizeof header, f));
+    estimator_config_t config;
+    estimator_config_default(&config);
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
+    double sum_sq[7] = {0};
+    double worst_qs = 0.0;
+    int rows = 0, flag_mismatch = 0;
+    double previous_t = 0.0;
+    golden_row_t row;
+    while (read_golden_row(f, &row)) {
+        row.sample.dt_s = rows == 0 ? 0.0f : (float)(row.t - previous_t);
+        previous_t = row.t;
+        estimator_output_t out;
+        uint32_t flags = estimator_update(&est, &row.sample, &out);
+        assert_output_finite(&out);
+        flag_mismatch += flags != row.flags;
+        for (int i = 0; i < 7; i++) {
+            double d = (double)out.theta_rad[i] - (double)row.theta[i];
+            sum_sq[i] += d * d;
+        }
+        double e = (double)quat_angle_between(out.qs, row.qs);
+        worst_qs = e > worst_qs ? e : worst_qs;
+        rows++;
+    }
+    fclose(f);
+    assert_true(rows > 1000);
+    /* Bar: C float vs the float64 twin, <= 0.01 deg RMS per joint (0.01 deg = 1.7e-4 rad).
+     * Float rounding of the fit is ~1e-6 rad per sample and the filter averages it. */
+    for (int i = 0; i < 7; i++) {
+        double rms = sqrt(sum_sq[i] / rows);
+        if (!(rms <= 1.7e-4 * 0.1)) {
+            fail_msg("%s theta%d RMS difference %.3g rad", name, i + 1, rms);
+        }
+    }
+    if (!(worst_qs <= 1e-4)) {
+        fail_msg("%s Q_s max difference %.3g rad", name, worst_qs);
+    }
+    /* The gate decision compares | |g| - 9.81 | to a threshold: on a knife edge the two
+     * precisions may differ on a few samples, never more. */
+    assert_in_range(flag_mismatch, 0, rows / 200);
+}
+
+static void test_golden_fast(void **state)
+{
+    (void)state;
+    run_golden("fast.csv");
+}
+
+static void test_golden_wall(void **state)
+{
+    (void)state;
+    run_golden("wall.csv");
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_default_config_is_valid),
+        cmocka_unit_test(test_config_errors),
+        cmocka_unit_test_setup_teardown(test_converges_at_rest, setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_rejected_inputs_leave_state_untouched,
+                                        setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_rejected_time_is_carried_over, setup_tracking,
+                                        teardown),
+        cmocka_unit_test(test_rejected_before_start),
+        cmocka_unit_test_setup_teardown(test_gap_restarts, setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_saturation_gate_and_holdoff, setup_tracking,
+                                        teardown),
+        cmocka_unit_test(test_gate_can_be_disabled),
+        cmocka_unit_test(test_first_sample_waits_for_the_gate),
+        cmocka_unit_test_setup_teardown(test_saturated_gyro_axis_is_not_used, setup_tracking,
+                                        teardown),
+        cmocka_unit_test_setup_teardown(test_wrist_out_of_reach_is_clipped, setup_tracking,
+                                        teardown),
+        cmocka_unit_test(test_gimbal_postures_are_flagged_and_finite),
+        cmocka_unit_test(test_handle_offset),
+        cmocka_unit_test(test_golden_fast),
+        cmocka_unit_test(test_golden_wall),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

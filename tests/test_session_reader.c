@@ -1,0 +1,691 @@
+/* Session CSV reader: the number parser against strtod, the accepted layouts (comments,
+ * reordered and extra columns, CRLF, blanks, a missing final newline, rows across buffer
+ * refills) and every error path with its exact message, line and column. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "session_reader.h"
+#include "test_support.h"
+
+#define HEADER                                                                             \
+    "t,gyro_x,gyro_y,gyro_z,acc_a_x,acc_a_y,acc_a_z,acc_b_x,acc_b_y,acc_b_z,"             \
+    "wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3"
+#define ROW_AT(t) t ",0.1,0.2,0.3,1,2,9.81,1.5,2.5,9.5,0.27,0.01,-0.3,1,0,0,0"
+
+/* ---------------------------------------------------------------------------------------
+ * Helpers */
+
+static FILE *file_with(const char *text, size_t length)
+{
+    FILE *file = tmpfile();
+    assert_non_null(file);
+    if (length > 0) {
+        assert_int_equal(fwrite(text, 1, length, file), length);
+    }
+    rewind(file);
+    return file;
+}
+
+typedef struct {
+    FILE *file;
+    session_reader_t reader;
+} fixture_t;
+
+static session_status_t open_text(fixture_t *f, const char *text)
+{
+    f->file = file_with(text, strlen(text));
+    return session_reader_open(&f->reader, f->file, "session.csv");
+}
+
+static void done(fixture_t *f)
+{
+    session_reader_close(&f->reader);
+    fclose(f->file);
+}
+
+/* Reads rows until the end or an error; returns the final status. */
+static session_status_t drain(fixture_t *f, unsigned long *rows)
+{
+    session_row_t row;
+    session_status_t status;
+    *rows = 0;
+    while ((status = session_reader_next(&f->reader, &row)) == SESSION_OK) {
+        (*rows)++;
+    }
+    return status;
+}
+
+/* The whole file must fail, at open or at some row, with exactly this error. */
+static void expect_error(const char *text, const char *message, unsigned long line,
+                         long column)
+{
+    fixture_t f;
+    unsigned long rows = 0;
+    session_status_t status = open_text(&f, text);
+    if (status == SESSION_OK) {
+        status = drain(&f, &rows);
+    }
+    assert_int_equal(status, SESSION_ERROR);
+    assert_string_equal(session_reader_error(&f.reader)->message, message);
+    assert_int_equal(session_reader_error(&f.reader)->line, line);
+    assert_int_equal(session_reader_error(&f.reader)->column, column);
+    done(&f);
+}
+
+static void assert_same_double(double actual, double expected)
+{
+    if (isnan(expected)) {
+        assert_true(isnan(actual));
+        return;
+    }
+    if (!(actual == expected) || signbit(actual) != signbit(expected)) {
+        fail_msg("got %.17g, expected %.17g", actual, expected);
+    }
+}
+
+static double parse_ok(const char *text)
+{
+    double value = 12345.0;
+    if (!session_parse_double(text, strlen(text), &value)) {
+        fail_msg("'%s' was not parsed", text);
+    }
+    return value;
+}
+
+/* splitmix64: the doubles below need all 64 bits, which test_support's float helpers do
+ * not give. */
+static uint64_t next_u64(uint64_t *state)
+{
+    uint64_t z = (*state += UINT64_C(0x9e3779b97f4a7c15));
+    z = (z ^ (z >> 30)) * UINT64_C(0xbf58476d1ce4e5b9);
+    z = (z ^ (z >> 27)) * UINT64_C(0x94d049bb133111eb);
+    return z ^ (z >> 31);
+}
+
+static double next_unit(uint64_t *state)
+{
+    return (double)(next_u64(state) >> 11) * 0x1p-53;
+}
+
+/* Distance in ulps between two finite doubles of the same sign. */
+static uint64_t ulps_between(double a, double b)
+{
+    int64_t ia;
+    int64_t ib;
+    memcpy(&ia, &a, sizeof ia);
+    memcpy(&ib, &b, sizeof ib);
+    return ia > ib ? (uint64_t)(ia - ib) : (uint64_t)(ib - ia);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Number parser */
+
+static void test_parse_matches_strtod_exactly(void **state)
+{
+    /* Significands below 2^53 with exact powers of ten (and the fallbacks): the result must
+     * be strtod's, bit for bit. */
+    static const char *const cases[] = {
+        "0", "-0", "+0", "0.0", "-0.000", "1", "-1", "+3", "1.5", "-1.5", "0.001", "9.81",
+        "1e-5", "1E3", "1e+3", "-2.5e-3", "1.23456789e+02", "-0.00844684453", "7.74525366",
+        "0.130398008", "00001.2500", ".5", "5.", "-.25", "123456789012345",
+        "9007199254740991", "0.9007199254740991", "1e22", "1e-22", "1e23", "12e30",
+        "4.5e37", "1e-23", "4.9e-324", "2.2250738585072014e-308", "1.7976931348623157e308",
+        "1e400", "-1e400", "1e-400", "0x1p-3", "-0X1.8P1", "inf", "-inf", "INF", "Infinity",
+        "nan", "-nan", "NaN", "1234567890123456789012", "0.000000000000000000001",
+        "3.141592653589793", "100000000000000000000000", "1e0000000000000000000000003",
+        "1e-99999999999999",
+    };
+    size_t i;
+    (void)state;
+    for (i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        double expected = strtod(cases[i], NULL);
+        double actual = parse_ok(cases[i]);
+        if (isnan(expected)) {
+            assert_true(isnan(actual));
+        } else if (!(actual == expected) || signbit(actual) != signbit(expected)) {
+            fail_msg("'%s': got %.17g, expected %.17g", cases[i], actual, expected);
+        }
+    }
+}
+
+static void test_parse_long_significand_within_one_ulp(void **state)
+{
+    /* 17 to 19 significant digits: beyond 2^53 the significand itself is rounded once
+     * more; the header promises 1 ulp. */
+    static const char *const cases[] = {
+        "0.12345678901234567", "0.1234567890123456789", "9999999999999999999",
+        "1.7976931348623157e300", "-8.9884656743115795e-10", "0.30000000000000004",
+        "2.7182818284590452353",
+    };
+    size_t i;
+    (void)state;
+    for (i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        double expected = strtod(cases[i], NULL);
+        double actual = parse_ok(cases[i]);
+        if (ulps_between(actual, expected) > 1) {
+            fail_msg("'%s': got %.17g, expected %.17g", cases[i], actual, expected);
+        }
+    }
+}
+
+static void test_parse_random_against_strtod(void **state)
+{
+    /* The formats writers use: %.9g (scripts/armpose/session.py), %.6f and %.3e exactly
+     * (all significands below 2^53, powers within 10^22); %.17g (Python repr) within 1 ulp. */
+    uint64_t rng = 42;
+    char text[64];
+    int i;
+    (void)state;
+    for (i = 0; i < 200000; i++) {
+        double magnitude = pow(10.0, 12.0 * next_unit(&rng) - 6.0);
+        double value = (next_unit(&rng) - 0.5) * magnitude;
+        double expected;
+        double actual;
+        int format = i % 4;
+        if (format == 0) {
+            snprintf(text, sizeof text, "%.9g", value);
+        } else if (format == 1) {
+            snprintf(text, sizeof text, "%.6f", value);
+        } else if (format == 2) {
+            snprintf(text, sizeof text, "%.3e", value);
+        } else {
+            snprintf(text, sizeof text, "%.17g", value);
+        }
+        expected = strtod(text, NULL);
+        actual = parse_ok(text);
+        if (format != 3) {
+            if (!(actual == expected) || signbit(actual) != signbit(expected)) {
+                fail_msg("'%s': got %.17g, expected %.17g", text, actual, expected);
+            }
+        } else if (ulps_between(actual, expected) > 1) {
+            fail_msg("'%s': got %.17g, expected %.17g", text, actual, expected);
+        }
+    }
+}
+
+static void test_parse_rejects(void **state)
+{
+    static const char *const cases[] = {
+        "", "abc", "1e", "1e+", "1e-", "e5", "1.2.3", "--1", "+-1", "+", "-", ".", "1,2",
+        " 1", "1 ", "\t1", "\v1", "0x", "1e5x", "1x", "nan(", "inf5", "1..", "1_000", "١",
+    };
+    size_t i;
+    (void)state;
+    for (i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        double value = 7.0;
+        if (session_parse_double(cases[i], strlen(cases[i]), &value)) {
+            fail_msg("'%s' was accepted as %.17g", cases[i], value);
+        }
+    }
+}
+
+static void test_parse_uses_length_not_terminator(void **state)
+{
+    /* Fields are slices of the line buffer: the parser must stop at the length. */
+    double value = 0.0;
+    (void)state;
+    assert_true(session_parse_double("1.25,99", 4, &value));
+    assert_same_double(value, 1.25);
+    assert_true(session_parse_double("inf,1", 3, &value));
+    assert_true(isinf(value));
+    assert_false(session_parse_double("1.25\0" "5", 6, &value));
+    /* Over the strtod copy limit: not a number any writer produces. */
+    {
+        char long_text[600];
+        memset(long_text, '1', sizeof long_text);
+        assert_false(session_parse_double(long_text, sizeof long_text, &value));
+    }
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Layouts */
+
+static void test_reads_rows_exactly(void **state)
+{
+    fixture_t f;
+    session_row_t row;
+    (void)state;
+    assert_int_equal(open_text(&f, "# armpose session\n# seed=1\n" HEADER "\n"
+                                   "0,0.1,-0.2,0.3,1.06328389,5.92249411,7.74525366,"
+                                   "1.05735622,5.92842178,7.72747064,0.130398008,0.27001895,"
+                                   "-0.13849207,0.625003398,0.765493739,0.151911842,"
+                                   "0.0176884248\n" ROW_AT("0.001") "\n"),
+                     SESSION_OK);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_same_double(row.t, 0.0);
+    assert_true(row.sample.dt_s == 0.0f);
+    assert_int_equal(row.sample.sensor_flags, 0);
+    assert_true(row.sample.gyro_radps.x == (float)0.1);
+    assert_true(row.sample.gyro_radps.y == (float)-0.2);
+    assert_true(row.sample.gyro_radps.z == (float)0.3);
+    assert_true(row.sample.accel_a_mps2.x == (float)1.06328389);
+    assert_true(row.sample.accel_a_mps2.y == (float)5.92249411);
+    assert_true(row.sample.accel_a_mps2.z == (float)7.74525366);
+    assert_true(row.sample.accel_b_mps2.x == (float)1.05735622);
+    assert_true(row.sample.accel_b_mps2.y == (float)5.92842178);
+    assert_true(row.sample.accel_b_mps2.z == (float)7.72747064);
+    assert_true(row.sample.wrist_m.x == (float)0.130398008);
+    assert_true(row.sample.wrist_m.y == (float)0.27001895);
+    assert_true(row.sample.wrist_m.z == (float)-0.13849207);
+    assert_true(row.sample.hand.w == (float)0.625003398);
+    assert_true(row.sample.hand.x == (float)0.765493739);
+    assert_true(row.sample.hand.y == (float)0.151911842);
+    assert_true(row.sample.hand.z == (float)0.0176884248);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_same_double(row.t, 0.001);
+    assert_true(row.sample.wrist_m.z == (float)-0.3);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_END);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_END);
+    done(&f);
+}
+
+static void test_reordered_and_extra_columns(void **state)
+{
+    /* Extra columns hold text that is not a number: they must be stepped over unconverted. */
+    fixture_t f;
+    session_row_t row;
+    (void)state;
+    assert_int_equal(
+        open_text(&f, "hand_q3,note,hand_q2,hand_q1,hand_q0,wrist_z,wrist_y,wrist_x,"
+                      "acc_b_z,acc_b_y,acc_b_x,acc_a_z,acc_a_y,acc_a_x,gyro_z,gyro_y,gyro_x,"
+                      "adc_gyro_x,t,true_theta1\n"
+                      "0.4,hello,0.3,0.2,0.1,-3,-2,-1,9,8,7,6,5,4,3,2,1,8243,2.5,not-a-number\n"),
+        SESSION_OK);
+    assert_int_equal(f.reader.field_count, 20);
+    assert_int_equal(f.reader.slot_field[SESSION_COL_T], 19);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_same_double(row.t, 2.5);
+    assert_true(row.sample.gyro_radps.x == 1.0f && row.sample.gyro_radps.y == 2.0f &&
+                row.sample.gyro_radps.z == 3.0f);
+    assert_true(row.sample.accel_a_mps2.x == 4.0f && row.sample.accel_a_mps2.y == 5.0f &&
+                row.sample.accel_a_mps2.z == 6.0f);
+    assert_true(row.sample.accel_b_mps2.x == 7.0f && row.sample.accel_b_mps2.y == 8.0f &&
+                row.sample.accel_b_mps2.z == 9.0f);
+    assert_true(row.sample.wrist_m.x == -1.0f && row.sample.wrist_m.y == -2.0f &&
+                row.sample.wrist_m.z == -3.0f);
+    assert_true(row.sample.hand.w == 0.1f && row.sample.hand.x == 0.2f &&
+                row.sample.hand.y == 0.3f && row.sample.hand.z == 0.4f);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_END);
+    done(&f);
+}
+
+static void test_crlf_is_accepted(void **state)
+{
+    /* Spreadsheet exports end lines in CRLF; the CR is stripped, never part of a value. */
+    fixture_t f;
+    session_row_t row;
+    (void)state;
+    assert_int_equal(open_text(&f, "# from Windows\r\n" HEADER "\r\n" ROW_AT("0.5") "\r\n"
+                                   ROW_AT("0.75") "\r\n"),
+                     SESSION_OK);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_same_double(row.t, 0.5);
+    assert_true(row.sample.hand.z == 0.0f);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_same_double(row.t, 0.75);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_END);
+    done(&f);
+}
+
+static void test_lone_cr_inside_a_line_is_not_a_line_end(void **state)
+{
+    (void)state;
+    /* Old Mac line ends are not supported: the CR ends up inside the last field. */
+    expect_error(HEADER "\n" ROW_AT("0") "\r" ROW_AT("1") "\n",
+                 "session.csv:2: 33 fields, the header has 17", 2, 0);
+}
+
+static void test_blanks_bom_and_missing_final_newline(void **state)
+{
+    fixture_t f;
+    session_row_t row;
+    unsigned long rows = 0;
+    (void)state;
+    assert_int_equal(open_text(&f, "\xef\xbb\xbf# bom\n\n   \n  # indented comment\n"
+                                   " t , gyro_x,gyro_y,gyro_z,acc_a_x,acc_a_y,acc_a_z,acc_b_x,"
+                                   "acc_b_y,acc_b_z,wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,"
+                                   "hand_q2,\thand_q3\t\n"
+                                   " 0.25 , +1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,\t16 \n"
+                                   ROW_AT("0.5")),
+                     SESSION_OK);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_same_double(row.t, 0.25);
+    assert_true(row.sample.gyro_radps.x == 1.0f);
+    assert_true(row.sample.hand.z == 16.0f);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_same_double(row.t, 0.5);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_END);
+    done(&f);
+
+    /* Trailing blank lines are fine. */
+    assert_int_equal(open_text(&f, HEADER "\n" ROW_AT("0") "\n\n\r\n  \n"), SESSION_OK);
+    assert_int_equal(drain(&f, &rows), SESSION_END);
+    assert_int_equal(rows, 1);
+    done(&f);
+
+    /* A header and no rows is a valid, empty session. */
+    assert_int_equal(open_text(&f, HEADER), SESSION_OK);
+    assert_int_equal(drain(&f, &rows), SESSION_END);
+    assert_int_equal(rows, 0);
+    done(&f);
+}
+
+static void test_non_finite_values_pass_through(void **state)
+{
+    /* Not a file error: the estimator rejects such a sample and flags it. */
+    fixture_t f;
+    session_row_t row;
+    (void)state;
+    assert_int_equal(open_text(&f, HEADER "\n"
+                                   "0,nan,inf,-inf,1e39,-1e39,NaN,1,1,1,1,1,1,1,0,0,0\n"),
+                     SESSION_OK);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_true(isnan(row.sample.gyro_radps.x));
+    assert_true(isinf(row.sample.gyro_radps.y) && row.sample.gyro_radps.y > 0.0f);
+    assert_true(isinf(row.sample.gyro_radps.z) && row.sample.gyro_radps.z < 0.0f);
+    /* Beyond the float range: inf, not undefined behaviour. */
+    assert_true(isinf(row.sample.accel_a_mps2.x) && row.sample.accel_a_mps2.x > 0.0f);
+    assert_true(isinf(row.sample.accel_a_mps2.y) && row.sample.accel_a_mps2.y < 0.0f);
+    assert_true(isnan(row.sample.accel_a_mps2.z));
+    done(&f);
+}
+
+static void test_rows_across_buffer_refills(void **state)
+{
+    /* ~6 MB of rows of varying length, so lines straddle every refill boundary at some
+     * offset; every value must come back exactly. */
+    const int count = 40000;
+    size_t capacity = (size_t)count * 200u + 4096u;
+    char *text = malloc(capacity);
+    size_t used = 0;
+    fixture_t f;
+    session_row_t row;
+    int i;
+    (void)state;
+    assert_non_null(text);
+    used += (size_t)snprintf(text + used, capacity - used, "pad," HEADER ",more\n");
+    for (i = 0; i < count; i++) {
+        int pad = (i * 7919) % 61;
+        int n = snprintf(text + used, capacity - used,
+                         "%.*s,%.3f,%d,0.5,-0.5,1,2,3,4,5,6,0.1,0.2,0.3,1,0,0,%d,%d\n", pad,
+                         "xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx",
+                         0.001 * i, i, -i, i % 13);
+        assert_true(n > 0 && (size_t)n < capacity - used);
+        used += (size_t)n;
+    }
+    f.file = file_with(text, used);
+    free(text);
+    assert_int_equal(session_reader_open(&f.reader, f.file, "big.csv"), SESSION_OK);
+    for (i = 0; i < count; i++) {
+        char expected_t[32];
+        assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+        snprintf(expected_t, sizeof expected_t, "%.3f", 0.001 * i);
+        assert_same_double(row.t, strtod(expected_t, NULL));
+        assert_true(row.sample.gyro_radps.x == (float)i);
+        assert_true(row.sample.hand.z == (float)-i);
+    }
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_END);
+    done(&f);
+}
+
+static void test_longest_line(void **state)
+{
+    /* SESSION_MAX_LINE bytes are accepted (with LF or CRLF), one more is not. */
+    /* A header whose first (ignored) column name pads the line to the length wanted. */
+    const size_t header_length = strlen(HEADER);
+    const size_t pad = SESSION_MAX_LINE - 1 - header_length;
+    char *text = malloc(SESSION_MAX_LINE + 64);
+    fixture_t f;
+    unsigned long rows = 0;
+    int crlf;
+    (void)state;
+    assert_non_null(text);
+    for (crlf = 0; crlf < 2; crlf++) {
+        memset(text, 'x', pad);
+        text[pad] = ',';
+        memcpy(text + pad + 1, HEADER, header_length);
+        strcpy(text + SESSION_MAX_LINE, crlf ? "\r\n" ROW_AT("0") : "\n" ROW_AT("0"));
+        assert_int_equal(open_text(&f, text), SESSION_OK);
+        assert_int_equal(f.reader.field_count, 18);
+        assert_int_equal(drain(&f, &rows), SESSION_ERROR); /* ROW_AT has no pad column */
+        assert_string_equal(session_reader_error(&f.reader)->message,
+                            "session.csv:2: 17 fields, the header has 18 (truncated file?)");
+        done(&f);
+    }
+    memset(text, 'x', pad + 1);
+    text[pad + 1] = ',';
+    memcpy(text + pad + 2, HEADER, header_length);
+    strcpy(text + SESSION_MAX_LINE + 1, "\n");
+    expect_error(text, "session.csv:1: line longer than 65536 bytes", 1, 0);
+    /* A line that never ends within the buffer window (binary junk without newlines). */
+    {
+        size_t n = 5u * SESSION_MAX_LINE;
+        char *junk = malloc(n + 16);
+        assert_non_null(junk);
+        memcpy(junk, "# c\n", 4);
+        memset(junk + 4, 'z', n);
+        junk[n + 4] = '\0';
+        expect_error(junk, "session.csv:2: line longer than 65536 bytes", 2, 0);
+        free(junk);
+    }
+    free(text);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Errors */
+
+static void test_error_empty_file(void **state)
+{
+    (void)state;
+    expect_error("", "session.csv: empty file: no header row", 0, 0);
+    expect_error("# only\n\n# comments\n",
+                 "session.csv: no header row (only comments or blank lines)", 0, 0);
+}
+
+static void test_error_missing_columns(void **state)
+{
+    (void)state;
+    expect_error("# a\n# b\n"
+                 "t,gyro_x,gyro_y,gyro_z,acc_a_x,acc_a_y,acc_a_z,acc_b_x,acc_b_y,"
+                 "wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3\n" ROW_AT("0") "\n",
+                 "session.csv:3: missing column 'acc_b_z'", 3, 0);
+    expect_error("t,gyro_x,gyro_z\n",
+                 "session.csv:1: missing columns 'gyro_y', 'acc_a_x', 'acc_a_y', 'acc_a_z', "
+                 "'acc_b_x', 'acc_b_y', 'acc_b_z', 'wrist_x', 'wrist_y', 'wrist_z', "
+                 "'hand_q0', 'hand_q1', 'hand_q2', 'hand_q3'",
+                 1, 0);
+    /* Names are case sensitive and must match exactly. */
+    expect_error("T,gyro_x,gyro_y,gyro_z,acc_a_x,acc_a_y,acc_a_z,acc_b_x,acc_b_y,acc_b_z,"
+                 "wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3\n",
+                 "session.csv:1: missing column 't'", 1, 0);
+}
+
+static void test_error_bad_header_names(void **state)
+{
+    (void)state;
+    expect_error(HEADER ",gyro_y\n", "session.csv:1: duplicate column 'gyro_y' (fields 3 and 18)",
+                 1, 18);
+    /* Duplicates of ignored columns too: the writer was broken. */
+    expect_error("x," HEADER ",x\n", "session.csv:1: duplicate column 'x' (fields 1 and 19)", 1,
+                 19);
+    expect_error(HEADER ",\n", "session.csv:1: field 18 has an empty column name", 1, 18);
+    expect_error("\"t\"," HEADER "\n",
+                 "session.csv:1: field 1: quoted column names are not supported", 1, 1);
+}
+
+static void test_error_too_many_columns(void **state)
+{
+    char text[8192];
+    size_t used;
+    unsigned i;
+    (void)state;
+    used = (size_t)snprintf(text, sizeof text, "%s", HEADER);
+    for (i = 17; i < SESSION_MAX_COLUMNS; i++) {
+        used += (size_t)snprintf(text + used, sizeof text - used, ",c%u", i);
+    }
+    snprintf(text + used, sizeof text - used, "\n");
+    {
+        fixture_t f;
+        assert_int_equal(open_text(&f, text), SESSION_OK); /* exactly the limit */
+        done(&f);
+    }
+    snprintf(text + used, sizeof text - used, ",one_more\n");
+    expect_error(text, "session.csv:1: 1025 columns, at most 1024 are supported", 1, 0);
+}
+
+static void test_error_not_a_number(void **state)
+{
+    char text[4096];
+    int i;
+    size_t used;
+    (void)state;
+    /* Row 57 of the file: the header on line 1, rows from line 2. */
+    used = (size_t)snprintf(text, sizeof text, "%s\n", HEADER);
+    for (i = 0; i < 55; i++) {
+        used += (size_t)snprintf(text + used, sizeof text - used,
+                                 "%d,0,0,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,0,0,0\n", i);
+    }
+    snprintf(text + used, sizeof text - used,
+             "55,0,abc,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,0,0,0\n");
+    expect_error(text, "session.csv:57: column 'gyro_y': not a number: \"abc\"", 57, 3);
+
+    expect_error(HEADER "\n0,0,,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,0,0,0\n",
+                 "session.csv:2: column 'gyro_y': empty value: \"\"", 2, 3);
+    expect_error(HEADER "\n0,0,0,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,0,0, \n",
+                 "session.csv:2: column 'hand_q3': empty value: \"\"", 2, 17);
+    expect_error(HEADER "\n0,0,0,0,0,0,9.81,0,0,9.81,0.27 0.1,0,-0.3,1,0,0,0\n",
+                 "session.csv:2: column 'wrist_x': not a number: \"0.27 0.1\"", 2, 11);
+    /* Control and non-ASCII bytes are escaped, long fields cut. */
+    expect_error(HEADER "\n0,0,0,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,\x01\"\xc3\xa9,0,0\n",
+                 "session.csv:2: column 'hand_q1': not a number: \"\\x01\\\"\\xc3\\xa9\"", 2,
+                 15);
+    expect_error(HEADER "\n0,0,0,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,"
+                        "1234567890123456789012345678901234567890123456789x,0,0,0\n",
+                 "session.csv:2: column 'hand_q0': not a number: "
+                 "\"1234567890123456789012345678901234567890\"...",
+                 2, 14);
+    /* A '#' after the header. */
+    expect_error(HEADER "\n" ROW_AT("0") "\n# late comment\n" ROW_AT("1") "\n",
+                 "session.csv:3: comment lines are only allowed before the header", 3, 0);
+}
+
+static void test_error_field_count(void **state)
+{
+    (void)state;
+    expect_error(HEADER "\n" ROW_AT("0") "\n" ROW_AT("1") ",7\n",
+                 "session.csv:3: 18 fields, the header has 17", 3, 0);
+    expect_error(HEADER "\n" ROW_AT("0") "\n1,2,3\n" ROW_AT("2") "\n",
+                 "session.csv:3: 3 fields, the header has 17", 3, 0);
+    /* The count is reported before a value that only looks bad because fields shifted. */
+    expect_error(HEADER "\n0,x,0,0\n", "session.csv:2: 4 fields, the header has 17", 2, 0);
+    /* A cut last line. */
+    expect_error(HEADER "\n" ROW_AT("0") "\n1,0.1,0.2,0.",
+                 "session.csv:3: 4 fields, the header has 17 (truncated file?)", 3, 0);
+}
+
+static void test_error_time(void **state)
+{
+    char text[16384];
+    size_t used;
+    int i;
+    (void)state;
+    /* Comment on line 1, header on 2, rows t = 0..0.116 on lines 3..119, then 0.119
+     * twice: the repeat is line 121. */
+    used = (size_t)snprintf(text, sizeof text, "# c\n%s\n", HEADER);
+    for (i = 0; i < 117; i++) {
+        used += (size_t)snprintf(text + used, sizeof text - used, ROW_AT("%.3f") "\n",
+                                 0.001 * i);
+    }
+    snprintf(text + used, sizeof text - used, ROW_AT("0.119") "\n" ROW_AT("0.119") "\n");
+    expect_error(text, "session.csv:121: t=0.119 does not increase (previous 0.119)", 121, 1);
+
+    expect_error(HEADER "\n" ROW_AT("1.5") "\n" ROW_AT("1.25") "\n",
+                 "session.csv:3: t=1.25 does not increase (previous 1.5)", 3, 1);
+    expect_error("x,gyro_x,gyro_y,gyro_z,acc_a_x,acc_a_y,acc_a_z,acc_b_x,acc_b_y,acc_b_z,"
+                 "wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3,t\n"
+                 "0,0,0,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,0,0,0,nan\n",
+                 "session.csv:2: column 't': time must be finite, got nan", 2, 18);
+    expect_error(HEADER "\n" ROW_AT("0") "\n" ROW_AT("inf") "\n",
+                 "session.csv:3: column 't': time must be finite, got inf", 3, 1);
+    /* Shortest round-trip text: not 0.10000000000000001. */
+    expect_error(HEADER "\n" ROW_AT("0.1") "\n" ROW_AT("0.1000000000000000055511151231257827")
+                     "\n",
+                 "session.csv:3: t=0.1 does not increase (previous 0.1)", 3, 1);
+}
+
+static void test_error_blank_line_inside_data(void **state)
+{
+    (void)state;
+    expect_error(HEADER "\n" ROW_AT("0") "\n\n  \n" ROW_AT("1") "\n",
+                 "session.csv:3: blank line inside the data (more rows follow at line 5)", 3,
+                 0);
+}
+
+static void test_error_is_sticky(void **state)
+{
+    fixture_t f;
+    session_row_t row;
+    (void)state;
+    assert_int_equal(open_text(&f, HEADER "\n0,x,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0\n" ROW_AT("1")
+                                          "\n"),
+                     SESSION_OK);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_ERROR);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_ERROR);
+    assert_string_equal(session_reader_error(&f.reader)->message,
+                        "session.csv:2: column 'gyro_x': not a number: \"x\"");
+    done(&f);
+}
+
+static void test_close_is_safe_after_failed_open(void **state)
+{
+    session_reader_t reader;
+    session_row_t row;
+    (void)state;
+    assert_int_equal(session_reader_open(&reader, NULL, "none.csv"), SESSION_ERROR);
+    assert_string_equal(session_reader_error(&reader)->message, "none.csv: no file");
+    assert_int_equal(session_reader_next(&reader, &row), SESSION_ERROR);
+    session_reader_close(&reader);
+    session_reader_close(&reader);
+}
+
+static void test_column_names(void **state)
+{
+    (void)state;
+    assert_string_equal(session_column_name(SESSION_COL_T), "t");
+    assert_string_equal(session_column_name(SESSION_COL_ACC_B_Z), "acc_b_z");
+    assert_string_equal(session_column_name(SESSION_COL_HAND_Q3), "hand_q3");
+    assert_string_equal(session_column_name(SESSION_COL_COUNT), "?");
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_parse_matches_strtod_exactly),
+        cmocka_unit_test(test_parse_long_significand_within_one_ulp),
+        cmocka_unit_test(test_parse_random_against_strtod),
+        cmocka_unit_test(test_parse_rejects),
+        cmocka_unit_test(test_parse_uses_length_not_terminator),
+        cmocka_unit_test(test_reads_rows_exactly),
+        cmocka_unit_test(test_reordered_and_extra_columns),
+        cmocka_unit_test(test_crlf_is_accepted),
+        cmocka_unit_test(test_lone_cr_inside_a_line_is_not_a_line_end),
+        cmocka_unit_test(test_blanks_bom_and_missing_final_newline),
+        cmocka_unit_test(test_non_finite_values_pass_through),
+        cmocka_unit_test(test_rows_across_buffer_refills),
+        cmocka_unit_test(test_longest_line),
+        cmocka_unit_test(test_error_empty_file),
+        cmocka_unit_test(test_error_missing_columns),
+        cmocka_unit_test(test_error_bad_header_names),
+        cmocka_unit_test(test_error_too_many_columns),
+        cmocka_unit_test(test_error_not_a_number),
+        cmocka_unit_test(test_error_field_count),
+        cmocka_unit_test(test_error_time),
+        cmocka_unit_test(test_error_blank_line_inside_data),
+        cmocka_unit_test(test_error_is_sticky),
+        cmocka_unit_test(test_close_is_safe_after_failed_open),
+        cmocka_unit_test(test_column_names),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
