@@ -28,7 +28,7 @@ void estimator_config_default(estimator_config_t *config)
         .initial_bias_var = 0.03f * 0.03f,
         .initial_quat_var = 1e-4f,
 
-        .gn_iterations = 2,
+        .gn_iterations = 1,
         .gn_initial_iterations = 30,
         .gn_step_tolerance = 1e-6f,
         .gn_damping = 1e-6f,

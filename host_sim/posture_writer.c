@@ -2,6 +2,7 @@
 #include "posture_writer.h"
 
 #include <errno.h>
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -13,13 +14,34 @@ static const double pow10_table[10] = {1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1
 static const uint32_t pow10_u32[10] = {1u, 10u, 100u, 1000u, 10000u, 100000u, 1000000u,
                                        10000000u, 100000000u, 1000000000u};
 
+static const char digit_pairs[] =
+    "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
+    "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
+    "8081828384858687888990919293949596979899";
+
+#define TWO_POW_52 4503599627370496.0
+
+/* Round to an integer, half to even, in the current (default: nearest) rounding mode.
+ * Adding and removing 2^52 does it without a libm call (nearbyint is one on baseline
+ * x86-64), but only where double arithmetic is not carried out in wider registers. */
+static double round_to_integer(double x)
+{
+#if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD == 0
+    if (fabs(x) < TWO_POW_52) {
+        return x >= 0.0 ? (x + TWO_POW_52) - TWO_POW_52 : (x - TWO_POW_52) + TWO_POW_52;
+    }
+#endif
+    return nearbyint(x);
+}
+
 /* value * 10^decimals rounded to the nearest integer, ties to even, as printf does: on the
  * exact product, not on its rounded double. For a float input the product is exact anyway
- * (10^9 = 5^9 * 2^9 and 24 + 21 significand bits fit in 53), so the correction only matters for t. */
+ * (10^9 = 5^9 * 2^9 and 24 + 21 significand bits fit in 53), so the correction only
+ * matters for t. */
 static double scaled_round(double value, double scale)
 {
     double product = value * scale;
-    double rounded = nearbyint(product);  /* default rounding mode: half to even */
+    double rounded = round_to_integer(product);
     double fraction = product - rounded;   /* exact (Sterbenz), they are that close */
 
     if (fraction == 0.5 || fraction == -0.5) {
@@ -36,6 +58,21 @@ static double scaled_round(double value, double scale)
     return rounded;
 }
 
+/* `count` digits of value, zero-padded, ending just before `end`. */
+static void put_digits_backwards(char *end, uint32_t value, unsigned count)
+{
+    while (count >= 2) {
+        uint32_t pair = value % 100u;
+        value /= 100u;
+        end -= 2;
+        memcpy(end, digit_pairs + 2u * pair, 2);
+        count -= 2;
+    }
+    if (count > 0) {
+        end[-1] = (char)('0' + (int)(value % 10u));
+    }
+}
+
 size_t posture_format_fixed(char *out, double value, unsigned decimals)
 {
     char digits[20];
@@ -45,7 +82,6 @@ size_t posture_format_fixed(char *out, double value, unsigned decimals)
     uint64_t magnitude;
     uint64_t integer_part;
     uint32_t fraction_part;
-    unsigned i;
 
     if (!isfinite(value)) {
         memcpy(out, "nan", 3);
@@ -68,26 +104,36 @@ size_t posture_format_fixed(char *out, double value, unsigned decimals)
     }
 
     magnitude = (uint64_t)fabs(rounded);
-    integer_part = magnitude / pow10_u32[decimals];
-    fraction_part = (uint32_t)(magnitude % pow10_u32[decimals]);
+    /* Constant divisors for the two widths in use: a multiply instead of a divide. */
+    if (decimals == 9u) {
+        integer_part = magnitude / 1000000000u;
+        fraction_part = (uint32_t)(magnitude % 1000000000u);
+    } else if (decimals == 6u) {
+        integer_part = magnitude / 1000000u;
+        fraction_part = (uint32_t)(magnitude % 1000000u);
+    } else {
+        integer_part = magnitude / pow10_u32[decimals];
+        fraction_part = (uint32_t)(magnitude % pow10_u32[decimals]);
+    }
 
     if (signbit(value)) {
         out[length++] = '-';      /* printf keeps the sign of -0.0 and of -0.0000000001 */
     }
-    do {
-        digits[count++] = (char)('0' + (int)(integer_part % 10u));
-        integer_part /= 10u;
-    } while (integer_part > 0);
-    while (count > 0) {
-        out[length++] = digits[--count];
+    if (integer_part < 10u) {
+        out[length++] = (char)('0' + (int)integer_part);
+    } else {
+        do {
+            digits[count++] = (char)('0' + (int)(integer_part % 10u));
+            integer_part /= 10u;
+        } while (integer_part > 0);
+        while (count > 0) {
+            out[length++] = digits[--count];
+        }
     }
     if (decimals > 0) {
         out[length++] = '.';
-        for (i = decimals; i > 0; i--) {
-            out[length + i - 1] = (char)('0' + (int)(fraction_part % 10u));
-            fraction_part /= 10u;
-        }
         length += decimals;
+        put_digits_backwards(out + length, fraction_part, decimals);
     }
     return length;
 }

@@ -1,11 +1,13 @@
 /* Session CSV reader: see session_reader.h for the accepted layout.
  *
  * Speed is the point of most of the structure here: the file is read in large chunks into
- * one buffer and rows are split in place with memchr, columns that are not needed are only
- * stepped over, and numbers in the form every writer produces are converted without strtod
- * (which is several times slower and locale dependent). Nothing in the input is trusted:
- * every length is checked before use and every failure ends in a message naming the file,
- * line and column. */
+ * one buffer and rows are taken apart in place in one pass; a required field is converted
+ * where it starts (the conversion finds its end), ignored fields are stepped over, and the
+ * ignored tail of a row is only counted. Numbers in the form every writer produces are
+ * converted without strtod, which is several times slower (and locale dependent: the host
+ * tools never call setlocale, so the fallback sees the C locale). Nothing in the input is
+ * trusted: every length is checked before use and every failure ends in a message naming
+ * the file, line and column. */
 #include "session_reader.h"
 
 #include <errno.h>
@@ -75,7 +77,6 @@ static bool parse_double_slow(const char *text, size_t length, double *value)
     memcpy(copy, text, length);
     copy[length] = '\0';
     /* An embedded NUL would end strtod's view early; the end check below catches it. */
-    errno = 0;
     result = strtod(copy, &end);
     if (end != copy + length) {
         return false;
@@ -86,10 +87,14 @@ static bool parse_double_slow(const char *text, size_t length, double *value)
     return true;
 }
 
-bool session_parse_double(const char *text, size_t length, double *value)
+/* The fast form [-+]digits[.digits][(e|E)[-+]digits] starting at p, with at most 19
+ * significant digits and a power of ten the exact table covers. Returns where the number
+ * stops (the caller checks that a separator follows), or NULL when the fast path does not
+ * apply: no digits at all (inf, nan, junk), too many digits, an extreme exponent, "1e".
+ * Then the caller hands the whole field to strtod, which settles both the value and
+ * whether it is a number at all. */
+static const char *scan_fast(const char *p, const char *end, double *value)
 {
-    const char *p = text;
-    const char *const end = text + length;
     bool negative = false;
     uint64_t significand = 0;
     int digits = 0;               /* significant digits in significand */
@@ -109,7 +114,7 @@ bool session_parse_double(const char *text, size_t length, double *value)
             continue;             /* leading zeros carry no information */
         }
         if (digits == MAX_FAST_DIGITS) {
-            return parse_double_slow(text, length, value);
+            return NULL;
         }
         significand = significand * 10u + (uint64_t)(*p - '0');
         digits++;
@@ -123,14 +128,14 @@ bool session_parse_double(const char *text, size_t length, double *value)
                 continue;
             }
             if (digits == MAX_FAST_DIGITS) {
-                return parse_double_slow(text, length, value);
+                return NULL;
             }
             significand = significand * 10u + (uint64_t)(*p - '0');
             digits++;
         }
     }
     if (!any_digit) {
-        return parse_double_slow(text, length, value); /* inf, nan, or not a number */
+        return NULL;
     }
     if (p < end && (*p == 'e' || *p == 'E')) {
         bool exponent_negative = false;
@@ -140,11 +145,10 @@ bool session_parse_double(const char *text, size_t length, double *value)
             p++;
         }
         if (p == end || !is_digit(*p)) {
-            return false;         /* "1e", "1e+": strtod would stop early too */
+            return NULL;
         }
         for (; p < end && is_digit(*p); p++) {
-            /* Saturate: beyond this the value is 0 or inf whatever the digits, and the
-             * slow path will say which. */
+            /* Saturate: beyond this the value is 0 or inf whatever the digits. */
             if (exponent < 100000) {
                 exponent = exponent * 10 + (*p - '0');
             }
@@ -153,13 +157,10 @@ bool session_parse_double(const char *text, size_t length, double *value)
             exponent = -exponent;
         }
     }
-    if (p != end) {
-        return parse_double_slow(text, length, value); /* hex float, junk after the number */
-    }
 
     if (significand == 0) {
         *value = negative ? -0.0 : 0.0;
-        return true;
+        return p;
     }
     power = exponent + scale;
     if (power >= 0 && power <= 22) {
@@ -176,14 +177,25 @@ bool session_parse_double(const char *text, size_t length, double *value)
             excess--;
         }
         if (excess > 0) {
-            return parse_double_slow(text, length, value);
+            return NULL;
         }
         result = (double)shifted * exact_pow10[22];
     } else {
-        return parse_double_slow(text, length, value);
+        return NULL;
     }
     *value = negative ? -result : result;
-    return true;
+    return p;
+}
+
+bool session_parse_double(const char *text, size_t length, double *value)
+{
+    double fast;
+    if (scan_fast(text, text + length, &fast) == text + length) {
+        *value = fast;
+        return true;
+    }
+    /* Not the fast form, or junk after it: strtod decides. */
+    return parse_double_slow(text, length, value);
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -357,17 +369,20 @@ static bool is_comment_line(const char *line, size_t length)
     return i < length && line[i] == '#';
 }
 
+/* A branch-free count the compiler can vectorise; rows end in dozens of ignored fields. */
+static size_t count_commas(const char *text, size_t length)
+{
+    size_t count = 0;
+    size_t i;
+    for (i = 0; i < length; i++) {
+        count += text[i] == ',';
+    }
+    return count;
+}
+
 static size_t count_fields(const char *line, size_t length)
 {
-    size_t fields = 1;
-    const char *p = line;
-    const char *const end = line + length;
-    const char *comma;
-    while ((comma = memchr(p, ',', (size_t)(end - p))) != NULL) {
-        fields++;
-        p = comma + 1;
-    }
-    return fields;
+    return count_commas(line, length) + 1;
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -464,6 +479,7 @@ static session_status_t parse_header(session_reader_t *reader, const char *line,
                 memcmp(column_names[slot], names[field].text, names[field].length) == 0) {
                 reader->field_slot[field] = (uint8_t)slot;
                 reader->slot_field[slot] = (long)field + 1;
+                reader->last_required_field = field;
                 break;
             }
         }
@@ -554,6 +570,21 @@ static session_status_t field_count_error(session_reader_t *reader, size_t field
                     : "");
 }
 
+static session_status_t bad_value(session_reader_t *reader, const char *line, size_t length,
+                                  size_t field, const char *text, const char *text_end)
+{
+    char quoted[QUOTE_MAX * 4 + 8];
+    size_t fields = count_fields(line, length);
+    /* A wrong field count explains a bad value better than the value itself. */
+    if (fields != reader->field_count) {
+        return field_count_error(reader, fields);
+    }
+    quote_field(quoted, sizeof quoted, text, (size_t)(text_end - text), '"');
+    return fail(reader, reader->line, (long)field + 1, "column '%s': %s: %s",
+                column_names[reader->field_slot[field]],
+                text == text_end ? "empty value" : "not a number", quoted);
+}
+
 static session_status_t parse_row(session_reader_t *reader, const char *line, size_t length,
                                   session_row_t *row)
 {
@@ -563,36 +594,49 @@ static session_status_t parse_row(session_reader_t *reader, const char *line, si
     size_t field = 0;
     estimator_sample_t *s = &row->sample;
 
+    /* One pass: a required field is converted where it starts and the conversion's stop
+     * is the field's end, so only the ignored fields need a search for the comma. */
     for (;;) {
-        const char *comma = memchr(p, ',', (size_t)(end - p));
-        const char *field_end = comma != NULL ? comma : end;
-
+        unsigned slot;
         if (field >= reader->field_count) {
             return field_count_error(reader, count_fields(line, length));
         }
-        if (reader->field_slot[field] != SLOT_NONE) {
-            unsigned slot = reader->field_slot[field];
-            const char *text = p;
-            const char *text_end = field_end;
-            trim(&text, &text_end);
-            if (!session_parse_double(text, (size_t)(text_end - text), &values[slot])) {
-                char quoted[QUOTE_MAX * 4 + 8];
-                size_t fields = count_fields(line, length);
-                /* A wrong field count explains a bad value better than the value itself. */
-                if (fields != reader->field_count) {
-                    return field_count_error(reader, fields);
-                }
-                quote_field(quoted, sizeof quoted, text, (size_t)(text_end - text), '"');
-                return fail(reader, reader->line, (long)field + 1,
-                            "column '%s': %s: %s", column_names[slot],
-                            text == text_end ? "empty value" : "not a number", quoted);
-            }
-        }
-        field++;
-        if (comma == NULL) {
+        slot = reader->field_slot[field];
+        if (field > reader->last_required_field) {
+            /* Only ignored fields are left: they need counting, not splitting. */
+            field += count_commas(p, (size_t)(end - p)) + 1;
             break;
         }
-        p = comma + 1;
+        if (slot == SLOT_NONE) {
+            const char *comma = memchr(p, ',', (size_t)(end - p));
+            p = comma != NULL ? comma : end;
+        } else {
+            const char *text = p;
+            const char *stop;
+            while (text < end && is_blank(*text)) {
+                text++;
+            }
+            stop = scan_fast(text, end, &values[slot]);
+            while (stop != NULL && stop < end && is_blank(*stop)) {
+                stop++;
+            }
+            if (stop == NULL || (stop < end && *stop != ',')) {
+                /* Not the fast form: the whole field, trimmed, to the full parser. */
+                const char *comma = memchr(p, ',', (size_t)(end - p));
+                const char *text_end = comma != NULL ? comma : end;
+                trim(&text, &text_end);
+                if (!session_parse_double(text, (size_t)(text_end - text), &values[slot])) {
+                    return bad_value(reader, line, length, field, text, text_end);
+                }
+                stop = comma != NULL ? comma : end;
+            }
+            p = stop;
+        }
+        field++;
+        if (p == end) {
+            break;
+        }
+        p++;                      /* the comma; an empty last field follows a final one */
     }
     if (field != reader->field_count) {
         return field_count_error(reader, field);

@@ -95,6 +95,7 @@ typedef struct {
     size_t field_count;           /* of the header */
     uint8_t *field_slot;          /* per header field: session_column_t, or SLOT_NONE */
     long slot_field[SESSION_COL_COUNT]; /* 1-based field number of each required column */
+    size_t last_required_field;   /* 0-based; the fields after it are only counted */
     bool have_previous_t;
     double previous_t;
     session_error_t error;

@@ -372,8 +372,8 @@ typedef struct {
 
 static bool read_golden_row(FILE *f, golden_row_t *row)
 {
-    double v[37];
-    for (int i = 0; i < 37; i++) {
+    double v[32];
+    for (int i = 0; i < 32; i++) {
         if (fscanf(f, i == 0 ? "%lf" : ",%lf", &v[i]) != 1) {
             return false;
         }

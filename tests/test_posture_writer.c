@@ -104,10 +104,10 @@ static void test_fixed_exact_strings(void **state)
 static void test_fixed_non_finite_is_nan(void **state)
 {
     (void)state;
-    expect_fixed(NAN, 9, "nan");
-    expect_fixed(-NAN, 9, "nan");
-    expect_fixed(INFINITY, 9, "nan");
-    expect_fixed(-INFINITY, 6, "nan");
+    expect_fixed((double)NAN, 9, "nan");
+    expect_fixed(-(double)NAN, 9, "nan");
+    expect_fixed((double)INFINITY, 9, "nan");
+    expect_fixed(-(double)INFINITY, 6, "nan");
 }
 
 static void test_fixed_longest_value_fits(void **state)
@@ -327,7 +327,7 @@ static void test_writer_counts_non_finite(void **state)
     assert_true(posture_writer_open(&writer, file));
     output.qs.w = NAN;
     assert_true(posture_writer_write(&writer, 0.0, &output));
-    assert_true(posture_writer_write(&writer, NAN, &output));
+    assert_true(posture_writer_write(&writer, (double)NAN, &output));
     assert_true(posture_writer_flush(&writer));
     assert_int_equal(writer.nonfinite_values, 3);
     posture_writer_close(&writer);

@@ -491,6 +491,14 @@ def simulate(scenario, duration_s, seed, upper_arm=UPPER_ARM_M, forearm=FOREARM_
     set one by one (None: follow `ideal`). Without quantisation there are no adc_* columns and
     the SI columns equal the (filtered, clipped, noisy as requested) sensor signals exactly.
     The trajectory depends only on scenario, duration and seed, never on these switches.
+
+    noise=False also removes the ADC's own conversion noise, so quantisation is undithered:
+    a constant input keeps a fixed error of up to +-1/2 LSB. For the gyros the constant REF pin
+    (which every rate is decoded against) then adds a fixed rate offset of up to +-8.5e-4 rad/s
+    per axis, on top of true_bias and in motion as at rest; the rate channel's own error partly
+    cancels it at rest only. With noise on, the 0.5 LSB conversion noise dithers it away
+    (< 1e-5 rad/s in the mean). For noise-free data whose mean gyro error is the bias alone,
+    use quantise=False too.
     """
     def switch(value):
         return (not ideal) if value is None else bool(value)

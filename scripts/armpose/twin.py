@@ -53,7 +53,7 @@ class Config:
     initial_rate_var: float = 1.0
     initial_bias_var: float = 0.03 ** 2
     initial_quat_var: float = 1e-4
-    gn_iterations: int = 2
+    gn_iterations: int = 1
     gn_initial_iterations: int = 30
     gn_step_tolerance: float = 1e-6
     gn_damping: float = 1e-6

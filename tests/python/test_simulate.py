@@ -343,3 +343,133 @@ def test_slow_is_slow():
     columns = S.simulate('slow', 8.0, 2, ideal=True)
     assert np.max(np.linalg.norm(vectors(columns, 'true_gyro_'), axis=-1)) < 1.05
     assert np.max(np.linalg.norm(vectors(columns, 'acc_b_'), axis=-1)) < 1.1 * G
+
+
+# --- analog chain: exactness, filter lag, quantisation ------------------------------------
+
+GYRO_TAU = 1.0 / (2 * np.pi * S.GYRO_FILTER_HZ)
+ACCEL_TAU = 1.0 / (2 * np.pi * S.ACCEL_FILTER_HZ)
+ACCEL_NAMES = [f'acc_{p}_{a}' for p in 'ab' for a in 'xyz']
+RATE_LSB = np.deg2rad(VOLT_LSB / S.GYRO_SENSITIVITY_V_PER_DPS)     # 1.69e-3 rad/s
+
+
+def analog_truth(columns, name):
+    """What a perfect (unfiltered, noiseless, unquantised) front end reports for a column."""
+    if name.startswith('gyro_'):
+        return columns['true_' + name] + columns['true_bias_' + name[-1]]
+    return columns['true_' + name]
+
+
+def rest_to_rest_window(columns, start_s=2.0, settled_s=0.1):
+    """Sample range from the first to the last rest instant after start_s: the true rate has
+    been exactly zero for settled_s (many filter time constants), so the filtered outputs are
+    at their rest values at both ends and a pure lag has zero mean error over the window."""
+    moving = np.linalg.norm(vectors(columns, 'true_gyro_'), axis=-1) > 0
+    settled = int(round(settled_s * S.OUTPUT_RATE_HZ))
+    recent = np.convolve(moving, np.ones(settled + 1), mode='full')[:len(moving)]
+    rest = np.nonzero((recent == 0) & (columns['t'] >= start_s))[0]
+    return rest[0], rest[-1] + 1
+
+
+@pytest.fixture(scope='module')
+def slow_unfiltered_exact():
+    return S.simulate('slow', 20.0, 2, filters=False, noise=False, quantise=False)
+
+
+@pytest.fixture(scope='module')
+def slow_filtered_exact():
+    return S.simulate('slow', 20.0, 2, noise=False, quantise=False)
+
+
+def test_filters_off_runs_the_full_session():
+    """Regression: this call was reported to raise IndexError (index 20001, size 20001)."""
+    columns = S.simulate('slow', 20, 2, filters=False)
+    assert len(columns['t']) == 20001 and columns['t'][-1] == 20.0
+    assert 'filters=0' in columns.comments[1]
+    decoded = S.decode(columns, 4)
+    for name, values in decoded.items():
+        np.testing.assert_array_equal(columns[name], values, err_msg=name)
+        assert len(columns['true_' + name]) == 20001
+
+
+def test_unfiltered_noise_free_unquantised_is_the_truth(slow_unfiltered_exact):
+    """No filter, noise or ADC: the SI columns are the true rate + bias and the true specific
+    force at the sample instants (any sample/truth time offset would show here)."""
+    columns = slow_unfiltered_exact
+    assert not any(name.startswith('adc_') for name in columns)
+    for name in ['gyro_' + a for a in 'xyz'] + ACCEL_NAMES:
+        np.testing.assert_allclose(columns[name], analog_truth(columns, name), rtol=0,
+                                   atol=1e-9, err_msg=name)
+    assert np.min(np.abs(vectors(columns, 'true_bias_')[0])) > 1e-3       # bias is applied
+    assert np.max(np.abs(vectors(columns, 'true_gyro_'))) > 0.5           # and it moves
+
+
+def test_output_filters_only_lag(slow_filtered_exact):
+    """With the filters on (no noise, no ADC) the error is the first-order lag and nothing
+    else: y - x = -tau dy/dt at every sample (a DC gain error, a wrong tau or a sample instant
+    one 10 kHz substep off would leave 3e-5 rad/s / 1e-4 m/s^2 rms here), so its mean over
+    [t1, t2] is -tau (y(t2) - y(t1)) / (t2 - t1). From rest to rest that is zero for the gyros
+    (both ends read the bias); the accelerometers' rest readings differ between postures."""
+    columns = slow_filtered_exact
+    t = columns['t']
+    lo, hi = rest_to_rest_window(columns)
+    assert t[hi - 1] - t[lo] > 12.0
+    assert np.max(np.abs(vectors(columns, 'true_gyro_')[lo:hi])) > 0.5
+
+    def lag_mean(y, window):
+        return -tau * (y[window][-1] - y[window][0]) / (t[window][-1] - t[window][0])
+
+    for name, tau, pointwise in ([('gyro_' + a, GYRO_TAU, 1e-6) for a in 'xyz']
+                                 + [(n, ACCEL_TAU, 2e-5) for n in ACCEL_NAMES]):
+        y = columns[name]
+        error = y - analog_truth(columns, name)
+        residual = (error + tau * np.gradient(y, t))[5:-5]
+        assert np.sqrt(np.mean(residual ** 2)) < pointwise, name
+        for window in (t >= 2.0, slice(lo, hi)):
+            assert abs(np.mean(error[window]) - lag_mean(y, window)) < 1e-6, name
+        if name.startswith('gyro_'):
+            assert abs(np.mean(error[lo:hi])) < 5e-5, name
+            assert abs(np.mean(error[lo:hi])) < 1e-6, name    # in fact far below the bar
+
+
+def test_noise_free_quantisation_is_undithered(slow_filtered_exact):
+    """noise=False also drops the ADC's conversion noise: each constant input keeps a fixed
+    quantisation error. The constant REF pin then shifts every decoded rate by
+    -K dref / ref (up to half an LSB, 8.5e-4 rad/s), in motion as at rest; at rest the rate
+    channel's own fixed error adds to it. This is the motion-dependent 'bias error' of
+    noise-free quantised sessions, not an analog-chain error."""
+    quantised = S.simulate('slow', 20.0, 2, noise=False)
+    exact = slow_filtered_exact
+    ref_v = np.array([float(v) for v in
+                      session.comment_fields(quantised.comments, 'gyro')['ref_v'].split(',')])
+    bias = vectors(quantised, 'true_bias_')[0]
+    rest = quantised['t'] < S.INITIAL_HOLD_S
+    at_rest = S.decode(S.encode(np.zeros(3), np.zeros(3), bias, 4, ref_v), 4)
+    ref_code = ref_v * S.ADC_DIVIDER / S.ADC_VREF_V * S.ADC_FULL_SCALE
+    ref_error = np.floor(ref_code) + 0.5 - ref_code                    # codes, fixed
+    k = np.deg2rad(S.GYRO_REF_V / S.GYRO_SENSITIVITY_V_PER_DPS)
+    lo, hi = rest_to_rest_window(exact)
+    for i, axis in enumerate('xyz'):
+        difference = quantised['gyro_' + axis] - exact['gyro_' + axis]
+        np.testing.assert_allclose(difference[rest], at_rest['gyro_' + axis] - bias[i],
+                                   atol=1e-7, err_msg=axis)
+        ref_offset = -k * ref_error[i] / (np.floor(ref_code[i]) + 0.5)
+        assert abs(np.mean(difference[lo:hi]) - ref_offset) < 0.1 * RATE_LSB, axis
+    # Seed 2 is the reported case: y's REF error is 0.42 LSB, hidden at rest by the rate
+    # channel's 0.42 LSB, but -7e-4 rad/s in motion.
+    assert abs(ref_error[1]) > 0.4
+
+
+def test_adc_noise_dithers_the_quantisation_away():
+    """With noise on, the ADC's share of the mean error over motion (same seed with and
+    without quantisation: same sensor noise) is far below half an LSB: no rate offset
+    (< 3e-5 rad/s, vs up to 8.5e-4 undithered) and no accelerometer offset."""
+    quantised = S.simulate('slow', 20.0, 2)
+    exact = S.simulate('slow', 20.0, 2, quantise=False)
+    lo, hi = rest_to_rest_window(exact)
+    for axis in 'xyz':
+        difference = quantised['gyro_' + axis] - exact['gyro_' + axis]
+        assert abs(np.mean(difference[lo:hi])) < 3e-5, axis
+    for name in ACCEL_NAMES:
+        difference = quantised[name] - exact[name]
+        assert abs(np.mean(difference[lo:hi])) < 2e-4, name      # 0.017 LSB

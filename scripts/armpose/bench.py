@@ -1,0 +1,59 @@
+"""`make bench`: speed and memory, one `name: value unit` line each.
+
+Runs the in-memory estimator benchmark and the replay binary on a simulated 20 s fast
+session, and the float64 twin on the first seconds of the same file for the ratio.
+"""
+import argparse
+import pathlib
+import subprocess
+import time
+
+from . import session, simulate, twin
+
+TWIN_SECONDS = 2.0
+
+
+def best_of(count, run):
+    best = float('inf')
+    for _ in range(count):
+        start = time.perf_counter()
+        run()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--sim', required=True)
+    parser.add_argument('--bench', required=True)
+    parser.add_argument('--workdir', default='build/bench')
+    args = parser.parse_args()
+    work = pathlib.Path(args.workdir)
+    work.mkdir(parents=True, exist_ok=True)
+    path = work / 'fast.csv'
+    columns = simulate.simulate('fast', 20.0, 1)
+    session.write_session(path, columns, columns.comments)
+    samples = len(columns['t'])
+
+    lines = subprocess.run([args.bench, str(path)], check=True, capture_output=True,
+                           text=True).stdout.splitlines()
+    for line in lines:
+        print(line)
+    estimator_rate = float(next(l for l in lines if l.startswith('host_estimator')).split()[1])
+
+    def replay():
+        subprocess.run([args.sim, '--input', str(path), '--output', str(work / 'posture.csv'),
+                        '--quiet'], check=True)
+    sim_rate = samples / best_of(5, replay)
+    print(f'host_sim_samples_per_s: {sim_rate:.0f} samples/s')
+
+    count = int(TWIN_SECONDS * 1000) + 1
+    head = {name: values[:count] for name, values in columns.items()}
+    twin_rate = count / best_of(1, lambda: twin.run(head))
+    print(f'twin_samples_per_s: {twin_rate:.0f} samples/s')
+    print(f'twin_speed_ratio: {sim_rate / twin_rate:.0f} x (armpose-sim over the twin)')
+    print(f'estimator_twin_speed_ratio: {estimator_rate / twin_rate:.0f} x')
+
+
+if __name__ == '__main__':
+    main()
