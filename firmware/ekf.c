@@ -23,7 +23,12 @@ void ekf_init(ekf_t *ekf, quat_t attitude, float rate_var, float bias_var, float
     for (int i = 0; i < 4; i++) {
         ekf->p[EKF_QUAT + i][EKF_QUAT + i] = quat_var;
     }
+    /* No process model until the first ekf_predict_rate: zero, not garbage, if misused. */
     ekf->cached_dt_s = 0.0f;
+    ekf->rate_decay = 1.0f;
+    ekf->rate_var = 0.0f;
+    ekf->bias_var = 0.0f;
+    ekf->quat_var = 0.0f;
 }
 
 static void mirror_upper(float p[N][N])
