@@ -172,6 +172,10 @@ estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_
         .quat_walk_rthz = config->quat_walk_rthz,
     };
     estimator->gimbal_sine = sinf(config->gimbal_flag_rad);
+    estimator->accel_saturation_mps2 = config->saturation_fraction * config->accel_range_mps2;
+    estimator->gyro_saturation_radps = config->saturation_fraction * config->gyro_range_radps;
+    estimator->gyro_variance = config->gyro_sigma_radps * config->gyro_sigma_radps;
+    estimator->attitude_variance = config->attitude_sigma * config->attitude_sigma;
     sensor_filter_inverse_init(&estimator->accel_a_filter, config->accel_filter_hz);
     sensor_filter_inverse_init(&estimator->accel_b_filter, config->accel_filter_hz);
     sensor_filter_inverse_init(&estimator->gyro_filter, config->gyro_filter_hz);
@@ -184,11 +188,12 @@ void estimator_reset(estimator_t *estimator)
     sensor_filter_inverse_reset(&estimator->accel_a_filter);
     sensor_filter_inverse_reset(&estimator->accel_b_filter);
     sensor_filter_inverse_reset(&estimator->gyro_filter);
-    estimator->last = (estimator_output_t){
+    estimator->posture = (posture_t){
         .qs = QUAT_IDENTITY,
         .qe = QUAT_IDENTITY,
         .qw = QUAT_IDENTITY,
     };
+    estimator->last_flags = 0;
     estimator->pending_dt_s = 0.0f;
     estimator->gate_remaining_s = 0.0f;
     estimator->time_since_start_s = 0.0f;
@@ -223,17 +228,31 @@ static bool exceeds(vec3_t v, float limit)
     return fabsf(v.x) >= limit || fabsf(v.y) >= limit || fabsf(v.z) >= limit;
 }
 
+/* The posture of the last good sample (identity before the first) with the given flags. */
+static uint32_t publish(const estimator_t *estimator, uint32_t flags, estimator_output_t *output)
+{
+    const posture_t *posture = &estimator->posture;
+    output->qs = posture->qs;
+    output->qe = posture->qe;
+    output->qw = posture->qw;
+    for (int i = 0; i < 7; i++) {
+        output->theta_rad[i] = posture->theta_rad[i];
+    }
+    output->gyro_bias_radps =
+        estimator->started ? ekf_bias(&estimator->ekf) : (vec3_t){0.0f, 0.0f, 0.0f};
+    output->flags = flags;
+    return flags;
+}
+
 static uint32_t reject(estimator_t *estimator, const estimator_sample_t *sample,
                        estimator_output_t *output)
 {
     if (estimator->started && sample->dt_s > 0.0f && isfinite(sample->dt_s)) {
         estimator->pending_dt_s += sample->dt_s;
     }
-    *output = estimator->last;
-    output->flags = (estimator->last.flags &
-                     (ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_TRACKING)) |
-                    ESTIMATOR_FLAG_INPUT_REJECTED;
-    return output->flags;
+    uint32_t kept =
+        estimator->last_flags & (ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_TRACKING);
+    return publish(estimator, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
 }
 
 uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *sample,
@@ -253,8 +272,8 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     }
 
     /* Saturation is judged on what the sensors put out, before the filter inversion. */
-    float accel_limit = c->saturation_fraction * c->accel_range_mps2;
-    float gyro_limit = c->saturation_fraction * c->gyro_range_radps;
+    float accel_limit = estimator->accel_saturation_mps2;
+    float gyro_limit = estimator->gyro_saturation_radps;
     if (exceeds(sample->accel_a_mps2, accel_limit) || exceeds(sample->accel_b_mps2, accel_limit)) {
         flags |= ESTIMATOR_FLAG_ACCEL_SATURATED;
     }
@@ -295,9 +314,8 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     if (!estimator->started) {
         if (gated) {
             /* No attitude to start from: wait for a sample the gate lets through. */
-            *output = estimator->last;
-            output->flags = flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY;
-            return output->flags;
+            return publish(estimator,
+                           flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY, output);
         }
         attitude_fit_t fit =
             attitude_global_fit(&estimator->solver, &measurement, c->gn_initial_iterations);
@@ -309,8 +327,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
                         estimator->gimbal_sine);
     } else {
         ekf_predict_rate(&estimator->ekf, &estimator->process_noise, dt);
-        ekf_update_gyro(&estimator->ekf, gyro, c->gyro_sigma_radps * c->gyro_sigma_radps,
-                        gyro_usable);
+        ekf_update_gyro(&estimator->ekf, gyro, estimator->gyro_variance, gyro_usable);
         ekf_propagate_attitude(&estimator->ekf, dt);
         if (gated) {
             flags |= ESTIMATOR_FLAG_GYRO_ONLY;
@@ -318,8 +335,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
             attitude_fit_t fit = attitude_gauss_newton(&estimator->solver, &measurement,
                                                        ekf_attitude(&estimator->ekf),
                                                        c->gn_iterations);
-            ekf_update_attitude(&estimator->ekf, fit.attitude,
-                                c->attitude_sigma * c->attitude_sigma);
+            ekf_update_attitude(&estimator->ekf, fit.attitude, estimator->attitude_variance);
         }
         estimator->time_since_start_s += dt;
         posture_compute(&estimator->posture, ekf_attitude(&estimator->ekf), elbow_sine, hand,
@@ -334,15 +350,6 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     if (estimator->posture.gimbal_wrist) {
         flags |= ESTIMATOR_FLAG_GIMBAL_THETA6;
     }
-    estimator_output_t *last = &estimator->last;
-    last->qs = estimator->posture.qs;
-    last->qe = estimator->posture.qe;
-    last->qw = estimator->posture.qw;
-    for (int i = 0; i < 7; i++) {
-        last->theta_rad[i] = estimator->posture.theta_rad[i];
-    }
-    last->gyro_bias_radps = ekf_bias(&estimator->ekf);
-    last->flags = flags;
-    *output = *last;
-    return flags;
+    estimator->last_flags = flags;
+    return publish(estimator, flags, output);
 }

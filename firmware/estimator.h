@@ -122,13 +122,17 @@ typedef struct {
     attitude_solver_t solver;
     ekf_process_noise_t process_noise;
     float gimbal_sine;
+    float accel_saturation_mps2;  /* saturation_fraction of each range */
+    float gyro_saturation_radps;
+    float gyro_variance;
+    float attitude_variance;
     /* Run time. */
     ekf_t ekf;
     sensor_filter_inverse_t accel_a_filter;
     sensor_filter_inverse_t accel_b_filter;
     sensor_filter_inverse_t gyro_filter;
-    posture_t posture;
-    estimator_output_t last;
+    posture_t posture;            /* of the last good sample: the output while rejecting */
+    uint32_t last_flags;          /* of the last good sample */
     float pending_dt_s;           /* time of rejected samples, carried to the next good one */
     float gate_remaining_s;
     float time_since_start_s;

@@ -73,10 +73,23 @@ static void put_digits_backwards(char *end, uint32_t value, unsigned count)
     }
 }
 
-size_t posture_format_fixed(char *out, double value, unsigned decimals)
+static size_t format_unsigned(char *out, uint64_t value)
 {
     char digits[20];
     size_t count = 0;
+    size_t length = 0;
+    do {
+        digits[count++] = (char)('0' + (int)(value % 10u));
+        value /= 10u;
+    } while (value > 0);
+    while (count > 0) {
+        out[length++] = digits[--count];
+    }
+    return length;
+}
+
+size_t posture_format_fixed(char *out, double value, unsigned decimals)
+{
     size_t length = 0;
     double rounded;
     uint64_t magnitude;
@@ -119,36 +132,11 @@ size_t posture_format_fixed(char *out, double value, unsigned decimals)
     if (signbit(value)) {
         out[length++] = '-';      /* printf keeps the sign of -0.0 and of -0.0000000001 */
     }
-    if (integer_part < 10u) {
-        out[length++] = (char)('0' + (int)integer_part);
-    } else {
-        do {
-            digits[count++] = (char)('0' + (int)(integer_part % 10u));
-            integer_part /= 10u;
-        } while (integer_part > 0);
-        while (count > 0) {
-            out[length++] = digits[--count];
-        }
-    }
+    length += format_unsigned(out + length, integer_part);
     if (decimals > 0) {
         out[length++] = '.';
         length += decimals;
         put_digits_backwards(out + length, fraction_part, decimals);
-    }
-    return length;
-}
-
-static size_t format_unsigned(char *out, uint32_t value)
-{
-    char digits[10];
-    size_t count = 0;
-    size_t length = 0;
-    do {
-        digits[count++] = (char)('0' + (int)(value % 10u));
-        value /= 10u;
-    } while (value > 0);
-    while (count > 0) {
-        out[length++] = digits[--count];
     }
     return length;
 }

@@ -364,30 +364,24 @@ SESSION_INPUTS = ['gyro_x', 'gyro_y', 'gyro_z', 'acc_a_x', 'acc_a_y', 'acc_a_z',
                   'hand_q0', 'hand_q1', 'hand_q2', 'hand_q3']
 
 
+POSTURE_OUTPUTS = ['qs0', 'qs1', 'qs2', 'qs3', 'qe0', 'qe1', 'qe2', 'qe3',
+                   'qw0', 'qw1', 'qw2', 'qw3', 'theta1', 'theta2', 'theta3', 'theta4',
+                   'theta5', 'theta6', 'theta7', 'bias_x', 'bias_y', 'bias_z']
+
+
 def run(columns, cfg=None):
     """Runs a session (dict of columns) through the twin; returns posture columns."""
     est = Estimator(cfg)
     t = np.asarray(columns['t'], dtype=float)
     data = np.column_stack([columns[name] for name in SESSION_INPUTS])
-    n = len(t)
-    out = {name: np.zeros(n) for name in
-           ['qs0', 'qs1', 'qs2', 'qs3', 'qe0', 'qe1', 'qe2', 'qe3', 'qw0', 'qw1', 'qw2', 'qw3',
-            'theta1', 'theta2', 'theta3', 'theta4', 'theta5', 'theta6', 'theta7',
-            'bias_x', 'bias_y', 'bias_z']}
-    out['t'] = t
-    out['flags'] = np.zeros(n, dtype=np.int64)
-    stacked = np.zeros((n, 22))
-    previous_t = None
-    for k in range(n):
-        dt = 0.0 if previous_t is None else t[k] - previous_t
-        previous_t = t[k]
-        row = data[k]
+    stacked = np.zeros((len(t), len(POSTURE_OUTPUTS)))
+    flags = np.zeros(len(t), dtype=np.int64)
+    for k, row in enumerate(data):
+        dt = 0.0 if k == 0 else t[k] - t[k - 1]
         o = est.update(dt, row[0:3], row[3:6], row[6:9], row[9:12], row[12:16])
         stacked[k] = np.r_[o['qs'], o['qe'], o['qw'], o['theta'], o['bias']]
-        out['flags'][k] = o['flags']
-    for i, name in enumerate(['qs0', 'qs1', 'qs2', 'qs3', 'qe0', 'qe1', 'qe2', 'qe3',
-                              'qw0', 'qw1', 'qw2', 'qw3', 'theta1', 'theta2', 'theta3',
-                              'theta4', 'theta5', 'theta6', 'theta7',
-                              'bias_x', 'bias_y', 'bias_z']):
-        out[name] = stacked[:, i]
+        flags[k] = o['flags']
+    out = {name: stacked[:, i] for i, name in enumerate(POSTURE_OUTPUTS)}
+    out['t'] = t
+    out['flags'] = flags
     return out
