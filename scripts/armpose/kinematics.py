@@ -24,7 +24,8 @@ def zxz_from_quat(q, previous=None, gimbal_epsilon=1e-4):
     """Inverse of T for one unit quaternion.
 
     Without `previous`, the default branch lambda2 in [0, pi]. With it, the branch
-    (l1, l2, l3) or (l1 + pi, -l2, l3 + pi), shifted by multiples of 2 pi, closest to previous.
+    (l1, l2, l3) or (l1 + pi, -l2, l3 + pi), each angle shifted by multiples of 2 pi, closest
+    to previous (as firmware/euler_zxz.c).
     At gimbal lock (sin of half of l2, or its cosine, below gimbal_epsilon) l1 is held at its
     previous value (0 without one) and only the defined sum or difference is solved.
     Returns (angles, gimbal) where gimbal is True at lock.
@@ -60,7 +61,9 @@ def zxz_from_quat(q, previous=None, gimbal_epsilon=1e-4):
     prev = np.asarray(previous, dtype=float)
     best, best_distance = None, np.inf
     for cand in candidates:
-        cand = np.array([_nearest(cand[0], prev[0]), cand[1], _nearest(cand[2], prev[2])])
+        # l2 too: past pi the continuous solution is l2 = pi + d, i.e. -(pi - d) + 2 pi.
+        cand = np.array([_nearest(cand[0], prev[0]), _nearest(cand[1], prev[1]),
+                         _nearest(cand[2], prev[2])])
         distance = float(np.sum((cand - prev) ** 2))
         if distance < best_distance:
             best, best_distance = cand, distance

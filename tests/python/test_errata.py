@@ -186,3 +186,17 @@ def test_gimbal_postures_keep_sums_continuous():
     assert gimbal
     assert angles[0] == pytest.approx(0.1)
     assert angles[0] + angles[2] == pytest.approx(0.7, abs=1e-12)
+
+
+@pytest.mark.parametrize('start, end', [(0.3, -0.3), (np.pi - 0.3, np.pi + 0.3)])
+def test_zxz_inverse_is_continuous_through_gimbal(start, end):
+    """A sweep of l2 through 0 and through pi, from the default branch (l2 in [0, pi]) and
+    fed its previous solution, never jumps and comes out past the singular posture."""
+    previous = None
+    for l2 in np.linspace(start, end, 301):
+        q = K.zxz_to_quat([0.8, l2, -0.4])
+        angles, _ = K.zxz_from_quat(q, previous)
+        if previous is not None:
+            assert np.max(np.abs(angles - previous)) < 0.01
+        previous = angles
+    assert previous == pytest.approx([0.8, end, -0.4], abs=1e-9)
