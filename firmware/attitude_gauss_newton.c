@@ -74,7 +74,7 @@ attitude_fit_t attitude_gauss_newton(const attitude_solver_t *solver,
 {
     float wg2 = solver->gravity_weight * solver->gravity_weight;
     float ww2 = solver->wrist_weight * solver->wrist_weight;
-    attitude_fit_t fit = {quat_normalise(start), 0.0f, 0, false};
+    attitude_fit_t fit = {quat_normalise(start), 0.0f, {{0.0f}}, 0, false};
     residuals_t r = residuals(solver, measurement, fit.attitude);
 
     /* The wrist block of J^T W J depends only on w0': the same for every iteration. */
@@ -100,6 +100,11 @@ attitude_fit_t attitude_gauss_newton(const attitude_solver_t *solver,
         vec3_t step;
         if (!solve3(a, gradient, &step)) {
             break;
+        }
+        for (int i = 0; i < 3; i++) {
+            for (int j = 0; j < 3; j++) {
+                fit.information[i][j] = a[i][j];
+            }
         }
         /* v = -(J^T W J)^-1 J^T W r (eq 25). */
         quat_t increment = {1.0f, -step.x, -step.y, -step.z};

@@ -32,6 +32,9 @@ typedef struct {
 typedef struct {
     quat_t attitude;
     float cost;             /* 1/2 of the weighted squared residual at attitude */
+    /* J^T W J (damped) of the last step, upper-arm axes, in Gibbs-vector units: with weights
+     * of 1/noise it is the inverse covariance of the fit's rotation (Gibbs ~ half-angle). */
+    float information[3][3];
     uint32_t iterations;
     bool converged;
 } attitude_fit_t;

@@ -211,6 +211,107 @@ void ekf_update_attitude(ekf_t *ekf, quat_t attitude, float variance)
     ekf->x[EKF_QUAT + 3] = q.z;
 }
 
+static void set_attitude(ekf_t *ekf, quat_t q)
+{
+    ekf->x[EKF_QUAT + 0] = q.w;
+    ekf->x[EKF_QUAT + 1] = q.x;
+    ekf->x[EKF_QUAT + 2] = q.y;
+    ekf->x[EKF_QUAT + 3] = q.z;
+}
+
+/* Lower-triangular c with c c^T = a, for a symmetric 3x3 a; false unless positive definite. */
+static bool cholesky3(float a[3][3], float c[3][3])
+{
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j <= i; j++) {
+            float sum = a[i][j];
+            for (int k = 0; k < j; k++) {
+                sum -= c[i][k] * c[j][k];
+            }
+            if (i == j) {
+                if (!(sum > 0.0f)) {
+                    return false;
+                }
+                c[i][i] = sqrtf(sum);
+            } else {
+                c[i][j] = sum / c[j][j];
+            }
+        }
+        for (int j = i + 1; j < 3; j++) {
+            c[i][j] = 0.0f;
+        }
+    }
+    return true;
+}
+
+/* Scalar update with unit noise and h nonzero on the quaternion only. */
+static void quaternion_row_update(ekf_t *ekf, const float h[4], float innovation)
+{
+    float (*p)[N] = ekf->p;
+    float ph[N];
+    for (int k = 0; k < N; k++) {
+        float sum = 0.0f;
+        for (int j = 0; j < 4; j++) {
+            int col = EKF_QUAT + j;
+            sum += h[j] * (k <= col ? p[k][col] : p[col][k]);
+        }
+        ph[k] = sum;
+    }
+    float s = 1.0f;
+    for (int j = 0; j < 4; j++) {
+        s += h[j] * ph[EKF_QUAT + j];
+    }
+    float inv_s = 1.0f / s;
+    for (int k = 0; k < N; k++) {
+        ekf->x[k] += ph[k] * inv_s * innovation;
+    }
+    for (int r = 0; r < N; r++) {
+        float kr = ph[r] * inv_s;
+        for (int c = r; c < N; c++) {
+            p[r][c] -= kr * ph[c];
+        }
+    }
+}
+
+bool ekf_update_attitude_information(ekf_t *ekf, quat_t attitude, float information[3][3])
+{
+    float c[3][3];
+    if (!cholesky3(information, c)) {
+        return false;
+    }
+    quat_t q = ekf_attitude(ekf);
+    quat_t relative = quat_multiply(quat_conjugate(q), attitude);
+    if (relative.w < 0.0f) {
+        relative = (quat_t){-relative.w, -relative.x, -relative.y, -relative.z};
+    }
+    const float v[3] = {relative.x, relative.y, relative.z};
+    /* Rows 1-3 of L(Q*): vec(Q* Q') = m Q', zero at Q' = Q. */
+    const float m[3][4] = {
+        {-q.x, q.w, q.z, -q.y},
+        {-q.y, -q.z, q.w, q.x},
+        {-q.z, q.y, -q.x, q.w},
+    };
+    for (int i = 0; i < 3; i++) {
+        /* Row i of C^T: column i of C. */
+        float h[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+        float z = 0.0f;
+        for (int k = i; k < 3; k++) {
+            z += c[k][i] * v[k];
+            for (int j = 0; j < 4; j++) {
+                h[j] += c[k][i] * m[k][j];
+            }
+        }
+        float predicted = 0.0f;
+        for (int j = 0; j < 4; j++) {
+            predicted += h[j] * ekf->x[EKF_QUAT + j];
+        }
+        quaternion_row_update(ekf, h, z - predicted);
+    }
+    mirror_upper(ekf->p);
+    set_attitude(ekf, quat_normalise(ekf_attitude(ekf)));
+    return true;
+}
+
 quat_t ekf_attitude(const ekf_t *ekf)
 {
     const float *q = &ekf->x[EKF_QUAT];

@@ -48,6 +48,16 @@ void ekf_update_gyro(ekf_t *ekf, vec3_t gyro_radps, float variance, const bool u
  * quaternion is renormalised after the update. */
 void ekf_update_attitude(ekf_t *ekf, quat_t attitude, float variance);
 
+/* Attitude measurement with its own inverse covariance (upper-arm axes, Gibbs-vector units,
+ * e.g. attitude_fit_t.information). The measured rotation relative to the state,
+ * v = vec(Q* q), is whitened by the Cholesky factor of the information, information = C C^T:
+ * z = C^T v with unit noise, h(Q') = C^T vec(Q* Q'), three scalar updates. Unlike the
+ * isotropic form this trusts each axis as much as the fit does: the wrist pins two axes far
+ * better than gravity pins the swivel. Returns false, leaving the filter untouched, when
+ * the information is not positive definite. information is only read (not const: C99 does
+ * not convert float[3][3] to const float[3][3]). */
+bool ekf_update_attitude_information(ekf_t *ekf, quat_t attitude, float information[3][3]);
+
 quat_t ekf_attitude(const ekf_t *ekf);
 vec3_t ekf_rate(const ekf_t *ekf);
 vec3_t ekf_bias(const ekf_t *ekf);

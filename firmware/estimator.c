@@ -23,6 +23,7 @@ void estimator_config_default(estimator_config_t *config)
         .bias_walk_radps_rthz = 1e-5f,
         .quat_walk_rthz = 1e-6f,
         .gyro_sigma_radps = 7e-3f,
+        .attitude_noise_from_fit = true,
         .attitude_sigma = 1e-3f,
         .initial_rate_var = 1.0f,
         .initial_bias_var = 0.03f * 0.03f,
@@ -32,8 +33,11 @@ void estimator_config_default(estimator_config_t *config)
         .gn_initial_iterations = 30,
         .gn_step_tolerance = 1e-6f,
         .gn_damping = 1e-6f,
-        .gn_gravity_sigma_mps2 = 0.05f,
-        .gn_wrist_sigma_m = 1e-3f,
+        /* The real noise, since the fit's covariance feeds the filter: 110 ug/rtHz white to
+         * 500 Hz after the filter inversion, x averaged over two chips, eq 5's gain of 2.0;
+         * the robot's 0.1 mm wrist noise, doubled for the elbow angle it also sets. */
+        .gn_gravity_sigma_mps2 = 0.045f,
+        .gn_wrist_sigma_m = 2e-4f,
 
         .gate_enabled = true,
         .accel_range_mps2 = 1.7f * STANDARD_GRAVITY,
@@ -335,7 +339,11 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
             attitude_fit_t fit = attitude_gauss_newton(&estimator->solver, &measurement,
                                                        ekf_attitude(&estimator->ekf),
                                                        c->gn_iterations);
-            ekf_update_attitude(&estimator->ekf, fit.attitude, estimator->attitude_variance);
+            if (!c->attitude_noise_from_fit ||
+                !ekf_update_attitude_information(&estimator->ekf, fit.attitude,
+                                                 fit.information)) {
+                ekf_update_attitude(&estimator->ekf, fit.attitude, estimator->attitude_variance);
+            }
         }
         estimator->time_since_start_s += dt;
         posture_compute(&estimator->posture, ekf_attitude(&estimator->ekf), elbow_sine, hand,

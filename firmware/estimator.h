@@ -32,6 +32,10 @@ typedef struct {
     float bias_walk_radps_rthz;   /* gyro bias random walk, rad/s/sqrt(s) */
     float quat_walk_rthz;         /* quaternion process noise per component, 1/sqrt(s) */
     float gyro_sigma_radps;       /* gyro measurement noise */
+    /* How the Gauss-Newton attitude enters the filter: with the fit's own covariance
+     * (J^T W J)^-1, which needs gn_*_sigma to be the real measurement noise, or, as in the
+     * paper's eq 39, as a quaternion with attitude_sigma on every component. */
+    bool attitude_noise_from_fit;
     float attitude_sigma;         /* Gauss-Newton quaternion noise per component */
     float initial_rate_var;
     float initial_bias_var;

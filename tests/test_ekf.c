@@ -740,6 +740,181 @@ static void test_bias_without_attitude_is_not_observable(void **state)
     assert_vec3_near(vec3_add(ekf_rate(&ekf), ekf_bias(&ekf)), vec3_add(w, b), 1e-3f);
 }
 
+/* The whitened three-row update equals the textbook batch update with h = rows 1-3 of
+ * L(Q*) on the quaternion and R = information^-1, computed here in double. */
+static void test_attitude_information_update_matches_batch_kalman(void **state)
+{
+    (void)state;
+    test_rng_t rng = {0x1f0a7e2u};
+    for (int trial = 0; trial < 20; trial++) {
+        ekf_t ekf;
+        random_state(&rng, &ekf);
+        random_spd(&rng, ekf.p);
+        /* information = B B^T + I, eigenvalues ~1-10: float error stays ~1e-6. */
+        float info[3][3], b[3][3];
+        for (int i = 0; i < 3; i++) {
+            for (int j = 0; j < 3; j++) {
+                b[i][j] = test_uniform(&rng, -1.5f, 1.5f);
+            }
+        }
+        for (int i = 0; i < 3; i++) {
+            for (int j = 0; j < 3; j++) {
+                float sum = i == j ? 1.0f : 0.0f;
+                for (int k = 0; k < 3; k++) {
+                    sum += b[i][k] * b[j][k];
+                }
+                info[i][j] = sum;
+            }
+        }
+        quat_t q = ekf_attitude(&ekf);
+        quat_t measured = quat_multiply(q, quat_from_rotation_vector(test_random_vec3(&rng, -0.05f, 0.05f)));
+
+        /* Reference in double. */
+        double h[3][N] = {{0.0}};
+        const double m[3][4] = {{-q.x, q.w, q.z, -q.y}, {-q.y, -q.z, q.w, q.x}, {-q.z, q.y, -q.x, q.w}};
+        for (int i = 0; i < 3; i++) {
+            for (int j = 0; j < 4; j++) {
+                h[i][EKF_QUAT + j] = m[i][j];
+            }
+        }
+        quat_t rel = quat_multiply(quat_conjugate(q), measured);
+        double v[3] = {rel.x, rel.y, rel.z};
+        double ph[N][3], s[3][3];
+        for (int k = 0; k < N; k++) {
+            for (int i = 0; i < 3; i++) {
+                double sum = 0.0;
+                for (int j = 0; j < N; j++) {
+                    sum += (double)ekf.p[k][j] * h[i][j];
+                }
+                ph[k][i] = sum;
+            }
+        }
+        /* S = H P H^T + info^-1, info^-1 by the adjugate. */
+        double id[3][3];
+        for (int i = 0; i < 3; i++) {
+            for (int j = 0; j < 3; j++) {
+                id[i][j] = info[i][j];
+            }
+        }
+        double det = id[0][0] * (id[1][1] * id[2][2] - id[1][2] * id[2][1]) -
+                     id[0][1] * (id[1][0] * id[2][2] - id[1][2] * id[2][0]) +
+                     id[0][2] * (id[1][0] * id[2][1] - id[1][1] * id[2][0]);
+        for (int i = 0; i < 3; i++) {
+            for (int j = 0; j < 3; j++) {
+                int i1 = (j + 1) % 3, i2 = (j + 2) % 3, j1 = (i + 1) % 3, j2 = (i + 2) % 3;
+                double sum = (id[i1][j1] * id[i2][j2] - id[i1][j2] * id[i2][j1]) / det;
+                for (int k = 0; k < N; k++) {
+                    sum += h[i][k] * ph[k][j];
+                }
+                s[i][j] = sum;
+            }
+        }
+        /* K = P H^T S^-1 by Gauss-Jordan on S. */
+        double a[3][3 + N];
+        for (int i = 0; i < 3; i++) {
+            for (int j = 0; j < 3; j++) {
+                a[i][j] = s[i][j];
+            }
+            for (int k = 0; k < N; k++) {
+                a[i][3 + k] = ph[k][i];
+            }
+        }
+        for (int c = 0; c < 3; c++) {
+            double pivot = a[c][c];
+            for (int j = 0; j < 3 + N; j++) {
+                a[c][j] /= pivot;
+            }
+            for (int r = 0; r < 3; r++) {
+                if (r != c) {
+                    double f = a[r][c];
+                    for (int j = 0; j < 3 + N; j++) {
+                        a[r][j] -= f * a[c][j];
+                    }
+                }
+            }
+        }
+        /* a[i][3 + k] = (S^-1 H P)_ik = K_ki. */
+        double x_ref[N], p_ref[N][N];
+        for (int k = 0; k < N; k++) {
+            double dx = 0.0;
+            for (int i = 0; i < 3; i++) {
+                dx += a[i][3 + k] * v[i];
+            }
+            x_ref[k] = (double)ekf.x[k] + dx;
+            for (int j = 0; j < N; j++) {
+                double sum = 0.0;
+                for (int i = 0; i < 3; i++) {
+                    sum += a[i][3 + k] * ph[j][i];
+                }
+                p_ref[k][j] = (double)ekf.p[k][j] - sum;
+            }
+        }
+        double norm = sqrt(x_ref[6] * x_ref[6] + x_ref[7] * x_ref[7] + x_ref[8] * x_ref[8] + x_ref[9] * x_ref[9]);
+        for (int j = 0; j < 4; j++) {
+            x_ref[EKF_QUAT + j] /= norm;
+        }
+
+        assert_true(ekf_update_attitude_information(&ekf, measured, info));
+        /* Entries O(1) through ~30 float operations: ~1e-5 covers them with margin. */
+        for (int k = 0; k < N; k++) {
+            assert_near(ekf.x[k], (float)x_ref[k], 1e-5f);
+            for (int j = 0; j < N; j++) {
+                assert_near(ekf.p[k][j], (float)p_ref[k][j], 1e-5f);
+            }
+        }
+    }
+}
+
+static void test_attitude_information_update_refuses_non_positive_information(void **state)
+{
+    (void)state;
+    test_rng_t rng = {0x5eedu};
+    ekf_t ekf;
+    random_state(&rng, &ekf);
+    ekf_t before = ekf;
+    float singular[3][3] = {{1.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 1.0f}};
+    float not_finite[3][3] = {{NAN, 0.0f, 0.0f}, {0.0f, 1.0f, 0.0f}, {0.0f, 0.0f, 1.0f}};
+    quat_t q = ekf_attitude(&ekf);
+    assert_false(ekf_update_attitude_information(&ekf, q, singular));
+    assert_false(ekf_update_attitude_information(&ekf, q, not_finite));
+    assert_memory_equal(&ekf, &before, sizeof ekf);
+}
+
+static void test_attitude_information_update_sign_and_zero_innovation(void **state)
+{
+    (void)state;
+    test_rng_t rng = {0xab5u};
+    float info[3][3] = {{1e4f, 0.0f, 0.0f}, {0.0f, 2e4f, 0.0f}, {0.0f, 0.0f, 5e3f}};
+    ekf_t a, b;
+    random_state(&rng, &a);
+    quat_t q = ekf_attitude(&a);
+    quat_t measured = quat_multiply(q, quat_from_rotation_vector((vec3_t){0.01f, -0.02f, 0.005f}));
+    b = a;
+    assert_true(ekf_update_attitude_information(&a, measured, info));
+    assert_true(ekf_update_attitude_information(&b, (quat_t){-measured.w, -measured.x, -measured.y, -measured.z}, info));
+    assert_memory_equal(a.x, b.x, sizeof a.x);
+    /* The state's own attitude moves nothing but shrinks P: with sigma 1e-4 on all three
+     * axes against 1e-2 before, the quaternion block keeps only the variance along Q itself
+     * (its norm direction, which a rotation does not measure): a quarter of the trace. */
+    ekf_t c;
+    random_state(&rng, &c);
+    float precise[3][3] = {{1e8f, 0.0f, 0.0f}, {0.0f, 1e8f, 0.0f}, {0.0f, 0.0f, 1e8f}};
+    float before = 0.0f, after = 0.0f;
+    for (int j = 0; j < 4; j++) {
+        before += c.p[EKF_QUAT + j][EKF_QUAT + j];
+    }
+    float x_before[N];
+    memcpy(x_before, c.x, sizeof x_before);
+    assert_true(ekf_update_attitude_information(&c, ekf_attitude(&c), precise));
+    for (int k = 0; k < N; k++) {
+        assert_near(c.x[k], x_before[k], 1e-6f);
+    }
+    for (int j = 0; j < 4; j++) {
+        after += c.p[EKF_QUAT + j][EKF_QUAT + j];
+    }
+    assert_near(after, 0.25f * before, 0.01f * before);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -755,6 +930,9 @@ int main(void)
         cmocka_unit_test(test_covariance_stays_spd_long_run),
         cmocka_unit_test(test_bias_converges_constant_rate),
         cmocka_unit_test(test_bias_without_attitude_is_not_observable),
+        cmocka_unit_test(test_attitude_information_update_matches_batch_kalman),
+        cmocka_unit_test(test_attitude_information_update_refuses_non_positive_information),
+        cmocka_unit_test(test_attitude_information_update_sign_and_zero_innovation),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -148,6 +148,27 @@ static void test_converges_at_rest(void **state)
     assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
 }
 
+/* The paper's eq 39 form: the fit's quaternion with one sigma on every component. */
+static void test_isotropic_attitude_noise_converges_at_rest(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    config.attitude_noise_from_fit = false;
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    estimator_output_t out;
+    for (int i = 0; i < 3500; i++) {
+        estimator_update(&est, &sample, &out);
+    }
+    assert_int_equal(out.flags, ESTIMATOR_FLAG_TRACKING);
+    for (int i = 0; i < 7; i++) {
+        assert_near(out.theta_rad[i], resting_theta[i], 2e-5f);
+    }
+    assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
+}
+
 typedef void (*sample_change_t)(estimator_sample_t *s);
 static void nan_gyro(estimator_sample_t *s) { s->gyro_radps.y = NAN; }
 static void infinite_accel(estimator_sample_t *s) { s->accel_b_mps2.z = INFINITY; }
@@ -464,6 +485,7 @@ int main(void)
         cmocka_unit_test(test_default_config_is_valid),
         cmocka_unit_test(test_config_errors),
         cmocka_unit_test_setup_teardown(test_converges_at_rest, setup_tracking, teardown),
+        cmocka_unit_test(test_isotropic_attitude_noise_converges_at_rest),
         cmocka_unit_test_setup_teardown(test_rejected_inputs_leave_state_untouched,
                                         setup_tracking, teardown),
         cmocka_unit_test_setup_teardown(test_rejected_time_is_carried_over, setup_tracking,

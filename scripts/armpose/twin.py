@@ -49,6 +49,7 @@ class Config:
     bias_walk_radps_rthz: float = 1e-5
     quat_walk_rthz: float = 1e-6
     gyro_sigma_radps: float = 7e-3
+    attitude_noise_from_fit: bool = True
     attitude_sigma: float = 1e-3
     initial_rate_var: float = 1.0
     initial_bias_var: float = 0.03 ** 2
@@ -57,8 +58,8 @@ class Config:
     gn_initial_iterations: int = 30
     gn_step_tolerance: float = 1e-6
     gn_damping: float = 1e-6
-    gn_gravity_sigma_mps2: float = 0.05
-    gn_wrist_sigma_m: float = 1e-3
+    gn_gravity_sigma_mps2: float = 0.045
+    gn_wrist_sigma_m: float = 2e-4
     gate_enabled: bool = True
     accel_range_mps2: float = 1.7 * G
     gyro_range_radps: float = 150.0 * DEG
@@ -144,7 +145,10 @@ class GaussNewton:
         return np.vstack([-2.0 * skew(y_hat[:3]), 2.0 * skew(y_hat[3:]) @ Q.matrix(q)])
 
     def solve(self, q, y, w_upper, iterations):
+        """(attitude, cost, information): information is the damped J^T W J of the last
+        step, the inverse covariance of the fit's Gibbs vector when W is the noise."""
         q = Q.normalise(q)
+        normal = np.zeros((3, 3))
         for _ in range(iterations):
             residual = self.weights * (y - self.predict(q, w_upper))
             jac = self.weights[:, None] * self.jacobian(q, w_upper)
@@ -154,7 +158,7 @@ class GaussNewton:
             q = Q.normalise(Q.multiply(q, np.r_[1.0, v]))
             if v @ v < self.cfg.gn_step_tolerance ** 2:
                 break
-        return q, self.cost(q, y, w_upper)
+        return q, self.cost(q, y, w_upper), normal
 
     STARTS = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
                       + [[0.5, sx * 0.5, sy * 0.5, sz * 0.5]
@@ -225,6 +229,17 @@ class Ekf:
             attitude = -attitude
         h = np.hstack([np.zeros((4, 6)), np.eye(4)])
         self._update(h, attitude, np.eye(4) * self.cfg.attitude_sigma ** 2)
+        self.x[6:] = Q.normalise(self.x[6:])
+
+    def update_attitude_information(self, attitude, information):
+        """The fit's rotation relative to the state, v = vec(Q* q), as a 3-row measurement
+        with covariance information^-1; h(Q') = vec(Q* Q') is linear in Q' (see ekf.h)."""
+        q = self.x[6:].copy()
+        relative = Q.multiply(Q.conjugate(q), attitude)
+        if relative[0] < 0:
+            relative = -relative
+        h = np.hstack([np.zeros((3, 6)), Q.left_matrix(Q.conjugate(q))[1:, :]])
+        self._update(h, relative[1:], np.linalg.inv(information))
         self.x[6:] = Q.normalise(self.x[6:])
 
 
@@ -342,8 +357,12 @@ class Estimator:
             if gated:
                 flags |= FLAG_GYRO_ONLY
             else:
-                attitude, _ = self.solver.solve(self.ekf.x[6:], y, w_upper, cfg.gn_iterations)
-                self.ekf.update_attitude(attitude)
+                attitude, _, information = self.solver.solve(self.ekf.x[6:], y, w_upper,
+                                                             cfg.gn_iterations)
+                if cfg.attitude_noise_from_fit:
+                    self.ekf.update_attitude_information(attitude, information)
+                else:
+                    self.ekf.update_attitude(attitude)
             self.time_since_start += dt
             qs = self.ekf.x[6:].copy()
             previous = self.previous

@@ -18,28 +18,39 @@ def replay(armpose_sim, tmp_path, scenario, seed, *options):
     session.write_session(session_path, columns, columns.comments)
     subprocess.run([str(armpose_sim), '--input', str(session_path), '--output',
                     str(posture_path), '--quiet', *options], check=True)
-    return evaluate.evaluate(columns, session.read_posture(posture_path), settle_s=2.0)
+    metrics = evaluate.evaluate(columns, session.read_posture(posture_path), settle_s=2.0)
+    return columns, metrics
+
+
+def bias_noise_floor(columns, settle_s=2.0):
+    """RMS after settle_s of an oracle that knows the true rate and takes the bias as the
+    running mean of gyro - true rate since t = 0: the gyro noise's own running mean."""
+    error = np.column_stack([np.asarray(columns[f'gyro_{a}']) - columns[f'true_gyro_{a}']
+                             - columns[f'true_bias_{a}'] for a in 'xyz'])
+    running = np.cumsum(error, axis=0) / np.arange(1, len(error) + 1)[:, None]
+    settled = np.asarray(columns['t']) >= settle_s
+    return float(np.sqrt(np.mean(np.sum(running[settled] ** 2, axis=1))))
 
 
 @pytest.mark.parametrize('seed', SEEDS)
 @pytest.mark.parametrize('scenario', ['slow', 'fast', 'wall'])
 def test_accuracy_bars(armpose_sim, tmp_path, scenario, seed):
-    m = replay(armpose_sim, tmp_path, scenario, seed)
+    columns, m = replay(armpose_sim, tmp_path, scenario, seed)
     assert m['nonfinite_count'] == 0
     worst_joint = max(m['joint_rms_deg'].values())
     assert worst_joint <= JOINT_BAR_DEG[scenario], m['joint_rms_deg']
     assert m['qs_error_rms_deg'] <= 0.05
     assert m['qs_error_max_deg'] <= 0.15
-    # The issue asks for settling within 1.0 s and an RMS of 4e-4 rad/s. Seed 2 misses both
-    # (1.05 s, 6.7e-4: its bias error decays with a ~10 s time constant after the first
-    # second); these bounds hold what is reached today so that it cannot get worse.
-    assert m['bias_settle_time_s'] <= 1.1
-    assert m['bias_error_rms_rad_s'] <= 7.5e-4
+    assert m['bias_settle_time_s'] <= 1.0
+    # The issue's 4e-4 rad/s is at the floor the gyro noise sets: no estimator can know the
+    # bias better than the mean of the gyro's low-frequency noise so far. Where that floor
+    # itself is above the bar (seeds 2 and 4), hold the estimator to within 10% of it.
+    assert m['bias_error_rms_rad_s'] <= max(4e-4, 1.1 * bias_noise_floor(columns))
 
 
 @pytest.mark.parametrize('seed', SEEDS)
 def test_fast_without_filter_inversion(armpose_sim, tmp_path, seed):
-    m = replay(armpose_sim, tmp_path, 'fast', seed, '--sensor-filter-hz', '0,0')
+    _, m = replay(armpose_sim, tmp_path, 'fast', seed, '--sensor-filter-hz', '0,0')
     assert m['nonfinite_count'] == 0
     assert m['qs_error_rms_deg'] <= 0.20
 
@@ -47,6 +58,6 @@ def test_fast_without_filter_inversion(armpose_sim, tmp_path, seed):
 def test_wall_without_gate_stays_finite(armpose_sim, tmp_path):
     """Without the gate the impacts reach the filter; the numbers are reported in the README,
     here only that nothing breaks."""
-    m = replay(armpose_sim, tmp_path, 'wall', 1, '--no-gate')
+    _, m = replay(armpose_sim, tmp_path, 'wall', 1, '--no-gate')
     assert m['nonfinite_count'] == 0
     assert np.isfinite(m['qs_error_max_deg'])
