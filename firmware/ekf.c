@@ -4,6 +4,14 @@
 
 #define N EKF_STATE_SIZE
 
+static void set_attitude(ekf_t *ekf, quat_t q)
+{
+    ekf->x[EKF_QUAT + 0] = q.w;
+    ekf->x[EKF_QUAT + 1] = q.x;
+    ekf->x[EKF_QUAT + 2] = q.y;
+    ekf->x[EKF_QUAT + 3] = q.z;
+}
+
 void ekf_init(ekf_t *ekf, quat_t attitude, float rate_var, float bias_var, float quat_var)
 {
     for (int i = 0; i < N; i++) {
@@ -12,10 +20,7 @@ void ekf_init(ekf_t *ekf, quat_t attitude, float rate_var, float bias_var, float
             ekf->p[i][j] = 0.0f;
         }
     }
-    ekf->x[EKF_QUAT + 0] = attitude.w;
-    ekf->x[EKF_QUAT + 1] = attitude.x;
-    ekf->x[EKF_QUAT + 2] = attitude.y;
-    ekf->x[EKF_QUAT + 3] = attitude.z;
+    set_attitude(ekf, attitude);
     for (int i = 0; i < 3; i++) {
         ekf->p[EKF_RATE + i][EKF_RATE + i] = rate_var;
         ekf->p[EKF_BIAS + i][EKF_BIAS + i] = bias_var;
@@ -146,17 +151,29 @@ void ekf_propagate_attitude(ekf_t *ekf, float dt_s)
     }
     mirror_upper(p);
 
-    quat_t next = quat_multiply(q, dq);
-    x[EKF_QUAT + 0] = next.w;
-    x[EKF_QUAT + 1] = next.x;
-    x[EKF_QUAT + 2] = next.y;
-    x[EKF_QUAT + 3] = next.z;
+    set_attitude(ekf, quat_multiply(q, dq));
 }
 
-/* Scalar update with h = e_i (+ e_j when j >= 0). P h is a column sum, and
- * P' = P - (P h)(P h)^T / s is symmetric by construction: only the upper triangle is
- * updated, the caller mirrors it once after the last row. P is read in full, so ph is taken
- * before any write. */
+/* x += K innovation, P -= K (P h)^T with K = P h / s, for one scalar measurement with
+ * ph = P h and s = h P h^T + r. P' is symmetric by construction: only the upper triangle is
+ * updated, the caller mirrors it once after the last row. */
+static void apply_scalar_gain(ekf_t *ekf, const float ph[N], float s, float innovation)
+{
+    float (*p)[N] = ekf->p;
+    float inv_s = 1.0f / s;
+    for (int k = 0; k < N; k++) {
+        ekf->x[k] += ph[k] * inv_s * innovation;
+    }
+    for (int r = 0; r < N; r++) {
+        float kr = ph[r] * inv_s;
+        for (int c = r; c < N; c++) {
+            p[r][c] -= kr * ph[c];
+        }
+    }
+}
+
+/* Scalar update with h = e_i (+ e_j when j >= 0): P h is a column sum, read from the upper
+ * triangle. */
 static void scalar_update(ekf_t *ekf, int i, int j, float innovation, float variance)
 {
     float (*p)[N] = ekf->p;
@@ -169,17 +186,7 @@ static void scalar_update(ekf_t *ekf, int i, int j, float innovation, float vari
             ph[k] += k <= j ? p[k][j] : p[j][k];
         }
     }
-    float s = ph[i] + (j >= 0 ? ph[j] : 0.0f) + variance;
-    float inv_s = 1.0f / s;
-    for (int k = 0; k < N; k++) {
-        ekf->x[k] += ph[k] * inv_s * innovation;
-    }
-    for (int r = 0; r < N; r++) {
-        float kr = ph[r] * inv_s;
-        for (int c = r; c < N; c++) {
-            p[r][c] -= kr * ph[c];
-        }
-    }
+    apply_scalar_gain(ekf, ph, ph[i] + (j >= 0 ? ph[j] : 0.0f) + variance, innovation);
 }
 
 void ekf_update_gyro(ekf_t *ekf, vec3_t gyro_radps, float variance, const bool use_axis[3])
@@ -204,19 +211,7 @@ void ekf_update_attitude(ekf_t *ekf, quat_t attitude, float variance)
         scalar_update(ekf, EKF_QUAT + i, -1, z[i] - ekf->x[EKF_QUAT + i], variance);
     }
     mirror_upper(ekf->p);
-    quat_t q = quat_normalise(ekf_attitude(ekf));
-    ekf->x[EKF_QUAT + 0] = q.w;
-    ekf->x[EKF_QUAT + 1] = q.x;
-    ekf->x[EKF_QUAT + 2] = q.y;
-    ekf->x[EKF_QUAT + 3] = q.z;
-}
-
-static void set_attitude(ekf_t *ekf, quat_t q)
-{
-    ekf->x[EKF_QUAT + 0] = q.w;
-    ekf->x[EKF_QUAT + 1] = q.x;
-    ekf->x[EKF_QUAT + 2] = q.y;
-    ekf->x[EKF_QUAT + 3] = q.z;
+    set_attitude(ekf, quat_normalise(ekf_attitude(ekf)));
 }
 
 /* Lower-triangular c with c c^T = a, for a symmetric 3x3 a; false unless positive definite. */
@@ -261,16 +256,7 @@ static void quaternion_row_update(ekf_t *ekf, const float h[4], float innovation
     for (int j = 0; j < 4; j++) {
         s += h[j] * ph[EKF_QUAT + j];
     }
-    float inv_s = 1.0f / s;
-    for (int k = 0; k < N; k++) {
-        ekf->x[k] += ph[k] * inv_s * innovation;
-    }
-    for (int r = 0; r < N; r++) {
-        float kr = ph[r] * inv_s;
-        for (int c = r; c < N; c++) {
-            p[r][c] -= kr * ph[c];
-        }
-    }
+    apply_scalar_gain(ekf, ph, s, innovation);
 }
 
 bool ekf_update_attitude_information(ekf_t *ekf, quat_t attitude, float information[3][3])
