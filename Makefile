@@ -12,7 +12,7 @@ WARNINGS   := -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion 
               -Wstrict-prototypes -Wmissing-prototypes -Werror
 CPPFLAGS   := -Ifirmware -Ihal -Ihost_sim -MMD -MP
 TEST_DEFS  := -DTEST_SOURCE_DIR=\"$(CURDIR)/tests\"
-CFLAGS     := -std=c99 -O2 -g $(WARNINGS)
+CFLAGS     := -std=c99 -O3 -fno-math-errno -g $(WARNINGS)
 SANITIZE   := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 LDLIBS     := -lm
 
@@ -45,8 +45,15 @@ help:
 deps:
 	@scripts/install-deps.sh
 
+# Objects depend on the flags they were built with: changing CFLAGS rebuilds them.
+FLAGS_STAMP := $(BUILD)/flags-$(shell echo '$(CC) $(CPPFLAGS) $(TEST_DEFS) $(CFLAGS) $(SANITIZE)' | md5sum | cut -c1-12)
+$(FLAGS_STAMP):
+	@mkdir -p $(BUILD)
+	@rm -f $(BUILD)/flags-*
+	@touch $@
+
 # Release build: what the benchmarks and the demo run.
-$(HOST)/obj/%.o: %.c
+$(HOST)/obj/%.o: %.c $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
 
@@ -57,7 +64,7 @@ $(BENCH): $(call host_objs,$(HOST),$(LIB_SRC) tests/bench/bench_estimator.c)
 	$(CC) $(CFLAGS) $^ -o $@ $(LDLIBS)
 
 # Sanitized build: what the tests run.
-$(SAN)/obj/%.o: %.c
+$(SAN)/obj/%.o: %.c $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) -Itests/support $(TEST_DEFS) $(CFLAGS) $(SANITIZE) -c $< -o $@
 

@@ -41,3 +41,11 @@ quat_t arm_elbow_quat(float theta4_rad)
 {
     return (quat_t){cosf(0.5f * theta4_rad), 0.0f, sinf(0.5f * theta4_rad), 0.0f};
 }
+
+quat_t arm_elbow_quat_from_sine(float elbow_sine)
+{
+    float cosine = sqrtf(fmaxf(0.0f, 1.0f - elbow_sine * elbow_sine));
+    /* cos(t/2) >= cos(pi/4) on |t| <= pi/2: the division is safe. */
+    float half_cosine = sqrtf(0.5f * (1.0f + cosine));
+    return (quat_t){half_cosine, 0.0f, 0.5f * elbow_sine / half_cosine, 0.0f};
+}

@@ -29,5 +29,8 @@ vec3_t arm_wrist_in_upper_arm(float elbow_sine, float upper_arm_m, float forearm
 
 /* Q_e = T([pi/2, theta4, -pi/2]) = qy(theta4) (eq 40). */
 quat_t arm_elbow_quat(float theta4_rad);
+/* The same from sin(theta4) on the arcsine branch, by half-angle formulas: what the 1 kHz
+ * step has in hand, without the trigonometry. */
+quat_t arm_elbow_quat_from_sine(float elbow_sine);
 
 #endif

@@ -154,51 +154,136 @@ void ekf_propagate_attitude(ekf_t *ekf, float dt_s)
     set_attitude(ekf, quat_multiply(q, dq));
 }
 
-/* x += K innovation, P -= K (P h)^T with K = P h / s, for one scalar measurement with
- * ph = P h and s = h P h^T + r. P' is symmetric by construction: only the upper triangle is
- * updated, the caller mirrors it once after the last row. */
-static void apply_scalar_gain(ekf_t *ekf, const float ph[N], float s, float innovation)
+#define MAX_ROWS 4
+
+/* Lower-triangular l with l l^T = a for the leading m x m block of a symmetric a; false
+ * unless positive definite (NaN included). */
+static bool cholesky(int m, float a[MAX_ROWS][MAX_ROWS], float l[MAX_ROWS][MAX_ROWS])
 {
-    float (*p)[N] = ekf->p;
-    float inv_s = 1.0f / s;
-    for (int k = 0; k < N; k++) {
-        ekf->x[k] += ph[k] * inv_s * innovation;
-    }
-    for (int r = 0; r < N; r++) {
-        float kr = ph[r] * inv_s;
-        for (int c = r; c < N; c++) {
-            p[r][c] -= kr * ph[c];
+    for (int i = 0; i < m; i++) {
+        for (int j = 0; j <= i; j++) {
+            float sum = a[i][j];
+            for (int k = 0; k < j; k++) {
+                sum -= l[i][k] * l[j][k];
+            }
+            if (i == j) {
+                if (!(sum > 0.0f)) {
+                    return false;
+                }
+                l[i][i] = sqrtf(sum);
+            } else {
+                l[i][j] = sum / l[j][j];
+            }
         }
     }
+    return true;
 }
 
-/* Scalar update with h = e_i (+ e_j when j >= 0): P h is a column sum, read from the upper
- * triangle. */
-static void scalar_update(ekf_t *ekf, int i, int j, float innovation, float variance)
+/* Linear update of m rows given U = P H^T (N x m), S = H P H^T + R and the innovation:
+ * x += U S^-1 innovation, P -= U S^-1 U^T. With S = L L^T and V = L^-1 U^T the covariance
+ * step is P -= V^T V: symmetric by construction, and one pass over P for all the rows where
+ * row-by-row updates would make m. P must be full on entry; it is full on return. */
+static bool batch_update(ekf_t *ekf, float u[N][MAX_ROWS], float s[MAX_ROWS][MAX_ROWS],
+                         const float innovation[MAX_ROWS], int m)
 {
-    float (*p)[N] = ekf->p;
-    float ph[N];
-    for (int k = 0; k < N; k++) {
-        ph[k] = k <= i ? p[k][i] : p[i][k];
+    float l[MAX_ROWS][MAX_ROWS];
+    if (!cholesky(m, s, l)) {
+        return false;
     }
-    if (j >= 0) {
-        for (int k = 0; k < N; k++) {
-            ph[k] += k <= j ? p[k][j] : p[j][k];
+    /* V^T, padded with zero rows to MAX_ROWS so that the loops below have fixed lengths
+     * (unrolled, no per-element loop control). */
+    float vt[N][MAX_ROWS] = {{0.0f}};
+    float w[MAX_ROWS] = {0.0f};
+    for (int i = 0; i < m; i++) {
+        float inv = 1.0f / l[i][i];
+        float wi = innovation[i];
+        for (int k = 0; k < i; k++) {
+            wi -= l[i][k] * w[k];
+        }
+        w[i] = wi * inv;
+        for (int c = 0; c < N; c++) {
+            float sum = u[c][i];
+            for (int k = 0; k < i; k++) {
+                sum -= l[i][k] * vt[c][k];
+            }
+            vt[c][i] = sum * inv;
         }
     }
-    apply_scalar_gain(ekf, ph, ph[i] + (j >= 0 ? ph[j] : 0.0f) + variance, innovation);
+    float (*p)[N] = ekf->p;
+    for (int r = 0; r < N; r++) {
+        const float *vr = vt[r];
+        ekf->x[r] += vr[0] * w[0] + vr[1] * w[1] + vr[2] * w[2] + vr[3] * w[3];
+        for (int c = r; c < N; c++) {
+            const float *vc = vt[c];
+            p[r][c] -= vr[0] * vc[0] + vr[1] * vc[1] + vr[2] * vc[2] + vr[3] * vc[3];
+        }
+    }
+    mirror_upper(p);
+    return true;
 }
 
 void ekf_update_gyro(ekf_t *ekf, vec3_t gyro_radps, float variance, const bool use_axis[3])
 {
     const float z[3] = {gyro_radps.x, gyro_radps.y, gyro_radps.z};
+    float (*p)[N] = ekf->p;
+    float u[N][MAX_ROWS], s[MAX_ROWS][MAX_ROWS], innovation[MAX_ROWS];
+    int axes[3], m = 0;
     for (int i = 0; i < 3; i++) {
         if (use_axis[i]) {
-            float innovation = z[i] - ekf->x[EKF_RATE + i] - ekf->x[EKF_BIAS + i];
-            scalar_update(ekf, EKF_RATE + i, EKF_BIAS + i, innovation, variance);
+            axes[m++] = i;
         }
     }
-    mirror_upper(ekf->p);
+    /* h = e_rate + e_bias per axis. */
+    for (int r = 0; r < m; r++) {
+        int rate = EKF_RATE + axes[r], bias = EKF_BIAS + axes[r];
+        innovation[r] = z[axes[r]] - ekf->x[rate] - ekf->x[bias];
+        for (int k = 0; k < N; k++) {
+            u[k][r] = p[k][rate] + p[k][bias];
+        }
+    }
+    for (int r = 0; r < m; r++) {
+        for (int c = 0; c < m; c++) {
+            s[r][c] = u[EKF_RATE + axes[r]][c] + u[EKF_BIAS + axes[r]][c] +
+                      (r == c ? variance : 0.0f);
+        }
+    }
+    (void)batch_update(ekf, u, s, innovation, m); /* S >= variance I > 0 */
+}
+
+/* Rows h (m x 4) acting on the quaternion, with noise R: U = P[:, Q] h^T, S = h PQQ h^T + R. */
+static bool quaternion_update(ekf_t *ekf, const float h[MAX_ROWS][4], const float z[MAX_ROWS],
+                              float r[MAX_ROWS][MAX_ROWS], int m)
+{
+    float (*p)[N] = ekf->p;
+    float u[N][MAX_ROWS], s[MAX_ROWS][MAX_ROWS], innovation[MAX_ROWS];
+    for (int i = 0; i < m; i++) {
+        float predicted = 0.0f;
+        for (int j = 0; j < 4; j++) {
+            predicted += h[i][j] * ekf->x[EKF_QUAT + j];
+        }
+        innovation[i] = z[i] - predicted;
+        for (int k = 0; k < N; k++) {
+            float sum = 0.0f;
+            for (int j = 0; j < 4; j++) {
+                sum += p[k][EKF_QUAT + j] * h[i][j];
+            }
+            u[k][i] = sum;
+        }
+    }
+    for (int i = 0; i < m; i++) {
+        for (int c = 0; c < m; c++) {
+            float sum = r[i][c];
+            for (int j = 0; j < 4; j++) {
+                sum += h[i][j] * u[EKF_QUAT + j][c];
+            }
+            s[i][c] = sum;
+        }
+    }
+    if (!batch_update(ekf, u, s, innovation, m)) {
+        return false;
+    }
+    set_attitude(ekf, quat_normalise(ekf_attitude(ekf)));
+    return true;
 }
 
 void ekf_update_attitude(ekf_t *ekf, quat_t attitude, float variance)
@@ -206,63 +291,21 @@ void ekf_update_attitude(ekf_t *ekf, quat_t attitude, float variance)
     if (quat_dot(attitude, ekf_attitude(ekf)) < 0.0f) {
         attitude = (quat_t){-attitude.w, -attitude.x, -attitude.y, -attitude.z};
     }
-    const float z[4] = {attitude.w, attitude.x, attitude.y, attitude.z};
-    for (int i = 0; i < 4; i++) {
-        scalar_update(ekf, EKF_QUAT + i, -1, z[i] - ekf->x[EKF_QUAT + i], variance);
-    }
-    mirror_upper(ekf->p);
-    set_attitude(ekf, quat_normalise(ekf_attitude(ekf)));
-}
-
-/* Lower-triangular c with c c^T = a, for a symmetric 3x3 a; false unless positive definite. */
-static bool cholesky3(float a[3][3], float c[3][3])
-{
-    for (int i = 0; i < 3; i++) {
-        for (int j = 0; j <= i; j++) {
-            float sum = a[i][j];
-            for (int k = 0; k < j; k++) {
-                sum -= c[i][k] * c[j][k];
-            }
-            if (i == j) {
-                if (!(sum > 0.0f)) {
-                    return false;
-                }
-                c[i][i] = sqrtf(sum);
-            } else {
-                c[i][j] = sum / c[j][j];
-            }
-        }
-        for (int j = i + 1; j < 3; j++) {
-            c[i][j] = 0.0f;
-        }
-    }
-    return true;
-}
-
-/* Scalar update with unit noise and h nonzero on the quaternion only. */
-static void quaternion_row_update(ekf_t *ekf, const float h[4], float innovation)
-{
-    float (*p)[N] = ekf->p;
-    float ph[N];
-    for (int k = 0; k < N; k++) {
-        float sum = 0.0f;
-        for (int j = 0; j < 4; j++) {
-            int col = EKF_QUAT + j;
-            sum += h[j] * (k <= col ? p[k][col] : p[col][k]);
-        }
-        ph[k] = sum;
-    }
-    float s = 1.0f;
-    for (int j = 0; j < 4; j++) {
-        s += h[j] * ph[EKF_QUAT + j];
-    }
-    apply_scalar_gain(ekf, ph, s, innovation);
+    const float h[MAX_ROWS][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}};
+    const float z[MAX_ROWS] = {attitude.w, attitude.x, attitude.y, attitude.z};
+    float r[MAX_ROWS][MAX_ROWS] = {{variance}, {0, variance}, {0, 0, variance}, {0, 0, 0, variance}};
+    (void)quaternion_update(ekf, h, z, r, 4); /* S >= variance I > 0 */
 }
 
 bool ekf_update_attitude_information(ekf_t *ekf, quat_t attitude, float information[3][3])
 {
-    float c[3][3];
-    if (!cholesky3(information, c)) {
+    float a[MAX_ROWS][MAX_ROWS], c[MAX_ROWS][MAX_ROWS];
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) {
+            a[i][j] = information[i][j];
+        }
+    }
+    if (!cholesky(3, a, c)) {
         return false;
     }
     quat_t q = ekf_attitude(ekf);
@@ -277,25 +320,19 @@ bool ekf_update_attitude_information(ekf_t *ekf, quat_t attitude, float informat
         {-q.y, -q.z, q.w, q.x},
         {-q.z, q.y, -q.x, q.w},
     };
+    /* Whitened by C^T (row i of C^T is column i of C): unit noise. */
+    float h[MAX_ROWS][4] = {{0.0f}};
+    float z[MAX_ROWS] = {0.0f};
+    float identity[MAX_ROWS][MAX_ROWS] = {{1.0f}, {0.0f, 1.0f}, {0.0f, 0.0f, 1.0f}};
     for (int i = 0; i < 3; i++) {
-        /* Row i of C^T: column i of C. */
-        float h[4] = {0.0f, 0.0f, 0.0f, 0.0f};
-        float z = 0.0f;
         for (int k = i; k < 3; k++) {
-            z += c[k][i] * v[k];
+            z[i] += c[k][i] * v[k];
             for (int j = 0; j < 4; j++) {
-                h[j] += c[k][i] * m[k][j];
+                h[i][j] += c[k][i] * m[k][j];
             }
         }
-        float predicted = 0.0f;
-        for (int j = 0; j < 4; j++) {
-            predicted += h[j] * ekf->x[EKF_QUAT + j];
-        }
-        quaternion_row_update(ekf, h, z - predicted);
     }
-    mirror_upper(ekf->p);
-    set_attitude(ekf, quat_normalise(ekf_attitude(ekf)));
-    return true;
+    return quaternion_update(ekf, (const float(*)[4])h, z, identity, 3);
 }
 
 quat_t ekf_attitude(const ekf_t *ekf)

@@ -6,11 +6,17 @@
 #include "arm_kinematics.h"
 #include "euler_zxz.h"
 
+/* |sin(l2)| of T^-1(q) for a unit q, as 2 |sin(l2/2)| |cos(l2/2)|: no sinf of the angle. */
+static float middle_sine(quat_t q)
+{
+    return 2.0f * sqrtf((q.x * q.x + q.y * q.y) * (q.w * q.w + q.z * q.z));
+}
+
 void posture_compute(posture_t *posture, quat_t qs, float elbow_sine, quat_t hand,
                      const posture_t *previous, float gimbal_sine)
 {
     float theta4 = asinf(elbow_sine);
-    quat_t qe = arm_elbow_quat(theta4);
+    quat_t qe = arm_elbow_quat_from_sine(elbow_sine);
     quat_t qw = quat_multiply(quat_conjugate(quat_multiply(qs, qe)), hand);
     /* The robot's hand quaternion may come with either sign; keep Q_w's continuous. */
     if (previous != NULL && quat_dot(qw, previous->qw) < 0.0f) {
@@ -24,6 +30,6 @@ void posture_compute(posture_t *posture, quat_t qs, float elbow_sine, quat_t han
     posture->qs = qs;
     posture->qe = qe;
     posture->qw = qw;
-    posture->gimbal_shoulder = lock_shoulder || fabsf(sinf(posture->theta_rad[1])) < gimbal_sine;
-    posture->gimbal_wrist = lock_wrist || fabsf(sinf(posture->theta_rad[5])) < gimbal_sine;
+    posture->gimbal_shoulder = lock_shoulder || middle_sine(qs) < gimbal_sine;
+    posture->gimbal_wrist = lock_wrist || middle_sine(qw) < gimbal_sine;
 }

@@ -84,9 +84,19 @@ quat_t quat_from_rotation_vector(vec3_t r)
 {
     float angle = vec3_norm(r);
     float half = 0.5f * angle;
-    /* sin(angle/2)/angle by its series below 1e-3 rad, where the quotient loses digits. */
-    float scale = angle > 1e-3f ? sinf(half) / angle : 0.5f - angle * angle * (1.0f / 48.0f);
-    return (quat_t){cosf(half), r.x * scale, r.y * scale, r.z * scale};
+    float scale, cosine;
+    if (half < 0.025f) {
+        /* Series to h^4: the next terms (h^6/720, h^6/5040) are below 4e-13, so this is
+         * exact in float, and it is what a 1 kHz step at up to 50 rad/s takes instead of
+         * sinf and cosf. The quotient sin(h)/angle would also lose digits near 0. */
+        float h2 = half * half;
+        cosine = 1.0f - h2 * (0.5f - h2 * (1.0f / 24.0f));
+        scale = 0.5f - h2 * ((1.0f / 12.0f) - h2 * (1.0f / 240.0f));
+    } else {
+        cosine = cosf(half);
+        scale = sinf(half) / angle;
+    }
+    return (quat_t){cosine, r.x * scale, r.y * scale, r.z * scale};
 }
 
 void quat_to_matrix(quat_t q, float m[3][3])

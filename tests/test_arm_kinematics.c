@@ -218,9 +218,21 @@ static void test_out_of_reach_is_clipped_and_flagged(void **state)
     assert_true(out);
 }
 
+/* The estimator's Q_e from sin(theta4) equals eq 40's from the angle on the whole branch. */
+static void test_elbow_quat_from_sine(void **state)
+{
+    (void)state;
+    for (int i = -100; i <= 100; i++) {
+        float s = 0.01f * (float)i;
+        /* Half-angle formulas and sqrt against cosf/sinf of asinf: a few ulp of values ~1. */
+        assert_quat_near(arm_elbow_quat_from_sine(s), arm_elbow_quat(asinf(s)), 6e-7f);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_elbow_quat_from_sine),
         cmocka_unit_test(test_forward_known_postures),
         cmocka_unit_test(test_forward_chain),
         cmocka_unit_test(test_wrist_distance_eq12),

@@ -256,7 +256,8 @@ static void test_rotation_vector_large_angles(void **state)
             double angle = test_norm_d(r);
             vec3_t unit = {(float)((double)r.x / angle), (float)((double)r.y / angle),
                            (float)((double)r.z / angle)};
-            /* cos/sin of a float argument up to 4.5 and a quotient: a few ulp of values ~1. */
+            /* cos/sin of a float argument up to 4.5 and a quotient (or, below 0.05 rad, their
+             * series): a few ulp of values ~1. */
             assert_quat_near(quat_from_rotation_vector(r), test_quat_axis_angle(unit, angle),
                              TOL_PRODUCT);
         }
@@ -267,8 +268,8 @@ static void test_rotation_vector_small_angle_series(void **state)
 {
     (void)state;
     test_rng_t rng = test_rng_seeded(109);
-    /* Below 1e-3 rad the series 1/2 - a^2/48 replaces sin(a/2)/a. Its truncation error,
-     * a^4/3840 < 3e-16, is far below float resolution: the result must match the exact form
+    /* Below 0.05 rad a series to h^4 (h = a/2) replaces cos(h) and sin(h)/a. Its truncation
+     * error, < 4e-13, is far below float resolution: the result must match the exact form
      * to 1 ulp of the components (|x| <= 5e-4, ulp ~6e-11; w ~1, ulp 1.2e-7). */
     const double angles[] = {0.0, 1e-30, 1e-12, 1e-8, 1e-6, 1e-4, 5e-4, 9.99e-4, 1e-3};
     for (size_t a = 0; a < sizeof angles / sizeof angles[0]; a++) {
