@@ -2,6 +2,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <stdint.h>
 
 #define PI_F 3.14159265358979323846f
 #define TWO_PI_F 6.28318530717958647692f
@@ -18,7 +19,13 @@ quat_t zxz_to_quat(const float angles[3])
 
 static float nearest_turn(float angle, float reference)
 {
-    return angle + TWO_PI_F * roundf((reference - angle) / TWO_PI_F);
+    float turns = (reference - angle) * (1.0f / TWO_PI_F);
+    /* Continuous motion keeps most angles within half a turn of the reference: no rounding
+     * call then. Beyond 2^23 turns a float angle has no fraction left to keep. */
+    if (fabsf(turns) < 0.5f || !(fabsf(turns) < 8388608.0f)) {
+        return angle;
+    }
+    return angle + TWO_PI_F * (float)(int32_t)(turns + (turns > 0.0f ? 0.5f : -0.5f));
 }
 
 static float squared_distance(const float a[3], const float b[3])

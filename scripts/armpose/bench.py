@@ -5,6 +5,8 @@ session, and the float64 twin on the first seconds of the same file for the rati
 """
 import argparse
 import pathlib
+import re
+import shutil
 import subprocess
 import time
 
@@ -40,6 +42,16 @@ def main():
     for line in lines:
         print(line)
     estimator_rate = float(next(l for l in lines if l.startswith('host_estimator')).split()[1])
+
+    if shutil.which('valgrind'):
+        # Instructions are repeatable where seconds on a shared VM are not.
+        out = work / 'callgrind.out'
+        subprocess.run(['valgrind', '--tool=callgrind', f'--callgrind-out-file={out}',
+                        '--toggle-collect=estimator_update', args.bench, str(path), '--once'],
+                       check=True, capture_output=True)
+        totals = re.search(r'^summary:\s+(\d+)', out.read_text(), re.MULTILINE)
+        print(f'host_estimator_instructions_per_step: {int(totals.group(1)) / samples:.0f} '
+              'instructions (x86-64, callgrind)')
 
     def replay():
         subprocess.run([args.sim, '--input', str(path), '--output', str(work / 'posture.csv'),

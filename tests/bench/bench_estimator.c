@@ -1,9 +1,10 @@
 /* Estimator speed in memory: a session is loaded once, then replayed through
- * estimator_update until at least a second has passed. Prints `name: value unit` lines. */
+ * estimator_update in rounds; the best round is reported. Prints `name: value unit` lines. */
 #define _POSIX_C_SOURCE 200809L
 
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
 #include "estimator.h"
@@ -18,8 +19,10 @@ static double now_s(void)
 
 int main(int argc, char **argv)
 {
-    if (argc != 2) {
-        fprintf(stderr, "usage: %s SESSION.csv\n", argv[0]);
+    if (argc != 2 && !(argc == 3 && strcmp(argv[2], "--once") == 0)) {
+        fprintf(stderr, "usage: %s SESSION.csv [--once]\n"
+                        "  --once: one pass over the session, no timing (for instruction counts)\n",
+                argv[0]);
         return 2;
     }
     FILE *file = fopen(argv[1], "r");
@@ -63,21 +66,37 @@ int main(int argc, char **argv)
     static estimator_t estimator;
     estimator_output_t out;
     uint32_t checksum = 0;
-    size_t steps = 0;
-    double start = now_s(), elapsed = 0.0;
-    while (elapsed < 1.0) {
+    if (argc == 3) {
         if (estimator_init(&estimator, &config) != ESTIMATOR_OK) {
             return 1;
         }
         for (size_t i = 0; i < count; i++) {
             checksum += estimator_update(&estimator, &samples[i], &out);
         }
-        steps += count;
-        elapsed = now_s() - start;
+        printf("steps: %zu\n", count);
+        return checksum == 0u;
     }
-    printf("host_estimator_steps_per_s: %.0f steps/s\n", (double)steps / elapsed);
+    /* Best of five rounds of at least 0.3 s: the figure a loaded 2-core VM can reproduce. */
+    double best = 0.0;
+    for (int round = 0; round < 5; round++) {
+        size_t steps = 0;
+        double start = now_s(), elapsed = 0.0;
+        while (elapsed < 0.3) {
+            if (estimator_init(&estimator, &config) != ESTIMATOR_OK) {
+                return 1;
+            }
+            for (size_t i = 0; i < count; i++) {
+                checksum += estimator_update(&estimator, &samples[i], &out);
+            }
+            steps += count;
+            elapsed = now_s() - start;
+        }
+        double rate = (double)steps / elapsed;
+        best = rate > best ? rate : best;
+    }
+    printf("host_estimator_steps_per_s: %.0f steps/s\n", best);
     printf("estimator_state_bytes: %zu bytes\n", sizeof estimator);
-    fprintf(stderr, "(%zu steps, flag checksum %u)\n", steps, (unsigned)checksum);
+    fprintf(stderr, "(flag checksum %u)\n", (unsigned)checksum);
     free(samples);
     return 0;
 }
