@@ -5,6 +5,13 @@
 
 #include "arm_kinematics.h"
 
+/* Build-time profiling hook, called at the end of each stretch of a step with the stage it
+ * belongs to: a benchmark build defines it to read a cycle counter; everywhere else it is
+ * nothing, so the core stays free of platform calls. */
+#ifndef ESTIMATOR_PROFILE_STAGE
+#define ESTIMATOR_PROFILE_STAGE(stage) ((void)0)
+#endif
+
 #define DEG_TO_RAD 0.01745329251994329577f
 #define STANDARD_GRAVITY 9.81f
 
@@ -314,6 +321,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     if (!gate_condition) {
         estimator->gate_remaining_s = fmaxf(0.0f, estimator->gate_remaining_s - dt);
     }
+    ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_INPUT);
 
     if (!estimator->started) {
         if (gated) {
@@ -331,23 +339,29 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
                         estimator->gimbal_sine);
     } else {
         ekf_predict_rate(&estimator->ekf, &estimator->process_noise, dt);
+        ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_PREDICT);
         ekf_update_gyro(&estimator->ekf, gyro, estimator->gyro_variance, gyro_usable);
+        ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_UPDATE);
         ekf_propagate_attitude(&estimator->ekf, dt);
+        ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_PREDICT);
         if (gated) {
             flags |= ESTIMATOR_FLAG_GYRO_ONLY;
         } else {
             attitude_fit_t fit = attitude_gauss_newton(&estimator->solver, &measurement,
                                                        ekf_attitude(&estimator->ekf),
                                                        c->gn_iterations);
+            ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_GAUSS_NEWTON);
             if (!c->attitude_noise_from_fit ||
                 !ekf_update_attitude_information(&estimator->ekf, fit.attitude,
                                                  fit.information)) {
                 ekf_update_attitude(&estimator->ekf, fit.attitude, estimator->attitude_variance);
             }
+            ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_UPDATE);
         }
         estimator->time_since_start_s += dt;
         posture_compute(&estimator->posture, ekf_attitude(&estimator->ekf), elbow_sine, hand,
                         &estimator->posture, estimator->gimbal_sine);
+        ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_POSTURE);
     }
 
     flags |= estimator->time_since_start_s < c->settle_time_s ? ESTIMATOR_FLAG_INITIALISING

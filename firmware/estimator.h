@@ -100,6 +100,16 @@ enum {
     ESTIMATOR_FLAG_RESTARTED = 1u << 9           /* gap longer than max_gap_s */
 };
 
+/* Stages of a step, for ESTIMATOR_PROFILE_STAGE (see estimator.c). */
+typedef enum {
+    ESTIMATOR_STAGE_INPUT = 0,    /* checks, filter inversion, eq 5, eq 12 */
+    ESTIMATOR_STAGE_PREDICT,      /* rate prediction and attitude propagation */
+    ESTIMATOR_STAGE_UPDATE,       /* gyro and attitude measurement updates */
+    ESTIMATOR_STAGE_GAUSS_NEWTON,
+    ESTIMATOR_STAGE_POSTURE,
+    ESTIMATOR_STAGE_COUNT
+} estimator_stage_t;
+
 typedef struct {
     float dt_s;                   /* time since the previous sample; ignored on the first */
     vec3_t gyro_radps;            /* body rates */
