@@ -213,9 +213,22 @@ static bool batch_update(ekf_t *ekf, float u[N][MAX_ROWS], float s[MAX_ROWS][MAX
     for (int r = 0; r < N; r++) {
         const float *vr = vt[r];
         ekf->x[r] += vr[0] * w[0] + vr[1] * w[1] + vr[2] * w[2] + vr[3] * w[3];
-        for (int c = r; c < N; c++) {
-            const float *vc = vt[c];
-            p[r][c] -= vr[0] * vc[0] + vr[1] * vc[1] + vr[2] * vc[2] + vr[3] * vc[3];
+    }
+    /* Three rows is the common case (gyro, fitted attitude): a quarter less work than four. */
+    if (m <= 3) {
+        for (int r = 0; r < N; r++) {
+            const float *vr = vt[r];
+            for (int c = r; c < N; c++) {
+                p[r][c] -= vr[0] * vt[c][0] + vr[1] * vt[c][1] + vr[2] * vt[c][2];
+            }
+        }
+    } else {
+        for (int r = 0; r < N; r++) {
+            const float *vr = vt[r];
+            for (int c = r; c < N; c++) {
+                p[r][c] -= vr[0] * vt[c][0] + vr[1] * vt[c][1] + vr[2] * vt[c][2] +
+                           vr[3] * vt[c][3];
+            }
         }
     }
     mirror_upper(p);
