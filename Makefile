@@ -31,7 +31,7 @@ TESTS      := $(patsubst tests/%.c,$(SAN)/tests/%,$(TEST_SRC))
 
 .SECONDARY:
 .DELETE_ON_ERROR:
-.PHONY: all help deps test test-c test-python demo bench clean
+.PHONY: all help deps test test-c test-python demo bench clean firmware-emu test-target bench-target
 all: $(SIM)
 
 help:
@@ -39,6 +39,9 @@ help:
 	@echo "make test       every test suite (C with ASan/UBSan, Python); ends with 'N passed, N failed'"
 	@echo "make demo       simulate a 20 s fast session, replay it, print accuracy, plots in $(BUILD)/demo/"
 	@echo "make bench      speed and memory figures, one 'name: value unit' per line"
+	@echo "make firmware-emu  build $(EMU_ELF) (QEMU netduinoplus2), memory and stack figures"
+	@echo "make test-target   emulated Cortex-M4F output against the host build's (also in make test)"
+	@echo "make bench-target  Cortex-M4F instructions per step and per stage, stack (also in make bench)"
 	@echo "make deps       install missing Debian packages (as root) and the .venv"
 	@echo "make clean      remove $(BUILD)/"
 
@@ -89,8 +92,11 @@ demo: deps $(SIM)
 
 bench: deps $(SIM) $(BENCH)
 	@$(PYENV) $(PYTHON) -m armpose.bench --sim $(SIM) --bench $(BENCH) --workdir $(BUILD)/bench
+	@$(MAKE) --no-print-directory bench-target
 
 clean:
 	rm -rf $(BUILD)
+
+include mk/target.mk
 
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)

@@ -1,0 +1,78 @@
+# The emulated Cortex-M4F build (issue 3, item 5): the firmware core on QEMU's
+# netduinoplus2 (STM32F405), fed from the host through semihosting (hal/qemu/), started by
+# hal/stm32f4/ (vector table, reset handler, linker script, painted stack).
+#
+#   make firmware-emu   build/target-emu/armpose-emu.elf (+ .map), memory and stack figures
+#   make test-target    tests/python/test_target.py: emulated output against the host's
+#   make bench-target   m4f_* instruction and stack figures (also part of `make bench`)
+#
+# Included from the Makefile; uses its BUILD, HOST, SIM, PYTHON and PYENV.
+
+ARM_CC     ?= arm-none-eabi-gcc
+ARM_SIZE   ?= arm-none-eabi-size
+ARM_OBJDUMP ?= arm-none-eabi-objdump
+
+TARGET_EMU := $(BUILD)/target-emu
+EMU_ELF    := $(TARGET_EMU)/armpose-emu.elf
+EMU_PROFILE_ELF := $(TARGET_EMU)/armpose-emu-profile.elf
+
+# -fno-math-errno as on the host: sqrtf becomes the VSQRT instruction, and nothing reads
+# errno. -std=c99 (not gnu99) also means -ffp-contract=off: no fused multiply-adds, so the
+# float arithmetic rounds exactly as on the host; only libm differs.
+TARGET_ARCH     := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
+TARGET_WARNINGS := -Wall -Wextra -Wdouble-promotion -Wconversion -Wshadow \
+                   -Wstrict-prototypes -Wmissing-prototypes -Werror
+TARGET_CPPFLAGS := -Ifirmware -Ihal/stm32f4 -Ihal/qemu -MMD -MP
+TARGET_CFLAGS   := $(TARGET_ARCH) -std=c99 -O2 -g -fno-math-errno $(TARGET_WARNINGS) \
+                   -ffunction-sections -fdata-sections -fstack-usage
+TARGET_LDFLAGS  := $(TARGET_ARCH) -nostartfiles --specs=nano.specs \
+                   -T hal/stm32f4/stm32f405.ld -Wl,--gc-sections
+TARGET_LDLIBS   := -lm -lc -lgcc
+
+# QEMU itself (netduinoplus2, -icount shift=0, semihosting, a timeout) is started by
+# scripts/armpose/emu.py; QEMU_ARM in the environment names another binary.
+
+EMU_HAL_SRC := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c hal/qemu/semihosting.c \
+               hal/qemu/emu_platform.c hal/qemu/emu_session.c hal/qemu/emu_format.c \
+               hal/qemu/replay.c
+EMU_SRC     := $(FIRMWARE_SRC) $(EMU_HAL_SRC)
+EMU_OBJ     := $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(EMU_SRC))
+# The profiling build: every firmware object with estimator.c's stage hook defined.
+EMU_PROFILE_SRC := $(EMU_SRC) hal/qemu/emu_frontend_bench.c
+EMU_PROFILE_OBJ := $(patsubst %.c,$(TARGET_EMU)/profile/%.o,$(EMU_PROFILE_SRC))
+
+
+$(TARGET_EMU)/obj/%.o: %.c mk/target.mk
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -c $< -o $@
+
+$(TARGET_EMU)/profile/firmware/%.o: firmware/%.c mk/target.mk hal/qemu/emu_profile.h
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -include emu_profile.h -c $< -o $@
+
+$(TARGET_EMU)/profile/hal/%.o: hal/%.c mk/target.mk
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -DEMU_PROFILE -c $< -o $@
+
+$(EMU_ELF): $(EMU_OBJ) hal/stm32f4/stm32f405.ld
+	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_OBJ) $(TARGET_LDLIBS) -o $@
+
+$(EMU_PROFILE_ELF): $(EMU_PROFILE_OBJ) hal/stm32f4/stm32f405.ld
+	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_PROFILE_OBJ) $(TARGET_LDLIBS) -o $@
+
+# Memory (flash, static RAM, reserved stack) and the worst stack of the 1 kHz path from the
+# -fstack-usage files over the image's call graph.
+firmware-emu: $(EMU_ELF) $(EMU_PROFILE_ELF)
+	@$(ARM_SIZE) $(EMU_ELF)
+	@$(PYENV) python3 -m armpose.target_report --elf $(EMU_ELF) \
+	    --su-dir $(TARGET_EMU)/obj --objdump $(ARM_OBJDUMP) --size $(ARM_SIZE) \
+	    --root estimator_update
+
+# The comparison is a pytest file so that it counts in `make test`'s summary.
+test-target: deps $(EMU_ELF) $(SIM)
+	$(PYENV) $(PYTHON) -m pytest tests/python/test_target.py -q -p no:cacheprovider
+
+bench-target: deps $(EMU_ELF) $(EMU_PROFILE_ELF)
+	@$(PYENV) $(PYTHON) -m armpose.target_bench --elf $(EMU_ELF) \
+	    --profile-elf $(EMU_PROFILE_ELF) --su-dir $(TARGET_EMU)/obj \
+	    --objdump $(ARM_OBJDUMP) --size $(ARM_SIZE) --workdir $(BUILD)/bench

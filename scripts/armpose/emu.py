@@ -1,0 +1,45 @@
+"""Running the emulated Cortex-M4F image (build/target-emu/armpose-emu.elf) under QEMU.
+
+QEMU's netduinoplus2 is an STM32F405. `-icount shift=0` makes every instruction advance the
+virtual clock by 1 ns, which the image's instruction counter relies on; the program's
+arguments travel through `-semihosting-config arg=...` and its files are the host's, relative
+to `cwd`. The wall-clock timeout means a hung emulator fails the caller instead of hanging it.
+"""
+import os
+import shutil
+import subprocess
+
+QEMU = os.environ.get('QEMU_ARM', 'qemu-system-arm')
+TOOLS = ('arm-none-eabi-gcc', QEMU)
+
+
+def missing_tools():
+    """The cross tools that are not on PATH."""
+    return [tool for tool in TOOLS if shutil.which(tool) is None]
+
+
+def command(elf, args):
+    for arg in args:
+        if ',' in arg or ' ' in arg:
+            raise ValueError(f'semihosting argument {arg!r}: no commas or spaces')
+    semihosting = ','.join(['enable=on', 'target=native', 'arg=armpose-emu']
+                           + [f'arg={arg}' for arg in args])
+    return [QEMU, '-M', 'netduinoplus2', '-nographic', '-monitor', 'none', '-serial', 'null',
+            '-icount', 'shift=0', '-semihosting-config', semihosting, '-kernel', str(elf)]
+
+
+def run(elf, args, cwd, timeout=120):
+    """CompletedProcess of one emulated run (text output, not checked)."""
+    return subprocess.run(command(elf, args), cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+def figures(stdout):
+    """`name: value ...` lines -> {name: int value} (lines without an integer are skipped)."""
+    values = {}
+    for line in stdout.splitlines():
+        name, _, rest = line.partition(': ')
+        fields = rest.split()
+        if fields and fields[0].isdigit():
+            values[name] = int(fields[0])
+    return values

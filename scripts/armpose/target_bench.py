@@ -1,0 +1,56 @@
+"""`make bench-target`: the Cortex-M4F cost of the 1 kHz step, one `name: value unit` line each.
+
+Replays a simulated 20 s fast session (seed 1, the host benchmark's) on the emulated
+STM32F405 twice: the plain image for the whole step (instructions per estimator_update, mean
+and max; the stack it uses, painted) and the profiling image for the per-stage breakdown and
+the sensor front end. Both counts are exact and repeatable: QEMU runs with -icount shift=0
+and the image counts with TIM2, which QEMU clocks at one count per instruction there
+(hal/qemu/emu_counter.h). Then the image's flash, static RAM and -fstack-usage worst path.
+"""
+import argparse
+import pathlib
+import sys
+
+from . import emu, session, simulate, target_report
+
+SCENARIO, DURATION_S, SEED = 'fast', 20.0, 1
+
+
+def run_bench(elf, work, name):
+    result = emu.run(elf, ['--input', name, '--output', 'm4f_posture.csv', '--bench', '--quiet'],
+                     cwd=work, timeout=600)
+    if result.returncode != 0:
+        sys.stderr.write(result.stderr)
+        raise SystemExit(f'{elf}: exit status {result.returncode}')
+    return [line for line in result.stdout.splitlines() if line.startswith('m4f_')]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--elf', required=True)
+    parser.add_argument('--profile-elf', required=True)
+    parser.add_argument('--su-dir', required=True)
+    parser.add_argument('--objdump', default='arm-none-eabi-objdump')
+    parser.add_argument('--size', default='arm-none-eabi-size')
+    parser.add_argument('--workdir', default='build/bench')
+    args = parser.parse_args()
+    missing = emu.missing_tools()
+    if missing:
+        raise SystemExit(f'missing: {", ".join(missing)} (make deps installs them as root)')
+    work = pathlib.Path(args.workdir)
+    work.mkdir(parents=True, exist_ok=True)
+    name = 'm4f_session.csv'
+    columns = simulate.simulate(SCENARIO, DURATION_S, SEED)
+    session.write_session(work / name, columns, columns.comments)
+
+    for line in run_bench(pathlib.Path(args.elf).resolve(), work, name):
+        print(line)
+    for line in run_bench(pathlib.Path(args.profile_elf).resolve(), work, name):
+        print(line)
+    for line in target_report.report(args.elf, args.su_dir, args.objdump, args.size,
+                                     ['estimator_update']):
+        print(line)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,256 @@
+"""The estimator on the emulated Cortex-M4F (QEMU netduinoplus2, build/target-emu/) against the
+host build (build/host/armpose-sim) on the same simulated session, sample by sample; the
+target's posture formatter against printf; the target's session reader against the host's
+error messages; the instruction counter and the stack measurement.
+
+Tolerance. Both builds do the same IEEE float arithmetic: the host is x86-64 SSE (no x87, no
+FMA at -O3 on baseline x86-64), the target FPv4-SP with -std=c99, hence -ffp-contract=off,
+so no fused multiply-adds either, and the session text parses to the same doubles on both
+(the same fast path, exact for every `%.9g` the simulator writes). Only libm differs:
+glibc's float functions are correctly rounded or within 1 ulp, newlib's (fdlibm-derived,
+float) within about 1-2 ulp. Measured over fast seeds 1-3, wall seed 1 and slow seed 2, 20 s
+each (100,005 rows): the filter state (qs, qe, qw, bias) printed identically on every row,
+because the loop's only libm calls take arguments that repeat or fall on the series path;
+the joint angles, six atan2f and one asinf on the output side, differed by at most 1.2e-7
+rad, 1 ulp of a float near 2 rad. The bound below is 1e-6 for every value: 8 times the
+largest difference measured, 4 ulp at pi, 16 at 1.0, so a 1-2 ulp libm difference that did
+enter the (stable) filter would still pass, while anything the estimator could get wrong
+shows at 1e-4 or more. t is compared as text (same double, same formatter), flags exactly.
+
+These tests fail, not skip, when the cross toolchain or QEMU is missing: `make test`
+installs them (scripts/apt-packages.txt)."""
+import math
+import os
+import pathlib
+import random
+import re
+import struct
+import subprocess
+
+import pytest
+
+from armpose import emu, session, simulate
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+ELF = ROOT / 'build/target-emu/armpose-emu.elf'
+HOST_SIM = ROOT / 'build/host/armpose-sim'
+TOLERANCE = 1e-6
+SCENARIO, DURATION_S, SEED = 'fast', 2.0, 3
+
+POSTURE_HEADER = ('t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3,'
+                  'theta1,theta2,theta3,theta4,theta5,theta6,theta7,bias_x,bias_y,bias_z,flags')
+FIELD_RE = [re.compile(r'-?\d+\.\d{6}')] + [re.compile(r'-?\d+\.\d{9}|nan')] * 22 \
+    + [re.compile(r'\d+')]
+
+
+def make(target):
+    result = subprocess.run(['make', '--no-print-directory', '-C', str(ROOT), target],
+                            capture_output=True, text=True, timeout=600)
+    if result.returncode != 0:
+        pytest.fail(f'make {target} failed:\n{result.stdout[-3000:]}\n{result.stderr[-3000:]}')
+
+
+@pytest.fixture(scope='module')
+def images():
+    missing = emu.missing_tools()
+    if missing:
+        pytest.fail(f'missing {", ".join(missing)}: install gcc-arm-none-eabi, '
+                    'libnewlib-arm-none-eabi and qemu-system-arm (make deps does, as root)')
+    make(str(ELF.relative_to(ROOT)))
+    make(str(HOST_SIM.relative_to(ROOT)))
+    return ELF
+
+
+@pytest.fixture(scope='module')
+def work(tmp_path_factory):
+    return tmp_path_factory.mktemp('target')
+
+
+@pytest.fixture(scope='module')
+def replayed(images, work):
+    """Both builds on one simulated session: (host rows, target rows, target stdout)."""
+    columns = simulate.simulate(SCENARIO, DURATION_S, SEED)
+    session.write_session(work / 'session.csv', columns, columns.comments)
+    subprocess.run([str(HOST_SIM), '--input', 'session.csv', '--output', 'host.csv', '--quiet'],
+                   cwd=work, check=True, timeout=60)
+    result = emu.run(images, ['--input', 'session.csv', '--output', 'target.csv', '--bench',
+                              '--quiet'], cwd=work, timeout=120)
+    assert result.returncode == 0, result.stderr
+    host = (work / 'host.csv').read_text().splitlines()
+    target = (work / 'target.csv').read_text().splitlines()
+    return host, target, result.stdout
+
+
+def test_target_output_matches_host_on_every_sample(replayed):
+    host, target, _ = replayed
+    assert target[0] == POSTURE_HEADER == host[0]
+    assert len(target) == len(host) == int(DURATION_S * 1000) + 2
+    worst = (0.0, None)
+    for line_number, (h, t) in enumerate(zip(host[1:], target[1:]), start=2):
+        hf, tf = h.split(','), t.split(',')
+        assert len(tf) == len(hf) == 24, f'line {line_number}'
+        for i, (field, pattern) in enumerate(zip(tf, FIELD_RE)):
+            assert pattern.fullmatch(field), f'line {line_number} column {i + 1}: {field!r}'
+        assert tf[0] == hf[0], f'line {line_number}: t'
+        assert tf[23] == hf[23], f'line {line_number}: flags {tf[23]} != {hf[23]}'
+        for i in range(1, 23):
+            difference = abs(float(tf[i]) - float(hf[i]))
+            assert math.isfinite(difference), f'line {line_number} column {i + 1}'
+            if difference > worst[0]:
+                worst = (difference, (line_number, host[0].split(',')[i]))
+    assert worst[0] <= TOLERANCE, f'largest difference {worst[0]:.3g} at {worst[1]}'
+    print(f'largest host-target difference: {worst[0]:.3g} at {worst[1]}')
+
+
+def test_bench_figures_are_sane(replayed):
+    """The counter counted (the run checks it against a loop of known length) and the
+    painted stack of estimator_update is within the reserved stack."""
+    figures = emu.figures(replayed[2])
+    assert figures['m4f_steps_measured'] == int(DURATION_S * 1000)
+    assert 1000 < figures['m4f_step_instructions_mean'] <= figures['m4f_step_instructions_max']
+    assert figures['m4f_initial_fit_instructions'] > figures['m4f_step_instructions_max']
+    assert 0 < figures['m4f_step_stack_bytes'] < figures['m4f_stack_high_water_bytes']
+    assert figures['m4f_stack_high_water_bytes'] < figures['m4f_stack_size_bytes']
+
+
+def test_counter_counts_instructions(images, work):
+    result = emu.run(images, ['--calibrate'], cwd=work, timeout=60)
+    assert result.returncode == 0, result.stderr
+    figures = emu.figures(result.stdout)
+    assert figures['calibration_tim2_counts'] == figures['calibration_instructions']
+    # SysTick runs from the 168 MHz core clock against 1 ns per instruction: 168 ticks per
+    # 1000 instructions on QEMU 7.2, too coarse to count with, but it does run.
+    assert 0 < figures['calibration_systick_ticks_per_1000_instructions'] <= 1000
+
+
+def double_bits(value):
+    return struct.pack('>d', value).hex()
+
+
+def test_formatter_prints_what_printf_prints(images, work):
+    """Ties at 9 and 6 decimals, either side of them, negative zero, tiny negatives, the
+    largest values in range, and floats the estimator could produce. The domain is the
+    host formatter's (posture_writer.c) exact one: any float, and doubles whose scaled value
+    is below 2^53 (t up to 9e9 s); there both print what printf prints."""
+    rng = random.Random(5)
+    values = [0.0, -0.0, 1.0, -1.0, 0.5e-9, 1.5e-9, 2.5e-9, -2.5e-9, 0.0000005, 0.0000015,
+              1.2345675, 1.2345665, 2.0000005, -4e-10, -6e-10, 3.141592653589793,
+              struct_float(8.99e9), struct_float(-8.99e9),
+              123456.0000005, 0.1, 0.7, 1e-300, -1e-300]
+    for _ in range(300):
+        values.append(rng.uniform(-4.0, 4.0))
+        values.append(float(struct_float(rng.uniform(-1.0, 1.0))))
+        k = rng.randrange(-10**9, 10**9)
+        values.append((k + 0.5) / 1e9)                 # near a tie at 9 decimals
+        values.append((k + 0.5) / 1e6)                 # near a tie at 6 decimals
+        values.append(rng.randrange(0, 10**7) / 1000.0)  # t of a 1 kHz session
+    (work / 'values.txt').write_text(''.join(double_bits(v) + '\n' for v in values))
+    result = emu.run(images, ['--format-check', 'values.txt', 'formatted.txt'], cwd=work,
+                     timeout=60)
+    assert result.returncode == 0, result.stderr
+    lines = (work / 'formatted.txt').read_text().splitlines()
+    assert len(lines) == len(values)
+    for value, line in zip(values, lines):
+        assert line == f'{value:.9f},{value:.6f}', repr(value)
+    # Beyond the range the target refuses the value instead of printing digits.
+    (work / 'big.txt').write_text(double_bits(1e10) + '\n')
+    result = emu.run(images, ['--format-check', 'big.txt', 'big_out.txt'], cwd=work,
+                     timeout=60)
+    assert result.returncode == 0
+    assert (work / 'big_out.txt').read_text() == 'range,10000000000.000000\n'
+
+
+def struct_float(value):
+    """value rounded to the nearest float32."""
+    return struct.unpack('<f', struct.pack('<f', value))[0]
+
+
+REST = {'gyro_x': '0', 'gyro_y': '0', 'gyro_z': '0',
+        'acc_a_x': '0', 'acc_a_y': '0', 'acc_a_z': '9.81',
+        'acc_b_x': '0', 'acc_b_y': '0', 'acc_b_z': '9.81',
+        'wrist_x': '0.27', 'wrist_y': '0', 'wrist_z': '-0.3',
+        'hand_q0': '1', 'hand_q1': '0', 'hand_q2': '0', 'hand_q3': '0'}
+COLUMNS = ['t'] + list(REST) + ['note']
+
+
+def rows(count, overrides=None, columns=COLUMNS):
+    lines = ['# a test session', ','.join(columns)]
+    for i in range(count):
+        values = dict(REST, t=f'{i / 1000:.3f}', note='x')
+        values.update((overrides or {}).get(i, {}))
+        lines.append(','.join(values[c] for c in columns))
+    return lines
+
+
+BAD_FILES = {
+    'not_a_number': '\n'.join(rows(5, {3: {'gyro_y': 'abc'}})) + '\n',
+    'empty_value': '\n'.join(rows(5, {2: {'hand_q2': ' '}})) + '\n',
+    'missing_column': '\n'.join(rows(3, columns=[c for c in COLUMNS if c != 'wrist_y'])) + '\n',
+    'time_not_increasing': '\n'.join(rows(6, {4: {'t': '0.002'}})) + '\n',
+    'time_not_finite': '\n'.join(rows(3, {1: {'t': 'nan'}})) + '\n',
+    'short_row': '\n'.join(rows(5) + ['0.005,1,2']) + '\n',
+    'long_row': '\n'.join(rows(4) + [','.join(['0.005'] + ['0'] * 18)]) + '\n',
+    'blank_line_inside': '\n'.join(rows(3) + [''] + rows(5)[5:]) + '\n',
+    'comment_after_header': '\n'.join(rows(3) + ['# late']) + '\n',
+    'no_header': '# only a comment\n\n',
+    'empty': '',
+    'truncated': '\n'.join(rows(4)) + '\n0.004,0,0',
+    'duplicate_column': '\n'.join(rows(2, columns=COLUMNS + ['gyro_x'])) + '\n',
+}
+
+
+@pytest.mark.parametrize('name', sorted(BAD_FILES))
+def test_bad_session_fails_with_the_hosts_message(images, work, name):
+    """Exit status 1, no output left behind, and the host's message word for word:
+    "armpose-sim: NAME:LINE: ..." and "armpose-emu: NAME:LINE: ..."."""
+    path = work / f'{name}.csv'
+    path.write_text(BAD_FILES[name], newline='')
+    host = subprocess.run([str(HOST_SIM), '--input', path.name, '--output', 'bad_host.csv'],
+                          cwd=work, capture_output=True, text=True, timeout=60)
+    target = emu.run(images, ['--input', path.name, '--output', f'{name}_out.csv'], cwd=work,
+                     timeout=60)
+    assert host.returncode == 1
+    assert target.returncode == 1, target.stderr
+    assert not (work / f'{name}_out.csv').exists()
+    assert not (work / f'{name}_out.csv.tmp').exists()
+    assert path.name in target.stderr
+    assert target.stderr.replace('armpose-emu: ', '') == host.stderr.replace('armpose-sim: ', '')
+
+
+def test_target_accepts_what_the_host_accepts(images, work):
+    """CRLF line ends, a byte order mark, blanks around fields, blank lines at the end, inf
+    and nan sensor values (rejected samples, not file errors), extra columns, a line far
+    longer than the target's 512-byte buffer."""
+    lines = rows(6, {2: {'gyro_x': 'nan'}, 3: {'acc_b_z': '-inf'}, 4: {'wrist_x': ' 0.27\t'},
+                     5: {'note': 'n' * 5000}})
+    text = '\ufeff' + '\r\n'.join(lines) + '\r\n\r\n\n'
+    (work / 'odd.csv').write_bytes(text.encode('utf-8'))
+    subprocess.run([str(HOST_SIM), '--input', 'odd.csv', '--output', 'odd_host.csv', '--quiet'],
+                   cwd=work, check=True, timeout=60)
+    result = emu.run(images, ['--input', 'odd.csv', '--output', 'odd_target.csv'], cwd=work,
+                     timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert '6 samples, 2 rejected' in result.stderr
+    host = (work / 'odd_host.csv').read_text().splitlines()
+    target = (work / 'odd_target.csv').read_text().splitlines()
+    assert len(target) == len(host) == 7
+    for h, t in zip(host[1:], target[1:]):
+        hf, tf = h.split(','), t.split(',')
+        assert tf[0] == hf[0] and tf[23] == hf[23]
+        assert max(abs(float(a) - float(b)) for a, b in zip(hf[1:23], tf[1:23])) <= TOLERANCE
+
+
+def test_missing_input_is_an_error_exit(images, work):
+    result = emu.run(images, ['--input', 'does_not_exist.csv', '--output', 'x.csv'],
+                     cwd=work, timeout=60)
+    assert result.returncode == 1
+    assert 'does_not_exist.csv' in result.stderr
+    assert not os.path.exists(work / 'x.csv')
+
+
+def test_fault_ends_the_emulation(images, work):
+    """A bus fault is reported (exception, pc, fault status) and ends the run with status
+    3: a crashing image fails the test at once instead of hanging until the timeout."""
+    result = emu.run(images, ['--fault-test'], cwd=work, timeout=60)
+    assert result.returncode == 3
+    assert re.search(r'fault: exception 0x00000005 .* bfar 0x60000000', result.stderr)
