@@ -10,17 +10,19 @@ PYENV      := PYTHONPATH=scripts
 CC         ?= cc
 WARNINGS   := -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion \
               -Wstrict-prototypes -Wmissing-prototypes -Werror
-CPPFLAGS   := -Ifirmware -Ihal -Ihost_sim -MMD -MP
+CPPFLAGS   := -Ifirmware -Ihal -Ihal/replay -Ihost_sim -MMD -MP
 TEST_DEFS  := -DTEST_SOURCE_DIR=\"$(CURDIR)/tests\"
 CFLAGS     := -std=c99 -O3 -fno-math-errno -g $(WARNINGS)
 SANITIZE   := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 LDLIBS     := -lm
 
 FIRMWARE_SRC := $(wildcard firmware/*.c)
+# Platform-independent replay code that the target build (mk/target.mk) links as well.
+REPLAY_SRC   := $(wildcard hal/replay/*.c)
 HOST_SIM_SRC := $(filter-out host_sim/armpose_sim.c,$(wildcard host_sim/*.c))
 TEST_SUPPORT := $(wildcard tests/support/*.c)
 TEST_SRC     := $(wildcard tests/test_*.c)
-LIB_SRC      := $(FIRMWARE_SRC) $(HOST_SIM_SRC)
+LIB_SRC      := $(FIRMWARE_SRC) $(REPLAY_SRC) $(HOST_SIM_SRC)
 
 host_objs  = $(patsubst %.c,$(1)/obj/%.o,$(2))
 

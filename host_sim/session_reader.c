@@ -3,12 +3,13 @@
  * Speed is the point of most of the structure here: the file is read in large chunks into
  * one buffer and rows are taken apart in place in one pass; a required field is converted
  * where it starts (the conversion finds its end), ignored fields are stepped over, and the
- * ignored tail of a row is only counted. Numbers in the form every writer produces are
- * converted without strtod, which is several times slower (and locale dependent: the host
- * tools never call setlocale, so the fallback sees the C locale). Nothing in the input is
- * trusted: every length is checked before use and every failure ends in a message naming
- * the file, line and column. */
+ * ignored tail of a row is only counted. Numbers are converted by hal/replay/number_text,
+ * the parser the emulated target uses too (no strtod: several times slower, and locale
+ * dependent). Nothing in the input is trusted: every length is checked before use and every
+ * failure ends in a message naming the file, line and column. */
 #include "session_reader.h"
+
+#include "number_text.h"
 
 #include <errno.h>
 #include <float.h>
@@ -21,8 +22,6 @@
 /* Large reads amortise the calls; more than one line, so that a refill after moving the
  * unread rest of a line to the front always has room to complete it. */
 #define BUFFER_BYTES (16u * SESSION_MAX_LINE)
-/* Longest field handed to strtod; a longer one is not a number any writer produces. */
-#define FALLBACK_MAX 400u
 /* How much of an offending field a message quotes. */
 #define QUOTE_MAX 40u
 
@@ -41,161 +40,6 @@ const char *session_column_name(session_column_t column)
         return "?";
     }
     return column_names[column];
-}
-
-/* ---------------------------------------------------------------------------------------
- * Numbers */
-
-/* Exactly representable powers of ten: 10^22 is the largest (5^22 < 2^53). */
-static const double exact_pow10[23] = {
-    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11,
-    1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
-};
-
-#define MAX_FAST_DIGITS 19        /* 10^19 - 1 < 2^64 */
-#define EXACT_SIGNIFICAND (UINT64_C(1) << 53)
-
-static bool is_digit(char c)
-{
-    return c >= '0' && c <= '9';
-}
-
-/* strtod on a bounded copy: the field is not NUL-terminated in the line buffer. */
-static bool parse_double_slow(const char *text, size_t length, double *value)
-{
-    char copy[FALLBACK_MAX + 1];
-    char *end = NULL;
-    double result;
-
-    if (length == 0 || length > FALLBACK_MAX) {
-        return false;
-    }
-    /* strtod skips leading white space of any kind; a field must not start with any. */
-    if (text[0] == ' ' || (text[0] >= '\t' && text[0] <= '\r')) {
-        return false;
-    }
-    memcpy(copy, text, length);
-    copy[length] = '\0';
-    /* An embedded NUL would end strtod's view early; the end check below catches it. */
-    result = strtod(copy, &end);
-    if (end != copy + length) {
-        return false;
-    }
-    /* ERANGE is fine: overflow gives +-inf (rejected downstream like any non-finite value),
-     * underflow gives a denormal or zero, both the closest doubles there are. */
-    *value = result;
-    return true;
-}
-
-/* The fast form [-+]digits[.digits][(e|E)[-+]digits] starting at p, with at most 19
- * significant digits and a power of ten the exact table covers. Returns where the number
- * stops (the caller checks that a separator follows), or NULL when the fast path does not
- * apply: no digits at all (inf, nan, junk), too many digits, an extreme exponent, "1e".
- * Then the caller hands the whole field to strtod, which settles both the value and
- * whether it is a number at all. */
-static const char *scan_fast(const char *p, const char *end, double *value)
-{
-    bool negative = false;
-    uint64_t significand = 0;
-    int digits = 0;               /* significant digits in significand */
-    int scale = 0;                /* decimal exponent contributed by the digit positions */
-    bool any_digit = false;
-    long exponent = 0;
-    long power;
-    double result;
-
-    if (p < end && (*p == '+' || *p == '-')) {
-        negative = *p == '-';
-        p++;
-    }
-    for (; p < end && is_digit(*p); p++) {
-        any_digit = true;
-        if (digits == 0 && *p == '0') {
-            continue;             /* leading zeros carry no information */
-        }
-        if (digits == MAX_FAST_DIGITS) {
-            return NULL;
-        }
-        significand = significand * 10u + (uint64_t)(*p - '0');
-        digits++;
-    }
-    if (p < end && *p == '.') {
-        p++;
-        for (; p < end && is_digit(*p); p++) {
-            any_digit = true;
-            scale--;
-            if (digits == 0 && *p == '0') {
-                continue;
-            }
-            if (digits == MAX_FAST_DIGITS) {
-                return NULL;
-            }
-            significand = significand * 10u + (uint64_t)(*p - '0');
-            digits++;
-        }
-    }
-    if (!any_digit) {
-        return NULL;
-    }
-    if (p < end && (*p == 'e' || *p == 'E')) {
-        bool exponent_negative = false;
-        p++;
-        if (p < end && (*p == '+' || *p == '-')) {
-            exponent_negative = *p == '-';
-            p++;
-        }
-        if (p == end || !is_digit(*p)) {
-            return NULL;
-        }
-        for (; p < end && is_digit(*p); p++) {
-            /* Saturate: beyond this the value is 0 or inf whatever the digits. */
-            if (exponent < 100000) {
-                exponent = exponent * 10 + (*p - '0');
-            }
-        }
-        if (exponent_negative) {
-            exponent = -exponent;
-        }
-    }
-
-    if (significand == 0) {
-        *value = negative ? -0.0 : 0.0;
-        return p;
-    }
-    power = exponent + scale;
-    if (power >= 0 && power <= 22) {
-        result = (double)significand * exact_pow10[power];
-    } else if (power < 0 && power >= -22) {
-        result = (double)significand / exact_pow10[-power];
-    } else if (power > 22 && power <= 22 + 15 && significand < EXACT_SIGNIFICAND) {
-        /* A short significand with a large exponent (e.g. 12e30): shift the excess digits
-         * into the significand while it stays exact, then one exact-power multiply. */
-        long excess = power - 22;
-        uint64_t shifted = significand;
-        while (excess > 0 && shifted < EXACT_SIGNIFICAND / 10u) {
-            shifted *= 10u;
-            excess--;
-        }
-        if (excess > 0) {
-            return NULL;
-        }
-        result = (double)shifted * exact_pow10[22];
-    } else {
-        return NULL;
-    }
-    *value = negative ? -result : result;
-    return p;
-}
-
-bool session_parse_double(const char *text, size_t length, double *value)
-{
-    double fast;
-    if (scan_fast(text, text + length, &fast) == text + length) {
-        *value = fast;
-        return true;
-    }
-    /* Not the fast form, or junk after it: strtod decides. */
-    return parse_double_slow(text, length, value);
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -613,22 +457,21 @@ static session_status_t parse_row(session_reader_t *reader, const char *line, si
         } else {
             const char *text = p;
             const char *stop;
+            size_t taken;
             while (text < end && is_blank(*text)) {
                 text++;
             }
-            stop = scan_fast(text, end, &values[slot]);
-            while (stop != NULL && stop < end && is_blank(*stop)) {
+            taken = number_text_scan_double(text, (size_t)(end - text), &values[slot]);
+            stop = text + taken;
+            while (stop < end && is_blank(*stop)) {
                 stop++;
             }
-            if (stop == NULL || (stop < end && *stop != ',')) {
-                /* Not the fast form: the whole field, trimmed, to the full parser. */
+            if (taken == 0 || (stop < end && *stop != ',')) {
+                /* Not a number, or more than one thing in the field: quote it trimmed. */
                 const char *comma = memchr(p, ',', (size_t)(end - p));
                 const char *text_end = comma != NULL ? comma : end;
                 trim(&text, &text_end);
-                if (!session_parse_double(text, (size_t)(text_end - text), &values[slot])) {
-                    return bad_value(reader, line, length, field, text, text_end);
-                }
-                stop = comma != NULL ? comma : end;
+                return bad_value(reader, line, length, field, text, text_end);
             }
             p = stop;
         }

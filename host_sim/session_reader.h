@@ -14,7 +14,10 @@
  * files were concatenated or a writer was interrupted. A '#' line after the header is an
  * error too.
  *
- * Values: the required sensor columns accept anything strtod accepts, including nan and inf.
+ * Values: the required columns accept the numbers of hal/replay/number_text.h (strtod's
+ * text in the C locale: decimal, hex floats, inf, infinity, nan; at most 400 significant
+ * digits), converted to the correctly rounded double, like the emulated target's reader.
+ * Sensor columns may be nan or inf.
  * Non-finite sensor values are deliberately NOT a file error: they are what a broken sensor
  * channel looks like, and the estimator's job is to reject such a sample and flag it
  * (ESTIMATOR_FLAG_INPUT_REJECTED). A value beyond the float range becomes +-inf for the same
@@ -111,13 +114,5 @@ const session_error_t *session_reader_error(const session_reader_t *reader);
 void session_reader_close(session_reader_t *reader);
 
 const char *session_column_name(session_column_t column);
-
-/* The number parser used for every required field, exposed for tests: the whole of
- * text[0, length) must be a number (no surrounding blanks). The usual decimal form
- * [-+]digits[.digits][(e|E)[-+]digits] with up to 19 significant digits is converted
- * directly, within 1 ulp of the correctly rounded double (exact when the significand is
- * below 2^53 and the power of ten is exact); anything else (inf, nan, hex floats, longer
- * significands, extreme exponents) goes to strtod. Returns false if it is not a number. */
-bool session_parse_double(const char *text, size_t length, double *value);
 
 #endif

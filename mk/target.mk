@@ -6,7 +6,8 @@
 #   make test-target    tests/python/test_target.py: emulated output against the host's
 #   make bench-target   m4f_* instruction and stack figures (also part of `make bench`)
 #
-# Included from the Makefile; uses its BUILD, HOST, SIM, PYTHON and PYENV.
+# Included from the Makefile; uses its BUILD, HOST, SIM, PYTHON, PYENV, FIRMWARE_SRC and
+# REPLAY_SRC (hal/replay/: the session number text, shared with the host build).
 
 ARM_CC     ?= arm-none-eabi-gcc
 ARM_SIZE   ?= arm-none-eabi-size
@@ -22,7 +23,7 @@ EMU_PROFILE_ELF := $(TARGET_EMU)/armpose-emu-profile.elf
 TARGET_ARCH     := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 TARGET_WARNINGS := -Wall -Wextra -Wdouble-promotion -Wconversion -Wshadow \
                    -Wstrict-prototypes -Wmissing-prototypes -Werror
-TARGET_CPPFLAGS := -Ifirmware -Ihal/stm32f4 -Ihal/qemu -MMD -MP
+TARGET_CPPFLAGS := -Ifirmware -Ihal/stm32f4 -Ihal/qemu -Ihal/replay -MMD -MP
 TARGET_CFLAGS   := $(TARGET_ARCH) -std=c99 -O2 -g -fno-math-errno $(TARGET_WARNINGS) \
                    -ffunction-sections -fdata-sections -fstack-usage
 TARGET_LDFLAGS  := $(TARGET_ARCH) -nostartfiles --specs=nano.specs \
@@ -35,7 +36,7 @@ TARGET_LDLIBS   := -lm -lc -lgcc
 EMU_HAL_SRC := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c hal/qemu/semihosting.c \
                hal/qemu/emu_platform.c hal/qemu/emu_session.c hal/qemu/emu_format.c \
                hal/qemu/replay.c
-EMU_SRC     := $(FIRMWARE_SRC) $(EMU_HAL_SRC)
+EMU_SRC     := $(FIRMWARE_SRC) $(REPLAY_SRC) $(EMU_HAL_SRC)
 EMU_OBJ     := $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(EMU_SRC))
 # The profiling build: every firmware object with estimator.c's stage hook defined.
 EMU_PROFILE_SRC := $(EMU_SRC) hal/qemu/emu_frontend_bench.c

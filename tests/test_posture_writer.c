@@ -1,5 +1,5 @@
-/* Posture CSV writer: the fixed-point formatter against printf, exact rows and header,
- * non-finite values, buffering and write errors. */
+/* Posture CSV writer: exact rows and header, non-finite values, buffering and write errors.
+ * The number formatter itself is tests/test_number_text.c's. */
 #include <errno.h>
 #include <float.h>
 #include <math.h>
@@ -9,42 +9,6 @@
 
 #include "posture_writer.h"
 #include "test_support.h"
-
-static void expect_fixed(double value, unsigned decimals, const char *expected)
-{
-    char out[POSTURE_FIELD_MAX + 1];
-    size_t length = posture_format_fixed(out, value, decimals);
-    assert_true(length <= POSTURE_FIELD_MAX);
-    out[length] = '\0';
-    assert_string_equal(out, expected);
-}
-
-/* Formatter output must be printf's for any finite value. */
-static void expect_like_printf(double value, unsigned decimals)
-{
-    char out[POSTURE_FIELD_MAX + 1];
-    char expected[POSTURE_FIELD_MAX + 1];
-    size_t length = posture_format_fixed(out, value, decimals);
-    out[length] = '\0';
-    snprintf(expected, sizeof expected, "%.*f", (int)decimals, value);
-    if (strcmp(out, expected) != 0) {
-        fail_msg("%.17g with %u decimals: got %s, printf gives %s", value, decimals, out,
-                 expected);
-    }
-}
-
-static uint64_t next_u64(uint64_t *state)
-{
-    uint64_t z = (*state += UINT64_C(0x9e3779b97f4a7c15));
-    z = (z ^ (z >> 30)) * UINT64_C(0xbf58476d1ce4e5b9);
-    z = (z ^ (z >> 27)) * UINT64_C(0x94d049bb133111eb);
-    return z ^ (z >> 31);
-}
-
-static double next_unit(uint64_t *state)
-{
-    return (double)(next_u64(state) >> 11) * 0x1p-53;
-}
 
 static estimator_output_t sample_output(void)
 {
@@ -66,107 +30,7 @@ static estimator_output_t sample_output(void)
 }
 
 /* ---------------------------------------------------------------------------------------
- * Formatter */
-
-static void test_fixed_exact_strings(void **state)
-{
-    (void)state;
-    expect_fixed(0.0, 9, "0.000000000");
-    expect_fixed(-0.0, 9, "-0.000000000");
-    expect_fixed(1.0, 9, "1.000000000");
-    expect_fixed(-1.0, 9, "-1.000000000");
-    expect_fixed(0.5, 9, "0.500000000");
-    expect_fixed((double)3.14159274f, 9, "3.141592741");
-    expect_fixed((double)-0.338567585f, 9, "-0.338567585");
-    expect_fixed((double)1e-10f, 9, "0.000000000");
-    expect_fixed((double)-1e-10f, 9, "-0.000000000"); /* as printf: the sign is kept */
-    expect_fixed(123456789.0, 9, "123456789.000000000");
-    expect_fixed(0.001, 6, "0.001000");
-    expect_fixed(12345.678, 6, "12345.678000");
-    expect_fixed(86399.999, 6, "86399.999000");
-    expect_fixed(0.0000004, 6, "0.000000");
-    expect_fixed(0.0000006, 6, "0.000001");
-    expect_fixed(42.0, 0, "42");
-    /* Exact binary ties round half to even, like printf. */
-    expect_fixed(0.0009765625, 9, "0.000976562");  /* 2^-10 */
-    expect_fixed(0.0029296875, 9, "0.002929688");  /* 3 * 2^-10 */
-    expect_fixed(2.5, 0, "2");
-    expect_fixed(3.5, 0, "4");
-    expect_fixed(-2.5, 0, "-2");
-    expect_fixed(0.0000005, 6, "0.000000");        /* 5e-7 is just below the tie */
-    /* Beyond the integer fast path: printf's digits. */
-    expect_fixed(1e10, 9, "10000000000.000000000");
-    expect_fixed(-1e19, 6, "-10000000000000000000.000000");
-    expect_fixed((double)FLT_MAX, 9,
-                 "340282346638528859811704183484516925440.000000000");
-}
-
-static void test_fixed_non_finite_is_nan(void **state)
-{
-    (void)state;
-    expect_fixed((double)NAN, 9, "nan");
-    expect_fixed(-(double)NAN, 9, "nan");
-    expect_fixed((double)INFINITY, 9, "nan");
-    expect_fixed(-(double)INFINITY, 6, "nan");
-}
-
-static void test_fixed_longest_value_fits(void **state)
-{
-    char out[POSTURE_FIELD_MAX + 1];
-    size_t length;
-    (void)state;
-    length = posture_format_fixed(out, -DBL_MAX, 9);
-    assert_true(length <= POSTURE_FIELD_MAX);
-    out[length] = '\0';
-    assert_int_equal(strncmp(out, "-179769313486231570814527423731704356798070567525844996", 55),
-                     0);
-    assert_string_equal(out + length - 10, ".000000000");
-    /* More than 9 decimals are clamped to 9. */
-    expect_fixed(0.25, 12, "0.250000000");
-}
-
-static void test_fixed_random_floats_like_printf(void **state)
-{
-    /* Every output value but t is a float: random bit patterns over the magnitudes the
-     * estimator produces, and the neighbours of decimal half-way points. */
-    uint64_t rng = 7;
-    int i;
-    (void)state;
-    for (i = 0; i < 300000; i++) {
-        float magnitude = (float)pow(10.0, 14.0 * next_unit(&rng) - 11.0);
-        float value = (float)(next_unit(&rng) - 0.5) * 2.0f * magnitude;
-        expect_like_printf((double)value, 9);
-        expect_like_printf((double)nextafterf(value, 0.0f), 9);
-    }
-    for (i = 0; i < 100000; i++) {
-        /* Floats nearest to k + 0.5 units of the 9th decimal. */
-        double tie = (floor(next_unit(&rng) * 2e9) + 0.5) * 1e-9;
-        float value = (float)tie;
-        expect_like_printf((double)value, 9);
-        expect_like_printf((double)nextafterf(value, 1.0f), 9);
-        expect_like_printf((double)nextafterf(value, -1.0f), 9);
-    }
-}
-
-static void test_fixed_random_times_like_printf(void **state)
-{
-    /* t is a double: its product with 10^6 is rounded, and apparent ties need the exact
-     * rounding error to decide. Times written with more digits than 6 decimals, near ties
-     * on purpose, and plain random doubles. */
-    uint64_t rng = 11;
-    int i;
-    (void)state;
-    for (i = 0; i < 300000; i++) {
-        double k = floor(next_unit(&rng) * 1e10);
-        double tie = (k + 0.5) / 1e6;
-        expect_like_printf(tie, 6);
-        expect_like_printf(nextafter(tie, 0.0), 6);
-        expect_like_printf(nextafter(tie, 1e300), 6);
-        expect_like_printf(k * 0.001, 6);
-        expect_like_printf(next_unit(&rng) * 1e5, 6);
-        expect_like_printf(-next_unit(&rng) * 1e3, 6);
-    }
-}
+ * Rows */
 
 static void test_row_exact(void **state)
 {
@@ -372,11 +236,6 @@ static void test_writer_open_null(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_fixed_exact_strings),
-        cmocka_unit_test(test_fixed_non_finite_is_nan),
-        cmocka_unit_test(test_fixed_longest_value_fits),
-        cmocka_unit_test(test_fixed_random_floats_like_printf),
-        cmocka_unit_test(test_fixed_random_times_like_printf),
         cmocka_unit_test(test_row_exact),
         cmocka_unit_test(test_row_non_finite_values),
         cmocka_unit_test(test_row_longest_fits),

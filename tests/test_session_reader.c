@@ -1,6 +1,7 @@
-/* Session CSV reader: the number parser against strtod, the accepted layouts (comments,
- * reordered and extra columns, CRLF, blanks, a missing final newline, rows across buffer
- * refills) and every error path with its exact message, line and column. */
+/* Session CSV reader: the accepted layouts (comments, reordered and extra columns, CRLF,
+ * blanks, a missing final newline, rows across buffer refills), numbers as fields and every
+ * error path with its exact message, line and column. The number parser itself is
+ * tests/test_number_text.c's. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -82,160 +83,6 @@ static void assert_same_double(double actual, double expected)
     }
     if (!(actual == expected) || signbit(actual) != signbit(expected)) {
         fail_msg("got %.17g, expected %.17g", actual, expected);
-    }
-}
-
-static double parse_ok(const char *text)
-{
-    double value = 12345.0;
-    if (!session_parse_double(text, strlen(text), &value)) {
-        fail_msg("'%s' was not parsed", text);
-    }
-    return value;
-}
-
-/* splitmix64: the doubles below need all 64 bits, which test_support's float helpers do
- * not give. */
-static uint64_t next_u64(uint64_t *state)
-{
-    uint64_t z = (*state += UINT64_C(0x9e3779b97f4a7c15));
-    z = (z ^ (z >> 30)) * UINT64_C(0xbf58476d1ce4e5b9);
-    z = (z ^ (z >> 27)) * UINT64_C(0x94d049bb133111eb);
-    return z ^ (z >> 31);
-}
-
-static double next_unit(uint64_t *state)
-{
-    return (double)(next_u64(state) >> 11) * 0x1p-53;
-}
-
-/* Distance in ulps between two finite doubles of the same sign. */
-static uint64_t ulps_between(double a, double b)
-{
-    int64_t ia;
-    int64_t ib;
-    memcpy(&ia, &a, sizeof ia);
-    memcpy(&ib, &b, sizeof ib);
-    return ia > ib ? (uint64_t)(ia - ib) : (uint64_t)(ib - ia);
-}
-
-/* ---------------------------------------------------------------------------------------
- * Number parser */
-
-static void test_parse_matches_strtod_exactly(void **state)
-{
-    /* Significands below 2^53 with exact powers of ten (and the fallbacks): the result must
-     * be strtod's, bit for bit. */
-    static const char *const cases[] = {
-        "0", "-0", "+0", "0.0", "-0.000", "1", "-1", "+3", "1.5", "-1.5", "0.001", "9.81",
-        "1e-5", "1E3", "1e+3", "-2.5e-3", "1.23456789e+02", "-0.00844684453", "7.74525366",
-        "0.130398008", "00001.2500", ".5", "5.", "-.25", "123456789012345",
-        "9007199254740991", "0.9007199254740991", "1e22", "1e-22", "1e23", "12e30",
-        "4.5e37", "1e-23", "4.9e-324", "2.2250738585072014e-308", "1.7976931348623157e308",
-        "1e400", "-1e400", "1e-400", "0x1p-3", "-0X1.8P1", "inf", "-inf", "INF", "Infinity",
-        "nan", "-nan", "NaN", "1234567890123456789012", "0.000000000000000000001",
-        "3.141592653589793", "100000000000000000000000", "1e0000000000000000000000003",
-        "1e-99999999999999",
-    };
-    size_t i;
-    (void)state;
-    for (i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-        double expected = strtod(cases[i], NULL);
-        double actual = parse_ok(cases[i]);
-        if (isnan(expected)) {
-            assert_true(isnan(actual));
-        } else if (!(actual == expected) || signbit(actual) != signbit(expected)) {
-            fail_msg("'%s': got %.17g, expected %.17g", cases[i], actual, expected);
-        }
-    }
-}
-
-static void test_parse_long_significand_within_one_ulp(void **state)
-{
-    /* 17 to 19 significant digits: beyond 2^53 the significand itself is rounded once
-     * more; the header promises 1 ulp. */
-    static const char *const cases[] = {
-        "0.12345678901234567", "0.1234567890123456789", "9999999999999999999",
-        "1.7976931348623157e300", "-8.9884656743115795e-10", "0.30000000000000004",
-        "2.7182818284590452353",
-    };
-    size_t i;
-    (void)state;
-    for (i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-        double expected = strtod(cases[i], NULL);
-        double actual = parse_ok(cases[i]);
-        if (ulps_between(actual, expected) > 1) {
-            fail_msg("'%s': got %.17g, expected %.17g", cases[i], actual, expected);
-        }
-    }
-}
-
-static void test_parse_random_against_strtod(void **state)
-{
-    /* The formats writers use: %.9g (scripts/armpose/session.py), %.6f and %.3e exactly
-     * (all significands below 2^53, powers within 10^22); %.17g (Python repr) within 1 ulp. */
-    uint64_t rng = 42;
-    char text[64];
-    int i;
-    (void)state;
-    for (i = 0; i < 200000; i++) {
-        double magnitude = pow(10.0, 12.0 * next_unit(&rng) - 6.0);
-        double value = (next_unit(&rng) - 0.5) * magnitude;
-        double expected;
-        double actual;
-        int format = i % 4;
-        if (format == 0) {
-            snprintf(text, sizeof text, "%.9g", value);
-        } else if (format == 1) {
-            snprintf(text, sizeof text, "%.6f", value);
-        } else if (format == 2) {
-            snprintf(text, sizeof text, "%.3e", value);
-        } else {
-            snprintf(text, sizeof text, "%.17g", value);
-        }
-        expected = strtod(text, NULL);
-        actual = parse_ok(text);
-        if (format != 3) {
-            if (!(actual == expected) || signbit(actual) != signbit(expected)) {
-                fail_msg("'%s': got %.17g, expected %.17g", text, actual, expected);
-            }
-        } else if (ulps_between(actual, expected) > 1) {
-            fail_msg("'%s': got %.17g, expected %.17g", text, actual, expected);
-        }
-    }
-}
-
-static void test_parse_rejects(void **state)
-{
-    static const char *const cases[] = {
-        "", "abc", "1e", "1e+", "1e-", "e5", "1.2.3", "--1", "+-1", "+", "-", ".", "1,2",
-        " 1", "1 ", "\t1", "\v1", "0x", "1e5x", "1x", "nan(", "inf5", "1..", "1_000", "١",
-    };
-    size_t i;
-    (void)state;
-    for (i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-        double value = 7.0;
-        if (session_parse_double(cases[i], strlen(cases[i]), &value)) {
-            fail_msg("'%s' was accepted as %.17g", cases[i], value);
-        }
-    }
-}
-
-static void test_parse_uses_length_not_terminator(void **state)
-{
-    /* Fields are slices of the line buffer: the parser must stop at the length. */
-    double value = 0.0;
-    (void)state;
-    assert_true(session_parse_double("1.25,99", 4, &value));
-    assert_same_double(value, 1.25);
-    assert_true(session_parse_double("inf,1", 3, &value));
-    assert_true(isinf(value));
-    assert_false(session_parse_double("1.25\0" "5", 6, &value));
-    /* Over the strtod copy limit: not a number any writer produces. */
-    {
-        char long_text[600];
-        memset(long_text, '1', sizeof long_text);
-        assert_false(session_parse_double(long_text, sizeof long_text, &value));
     }
 }
 
@@ -389,6 +236,34 @@ static void test_non_finite_values_pass_through(void **state)
     assert_true(isinf(row.sample.accel_a_mps2.x) && row.sample.accel_a_mps2.x > 0.0f);
     assert_true(isinf(row.sample.accel_a_mps2.y) && row.sample.accel_a_mps2.y < 0.0f);
     assert_true(isnan(row.sample.accel_a_mps2.z));
+    done(&f);
+}
+
+static void test_numbers_in_fields(void **state)
+{
+    /* Every form of hal/replay/number_text inside a row, blanks around, the field's end
+     * found by the conversion: the same doubles as strtod. */
+    fixture_t f;
+    session_row_t row;
+    (void)state;
+    assert_int_equal(open_text(&f, HEADER "\n"
+                                   "0.30000000000000004, 0x1p-3 ,+.5e1,\t-0X1.8P1,"
+                                   "1.00000000000000000000001,nan(1),-0,12e30,"
+                                   "0.12345678901234567,1e-400,1E3,5.,7,1,1,0,0\n"),
+                     SESSION_OK);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_same_double(row.t, strtod("0.30000000000000004", NULL));
+    assert_true(row.sample.gyro_radps.x == 0.125f);
+    assert_true(row.sample.gyro_radps.y == 5.0f);
+    assert_true(row.sample.gyro_radps.z == -3.0f);
+    assert_true(row.sample.accel_a_mps2.x == 1.0f);
+    assert_true(isnan(row.sample.accel_a_mps2.y));
+    assert_true(row.sample.accel_a_mps2.z == 0.0f && signbit(row.sample.accel_a_mps2.z));
+    assert_true(row.sample.accel_b_mps2.x == (float)12e30);
+    assert_true(row.sample.accel_b_mps2.y == (float)strtod("0.12345678901234567", NULL));
+    assert_true(row.sample.accel_b_mps2.z == 0.0f);
+    assert_true(row.sample.wrist_m.x == 1000.0f);
+    assert_true(row.sample.wrist_m.y == 5.0f);
     done(&f);
 }
 
@@ -662,17 +537,13 @@ static void test_column_names(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_parse_matches_strtod_exactly),
-        cmocka_unit_test(test_parse_long_significand_within_one_ulp),
-        cmocka_unit_test(test_parse_random_against_strtod),
-        cmocka_unit_test(test_parse_rejects),
-        cmocka_unit_test(test_parse_uses_length_not_terminator),
         cmocka_unit_test(test_reads_rows_exactly),
         cmocka_unit_test(test_reordered_and_extra_columns),
         cmocka_unit_test(test_crlf_is_accepted),
         cmocka_unit_test(test_lone_cr_inside_a_line_is_not_a_line_end),
         cmocka_unit_test(test_blanks_bom_and_missing_final_newline),
         cmocka_unit_test(test_non_finite_values_pass_through),
+        cmocka_unit_test(test_numbers_in_fields),
         cmocka_unit_test(test_rows_across_buffer_refills),
         cmocka_unit_test(test_longest_line),
         cmocka_unit_test(test_error_empty_file),

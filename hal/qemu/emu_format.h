@@ -3,13 +3,12 @@
  * the text printf("%.*f") gives (round half to even on the exact binary value, '-' kept on
  * negative zero), non-finite values as `nan`.
  *
- * Why not link host_sim/posture_writer.c: its formatter is C99, but its fallback for
- * values beyond 2^63 / 10^decimals is snprintf (newlib's printf with floating point, which
- * allocates through _dtoa), its tie check calls fma (newlib's is not exact on this target),
- * and the writer around it is FILE and malloc. This is the same algorithm without those:
- * the tie check uses an exact two-product instead of fma, and a value beyond the range
- * (|value| >= 9e9, t >= 9e12 s: nothing the estimator produces) is refused instead of
- * being printed. */
+ * The digits come from hal/replay/number_text, the formatter the host's writer uses too, so
+ * both print the same text for the same value. What is the target's own is the range: the
+ * row is built in a fixed buffer on the stack (EMU_ROW_MAX), so a value whose rounded
+ * |value| * 10^decimals is 9e18 or more (|value| >= 9e9, t >= 9e12 s: nothing the
+ * estimator produces) is refused, and the replay stops with an error, instead of being
+ * printed; the host prints such values in full. */
 #ifndef ARMPOSE_EMU_FORMAT_H
 #define ARMPOSE_EMU_FORMAT_H
 
@@ -25,15 +24,15 @@
 
 #define EMU_TIME_DECIMALS 6u
 #define EMU_VALUE_DECIMALS 9u
-/* Sign, 19 digits, point, 9 decimals. */
+/* A value in range: sign, 19 digits, point (21), with room to spare. */
 #define EMU_FIELD_MAX 32u
 #define EMU_ROW_MAX (24u * (EMU_FIELD_MAX + 1u) + 16u)
 
-/* value with `decimals` (0..9) decimals as printf("%.*f") prints it, "nan" for a
- * non-finite value; no terminator. Returns the length, or 0 if the value is beyond the
- * range (|value| * 10^decimals >= 9e18). */
-size_t emu_format_fixed(char *out, double value, unsigned decimals);
-size_t emu_format_unsigned(char *out, uint64_t value);
+/* number_text_format_fixed within the target's range: value with `decimals` (0..9)
+ * decimals as printf("%.*f") prints it, "nan" for a non-finite value; no terminator.
+ * Returns the length (<= 21), or 0 if the value is beyond the range
+ * (|value| * 10^decimals >= 9e18). */
+size_t emu_format_value(char *out, double value, unsigned decimals);
 /* One posture row with its newline (<= EMU_ROW_MAX bytes, no terminator), or 0 if a value
  * is beyond the range. Adds the number of non-finite values to *nonfinite. */
 size_t emu_format_row(char *out, double t, const estimator_output_t *output,

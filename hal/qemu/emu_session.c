@@ -6,13 +6,12 @@
  * arbitrarily long. */
 #include "emu_session.h"
 
-#include <float.h>
 #include <math.h>
 #include <string.h>
 
+#include "number_text.h"
+
 #define END_OF_INPUT (-1)
-#define MAX_FAST_DIGITS 19        /* 10^19 - 1 < 2^64 */
-#define EXACT_SIGNIFICAND (UINT64_C(1) << 53)
 #define QUOTE_MAX 40u
 
 static const char *const column_names[EMU_COL_COUNT] = {
@@ -39,166 +38,6 @@ bool emu_session_has(const emu_session_t *session, emu_column_t column)
 }
 
 /* ---------------------------------------------------------------------------------------
- * Numbers */
-
-static const double exact_pow10[23] = {
-    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11,
-    1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
-};
-
-static bool is_digit(char c)
-{
-    return c >= '0' && c <= '9';
-}
-
-static char lower(char c)
-{
-    return c >= 'A' && c <= 'Z' ? (char)(c - 'A' + 'a') : c;
-}
-
-static bool equals_word(const char *text, size_t length, const char *word)
-{
-    size_t i;
-    if (strlen(word) != length) {
-        return false;
-    }
-    for (i = 0; i < length; i++) {
-        if (lower(text[i]) != word[i]) {
-            return false;
-        }
-    }
-    return true;
-}
-
-/* significand * 10^power for any power, by exact-power steps: the host's exact cases take
- * one step (so they round the same way); the rest are within a few ulps. */
-static double scale_by_pow10(double value, long power)
-{
-    while (power > 22 && value <= DBL_MAX) {
-        value *= exact_pow10[22];
-        power -= 22;
-    }
-    if (power > 0) {
-        return value * exact_pow10[power];
-    }
-    while (power < -22 && value > 0.0) {
-        value /= exact_pow10[22];
-        power += 22;
-    }
-    if (power < 0) {
-        return value / exact_pow10[-power];
-    }
-    return value;
-}
-
-bool emu_parse_double(const char *text, size_t length, double *value)
-{
-    const char *p = text;
-    const char *const end = text + length;
-    bool negative = false;
-    uint64_t significand = 0;
-    int digits = 0;
-    long scale = 0;               /* decimal exponent of the digit positions */
-    bool any_digit = false;
-    bool truncated = false;
-    long exponent = 0;
-    long power;
-    double result;
-
-    if (p < end && (*p == '+' || *p == '-')) {
-        negative = *p == '-';
-        p++;
-    }
-    if (equals_word(p, (size_t)(end - p), "inf") ||
-        equals_word(p, (size_t)(end - p), "infinity")) {
-        *value = negative ? -HUGE_VAL : HUGE_VAL;
-        return true;
-    }
-    if (equals_word(p, (size_t)(end - p), "nan")) {
-        *value = negative ? -(double)NAN : (double)NAN;
-        return true;
-    }
-    for (; p < end && is_digit(*p); p++) {
-        any_digit = true;
-        if (digits == 0 && *p == '0') {
-            continue;
-        }
-        if (digits == MAX_FAST_DIGITS) {
-            truncated = true;     /* dropped digit: the value keeps its magnitude */
-            scale++;
-            continue;
-        }
-        significand = significand * 10u + (uint64_t)(*p - '0');
-        digits++;
-    }
-    if (p < end && *p == '.') {
-        p++;
-        for (; p < end && is_digit(*p); p++) {
-            any_digit = true;
-            if (digits == 0 && *p == '0') {
-                scale--;
-                continue;
-            }
-            if (digits == MAX_FAST_DIGITS) {
-                truncated = true;
-                continue;
-            }
-            significand = significand * 10u + (uint64_t)(*p - '0');
-            digits++;
-            scale--;
-        }
-    }
-    if (!any_digit) {
-        return false;
-    }
-    if (p < end && (*p == 'e' || *p == 'E')) {
-        bool exponent_negative = false;
-        p++;
-        if (p < end && (*p == '+' || *p == '-')) {
-            exponent_negative = *p == '-';
-            p++;
-        }
-        if (p == end || !is_digit(*p)) {
-            return false;
-        }
-        for (; p < end && is_digit(*p); p++) {
-            if (exponent < 100000) {
-                exponent = exponent * 10 + (*p - '0');
-            }
-        }
-        if (exponent_negative) {
-            exponent = -exponent;
-        }
-    }
-    if (p != end) {
-        return false;
-    }
-    if (significand == 0) {
-        *value = negative ? -0.0 : 0.0;
-        return true;
-    }
-    power = exponent + scale;
-    if (!truncated && power > 22 && power <= 22 + 15 && significand < EXACT_SIGNIFICAND) {
-        /* The host's third exact case: shift excess digits into the significand. */
-        uint64_t shifted = significand;
-        while (power > 22 && shifted < EXACT_SIGNIFICAND / 10u) {
-            shifted *= 10u;
-            power--;
-        }
-        significand = shifted;
-    }
-    if (power > 400) {
-        result = HUGE_VAL;
-    } else if (power < -400) {
-        result = 0.0;
-    } else {
-        result = scale_by_pow10((double)significand, power);
-    }
-    *value = negative ? -result : result;
-    return true;
-}
-
-/* ---------------------------------------------------------------------------------------
  * Messages */
 
 static void append(emu_session_t *s, const char *text, size_t length)
@@ -219,18 +58,8 @@ static void append_text(emu_session_t *s, const char *text)
 
 static void append_unsigned(emu_session_t *s, uint32_t value)
 {
-    char digits[11];
-    size_t count = 0;
-    char out[11];
-    size_t i;
-    do {
-        digits[count++] = (char)('0' + (int)(value % 10u));
-        value /= 10u;
-    } while (value > 0);
-    for (i = 0; i < count; i++) {
-        out[i] = digits[count - 1 - i];
-    }
-    append(s, out, count);
+    char digits[NUMBER_TEXT_UNSIGNED_MAX];
+    append(s, digits, number_text_format_unsigned(digits, value));
 }
 
 /* A field as the host quotes it: bounded, control and non-ASCII bytes escaped. */
@@ -578,7 +407,7 @@ emu_session_status_t emu_session_next(emu_session_t *s, emu_row_t *row)
             s->column_field[s->order[next_present]] == index) {
             unsigned column = s->order[next_present++];
             if (field.truncated ||
-                !emu_parse_double(field.text, field.length, &row->value[column])) {
+                !number_text_parse_double(field.text, field.length, &row->value[column])) {
                 /* A wrong field count explains a bad value better than the value. */
                 uint32_t fields = count_rest(s, index + 1, field.terminator);
                 bool at_end = peek_char(s) == END_OF_INPUT;

@@ -16,12 +16,9 @@
  *   - duplicate names are detected among the columns this reader looks for, not among the
  *     ignored ones;
  *   - a non-increasing t is quoted as written, where the host prints the shortest %g that
- *     reads back as the same double (the same text for anything a writer produces);
- *   - numbers: the host's fast path ([-+]digits[.digits][(e|E)[-+]digits], up to 19
- *     significant digits, |power of ten| <= 22) is reproduced exactly, so the same text gives
- *     the same double; inf/infinity/nan are accepted in any case; anything else strtod would
- *     take (longer significands, extreme exponents) is converted within a few ulps instead of
- *     correctly rounded; hex floats are refused.
+ *     reads back as the same double (the same text for anything a writer produces).
+ * Numbers are not a difference: both readers convert them with hal/replay/number_text (the
+ * same grammar, the correctly rounded double), so the same text gives the same double.
  *
  * Every error is one message "NAME:LINE: ..." with the 1-based line number, worded as the
  * host's (tests/python/test_target.py compares them word for word). */
@@ -93,8 +90,5 @@ emu_session_status_t emu_session_open(emu_session_t *session, const char *name,
 emu_session_status_t emu_session_next(emu_session_t *session, emu_row_t *row);
 bool emu_session_has(const emu_session_t *session, emu_column_t column);
 const char *emu_session_column_name(emu_column_t column);
-
-/* The whole of text[0, length) as a number (no surrounding blanks); see above. */
-bool emu_parse_double(const char *text, size_t length, double *value);
 
 #endif

@@ -22,8 +22,9 @@
  * --calibrate prints the counter check (below); --fault-test reads unmapped memory, for the
  * test that a fault ends the emulation with status 3.
  *
- * --format-check reads one IEEE double per line as 16 hex digits and writes
- * "<%.9f>,<%.6f>" per line with the posture formatter, for the formatter's test.
+ * --format-check reads one double per line as a C99 hex float (%a, Python's float.hex(),
+ * exact) through the session reader's parser and writes "<%.9f>,<%.6f>" per line with the
+ * posture formatter ("range" beyond the target's range), for the formatter's test.
  *
  * Exit status: 0 success; 1 data or I/O error (FILE:LINE: message on stderr); 2 usage;
  * 3 fault (emu_platform.c); 4 the instruction counter does not count instructions (QEMU
@@ -39,6 +40,7 @@
 #include "emu_format.h"
 #include "emu_session.h"
 #include "estimator.h"
+#include "number_text.h"
 #include "semihosting.h"
 #include "stack_paint.h"
 
@@ -67,7 +69,7 @@ enum {
 static void put_unsigned(bool to_stderr, uint64_t value)
 {
     char text[24];
-    size_t length = emu_format_unsigned(text, value);
+    size_t length = number_text_format_unsigned(text, value);
     text[length] = '\0';
     if (to_stderr) {
         sh_puts_stderr(text);
@@ -467,8 +469,8 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
 
         size_t length = emu_format_row(line, row.value[EMU_COL_T], &posture, &nonfinite);
         if (length == 0) {
-            error_message(session->name, ": an output value is beyond the formatter's range",
-                          NULL);
+            error_message(session->name, ": an output value is beyond the target's range",
+                          " (|value| * 10^decimals >= 9e18)");
             return EXIT_DATA;
         }
         if (!output_text(out, line, (uint32_t)length)) {
@@ -542,26 +544,34 @@ static void print_bench(const replay_stats_t *s)
 /* ---------------------------------------------------------------------------------------
  * Formatter check */
 
-static int hex_digit(char c)
+/* One formatted line "<%.9f>,<%.6f>\n" for value ("range" where it is refused). */
+static bool format_check_line(output_t *out, double value)
 {
-    if (c >= '0' && c <= '9') {
-        return c - '0';
+    char text[2 * EMU_FIELD_MAX + 2];
+    size_t n = emu_format_value(text, value, 9u);
+    size_t m;
+    if (n == 0) {
+        memcpy(text, "range", 5);
+        n = 5;
     }
-    if (c >= 'a' && c <= 'f') {
-        return c - 'a' + 10;
+    text[n++] = ',';
+    m = emu_format_value(text + n, value, 6u);
+    if (m == 0) {
+        memcpy(text + n, "range", 5);
+        m = 5;
     }
-    if (c >= 'A' && c <= 'F') {
-        return c - 'A' + 10;
-    }
-    return -1;
+    n += m;
+    text[n++] = '\n';
+    return output_text(out, text, (uint32_t)n);
 }
 
 static int format_check(const options_t *options, output_t *out)
 {
     int32_t in = sh_open(options->input, SH_MODE_READ_BINARY);
     char chunk[256];
-    uint64_t bits = 0;
-    unsigned digits = 0;
+    char number[64];
+    size_t length = 0;
+    bool too_long = false;
     uint32_t line = 1;
     int32_t got;
 
@@ -572,44 +582,23 @@ static int format_check(const options_t *options, output_t *out)
     while ((got = sh_read(in, chunk, sizeof chunk)) > 0) {
         int32_t i;
         for (i = 0; i < got; i++) {
-            char c = chunk[i];
-            if (c == '\n') {
-                double value;
-                char text[2 * EMU_FIELD_MAX + 2];
-                size_t n;
-                if (digits != 16) {
-                    break;
+            double value;
+            if (chunk[i] != '\n') {
+                too_long = too_long || length == sizeof number;
+                if (!too_long) {
+                    number[length++] = chunk[i];
                 }
-                memcpy(&value, &bits, sizeof value);
-                n = emu_format_fixed(text, value, 9u);
-                if (n == 0) {
-                    memcpy(text, "range", 5);
-                    n = 5;
-                }
-                text[n++] = ',';
-                size_t m = emu_format_fixed(text + n, value, 6u);
-                if (m == 0) {
-                    memcpy(text + n, "range", 5);
-                    m = 5;
-                }
-                n += m;
-                text[n++] = '\n';
-                if (!output_text(out, text, (uint32_t)n)) {
-                    (void)sh_close(in);
-                    return EXIT_DATA;
-                }
-                bits = 0;
-                digits = 0;
-                line++;
-            } else {
-                int d = hex_digit(c);
-                if (d < 0 || digits == 16) {
-                    digits = 99;
-                    continue;
-                }
-                bits = bits << 4 | (uint64_t)d;
-                digits++;
+                continue;
             }
+            if (too_long || !number_text_parse_double(number, length, &value)) {
+                break;
+            }
+            if (!format_check_line(out, value)) {
+                (void)sh_close(in);
+                return EXIT_DATA;
+            }
+            length = 0;
+            line++;
         }
         if (i < got) {
             got = -2;
@@ -617,12 +606,12 @@ static int format_check(const options_t *options, output_t *out)
         }
     }
     (void)sh_close(in);
-    if (got < 0 || digits != 0) {
+    if (got < 0 || length != 0) {
         sh_puts_stderr(PROGRAM ": ");
         sh_puts_stderr(options->input);
         sh_puts_stderr(":");
         put_unsigned(true, line);
-        sh_puts_stderr(": expected 16 hex digits\n");
+        sh_puts_stderr(": expected a number\n");
         return EXIT_DATA;
     }
     return output_drain(out) ? EXIT_OK : EXIT_DATA;

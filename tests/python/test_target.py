@@ -6,7 +6,7 @@ error messages; the instruction counter and the stack measurement.
 Tolerance. Both builds do the same IEEE float arithmetic: the host is x86-64 SSE (no x87, no
 FMA at -O3 on baseline x86-64), the target FPv4-SP with -std=c99, hence -ffp-contract=off,
 so no fused multiply-adds either, and the session text parses to the same doubles on both
-(the same fast path, exact for every `%.9g` the simulator writes). Only libm differs:
+(both link hal/replay/number_text: the correctly rounded double). Only libm differs:
 glibc's float functions are correctly rounded or within 1 ulp, newlib's (fdlibm-derived,
 float) within about 1-2 ulp. Measured over fast seeds 1-3, wall seed 1 and slow seed 2, 20 s
 each (100,005 rows): the filter state (qs, qe, qw, bias) printed identically on every row,
@@ -123,37 +123,43 @@ def test_counter_counts_instructions(images, work):
     assert 0 < figures['calibration_systick_ticks_per_1000_instructions'] <= 1000
 
 
-def double_bits(value):
-    return struct.pack('>d', value).hex()
+def hex_float(value):
+    """value as a C99 hex float, which the target reads back exactly."""
+    return value.hex()
 
 
 def test_formatter_prints_what_printf_prints(images, work):
     """Ties at 9 and 6 decimals, either side of them, negative zero, tiny negatives, the
-    largest values in range, and floats the estimator could produce. The domain is the
-    host formatter's (posture_writer.c) exact one: any float, and doubles whose scaled value
-    is below 2^53 (t up to 9e9 s); there both print what printf prints."""
+    largest values in range, floats the estimator could produce, and doubles whose scaled
+    value lies between 2^53 and the target's 9e18 limit (where value * 10^9 is no longer
+    exact in a double): the shared formatter (hal/replay/number_text) prints what printf
+    prints for all of them."""
     rng = random.Random(5)
     values = [0.0, -0.0, 1.0, -1.0, 0.5e-9, 1.5e-9, 2.5e-9, -2.5e-9, 0.0000005, 0.0000015,
               1.2345675, 1.2345665, 2.0000005, -4e-10, -6e-10, 3.141592653589793,
               struct_float(8.99e9), struct_float(-8.99e9),
-              123456.0000005, 0.1, 0.7, 1e-300, -1e-300]
+              123456.0000005, 0.1, 0.7, 1e-300, -1e-300,
+              8999999999.0, -8999999999.0, 9007199.254740993, 8999999999999.999]
     for _ in range(300):
+        values.append(rng.uniform(2**53, 9e18) / 1e9)  # beyond 2^53 scaled, 9 decimals
+        values.append(rng.uniform(2**53, 9e18) / 1e6)  # t beyond 2^53 scaled, 6 decimals
         values.append(rng.uniform(-4.0, 4.0))
         values.append(float(struct_float(rng.uniform(-1.0, 1.0))))
         k = rng.randrange(-10**9, 10**9)
         values.append((k + 0.5) / 1e9)                 # near a tie at 9 decimals
         values.append((k + 0.5) / 1e6)                 # near a tie at 6 decimals
         values.append(rng.randrange(0, 10**7) / 1000.0)  # t of a 1 kHz session
-    (work / 'values.txt').write_text(''.join(double_bits(v) + '\n' for v in values))
+    (work / 'values.txt').write_text(''.join(hex_float(v) + '\n' for v in values))
     result = emu.run(images, ['--format-check', 'values.txt', 'formatted.txt'], cwd=work,
                      timeout=60)
     assert result.returncode == 0, result.stderr
     lines = (work / 'formatted.txt').read_text().splitlines()
     assert len(lines) == len(values)
     for value, line in zip(values, lines):
-        assert line == f'{value:.9f},{value:.6f}', repr(value)
+        nine = f'{value:.9f}' if abs(value) * 1e9 < 9e18 else 'range'
+        assert line == f'{nine},{value:.6f}', repr(value)
     # Beyond the range the target refuses the value instead of printing digits.
-    (work / 'big.txt').write_text(double_bits(1e10) + '\n')
+    (work / 'big.txt').write_text(hex_float(1e10) + '\n')
     result = emu.run(images, ['--format-check', 'big.txt', 'big_out.txt'], cwd=work,
                      timeout=60)
     assert result.returncode == 0
@@ -219,9 +225,11 @@ def test_bad_session_fails_with_the_hosts_message(images, work, name):
 
 def test_target_accepts_what_the_host_accepts(images, work):
     """CRLF line ends, a byte order mark, blanks around fields, blank lines at the end, inf
-    and nan sensor values (rejected samples, not file errors), extra columns, a line far
-    longer than the target's 512-byte buffer."""
-    lines = rows(6, {2: {'gyro_x': 'nan'}, 3: {'acc_b_z': '-inf'}, 4: {'wrist_x': ' 0.27\t'},
+    and nan sensor values (rejected samples, not file errors), numbers beyond the usual
+    %.9g form (hex, 25 significant digits), extra columns, a line far longer than the
+    target's 512-byte buffer."""
+    lines = rows(6, {1: {'gyro_y': '0x1p-3', 'gyro_z': '-1.234567890123456789012345e-3'},
+                     2: {'gyro_x': 'nan'}, 3: {'acc_b_z': '-inf'}, 4: {'wrist_x': ' 0.27\t'},
                      5: {'note': 'n' * 5000}})
     text = '\ufeff' + '\r\n'.join(lines) + '\r\n\r\n\n'
     (work / 'odd.csv').write_bytes(text.encode('utf-8'))
