@@ -1,7 +1,7 @@
 /* Kalman filter of section 2.6 over x = [Omega (3), b (3), Q_s (4)] with the corrections of
  * DESIGN.md 2.11-2.14: stable Gauss-Markov rate, bias random walk, Q' = Q * exp(Omega dt),
- * linear measurements z = G x (eq 39) applied one scalar at a time (R is diagonal), P kept
- * symmetric. */
+ * linear measurements z = G x (eq 39) applied in batches of rows, one pass over P each, P
+ * kept symmetric. */
 #ifndef ARMPOSE_EKF_H
 #define ARMPOSE_EKF_H
 
@@ -51,7 +51,7 @@ void ekf_update_attitude(ekf_t *ekf, quat_t attitude, float variance);
 /* Attitude measurement with its own inverse covariance (upper-arm axes, Gibbs-vector units,
  * e.g. attitude_fit_t.information). The measured rotation relative to the state,
  * v = vec(Q* q), is whitened by the Cholesky factor of the information, information = C C^T:
- * z = C^T v with unit noise, h(Q') = C^T vec(Q* Q'), three scalar updates. Unlike the
+ * z = C^T v with unit noise, h(Q') = C^T vec(Q* Q'), one three-row update. Unlike the
  * isotropic form this trusts each axis as much as the fit does: the wrist pins two axes far
  * better than gravity pins the swivel. Returns false, leaving the filter untouched, when
  * the information is not positive definite. information is only read (not const: C99 does

@@ -205,6 +205,9 @@ void estimator_reset(estimator_t *estimator)
         .qw = QUAT_IDENTITY,
     };
     estimator->last_flags = 0;
+    for (int i = 0; i < 3; i++) {
+        estimator->gyro_was_in_range[i] = true;
+    }
     estimator->pending_dt_s = 0.0f;
     estimator->gate_remaining_s = 0.0f;
     estimator->time_since_start_s = 0.0f;
@@ -288,11 +291,18 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     if (exceeds(sample->accel_a_mps2, accel_limit) || exceeds(sample->accel_b_mps2, accel_limit)) {
         flags |= ESTIMATOR_FLAG_ACCEL_SATURATED;
     }
-    const bool gyro_usable[3] = {fabsf(sample->gyro_radps.x) < gyro_limit,
-                                 fabsf(sample->gyro_radps.y) < gyro_limit,
-                                 fabsf(sample->gyro_radps.z) < gyro_limit};
-    if (!gyro_usable[0] || !gyro_usable[1] || !gyro_usable[2]) {
+    const bool gyro_in_range[3] = {fabsf(sample->gyro_radps.x) < gyro_limit,
+                                   fabsf(sample->gyro_radps.y) < gyro_limit,
+                                   fabsf(sample->gyro_radps.z) < gyro_limit};
+    if (!gyro_in_range[0] || !gyro_in_range[1] || !gyro_in_range[2]) {
         flags |= ESTIMATOR_FLAG_GYRO_SATURATED;
+    }
+    /* The filter inversion differences each sample against the previous one, so after a
+     * saturated (or faulted) reading the axis stays out of the update one sample more. */
+    bool gyro_usable[3];
+    for (int i = 0; i < 3; i++) {
+        gyro_usable[i] = gyro_in_range[i] && estimator->gyro_was_in_range[i];
+        estimator->gyro_was_in_range[i] = gyro_in_range[i];
     }
 
     vec3_t accel_a = sensor_filter_inverse_apply(&estimator->accel_a_filter, sample->accel_a_mps2, dt);
@@ -351,10 +361,12 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
                                                        ekf_attitude(&estimator->ekf),
                                                        c->gn_iterations);
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_GAUSS_NEWTON);
-            if (!c->attitude_noise_from_fit ||
-                !ekf_update_attitude_information(&estimator->ekf, fit.attitude,
-                                                 fit.information)) {
+            if (!c->attitude_noise_from_fit) {
                 ekf_update_attitude(&estimator->ekf, fit.attitude, estimator->attitude_variance);
+            } else if (!ekf_update_attitude_information(&estimator->ekf, fit.attitude,
+                                                        fit.information)) {
+                /* A degenerate fit carries no attitude information: do not pretend it does. */
+                flags |= ESTIMATOR_FLAG_GYRO_ONLY;
             }
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_UPDATE);
         }

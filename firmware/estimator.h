@@ -147,6 +147,7 @@ typedef struct {
     sensor_filter_inverse_t gyro_filter;
     posture_t posture;            /* of the last good sample: the output while rejecting */
     uint32_t last_flags;          /* of the last good sample */
+    bool gyro_was_in_range[3];    /* the previous good sample's gyro axes */
     float pending_dt_s;           /* time of rejected samples, carried to the next good one */
     float gate_remaining_s;
     float time_since_start_s;

@@ -324,6 +324,35 @@ static void test_saturated_gyro_axis_is_not_used(void **state)
     assert_near(ekf_bias(&est->ekf).y, bias_before.y, 1e-5f);
 }
 
+/* A gyro axis that reads the front end's fault value (+150 deg/s) for 10 ms and then comes
+ * back: the inverted sample right after the fault is garbage (~ -9 rad/s) and must not reach
+ * the filter. Without the one-sample exclusion the attitude jumps by ~1 degree. */
+static void test_gyro_axis_recovering_from_a_fault(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t good = resting_sample(resting_theta);
+    estimator_sample_t faulted = good;
+    faulted.gyro_radps.x = 150.0f * DEG;
+    estimator_output_t out;
+    float bias_before = ekf_bias(&est->ekf).x;
+    for (int i = 0; i < 10; i++) {
+        assert_true(estimator_update(est, &faulted, &out) & ESTIMATOR_FLAG_GYRO_SATURATED);
+    }
+    float worst_rate = 0.0f, worst_angle = 0.0f;
+    for (int i = 0; i < 1000; i++) {
+        estimator_update(est, &good, &out);
+        worst_rate = fmaxf(worst_rate, fabsf(ekf_rate(&est->ekf).x));
+        for (int j = 0; j < 7; j++) {
+            worst_angle = fmaxf(worst_angle, fabsf(out.theta_rad[j] - resting_theta[j]));
+        }
+    }
+    /* At rest the rate stays at the noise-free level; 10 ms without the x gyro cost no more
+     * than the attitude updates correct (here < 1e-4 rad), and the bias keeps its value. */
+    assert_near(worst_rate, 0.0f, 1e-3f);
+    assert_near(worst_angle, 0.0f, 1e-4f);
+    assert_near(ekf_bias(&est->ekf).x, bias_before, 5e-5f);
+}
+
 static void test_wrist_out_of_reach_is_clipped(void **state)
 {
     estimator_t *est = *state;
@@ -497,6 +526,8 @@ int main(void)
         cmocka_unit_test(test_gate_can_be_disabled),
         cmocka_unit_test(test_first_sample_waits_for_the_gate),
         cmocka_unit_test_setup_teardown(test_saturated_gyro_axis_is_not_used, setup_tracking,
+                                        teardown),
+        cmocka_unit_test_setup_teardown(test_gyro_axis_recovering_from_a_fault, setup_tracking,
                                         teardown),
         cmocka_unit_test_setup_teardown(test_wrist_out_of_reach_is_clipped, setup_tracking,
                                         teardown),

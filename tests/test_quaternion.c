@@ -270,8 +270,10 @@ static void test_rotation_vector_small_angle_series(void **state)
     test_rng_t rng = test_rng_seeded(109);
     /* Below 0.05 rad a series to h^4 (h = a/2) replaces cos(h) and sin(h)/a. Its truncation
      * error, < 4e-13, is far below float resolution: the result must match the exact form
-     * to 1 ulp of the components (|x| <= 5e-4, ulp ~6e-11; w ~1, ulp 1.2e-7). */
-    const double angles[] = {0.0, 1e-30, 1e-12, 1e-8, 1e-6, 1e-4, 5e-4, 9.99e-4, 1e-3};
+     * to 1 ulp of the components (w ~1, ulp 1.2e-7; x ~angle/2, ulp ~angle * 6e-8); 0.0501
+     * checks the switch to cosf/sinf. */
+    const double angles[] = {0.0,  1e-30, 1e-12, 1e-8, 1e-6,   1e-4,  5e-4,
+                             1e-3, 1e-2,  0.03,  0.0499, 0.05, 0.0501};
     for (size_t a = 0; a < sizeof angles / sizeof angles[0]; a++) {
         for (int n = 0; n < 20; n++) {
             vec3_t axis = test_random_unit_vec3(&rng);

@@ -234,6 +234,10 @@ class Ekf:
     def update_attitude_information(self, attitude, information):
         """The fit's rotation relative to the state, v = vec(Q* q), as a 3-row measurement
         with covariance information^-1; h(Q') = vec(Q* Q') is linear in Q' (see ekf.h)."""
+        try:
+            np.linalg.cholesky(information)
+        except np.linalg.LinAlgError:
+            return False
         q = self.x[6:].copy()
         relative = Q.multiply(Q.conjugate(q), attitude)
         if relative[0] < 0:
@@ -241,6 +245,7 @@ class Ekf:
         h = np.hstack([np.zeros((3, 6)), Q.left_matrix(Q.conjugate(q))[1:, :]])
         self._update(h, relative[1:], np.linalg.inv(information))
         self.x[6:] = Q.normalise(self.x[6:])
+        return True
 
 
 def posture(qs, sine, hand, previous, gimbal_sine):
@@ -276,6 +281,7 @@ class Estimator:
         self.previous = None
         self.last = dict(qs=np.r_[1.0, 0, 0, 0], qe=np.r_[1.0, 0, 0, 0], qw=np.r_[1.0, 0, 0, 0],
                          theta=np.zeros(7), bias=np.zeros(3), flags=0)
+        self.gyro_was_in_range = np.ones(3, dtype=bool)
         self.pending_dt = 0.0
         self.gate_remaining = 0.0
         self.time_since_start = 0.0
@@ -318,9 +324,12 @@ class Estimator:
         gyro_limit = cfg.saturation_fraction * cfg.gyro_range_radps
         if np.any(np.abs(acc_a) >= accel_limit) or np.any(np.abs(acc_b) >= accel_limit):
             flags |= FLAG_ACCEL_SATURATED
-        gyro_usable = np.abs(gyro) < gyro_limit
-        if not np.all(gyro_usable):
+        in_range = np.abs(gyro) < gyro_limit
+        if not np.all(in_range):
             flags |= FLAG_GYRO_SATURATED
+        # The filter inversion uses the previous sample: one more sample out after a bad one.
+        gyro_usable = in_range & self.gyro_was_in_range
+        self.gyro_was_in_range = in_range
 
         acc_a = self.filters[0].apply(acc_a, dt)
         acc_b = self.filters[1].apply(acc_b, dt)
@@ -359,10 +368,10 @@ class Estimator:
             else:
                 attitude, _, information = self.solver.solve(self.ekf.x[6:], y, w_upper,
                                                              cfg.gn_iterations)
-                if cfg.attitude_noise_from_fit:
-                    self.ekf.update_attitude_information(attitude, information)
-                else:
+                if not cfg.attitude_noise_from_fit:
                     self.ekf.update_attitude(attitude)
+                elif not self.ekf.update_attitude_information(attitude, information):
+                    flags |= FLAG_GYRO_ONLY     # a degenerate fit carries no information
             self.time_since_start += dt
             qs = self.ekf.x[6:].copy()
             previous = self.previous
