@@ -441,7 +441,11 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
         if (depth > stats->step_stack_max) {
             stats->step_stack_max = depth;
         }
-        if (!was_started && estimator->started) {
+        /* A global fit happened when the estimator started here, or restarted after a gap
+         * and fitted again within the same call. */
+        bool fitted = estimator->started &&
+                      (!was_started || (flags & ESTIMATOR_FLAG_RESTARTED) != 0u);
+        if (fitted) {
             stats->fit_steps++;
             if (whole > stats->fit_max) {
                 stats->fit_max = whole;
