@@ -291,9 +291,11 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     if (exceeds(sample->accel_a_mps2, accel_limit) || exceeds(sample->accel_b_mps2, accel_limit)) {
         flags |= ESTIMATOR_FLAG_ACCEL_SATURATED;
     }
-    const bool gyro_in_range[3] = {fabsf(sample->gyro_radps.x) < gyro_limit,
-                                   fabsf(sample->gyro_radps.y) < gyro_limit,
-                                   fabsf(sample->gyro_radps.z) < gyro_limit};
+    const uint32_t unusable = sample->sensor_flags;
+    const bool gyro_in_range[3] = {
+        fabsf(sample->gyro_radps.x) < gyro_limit && !(unusable & ESTIMATOR_INPUT_GYRO_X_UNUSABLE),
+        fabsf(sample->gyro_radps.y) < gyro_limit && !(unusable & ESTIMATOR_INPUT_GYRO_Y_UNUSABLE),
+        fabsf(sample->gyro_radps.z) < gyro_limit && !(unusable & ESTIMATOR_INPUT_GYRO_Z_UNUSABLE)};
     if (!gyro_in_range[0] || !gyro_in_range[1] || !gyro_in_range[2]) {
         flags |= ESTIMATOR_FLAG_GYRO_SATURATED;
     }

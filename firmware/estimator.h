@@ -110,6 +110,14 @@ typedef enum {
     ESTIMATOR_STAGE_COUNT
 } estimator_stage_t;
 
+/* Input-only bits of estimator_sample_t.sensor_flags: the gyro axes a front end could not
+ * measure (a faulted rate or REF channel). They stay out of the update whatever they read. */
+enum {
+    ESTIMATOR_INPUT_GYRO_X_UNUSABLE = 1u << 16,
+    ESTIMATOR_INPUT_GYRO_Y_UNUSABLE = 1u << 17,
+    ESTIMATOR_INPUT_GYRO_Z_UNUSABLE = 1u << 18
+};
+
 typedef struct {
     float dt_s;                   /* time since the previous sample; ignored on the first */
     vec3_t gyro_radps;            /* body rates */
@@ -117,7 +125,7 @@ typedef struct {
     vec3_t accel_b_mps2;
     vec3_t wrist_m;               /* wrist position, base frame */
     quat_t hand;                  /* robot handle orientation, base frame */
-    uint32_t sensor_flags;        /* ESTIMATOR_FLAG_*_SATURATED seen by a front end */
+    uint32_t sensor_flags;        /* ESTIMATOR_FLAG_*_SATURATED, ESTIMATOR_INPUT_* from a front end */
 } estimator_sample_t;
 
 typedef struct {

@@ -417,7 +417,9 @@ static void not_ready(const sensor_frontend_t *fe, estimator_sample_t *out)
     out->accel_a_mps2 = (vec3_t){0.0f, 0.0f, 0.0f};
     out->accel_b_mps2 = (vec3_t){0.0f, 0.0f, 0.0f};
     out->gyro_radps = (vec3_t){fault, fault, fault};
-    out->sensor_flags = ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED;
+    out->sensor_flags = ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED |
+                        ESTIMATOR_INPUT_GYRO_X_UNUSABLE | ESTIMATOR_INPUT_GYRO_Y_UNUSABLE |
+                        ESTIMATOR_INPUT_GYRO_Z_UNUSABLE;
 }
 
 /* Clamps and maps the frame into sums[] (sensor channel order) and runs the rail and
@@ -459,7 +461,8 @@ static uint32_t scan_channels(sensor_frontend_t *fe, const uint32_t counts[SENSO
 /* The gyro triad. A REF outside its window faults its axis at once, so the division never
  * sees a denominator under ref_low_sum + N/2 > 0; an unusable axis is never decoded. */
 static vec3_t convert_gyro(const sensor_frontend_t *fe, const uint32_t sums[SENSOR_CHANNEL_COUNT],
-                           uint32_t rails, uint32_t *faults, uint32_t *status)
+                           uint32_t rails, uint32_t *faults, uint32_t *status,
+                           uint32_t *unusable_outputs)
 {
     float rate[3];
     uint32_t unusable = 0;
@@ -487,12 +490,15 @@ static vec3_t convert_gyro(const sensor_frontend_t *fe, const uint32_t sums[SENS
         *status |= SENSOR_FRONTEND_GYRO_FAULT;
         if ((fe->gyro_dependency[0] & unusable) != 0) {
             gyro.x = fe->gyro_fault_radps;
+            *unusable_outputs |= ESTIMATOR_INPUT_GYRO_X_UNUSABLE;
         }
         if ((fe->gyro_dependency[1] & unusable) != 0) {
             gyro.y = fe->gyro_fault_radps;
+            *unusable_outputs |= ESTIMATOR_INPUT_GYRO_Y_UNUSABLE;
         }
         if ((fe->gyro_dependency[2] & unusable) != 0) {
             gyro.z = fe->gyro_fault_radps;
+            *unusable_outputs |= ESTIMATOR_INPUT_GYRO_Z_UNUSABLE;
         }
     }
     return gyro;
@@ -511,12 +517,12 @@ uint32_t sensor_frontend_convert(sensor_frontend_t *frontend,
     uint32_t status = 0, rails = 0;
     uint32_t sums[SENSOR_CHANNEL_COUNT];
     uint32_t faults = scan_channels(frontend, counts, sums, &rails, &status);
-    out->gyro_radps = convert_gyro(frontend, sums, rails, &faults, &status);
+    uint32_t flags = 0;
+    out->gyro_radps = convert_gyro(frontend, sums, rails, &faults, &status, &flags);
     out->accel_a_mps2 =
         convert_point(frontend, sums, SENSOR_CHANNEL_ACC_A_X, faults, rails, &status);
     out->accel_b_mps2 =
         convert_point(frontend, sums, SENSOR_CHANNEL_ACC_B_X, faults, rails, &status);
-    uint32_t flags = 0;
     if ((status & (SENSOR_FRONTEND_ACCEL_SATURATED | SENSOR_FRONTEND_ACCEL_FAULT)) != 0) {
         flags |= ESTIMATOR_FLAG_ACCEL_SATURATED;
     }

@@ -324,6 +324,29 @@ static void test_saturated_gyro_axis_is_not_used(void **state)
     assert_near(ekf_bias(&est->ekf).y, bias_before.y, 1e-5f);
 }
 
+/* A front end that knows an axis is broken says so; the estimator then ignores whatever the
+ * axis reads, even a plausible value (here +0.5 rad/s at rest). */
+static void test_gyro_axis_marked_unusable_is_ignored(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.gyro_radps.y += 0.5f;
+    sample.sensor_flags = ESTIMATOR_INPUT_GYRO_Y_UNUSABLE;
+    estimator_output_t out;
+    float bias_before = ekf_bias(&est->ekf).y;
+    for (int i = 0; i < 20; i++) {
+        assert_int_equal(estimator_update(est, &sample, &out),
+                         ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_GYRO_SATURATED);
+        assert_near(ekf_rate(&est->ekf).y, 0.0f, 1e-3f);
+    }
+    assert_near(ekf_bias(&est->ekf).y, bias_before, 1e-6f);
+    /* The same reading, not marked, is used: the rate follows it. */
+    sample.sensor_flags = 0;
+    estimator_update(est, &sample, &out);
+    estimator_update(est, &sample, &out);
+    assert_true(ekf_rate(&est->ekf).y > 0.3f);
+}
+
 /* A gyro axis that reads the front end's fault value (+150 deg/s) for 10 ms and then comes
  * back: the inverted sample right after the fault is garbage (~ -9 rad/s) and must not reach
  * the filter. Without the one-sample exclusion the attitude jumps by ~1 degree. */
@@ -526,6 +549,8 @@ int main(void)
         cmocka_unit_test(test_gate_can_be_disabled),
         cmocka_unit_test(test_first_sample_waits_for_the_gate),
         cmocka_unit_test_setup_teardown(test_saturated_gyro_axis_is_not_used, setup_tracking,
+                                        teardown),
+        cmocka_unit_test_setup_teardown(test_gyro_axis_marked_unusable_is_ignored, setup_tracking,
                                         teardown),
         cmocka_unit_test_setup_teardown(test_gyro_axis_recovering_from_a_fault, setup_tracking,
                                         teardown),

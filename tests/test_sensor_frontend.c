@@ -23,6 +23,12 @@
 
 #include "sensor_frontend.h"
 
+/* What a front end that cannot convert reports: both sensors saturated, no gyro axis usable. */
+#define ALL_UNUSABLE                                                                        \
+    (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED |                      \
+     ESTIMATOR_INPUT_GYRO_X_UNUSABLE | ESTIMATOR_INPUT_GYRO_Y_UNUSABLE |                   \
+     ESTIMATOR_INPUT_GYRO_Z_UNUSABLE)
+
 #define GOLDEN_PATH TEST_SOURCE_DIR "/golden/frontend.csv"
 #define PI_D 3.14159265358979323846
 #define ACCEL_TOL_ABS 5e-6
@@ -762,7 +768,7 @@ static void test_rail_stuck_channel_faults_and_recovers(void **state)
     }
     assert_int_equal(status, SENSOR_FRONTEND_CHANNEL_FAULT(SENSOR_CHANNEL_GYRO_Y) |
                                  SENSOR_FRONTEND_GYRO_FAULT);
-    assert_int_equal(out.sensor_flags, ESTIMATOR_FLAG_GYRO_SATURATED);
+    assert_int_equal(out.sensor_flags, ESTIMATOR_FLAG_GYRO_SATURATED | ESTIMATOR_INPUT_GYRO_Y_UNUSABLE);
     assert_true(out.gyro_radps.y == FAULT_RATE_F);
     double x = ref_gyro(sums[SENSOR_CHANNEL_GYRO_X], sums[SENSOR_CHANNEL_GYRO_REF_X], 4);
     CHECK_CLOSE(out.gyro_radps.x, x, gyro_tol(x), 0);
@@ -792,7 +798,7 @@ static void test_constant_channel_faults_and_recovers(void **state)
     assert_int_equal(status, SENSOR_FRONTEND_CHANNEL_FAULT(SENSOR_CHANNEL_GYRO_Z) |
                                  SENSOR_FRONTEND_GYRO_FAULT);
     assert_true(out.gyro_radps.z == FAULT_RATE_F);
-    assert_int_equal(out.sensor_flags, ESTIMATOR_FLAG_GYRO_SATURATED);
+    assert_int_equal(out.sensor_flags, ESTIMATOR_FLAG_GYRO_SATURATED | ESTIMATOR_INPUT_GYRO_Z_UNUSABLE);
     /* Still constant: still faulted. */
     live_frame(sums, N_DEFAULT, k++);
     sums[SENSOR_CHANNEL_GYRO_Z] = 4 * 2100;
@@ -879,7 +885,7 @@ static void test_ref_at_zero_never_divides(void **state)
         assert_int_equal(status, SENSOR_FRONTEND_CHANNEL_FAULT(SENSOR_CHANNEL_GYRO_REF_X) |
                                      SENSOR_FRONTEND_GYRO_FAULT |
                                      SENSOR_FRONTEND_REF_IMPLAUSIBLE);
-        assert_int_equal(out.sensor_flags, ESTIMATOR_FLAG_GYRO_SATURATED);
+        assert_int_equal(out.sensor_flags, ESTIMATOR_FLAG_GYRO_SATURATED | ESTIMATOR_INPUT_GYRO_X_UNUSABLE);
         assert_true(out.gyro_radps.x == FAULT_RATE_F);
         double y = ref_gyro(sums[SENSOR_CHANNEL_GYRO_Y], sums[SENSOR_CHANNEL_GYRO_REF_Y], 4);
         double z = ref_gyro(sums[SENSOR_CHANNEL_GYRO_Z], sums[SENSOR_CHANNEL_GYRO_REF_Z], 4);
@@ -1065,7 +1071,7 @@ static void test_config_errors(void **state)
         estimator_sample_t out;
         assert_int_equal(convert(&fe, sums, &out), SENSOR_FRONTEND_NOT_READY);
         assert_int_equal(out.sensor_flags,
-                         ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED);
+                         ALL_UNUSABLE);
     }
     /* The bounds themselves are valid. */
     sensor_frontend_config_t config;
@@ -1099,8 +1105,7 @@ static void test_null_arguments(void **state)
     assert_true(out.gyro_radps.x == FAULT_RATE_F);
     assert_int_equal(sensor_frontend_convert(&fe, NULL, &out), SENSOR_FRONTEND_NOT_READY);
     assert_sample_finite(&out);
-    assert_int_equal(out.sensor_flags,
-                     ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED);
+    assert_int_equal(out.sensor_flags, ALL_UNUSABLE);
 }
 
 /* --- with the estimator ----------------------------------------------------------------- */

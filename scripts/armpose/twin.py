@@ -25,6 +25,8 @@ FLAG_INPUT_REJECTED = 1 << 6
 FLAG_ACCEL_SATURATED = 1 << 7
 FLAG_GYRO_SATURATED = 1 << 8
 FLAG_RESTARTED = 1 << 9
+# Input-only sensor_flags bits: gyro axes a front end could not measure (estimator.h).
+INPUT_GYRO_UNUSABLE = (1 << 16, 1 << 17, 1 << 18)
 
 FLAG_NAMES = {
     FLAG_INITIALISING: 'initialising', FLAG_TRACKING: 'tracking', FLAG_GYRO_ONLY: 'gyro_only',
@@ -324,7 +326,8 @@ class Estimator:
         gyro_limit = cfg.saturation_fraction * cfg.gyro_range_radps
         if np.any(np.abs(acc_a) >= accel_limit) or np.any(np.abs(acc_b) >= accel_limit):
             flags |= FLAG_ACCEL_SATURATED
-        in_range = np.abs(gyro) < gyro_limit
+        in_range = (np.abs(gyro) < gyro_limit) & \
+            np.array([not sensor_flags & bit for bit in INPUT_GYRO_UNUSABLE])
         if not np.all(in_range):
             flags |= FLAG_GYRO_SATURATED
         # The filter inversion uses the previous sample: one more sample out after a bad one.
