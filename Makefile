@@ -10,13 +10,17 @@ PYENV      := PYTHONPATH=scripts
 CC         ?= cc
 WARNINGS   := -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion \
               -Wstrict-prototypes -Wmissing-prototypes -Werror
-CPPFLAGS   := -Ifirmware -Ihal -Ihal/replay -Ihost_sim -MMD -MP
+CPPFLAGS   := -Ifirmware -Ifirmware/app -Ifirmware/can -Ihal -Ihal/replay -Ihost_sim -MMD -MP
 TEST_DEFS  := -DTEST_SOURCE_DIR=\"$(CURDIR)/tests\"
 CFLAGS     := -std=c99 -O3 -fno-math-errno -g $(WARNINGS)
 SANITIZE   := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 LDLIBS     := -lm
 
-FIRMWARE_SRC := $(wildcard firmware/*.c)
+# The estimator core, the board application (without the board's main) and the CAN codec:
+# portable C, linked by every build.
+FIRMWARE_SRC := $(wildcard firmware/*.c) \
+                $(filter-out firmware/app/board_main.c,$(wildcard firmware/app/*.c)) \
+                $(wildcard firmware/can/*.c)
 # Platform-independent replay code that the target build (mk/target.mk) links as well.
 REPLAY_SRC   := $(wildcard hal/replay/*.c)
 HOST_SIM_SRC := $(filter-out host_sim/armpose_sim.c,$(wildcard host_sim/*.c))
@@ -100,5 +104,7 @@ clean:
 	rm -rf $(BUILD)
 
 include mk/target.mk
+include mk/stm32f4.mk
+include mk/can.mk
 
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)

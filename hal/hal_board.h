@@ -1,0 +1,17 @@
+/* Board bring-up and idling. One implementation per platform, chosen at link time. */
+#ifndef ARMPOSE_HAL_BOARD_H
+#define ARMPOSE_HAL_BOARD_H
+
+#include <stdbool.h>
+
+#include "hal_status.h"
+
+/* Clock tree and the peripherals' clocks and pins; before any other hal_* call. On the
+ * STM32F405: 8 MHz HSE -> PLL -> 168 MHz SYSCLK, APB1 42 MHz, APB2 84 MHz. */
+hal_status_t hal_board_init(void);
+/* Wait for the next interrupt (the sample timer's, at the latest). */
+void hal_board_idle(void);
+/* The fault LED: on while the application is in its fault state. */
+void hal_fault_led_set(bool on);
+
+#endif

@@ -1,0 +1,1 @@
+# The CAN protocol: DBC, generated codec, bus load (see below).
