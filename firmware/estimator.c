@@ -333,6 +333,10 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     if (!gate_condition) {
         estimator->gate_remaining_s = fmaxf(0.0f, estimator->gate_remaining_s - dt);
     }
+    if (sample->sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
+        flags |= ESTIMATOR_FLAG_POSE_STALE;
+        gated = true;
+    }
     ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_INPUT);
 
     if (!estimator->started) {

@@ -97,7 +97,8 @@ enum {
     ESTIMATOR_FLAG_INPUT_REJECTED = 1u << 6,     /* output repeats the last good posture */
     ESTIMATOR_FLAG_ACCEL_SATURATED = 1u << 7,
     ESTIMATOR_FLAG_GYRO_SATURATED = 1u << 8,
-    ESTIMATOR_FLAG_RESTARTED = 1u << 9           /* gap longer than max_gap_s */
+    ESTIMATOR_FLAG_RESTARTED = 1u << 9,          /* gap longer than max_gap_s */
+    ESTIMATOR_FLAG_POSE_STALE = 1u << 10         /* input said so: gyro-only, see below */
 };
 
 /* Stages of a step, for ESTIMATOR_PROFILE_STAGE (see estimator.c). */
@@ -110,12 +111,17 @@ typedef enum {
     ESTIMATOR_STAGE_COUNT
 } estimator_stage_t;
 
-/* Input-only bits of estimator_sample_t.sensor_flags: the gyro axes a front end could not
- * measure (a faulted rate or REF channel). They stay out of the update whatever they read. */
+/* Input-only bits of estimator_sample_t.sensor_flags. GYRO_*_UNUSABLE: the gyro axes a
+ * front end could not measure (a faulted rate or REF channel); they stay out of the update
+ * whatever they read. POSE_STALE: wrist and hand are the last pose the robot sent, older
+ * than the application's timeout; they still give the elbow and hand joints, but the
+ * attitude is not updated from them (gyro-only, POSE_STALE in the output), and the
+ * estimator does not start on such a sample. */
 enum {
     ESTIMATOR_INPUT_GYRO_X_UNUSABLE = 1u << 16,
     ESTIMATOR_INPUT_GYRO_Y_UNUSABLE = 1u << 17,
-    ESTIMATOR_INPUT_GYRO_Z_UNUSABLE = 1u << 18
+    ESTIMATOR_INPUT_GYRO_Z_UNUSABLE = 1u << 18,
+    ESTIMATOR_INPUT_POSE_STALE = 1u << 19
 };
 
 typedef struct {

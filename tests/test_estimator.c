@@ -310,6 +310,43 @@ static void test_first_sample_waits_for_the_gate(void **state)
     assert_output_finite(&out);
 }
 
+/* A stale robot pose still drives the elbow and hand joints but not the attitude: the
+ * attitude then follows the gyros only, and a wrong pose cannot pull it away. */
+static void test_stale_pose_is_gyro_only(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t stale = resting_sample(resting_theta);
+    stale.sensor_flags = ESTIMATOR_INPUT_POSE_STALE;
+    stale.wrist_m.x += 0.05f; /* the arm moved since: this pose would rotate Q_s by degrees */
+    estimator_output_t out;
+    quat_t before = ekf_attitude(&est->ekf);
+    uint32_t flags = 0;
+    for (int i = 0; i < 100; i++) {
+        flags = estimator_update(est, &stale, &out);
+    }
+    assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_GYRO_ONLY |
+                                ESTIMATOR_FLAG_POSE_STALE);
+    /* 0.1 s of gyro-only at rest with the bias learnt: the attitude stays within 1e-4 rad. */
+    assert_true(quat_angle_between(before, ekf_attitude(&est->ekf)) < 1e-4f);
+    assert_output_finite(&out);
+}
+
+static void test_stale_pose_does_not_start(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.sensor_flags = ESTIMATOR_INPUT_POSE_STALE;
+    estimator_output_t out;
+    assert_int_equal(estimator_update(&est, &sample, &out),
+                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY |
+                         ESTIMATOR_FLAG_POSE_STALE);
+    assert_false(est.started);
+}
+
 static void test_saturated_gyro_axis_is_not_used(void **state)
 {
     estimator_t *est = *state;
@@ -548,6 +585,8 @@ int main(void)
                                         teardown),
         cmocka_unit_test(test_gate_can_be_disabled),
         cmocka_unit_test(test_first_sample_waits_for_the_gate),
+        cmocka_unit_test_setup_teardown(test_stale_pose_is_gyro_only, setup_tracking, teardown),
+        cmocka_unit_test(test_stale_pose_does_not_start),
         cmocka_unit_test_setup_teardown(test_saturated_gyro_axis_is_not_used, setup_tracking,
                                         teardown),
         cmocka_unit_test_setup_teardown(test_gyro_axis_marked_unusable_is_ignored, setup_tracking,

@@ -25,6 +25,7 @@ FLAG_INPUT_REJECTED = 1 << 6
 FLAG_ACCEL_SATURATED = 1 << 7
 FLAG_GYRO_SATURATED = 1 << 8
 FLAG_RESTARTED = 1 << 9
+FLAG_POSE_STALE = 1 << 10
 # Input-only sensor_flags bits: gyro axes a front end could not measure (estimator.h).
 INPUT_GYRO_UNUSABLE = (1 << 16, 1 << 17, 1 << 18)
 
@@ -33,7 +34,7 @@ FLAG_NAMES = {
     FLAG_WRIST_OUT_OF_REACH: 'wrist_out_of_reach', FLAG_GIMBAL_THETA2: 'gimbal_theta2',
     FLAG_GIMBAL_THETA6: 'gimbal_theta6', FLAG_INPUT_REJECTED: 'input_rejected',
     FLAG_ACCEL_SATURATED: 'accel_saturated', FLAG_GYRO_SATURATED: 'gyro_saturated',
-    FLAG_RESTARTED: 'restarted',
+    FLAG_RESTARTED: 'restarted', FLAG_POSE_STALE: 'pose_stale',
 }
 
 
