@@ -1,4 +1,4 @@
-/* Result of a HAL call that can fail. Shared by every hal/*.h interface. */
+/* Result of a HAL call that can fail, shared by every HAL interface in this directory. */
 #ifndef ARMPOSE_HAL_STATUS_H
 #define ARMPOSE_HAL_STATUS_H
 

@@ -1,0 +1,261 @@
+#include "app_loop.h"
+
+#include <stddef.h>
+
+#include "can_publish.h"
+#include "config_link.h"
+#include "hal_board.h"
+#include "hal_sampling.h"
+#include "hal_time.h"
+#include "hal_watchdog.h"
+
+static void count(uint32_t *counter, uint32_t amount)
+{
+    *counter = *counter > UINT32_MAX - amount ? UINT32_MAX : *counter + amount;
+}
+
+app_loop_boot_t app_loop_boot(app_loop_t *loop)
+{
+    *loop = (app_loop_t){.boot = APP_LOOP_BOOT_OK};
+    if (hal_board_init() != HAL_OK) {
+        loop->boot = APP_LOOP_BOOT_CLOCK;
+    }
+    loop->after_watchdog_reset = hal_watchdog_caused_reset();
+    app_settings_t settings;
+    loop->settings_source = settings_store_load(&loop->store, &settings);
+    if (app_init(&loop->app, &settings) != APP_OK) {
+        loop->boot = APP_LOOP_BOOT_SETTINGS;
+        return loop->boot;
+    }
+    can_receiver_init(&loop->can);
+    hal_can_filter_t filters[CAN_RECEIVER_FILTERS];
+    can_receiver_filters(filters);
+    if (hal_can_start(APP_LOOP_CAN_BITRATE, filters, CAN_RECEIVER_FILTERS) != HAL_OK &&
+        loop->boot == APP_LOOP_BOOT_OK) {
+        loop->boot = APP_LOOP_BOOT_CAN;
+    }
+    if (hal_watchdog_start(APP_LOOP_WATCHDOG_MS) != HAL_OK && loop->boot == APP_LOOP_BOOT_OK) {
+        loop->boot = APP_LOOP_BOOT_WATCHDOG;
+    }
+    if (hal_sampling_start(APP_FRAME_RATE_HZ, APP_LOOP_OVERSAMPLE) != HAL_OK &&
+        loop->boot == APP_LOOP_BOOT_OK) {
+        loop->boot = APP_LOOP_BOOT_SAMPLING;
+    }
+    hal_fault_led_set(loop->boot != APP_LOOP_BOOT_OK);
+    app_start(&loop->app);
+    return loop->boot;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Transmit queue */
+
+static void queue_frame(app_loop_t *loop, const hal_can_frame_t *frame)
+{
+    if (loop->tx_count == APP_LOOP_TX_QUEUE) {
+        count(&loop->counters.tx_dropped, 1u);
+        return;
+    }
+    loop->tx_queue[(loop->tx_head + loop->tx_count) % APP_LOOP_TX_QUEUE] = *frame;
+    loop->tx_count++;
+}
+
+static void feed_mailboxes(app_loop_t *loop)
+{
+    while (loop->tx_count > 0u && hal_can_transmit(&loop->tx_queue[loop->tx_head]) == HAL_OK) {
+        loop->tx_head = (loop->tx_head + 1u) % APP_LOOP_TX_QUEUE;
+        loop->tx_count--;
+    }
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Configuration requests */
+
+static uint8_t write_result(app_settings_error_t error)
+{
+    switch (error) {
+    case APP_SETTINGS_OK:
+        return CAN_CONFIG_RESULT_OK;
+    case APP_SETTINGS_ERROR_UNKNOWN_PARAMETER:
+        return CAN_CONFIG_RESULT_UNKNOWN_PARAMETER;
+    default:
+        return CAN_CONFIG_RESULT_OUT_OF_RANGE;
+    }
+}
+
+/* Saving erases a flash sector, which stalls the core: not while a patient is tracked. */
+static bool may_save(const app_loop_t *loop)
+{
+    return loop->app.state != APP_STATE_INITIALISING && loop->app.state != APP_STATE_TRACKING;
+}
+
+static can_config_response_t serve_request(app_loop_t *loop, const can_config_request_t *req)
+{
+    if (req->result != CAN_CONFIG_RESULT_OK) {
+        return config_link_answer(req, req->result, req->value);
+    }
+    app_t *app = &loop->app;
+    float value = req->value;
+    uint8_t result = CAN_CONFIG_RESULT_OK;
+    switch (req->operation) {
+    case CAN_CONFIG_OP_READ:
+        result = write_result(app_settings_get(&app->settings, req->parameter_id, &value));
+        break;
+    case CAN_CONFIG_OP_WRITE: {
+        app_settings_t candidate = app->settings;
+        result = write_result(app_settings_set(&candidate, req->parameter_id, req->value));
+        if (result == CAN_CONFIG_RESULT_OK && app_reconfigure(app, &candidate) != APP_OK) {
+            result = CAN_CONFIG_RESULT_OUT_OF_RANGE;
+        }
+        (void)app_settings_get(&app->settings, req->parameter_id, &value);
+        break;
+    }
+    case CAN_CONFIG_OP_SAVE_TO_FLASH:
+        if (!may_save(loop)) {
+            result = CAN_CONFIG_RESULT_BUSY;
+            break;
+        }
+        hal_watchdog_kick();
+        if (settings_store_save(&loop->store, &app->settings) == SETTINGS_SAVE_OK) {
+            count(&loop->counters.config_saves, 1u);
+        } else {
+            count(&loop->counters.storage_errors, 1u);
+            result = CAN_CONFIG_RESULT_STORAGE_ERROR;
+        }
+        hal_watchdog_kick();
+        break;
+    case CAN_CONFIG_OP_RESET_FILTER:
+        app_reset_filter(app);
+        break;
+    case CAN_CONFIG_OP_RESTORE_DEFAULTS: {
+        app_settings_t defaults;
+        app_settings_default(&defaults);
+        if (app_reconfigure(app, &defaults) != APP_OK) {
+            result = CAN_CONFIG_RESULT_BAD_REQUEST;
+        }
+        break;
+    }
+    default:
+        result = CAN_CONFIG_RESULT_BAD_REQUEST;
+        break;
+    }
+    return config_link_answer(req, result, value);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Receive */
+
+static void receive(app_loop_t *loop)
+{
+    hal_can_frame_t frame;
+    for (uint32_t i = 0; i < APP_LOOP_RX_PER_POLL && hal_can_receive(&frame); i++) {
+        hand_pose_t pose;
+        can_config_request_t request;
+        switch (can_receiver_process(&loop->can, &frame, &pose, &request)) {
+        case CAN_RECEIVER_HAND_POSE:
+            app_set_hand_pose(&loop->app, pose.wrist_m, pose.hand, hal_time_us());
+            break;
+        case CAN_RECEIVER_CONFIG_REQUEST: {
+            count(&loop->counters.config_requests, 1u);
+            can_config_response_t response = serve_request(loop, &request);
+            hal_can_frame_t out;
+            config_link_encode_response(&response, &out);
+            queue_frame(loop, &out);
+            break;
+        }
+        case CAN_RECEIVER_NOTHING:
+            break;
+        }
+    }
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Publish */
+
+static void publish_posture(app_loop_t *loop, const app_step_result_t *result)
+{
+    const estimator_output_t *out = &result->output;
+    can_posture_t posture = {
+        .shoulder = out->qs,
+        .wrist = out->qw,
+        .estimator_flags = out->flags,
+        .app_state = (uint8_t)result->state,
+    };
+    for (int i = 0; i < 7; i++) {
+        posture.theta_rad[i] = out->theta_rad[i];
+    }
+    hal_can_frame_t frames[CAN_PUBLISH_POSTURE_FRAMES];
+    count(&loop->counters.tx_clamped_values,
+          can_publish_posture(&posture, loop->posture_counter, frames));
+    loop->posture_counter = can_counter_next(loop->posture_counter);
+    for (uint32_t i = 0; i < CAN_PUBLISH_POSTURE_FRAMES; i++) {
+        queue_frame(loop, &frames[i]);
+    }
+}
+
+static void publish_status(app_loop_t *loop, const app_step_result_t *result)
+{
+    const app_counters_t *c = &loop->app.counters;
+    hal_can_status_t bus;
+    hal_can_get_status(&bus);
+    uint32_t lost = c->frames_lost;
+    count(&lost, c->frames_out_of_order);
+    can_status_t status = {
+        .gyro_bias_radps = result->output.gyro_bias_radps,
+        .rejected_can_frames = can_reject_counters_frames(&loop->can.rejects),
+        .rejected_samples = c->samples_rejected,
+        .lost_adc_frames = lost,
+        .incomplete_poses = loop->can.rejects.count[CAN_REJECT_ORPHAN_HALF],
+        .frontend_status = result->frontend_status,
+        .pose_stale = (result->output.flags & ESTIMATOR_FLAG_POSE_STALE) != 0u,
+        .pose_fault = (result->faults & APP_FAULT_POSE_LOST) != 0u,
+        .config_from_flash = loop->settings_source == SETTINGS_SOURCE_FLASH,
+        .can_error_passive = bus.error_passive,
+        .can_bus_off_seen = bus.bus_off_events > 0u,
+    };
+    hal_can_frame_t frames[CAN_PUBLISH_STATUS_FRAMES];
+    count(&loop->counters.tx_clamped_values,
+          can_publish_status(&status, loop->status_counter, frames));
+    loop->status_counter = can_counter_next(loop->status_counter);
+    for (uint32_t i = 0; i < CAN_PUBLISH_STATUS_FRAMES; i++) {
+        queue_frame(loop, &frames[i]);
+    }
+}
+
+/* ---------------------------------------------------------------------------------------
+ * The loop */
+
+bool app_loop_poll(app_loop_t *loop)
+{
+    receive(loop);
+    hal_adc_frame_t frame;
+    bool stepped = hal_sampling_take(&frame);
+    if (stepped) {
+        app_step(&loop->app, &frame, &loop->last);
+        bool pose_lost = (loop->last.faults & APP_FAULT_POSE_LOST) != 0u;
+        if (pose_lost && !loop->pose_lost_seen) {
+            /* A robot that comes back may have restarted its counters. */
+            can_receiver_pose_timeout(&loop->can);
+        }
+        loop->pose_lost_seen = pose_lost;
+        if (loop->last.publish_posture) {
+            publish_posture(loop, &loop->last);
+        }
+        if (loop->last.publish_status) {
+            publish_status(loop, &loop->last);
+        }
+        hal_fault_led_set(loop->last.state == APP_STATE_FAULT || loop->boot != APP_LOOP_BOOT_OK);
+        hal_watchdog_kick();
+    }
+    feed_mailboxes(loop);
+    return stepped;
+}
+
+void app_loop_run(app_loop_t *loop)
+{
+    for (;;) {
+        /* Idle only with nothing queued: mailboxes free up without an interrupt we wait on. */
+        if (!app_loop_poll(loop) && loop->tx_count == 0u) {
+            hal_board_idle();
+        }
+    }
+}

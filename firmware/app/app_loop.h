@@ -1,0 +1,73 @@
+/* The board's main loop over the HAL: boot (settings from storage, CAN, watchdog, sampling),
+ * then forever: receive CAN (hand poses, configuration requests), take the ADC frame, run
+ * the application step, queue posture and status frames, feed the transmit mailboxes.
+ *
+ * Nothing here waits on the bus. Frames go through a software queue into the controller's
+ * mailboxes as they free up (the five posture frames of a sample outnumber bxCAN's three
+ * mailboxes); a frame that finds the queue full is dropped and counted. The watchdog is
+ * kicked once per processed frame, so a stalled sampling chain resets the board; its
+ * timeout covers a flash sector erase (SaveToFlash, up to 500 ms at 32-bit parallelism). */
+#ifndef ARMPOSE_APP_LOOP_H
+#define ARMPOSE_APP_LOOP_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "app.h"
+#include "can_receiver.h"
+#include "hal_can.h"
+#include "hal_status.h"
+#include "settings_store.h"
+
+#define APP_LOOP_WATCHDOG_MS 1000u
+#define APP_LOOP_CAN_BITRATE 1000000u
+#define APP_LOOP_OVERSAMPLE 4u
+/* Frames received per poll at most: a flood of frames cannot starve the sample path (two
+ * hand pose halves arrive per millisecond; the controller's ring holds more). */
+#define APP_LOOP_RX_PER_POLL 16u
+#define APP_LOOP_TX_QUEUE 16u       /* a posture sample, a status cycle and a response fit */
+
+typedef enum {
+    APP_LOOP_BOOT_OK = 0,
+    APP_LOOP_BOOT_CLOCK,            /* the clock tree failed: running on the internal clock */
+    APP_LOOP_BOOT_SETTINGS,         /* settings refused even as defaults (a build error) */
+    APP_LOOP_BOOT_CAN,
+    APP_LOOP_BOOT_WATCHDOG,
+    APP_LOOP_BOOT_SAMPLING
+} app_loop_boot_t;
+
+typedef struct {
+    uint32_t tx_dropped;            /* frames that found the transmit queue full */
+    uint32_t tx_clamped_values;     /* values sent as their signal's limit (can_publish) */
+    uint32_t config_requests;
+    uint32_t config_saves;
+    uint32_t storage_errors;
+} app_loop_counters_t;
+
+typedef struct {
+    app_t app;
+    can_receiver_t can;
+    settings_store_t store;
+    settings_source_t settings_source;
+    bool after_watchdog_reset;
+    app_loop_boot_t boot;
+    app_step_result_t last;         /* the last step's result */
+    bool pose_lost_seen;
+    uint8_t posture_counter;
+    uint8_t status_counter;
+    hal_can_frame_t tx_queue[APP_LOOP_TX_QUEUE];
+    uint32_t tx_head;
+    uint32_t tx_count;
+    app_loop_counters_t counters;
+} app_loop_t;
+
+/* Brings the board up. Every failure is reported and the loop still runs as far as it can:
+ * without CAN it samples and estimates (the fault LED says so), without sampling it answers
+ * configuration requests. */
+app_loop_boot_t app_loop_boot(app_loop_t *loop);
+/* One pass; true when an ADC frame was processed. Never waits. */
+bool app_loop_poll(app_loop_t *loop);
+/* poll, and idle when nothing is left to do. Does not return. */
+void app_loop_run(app_loop_t *loop);
+
+#endif

@@ -1,0 +1,377 @@
+/* The board loop over fake HAL backends: boot from storage, the robot's pose over CAN, the
+ * posture and status frames out (never waiting on full mailboxes), configuration requests
+ * and the fault LED. */
+#include "test_support.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "adc_encode.h"
+#include "app_loop.h"
+#include "arm_kinematics.h"
+#include "armpose_can.h"
+#include "can_frame_guard.h"
+#include "config_link.h"
+#include "fake_hal_board.h"
+#include "fake_hal_storage.h"
+
+#define DEG 0.01745329251994329577f
+
+static const float resting_theta[7] = {20.0f * DEG, 45.0f * DEG, 10.0f * DEG, 5.0f * DEG,
+                                       10.0f * DEG, 40.0f * DEG, -10.0f * DEG};
+
+typedef struct {
+    app_loop_t loop;
+    arm_pose_t pose;
+    estimator_sample_t reading;
+    uint8_t pose_counter;
+    uint8_t request_counter;
+    uint32_t sequence;
+    uint32_t sent_before;       /* fake_board.tx_count when the last check started */
+} fixture_t;
+
+static int setup(void **state)
+{
+    fake_board_reset();
+    fake_storage_reset();
+    fixture_t *f = calloc(1, sizeof *f);
+    assert_non_null(f);
+    test_resting_arm_t arm = test_resting_arm(resting_theta);
+    f->pose = arm.pose;
+    f->reading = arm.reading;
+    *state = f;
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    free(*state);
+    return 0;
+}
+
+static void put_int16(uint8_t *data, float value, float scale)
+{
+    int16_t raw = (int16_t)lroundf(value / scale);
+    data[0] = (uint8_t)((uint16_t)raw & 0xffu);
+    data[1] = (uint8_t)((uint16_t)raw >> 8);
+}
+
+/* The robot's two hand pose frames for the resting arm. */
+static void robot_sends_pose(fixture_t *f)
+{
+    hal_can_frame_t wrist = {.id = 0x100u, .dlc = 8u};
+    hal_can_frame_t orientation = {.id = 0x101u, .dlc = 8u};
+    put_int16(&wrist.data[0], f->pose.wrist_m.x, 5e-5f);
+    put_int16(&wrist.data[2], f->pose.wrist_m.y, 5e-5f);
+    put_int16(&wrist.data[4], f->pose.wrist_m.z, 5e-5f);
+    quat_t q = f->pose.qh;
+    if (q.w < 0.0f) { /* the protocol sends the hemisphere with q0 >= 0 */
+        q = (quat_t){-q.w, -q.x, -q.y, -q.z};
+    }
+    put_int16(&orientation.data[0], q.x, 1.0f / 32767.0f);
+    put_int16(&orientation.data[2], q.y, 1.0f / 32767.0f);
+    put_int16(&orientation.data[4], q.z, 1.0f / 32767.0f);
+    f->pose_counter = (uint8_t)((f->pose_counter + 1u) & 0x0fu);
+    wrist.data[6] = orientation.data[6] = f->pose_counter;
+    can_frame_seal(&wrist);
+    can_frame_seal(&orientation);
+    fake_board_receive(&wrist);
+    fake_board_receive(&orientation);
+}
+
+/* One millisecond: the poses (if the robot is there), the ADC frame, a poll, and the bus
+ * sending whatever was in the mailboxes. */
+static void millisecond(fixture_t *f, bool robot)
+{
+    fake_board.now_us += 1000u;
+    if (robot) {
+        robot_sends_pose(f);
+    }
+    fake_board.frame = (hal_adc_frame_t){.sequence = ++f->sequence, .time_us = fake_board.now_us};
+    test_adc_encode(&f->reading, 4u, f->sequence & 1u, fake_board.frame.sums);
+    fake_board.frame_pending = true;
+    fake_board.tx_room = 3u;
+    assert_true(app_loop_poll(&f->loop));
+    fake_board.tx_room = 3u;
+    (void)app_loop_poll(&f->loop); /* the loop keeps feeding mailboxes between frames */
+    fake_board.tx_room = 3u;
+    (void)app_loop_poll(&f->loop);
+    fake_board.tx_room = 3u;
+}
+
+static uint32_t sent_with_id(uint32_t first, uint32_t id)
+{
+    uint32_t n = 0;
+    for (uint32_t i = first; i < fake_board.tx_count; i++) {
+        n += fake_board.tx[i].id == id;
+    }
+    return n;
+}
+
+static const hal_can_frame_t *last_sent(uint32_t id)
+{
+    for (uint32_t i = fake_board.tx_count; i-- > 0;) {
+        if (fake_board.tx[i].id == id) {
+            return &fake_board.tx[i];
+        }
+    }
+    fail_msg("no frame 0x%03x sent", (unsigned)id);
+    return NULL;
+}
+
+static can_config_response_t request(fixture_t *f, uint8_t operation, uint8_t parameter,
+                                     float value)
+{
+    hal_can_frame_t frame = {.id = CONFIG_LINK_REQUEST_ID, .dlc = 8u};
+    f->request_counter = (uint8_t)((f->request_counter + 1u) & 0x0fu);
+    frame.data[0] = operation;
+    frame.data[1] = parameter;
+    memcpy(&frame.data[2], &value, 4); /* little-endian IEEE float, as the DBC says */
+    frame.data[6] = f->request_counter;
+    can_frame_seal(&frame);
+    uint32_t before = fake_board.tx_count;
+    fake_board_receive(&frame);
+    fake_board.tx_room = 3u;
+    (void)app_loop_poll(&f->loop);
+    assert_int_equal(sent_with_id(before, CONFIG_LINK_RESPONSE_ID), 1);
+    const hal_can_frame_t *answer = last_sent(CONFIG_LINK_RESPONSE_ID);
+    assert_true(can_frame_crc_ok(answer));
+    can_config_response_t response = {
+        .operation = (uint8_t)(answer->data[0] & 0x0fu),
+        .result = (uint8_t)(answer->data[0] >> 4),
+        .parameter_id = answer->data[1],
+        .counter = (uint8_t)(answer->data[6] & 0x0fu),
+    };
+    memcpy(&response.value, &answer->data[2], 4);
+    assert_int_equal(response.counter, f->request_counter);
+    assert_int_equal(response.operation, operation);
+    return response;
+}
+
+static void test_boot_brings_the_board_up(void **state)
+{
+    fixture_t *f = *state;
+    assert_int_equal(app_loop_boot(&f->loop), APP_LOOP_BOOT_OK);
+    assert_int_equal(f->loop.settings_source, SETTINGS_SOURCE_DEFAULTS_EMPTY);
+    assert_true(fake_board.can_started);
+    assert_int_equal(fake_board.can_bitrate, 1000000);
+    assert_int_equal(fake_board.can_filter_count, 3);
+    assert_int_equal(fake_board.can_filters[0].id, 0x100);
+    assert_int_equal(fake_board.can_filters[1].id, 0x101);
+    assert_int_equal(fake_board.can_filters[2].id, 0x080);
+    assert_int_equal(fake_board.can_filters[0].mask, 0x7ff);
+    assert_int_equal(fake_board.watchdog_timeout_ms, 1000);
+    assert_int_equal(fake_board.frame_rate_hz, 1000);
+    assert_int_equal(fake_board.oversample, 4);
+    assert_false(fake_board.fault_led);
+    assert_int_equal(f->loop.app.state, APP_STATE_WAITING_POSE);
+    /* Nothing to do: no frame, nothing sent. */
+    assert_false(app_loop_poll(&f->loop));
+    assert_int_equal(fake_board.tx_count, 0);
+}
+
+static void test_clock_failure_still_runs_with_the_led_on(void **state)
+{
+    fixture_t *f = *state;
+    fake_board.board_init_result = HAL_ERROR_HARDWARE;
+    assert_int_equal(app_loop_boot(&f->loop), APP_LOOP_BOOT_CLOCK);
+    assert_true(fake_board.fault_led);
+    millisecond(f, true);
+    assert_true(fake_board.fault_led);
+    assert_int_equal(f->loop.app.state, APP_STATE_INITIALISING);
+}
+
+static void test_tracks_and_publishes(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    for (int i = 0; i < 1100; i++) {
+        millisecond(f, true);
+    }
+    assert_int_equal(f->loop.app.state, APP_STATE_TRACKING);
+    assert_int_equal(f->loop.app.counters.poses_received, 1100);
+    assert_int_equal(f->loop.counters.tx_dropped, 0);
+    assert_int_equal(fake_board.watchdog_kicks, 1100);
+    /* 100 Hz posture from the first frame (frames 1, 11, ..., 1091), 10 Hz status. */
+    for (uint32_t id = 0x180; id <= 0x184; id++) {
+        assert_int_equal(sent_with_id(0, id), 110);
+    }
+    for (uint32_t id = 0x190; id <= 0x192; id++) {
+        assert_int_equal(sent_with_id(0, id), 11);
+    }
+    /* The last posture sample: the five frames share a counter; the angles are the
+     * estimator's at 0.01 deg. */
+    const hal_can_frame_t *angles = last_sent(0x182);
+    for (uint32_t id = 0x180; id <= 0x184; id++) {
+        assert_int_equal(can_frame_counter(last_sent(id)), can_frame_counter(angles));
+        assert_true(can_frame_crc_ok(last_sent(id)));
+    }
+    struct armpose_can_posture_angles123_t decoded;
+    assert_int_equal(armpose_can_posture_angles123_unpack(&decoded, angles->data, 8), 0);
+    float theta1_deg = armpose_can_posture_angles123_theta1_decode(decoded.theta1);
+    assert_near(theta1_deg, 20.0f, 0.1f);
+    const hal_can_frame_t *flags = last_sent(0x184);
+    assert_int_equal(flags->data[4] & 0x0fu, APP_STATE_TRACKING);
+}
+
+static void test_full_mailboxes_never_block_and_drops_are_counted(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    /* The bus is jammed (a stuck dominant bit, a missing terminator): nothing leaves. */
+    for (int i = 0; i < 30; i++) {
+        fake_board.now_us += 1000u;
+        robot_sends_pose(f);
+        fake_board.frame = (hal_adc_frame_t){.sequence = ++f->sequence,
+                                             .time_us = fake_board.now_us};
+        test_adc_encode(&f->reading, 4u, f->sequence & 1u, fake_board.frame.sums);
+        fake_board.frame_pending = true;
+        fake_board.tx_room = 0u;
+        assert_true(app_loop_poll(&f->loop));
+    }
+    /* Frames 1, 11, 21 wanted 3 posture samples (15 frames) and 1 status cycle (3): 18 for
+     * a queue of 16 and no mailbox. */
+    assert_int_equal(fake_board.tx_count, 0);
+    assert_int_equal(f->loop.tx_count, APP_LOOP_TX_QUEUE);
+    assert_int_equal(f->loop.counters.tx_dropped, 2);
+    assert_int_equal(f->loop.app.counters.frames, 30);
+    /* The bus recovers: the queue drains in order, oldest first. */
+    fake_board.tx_room = 64u;
+    (void)app_loop_poll(&f->loop);
+    assert_int_equal(fake_board.tx_count, APP_LOOP_TX_QUEUE);
+    assert_int_equal(fake_board.tx[0].id, 0x180);
+    assert_int_equal(fake_board.tx[5].id, 0x190);
+}
+
+static void test_configuration_requests(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    can_config_response_t r = request(f, CAN_CONFIG_OP_READ, CAN_CONFIG_PARAM_FOREARM_LENGTH, 0.0f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OK);
+    assert_true(r.value == 0.27f);
+    r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_UPPER_ARM_LENGTH, 0.31f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OK);
+    assert_true(r.value == 0.31f);
+    assert_true(f->loop.app.settings.upper_arm_m == 0.31f);
+    /* Refused writes answer why and change nothing. */
+    r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_ACCEL_B_DISTANCE, 0.10f); /* = d_A */
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OUT_OF_RANGE);
+    assert_true(r.value == 0.22f);
+    r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_POSTURE_RATE, 500.0f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OUT_OF_RANGE); /* beyond the bus budget */
+    r = request(f, CAN_CONFIG_OP_WRITE, 42u, 1.0f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_UNKNOWN_PARAMETER);
+    r = request(f, 9u, 0u, 0.0f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_BAD_REQUEST);
+
+    /* Saved while no patient is tracked; found again at the next boot. */
+    r = request(f, CAN_CONFIG_OP_SAVE_TO_FLASH, 0u, 0.0f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OK);
+    assert_int_equal(f->loop.counters.config_saves, 1);
+    app_loop_boot(&f->loop);
+    assert_int_equal(f->loop.settings_source, SETTINGS_SOURCE_FLASH);
+    assert_true(f->loop.app.settings.upper_arm_m == 0.31f);
+
+    /* While tracking, a save would stall the core for a flash erase: refused. */
+    for (int i = 0; i < 1100; i++) {
+        millisecond(f, true);
+    }
+    assert_int_equal(f->loop.app.state, APP_STATE_TRACKING);
+    r = request(f, CAN_CONFIG_OP_SAVE_TO_FLASH, 0u, 0.0f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_BUSY);
+    /* A rate change keeps tracking; a reset restarts. */
+    r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_POSTURE_RATE, 50.0f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OK);
+    millisecond(f, true);
+    assert_int_equal(f->loop.app.state, APP_STATE_TRACKING);
+    r = request(f, CAN_CONFIG_OP_RESET_FILTER, 0u, 0.0f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OK);
+    millisecond(f, true);
+    assert_int_equal(f->loop.app.state, APP_STATE_INITIALISING);
+    r = request(f, CAN_CONFIG_OP_RESTORE_DEFAULTS, 0u, 0.0f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OK);
+    assert_true(f->loop.app.settings.upper_arm_m == 0.30f);
+}
+
+static void test_storage_failure_is_reported(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    fake_storage.fail_erase_in = 1u;
+    can_config_response_t r = request(f, CAN_CONFIG_OP_SAVE_TO_FLASH, 0u, 0.0f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_STORAGE_ERROR);
+    assert_int_equal(f->loop.counters.storage_errors, 1);
+}
+
+static void test_corrupt_storage_boots_on_defaults(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_UPPER_ARM_LENGTH, 0.31f);
+    request(f, CAN_CONFIG_OP_SAVE_TO_FLASH, 0u, 0.0f);
+    fake_storage.bytes[0][3] ^= 0x10u;
+    app_loop_boot(&f->loop);
+    assert_int_equal(f->loop.settings_source, SETTINGS_SOURCE_DEFAULTS_INVALID);
+    assert_true(f->loop.app.settings.upper_arm_m == 0.30f);
+    /* The status says where the settings came from (StatusFaults bit 26). */
+    millisecond(f, true);
+    assert_int_equal((last_sent(0x192)->data[3] >> 2) & 1u, 0);
+}
+
+static void test_robot_silence_is_a_fault_with_the_led(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    for (int i = 0; i < 1100; i++) {
+        millisecond(f, true);
+    }
+    for (int i = 0; i < 501; i++) {
+        millisecond(f, false);
+    }
+    assert_int_equal(f->loop.app.state, APP_STATE_FAULT);
+    assert_true(fake_board.fault_led);
+    /* The robot restarts with counter 0: taken at once after the timeout. */
+    f->pose_counter = 15u;
+    millisecond(f, true);
+    assert_int_equal(f->loop.app.state, APP_STATE_INITIALISING);
+    assert_false(fake_board.fault_led);
+}
+
+static void test_corrupted_frames_are_counted_in_the_status(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    hal_can_frame_t bad = {.id = 0x100u, .dlc = 8u};
+    can_frame_seal(&bad);
+    bad.data[7] ^= 0x01u;
+    fake_board_receive(&bad);
+    hal_can_frame_t short_frame = {.id = 0x101u, .dlc = 7u};
+    fake_board_receive(&short_frame);
+    millisecond(f, true);
+    assert_int_equal(can_reject_counters_frames(&f->loop.can.rejects), 2);
+    const hal_can_frame_t *counters = last_sent(0x191);
+    assert_int_equal(counters->data[0] | counters->data[1] << 8, 2);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup_teardown(test_boot_brings_the_board_up, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_clock_failure_still_runs_with_the_led_on, setup,
+                                        teardown),
+        cmocka_unit_test_setup_teardown(test_tracks_and_publishes, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_full_mailboxes_never_block_and_drops_are_counted,
+                                        setup, teardown),
+        cmocka_unit_test_setup_teardown(test_configuration_requests, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_storage_failure_is_reported, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_corrupt_storage_boots_on_defaults, setup,
+                                        teardown),
+        cmocka_unit_test_setup_teardown(test_robot_silence_is_a_fault_with_the_led, setup,
+                                        teardown),
+        cmocka_unit_test_setup_teardown(test_corrupted_frames_are_counted_in_the_status, setup,
+                                        teardown),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
