@@ -1,5 +1,7 @@
 /* armpose-sim: replays a session CSV through the estimator and writes the posture CSV
- * (DESIGN.md section 5). Run with --help for the options, formats and exit codes. */
+ * (DESIGN.md section 5); with --adc, through the board application on the session's raw
+ * ADC columns instead (hal/replay/app_replay.h). Run with --help for the options, formats
+ * and exit codes. */
 #define _POSIX_C_SOURCE 200809L
 
 #include <errno.h>
@@ -15,6 +17,8 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "app_replay.h"
+#include "app_settings.h"
 #include "estimator.h"
 #include "posture_writer.h"
 #include "session_reader.h"
@@ -32,6 +36,7 @@ typedef struct {
     const char *output;
     bool quiet;
     bool help;
+    bool adc;
     estimator_config_t config;
 } options_t;
 
@@ -81,10 +86,11 @@ static void print_help(FILE *out)
     estimator_config_t d;
     estimator_config_default(&d);
     fprintf(out,
-            "usage: " PROGRAM " --input SESSION.csv --output POSTURE.csv [options]\n"
+            "usage: " PROGRAM " --input SESSION.csv --output POSTURE.csv [--adc] [options]\n"
             "\n"
             "Replays a recorded or simulated session through the arm posture estimator\n"
             "(one estimator update per row) and writes one posture row per session row.\n"
+            "With --adc the board application runs instead, on the raw ADC columns.\n"
             "\n"
             "Options (a value may also be given as --option=VALUE):\n"
             "  --input PATH             session CSV to read; '-' reads standard input\n"
@@ -107,13 +113,16 @@ static void print_help(FILE *out)
             "  --handle-offset Q0,Q1,Q2,Q3\n"
             "                           robot handle frame to hand frame, unit quaternion,\n"
             "                           scalar first: Q_H = hand * offset (default %g,%g,%g,%g)\n"
-            "  --quiet                  no summary line on standard error\n"
+            "  --adc                    ADC mode: run the board application (sensor front\n"
+            "                           end, supervision, estimator; firmware/app/app.h) on\n"
+            "                           the session's adc_* count sums; see below\n"
+            "  --quiet                  no summary on standard error\n"
             "  -h, --help               this text\n"
             "Option values must be finite numbers; each option may be given once.\n"
             "\n"
             "Session file (input): CSV; '#' comment lines and blank lines before one header\n"
             "row, then one row per sample, LF or CRLF line ends. Columns are found by name in\n"
-            "any order; other columns are ignored. Required:\n"
+            "any order; other columns are ignored. Required (without --adc):\n"
             "  t (s, strictly increasing), gyro_x gyro_y gyro_z (rad/s, body rates),\n"
             "  acc_a_x acc_a_y acc_a_z acc_b_x acc_b_y acc_b_z (m/s^2, specific force at A\n"
             "  and B), wrist_x wrist_y wrist_z (m, base frame), hand_q0..hand_q3 (robot\n"
@@ -129,15 +138,35 @@ static void print_help(FILE *out)
             "  estimator's status word: 1 initialising, 2 tracking, 4 gyro-only (gate),\n"
             "  8 wrist out of reach, 16/32 theta2/theta6 near gimbal lock, 64 input rejected,\n"
             "  128 accelerometer saturated, 256 gyro saturated, 512 restarted after a gap.\n"
-            "\n"
-            "At the end a summary (samples, rejected, gyro-only) goes to standard error.\n"
-            "\n"
-            "Exit status: 0 success; 1 data or I/O error (the message names FILE:LINE and\n"
-            "the column); 2 usage or configuration error.\n",
+            "\n",
             (double)d.upper_arm_m, (double)d.forearm_m, (double)d.accel_a_m,
             (double)d.accel_b_m, (double)d.accel_filter_hz, (double)d.gyro_filter_hz,
             (double)d.handle_offset.w, (double)d.handle_offset.x, (double)d.handle_offset.y,
             (double)d.handle_offset.z);
+    /* A second piece: C99 only promises string literals of 4095 characters. */
+    fputs("ADC mode (--adc): each row is one ADC frame of the reference board. Required\n"
+          "columns: t (s, strictly increasing, 0 <= t < 2^53 us), wrist_x wrist_y\n"
+          "wrist_z, hand_q0..hand_q3 and the 14 count sums, in ADC scan order:\n"
+          "  adc_acc_a_x adc_acc_a_y adc_acc_a_z adc_acc_a_x2 adc_acc_b_x adc_acc_b_y\n"
+          "  adc_acc_b_z adc_acc_b_x2 adc_gyro_x adc_gyro_y adc_gyro_z adc_gyro_ref_x\n"
+          "  adc_gyro_ref_y adc_gyro_ref_z\n"
+          "each the sum of 4 12-bit conversions, written as decimal digits, at most\n"
+          "4294967295 (anything else is a data error). The SI sensor columns are not\n"
+          "read. Row i (from 0) is frame i+1 at t rounded to the microsecond; the row's\n"
+          "robot pose is given to the application at the same time, just before the\n"
+          "frame. The geometry options and --handle-offset set the application's settings\n"
+          "(the rest are its defaults); --sensor-filter-hz and --no-gate are refused,\n"
+          "since the application always runs the estimator's own filter and gate. The\n"
+          "posture rows are the application's output, flags its estimator's status word\n"
+          "(repeated with the posture while the estimator does not run); channel faults\n"
+          "and the application's state are not in the file but in the summary.\n"
+          "\n"
+          "At the end a summary (samples, rejected, gyro-only, restarts; with --adc also\n"
+          "the application's final state, faults and counters) goes to standard error.\n"
+          "\n"
+          "Exit status: 0 success; 1 data or I/O error (the message names FILE:LINE and\n"
+          "the column); 2 usage or configuration error.\n",
+          out);
 }
 
 #if defined(__GNUC__)
@@ -194,6 +223,7 @@ typedef enum {
     OPT_SENSOR_FILTER,
     OPT_NO_GATE,
     OPT_HANDLE_OFFSET,
+    OPT_ADC,
     OPT_QUIET,
     OPT_HELP,
     OPT_COUNT
@@ -213,6 +243,7 @@ static const struct {
     [OPT_SENSOR_FILTER] = {"--sensor-filter-hz", true, "ACC,GYRO"},
     [OPT_NO_GATE] = {"--no-gate", false, NULL},
     [OPT_HANDLE_OFFSET] = {"--handle-offset", true, "Q0,Q1,Q2,Q3"},
+    [OPT_ADC] = {"--adc", false, NULL},
     [OPT_QUIET] = {"--quiet", false, NULL},
     [OPT_HELP] = {"--help", false, NULL},
 };
@@ -315,6 +346,9 @@ static int parse_options(int argc, char **argv, options_t *options)
         case OPT_NO_GATE:
             options->config.gate_enabled = false;
             break;
+        case OPT_ADC:
+            options->adc = true;
+            break;
         case OPT_QUIET:
             options->quiet = true;
             break;
@@ -327,6 +361,18 @@ static int parse_options(int argc, char **argv, options_t *options)
     }
     if (options->help) {
         return EXIT_SUCCESS_CODE;
+    }
+    if (options->adc) {
+        /* The application's settings have no field for these: silently ignoring one would
+         * replay something other than what was asked for. */
+        static const option_id_t not_with_adc[] = {OPT_SENSOR_FILTER, OPT_NO_GATE};
+        for (i = 0; i < (int)(sizeof not_with_adc / sizeof not_with_adc[0]); i++) {
+            if (seen[not_with_adc[i]]) {
+                return usage_error("%s cannot be used with --adc: the application always runs "
+                                   "the estimator's own filter inversion and gate",
+                                   option_table[not_with_adc[i]].name);
+            }
+        }
     }
     if (options->input == NULL) {
         return usage_error("--input is required");
@@ -389,6 +435,54 @@ typedef struct {
     unsigned long restarts;
 } counts_t;
 
+/* The end of a replay loop: the reader's error, or the writer's. EXIT_SUCCESS_CODE or
+ * EXIT_DATA_ERROR, with the message printed. */
+static int finish_replay(const session_reader_t *reader, session_status_t status,
+                         posture_writer_t *writer, const char *output_name)
+{
+    if (status == SESSION_ERROR) {
+        fprintf(stderr, PROGRAM ": %s\n", session_reader_error(reader)->message);
+        return EXIT_DATA_ERROR;
+    }
+    if (!posture_writer_flush(writer)) {
+        fprintf(stderr, PROGRAM ": %s: write error: %s\n", output_name,
+                strerror(writer->error_number));
+        return EXIT_DATA_ERROR;
+    }
+    return EXIT_SUCCESS_CODE;
+}
+
+/* ADC mode: the command line's geometry as the application's settings, the rest default.
+ * EXIT_SUCCESS_CODE, or the usage error already reported. */
+static int start_application(const options_t *options, app_replay_t *app)
+{
+    app_settings_t settings;
+    app_settings_error_t error;
+
+    app_settings_default(&settings);
+    settings.upper_arm_m = options->config.upper_arm_m;
+    settings.forearm_m = options->config.forearm_m;
+    settings.accel_a_m = options->config.accel_a_m;
+    settings.accel_b_m = options->config.accel_b_m;
+    settings.handle_offset = options->config.handle_offset;
+    error = app_settings_validate(&settings);
+    if (error == APP_SETTINGS_ERROR_GEOMETRY) {
+        /* The estimator's own words say which rule the geometry breaks. */
+        estimator_config_t config;
+        app_settings_apply(&settings, &config, NULL);
+        return usage_error("invalid configuration: %s (%s)", app_settings_error_string(error),
+                           estimator_error_string(estimator_config_validate(&config)));
+    }
+    if (error != APP_SETTINGS_OK) {
+        return usage_error("invalid configuration: %s", app_settings_error_string(error));
+    }
+    if (app_replay_init(app, &settings) != APP_OK) {
+        return usage_error("invalid configuration: the application refused settings that "
+                           "validate");
+    }
+    return EXIT_SUCCESS_CODE;
+}
+
 /* Streams every row through the estimator. EXIT_SUCCESS_CODE or EXIT_DATA_ERROR, with the
  * message already printed. */
 static int replay(session_reader_t *reader, estimator_t *estimator, posture_writer_t *writer,
@@ -418,22 +512,31 @@ static int replay(session_reader_t *reader, estimator_t *estimator, posture_writ
             break;
         }
     }
-    if (status == SESSION_ERROR) {
-        fprintf(stderr, PROGRAM ": %s\n", session_reader_error(reader)->message);
-        return EXIT_DATA_ERROR;
+    return finish_replay(reader, status, writer, output_name);
+}
+
+/* ADC mode: every row through the board application. */
+static int replay_adc(session_reader_t *reader, app_replay_t *app, posture_writer_t *writer,
+                      const char *output_name)
+{
+    session_row_t row;
+    app_step_result_t result;
+    session_status_t status;
+
+    while ((status = session_reader_next(reader, &row)) == SESSION_OK) {
+        app_replay_row(app, row.time_us, row.adc, row.sample.wrist_m, row.sample.hand, &result);
+        if (!posture_writer_write(writer, row.t, &result.output)) {
+            break;
+        }
     }
-    if (!posture_writer_flush(writer)) {
-        fprintf(stderr, PROGRAM ": %s: write error: %s\n", output_name,
-                strerror(writer->error_number));
-        return EXIT_DATA_ERROR;
-    }
-    return EXIT_SUCCESS_CODE;
+    return finish_replay(reader, status, writer, output_name);
 }
 
 int main(int argc, char **argv)
 {
     options_t options;
     static estimator_t estimator; /* large; no need for it on the stack */
+    static app_replay_t app;
     session_reader_t reader;
     posture_writer_t writer;
     estimator_error_t init_error;
@@ -453,9 +556,16 @@ int main(int argc, char **argv)
         print_help(stdout);
         return fflush(stdout) == 0 ? EXIT_SUCCESS_CODE : EXIT_DATA_ERROR;
     }
-    init_error = estimator_init(&estimator, &options.config);
-    if (init_error != ESTIMATOR_OK) {
-        return usage_error("invalid configuration: %s", estimator_error_string(init_error));
+    if (options.adc) {
+        status = start_application(&options, &app);
+        if (status != EXIT_SUCCESS_CODE) {
+            return status;
+        }
+    } else {
+        init_error = estimator_init(&estimator, &options.config);
+        if (init_error != ESTIMATOR_OK) {
+            return usage_error("invalid configuration: %s", estimator_error_string(init_error));
+        }
     }
 
     started = now_s();
@@ -468,7 +578,8 @@ int main(int argc, char **argv)
     }
     /* The header is read before the output is created: a wrong file fails without touching
      * the output directory. */
-    if (session_reader_open(&reader, in, input_name) != SESSION_OK) {
+    if (session_reader_open_mode(&reader, in, input_name,
+                                 options.adc ? SESSION_MODE_ADC : SESSION_MODE_SI) != SESSION_OK) {
         fprintf(stderr, PROGRAM ": %s\n", session_reader_error(&reader)->message);
         session_reader_close(&reader);
         if (in != stdin) {
@@ -493,8 +604,9 @@ int main(int argc, char **argv)
         posture_writer_close(&writer);
         status = EXIT_DATA_ERROR;
     } else if (status == EXIT_SUCCESS_CODE) {
-        status = replay(&reader, &estimator, &writer, to_stdout ? "<stdout>" : options.output,
-                        &counts);
+        const char *output_name = to_stdout ? "<stdout>" : options.output;
+        status = options.adc ? replay_adc(&reader, &app, &writer, output_name)
+                             : replay(&reader, &estimator, &writer, output_name, &counts);
         posture_writer_close(&writer);
     }
     session_reader_close(&reader);
@@ -536,7 +648,16 @@ int main(int argc, char **argv)
             fprintf(stderr, PROGRAM ": warning: %lu non-finite output values written as nan\n",
                     writer.nonfinite_values);
         }
-        if (!options.quiet) {
+        if (!options.quiet && options.adc) {
+            /* The same text as the emulated target's (hal/replay/app_replay.c), timing
+             * aside: tests/python/test_target.py compares them. */
+            char line[APP_REPLAY_SUMMARY_MAX];
+            (void)app_replay_summary_counts(&app, line);
+            fprintf(stderr, PROGRAM ": %s (%.2f s, %.0f samples/s)\n", line, elapsed,
+                    elapsed > 0.0 ? (double)app.rows / elapsed : 0.0);
+            (void)app_replay_summary_app(&app, line);
+            fprintf(stderr, PROGRAM ": %s\n", line);
+        } else if (!options.quiet) {
             fprintf(stderr,
                     PROGRAM ": %lu samples, %lu rejected, %lu gyro-only, %lu restarts"
                             " (%.2f s, %.0f samples/s)\n",

@@ -10,6 +10,7 @@
 #include "session_reader.h"
 
 #include "number_text.h"
+#include "replay_frame.h"
 
 #include <errno.h>
 #include <float.h>
@@ -25,13 +26,20 @@
 /* How much of an offending field a message quotes. */
 #define QUOTE_MAX 40u
 
-static const char *const column_names[SESSION_COL_COUNT] = {
+#define SLOT_ADC_FIRST SESSION_COL_COUNT
+
+/* By slot: the SI mode's columns, then the count sums in SENSOR_CHANNEL_* order. */
+static const char *const column_names[SESSION_SLOT_COUNT] = {
     "t",
     "gyro_x", "gyro_y", "gyro_z",
     "acc_a_x", "acc_a_y", "acc_a_z",
     "acc_b_x", "acc_b_y", "acc_b_z",
     "wrist_x", "wrist_y", "wrist_z",
     "hand_q0", "hand_q1", "hand_q2", "hand_q3",
+    "adc_acc_a_x", "adc_acc_a_y", "adc_acc_a_z", "adc_acc_a_x2",
+    "adc_acc_b_x", "adc_acc_b_y", "adc_acc_b_z", "adc_acc_b_x2",
+    "adc_gyro_x", "adc_gyro_y", "adc_gyro_z",
+    "adc_gyro_ref_x", "adc_gyro_ref_y", "adc_gyro_ref_z",
 };
 
 const char *session_column_name(session_column_t column)
@@ -40,6 +48,22 @@ const char *session_column_name(session_column_t column)
         return "?";
     }
     return column_names[column];
+}
+
+const char *session_adc_column_name(unsigned channel)
+{
+    return channel < SESSION_ADC_COLUMNS ? column_names[SLOT_ADC_FIRST + channel] : "?";
+}
+
+/* The columns a mode reads; every other column is ignored, unconverted. */
+static bool slot_wanted(session_mode_t mode, unsigned slot)
+{
+    if (mode == SESSION_MODE_SI) {
+        return slot < SESSION_COL_COUNT;
+    }
+    return slot == SESSION_COL_T ||
+           (slot >= SESSION_COL_WRIST_X && slot <= SESSION_COL_HAND_Q3) ||
+           (slot >= SLOT_ADC_FIRST && slot < SESSION_SLOT_COUNT);
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -275,7 +299,7 @@ static session_status_t parse_header(session_reader_t *reader, const char *line,
     size_t i;
     name_t *names;
     session_status_t status;
-    char missing[SESSION_COL_COUNT * 12];
+    char missing[SESSION_SLOT_COUNT * 20];
     size_t missing_count = 0;
     size_t missing_used = 0;
 
@@ -312,14 +336,15 @@ static session_status_t parse_header(session_reader_t *reader, const char *line,
         return status;
     }
 
-    for (i = 0; i < SESSION_COL_COUNT; i++) {
+    for (i = 0; i < SESSION_SLOT_COUNT; i++) {
         reader->slot_field[i] = 0;
     }
     for (field = 0; field < reader->field_count; field++) {
         unsigned slot;
         reader->field_slot[field] = SLOT_NONE;
-        for (slot = 0; slot < SESSION_COL_COUNT; slot++) {
-            if (strlen(column_names[slot]) == names[field].length &&
+        for (slot = 0; slot < SESSION_SLOT_COUNT; slot++) {
+            if (slot_wanted(reader->mode, slot) &&
+                strlen(column_names[slot]) == names[field].length &&
                 memcmp(column_names[slot], names[field].text, names[field].length) == 0) {
                 reader->field_slot[field] = (uint8_t)slot;
                 reader->slot_field[slot] = (long)field + 1;
@@ -331,8 +356,8 @@ static session_status_t parse_header(session_reader_t *reader, const char *line,
     free(names);
 
     missing[0] = '\0';
-    for (i = 0; i < SESSION_COL_COUNT; i++) {
-        if (reader->slot_field[i] == 0) {
+    for (i = 0; i < SESSION_SLOT_COUNT; i++) {
+        if (slot_wanted(reader->mode, (unsigned)i) && reader->slot_field[i] == 0) {
             int n = snprintf(missing + missing_used, sizeof missing - missing_used, "%s'%s'",
                              missing_count > 0 ? ", " : "", column_names[i]);
             if (n > 0 && (size_t)n < sizeof missing - missing_used) {
@@ -350,6 +375,12 @@ static session_status_t parse_header(session_reader_t *reader, const char *line,
 
 session_status_t session_reader_open(session_reader_t *reader, FILE *file, const char *name)
 {
+    return session_reader_open_mode(reader, file, name, SESSION_MODE_SI);
+}
+
+session_status_t session_reader_open_mode(session_reader_t *reader, FILE *file,
+                                          const char *name, session_mode_t mode)
+{
     char *line = NULL;
     size_t length = 0;
     session_status_t status;
@@ -357,6 +388,7 @@ session_status_t session_reader_open(session_reader_t *reader, FILE *file, const
     memset(reader, 0, sizeof *reader);
     (void)snprintf(reader->name, sizeof reader->name, "%s", name != NULL ? name : "session");
     reader->file = file;
+    reader->mode = mode;
     if (file == NULL) {
         return fail(reader, 0, 0, "no file");
     }
@@ -414,8 +446,10 @@ static session_status_t field_count_error(session_reader_t *reader, size_t field
                     : "");
 }
 
+/* problem: what is wrong with the value, NULL for "not a number" (or "empty value"). */
 static session_status_t bad_value(session_reader_t *reader, const char *line, size_t length,
-                                  size_t field, const char *text, const char *text_end)
+                                  size_t field, const char *text, const char *text_end,
+                                  const char *problem)
 {
     char quoted[QUOTE_MAX * 4 + 8];
     size_t fields = count_fields(line, length);
@@ -426,13 +460,18 @@ static session_status_t bad_value(session_reader_t *reader, const char *line, si
     quote_field(quoted, sizeof quoted, text, (size_t)(text_end - text), '"');
     return fail(reader, reader->line, (long)field + 1, "column '%s': %s: %s",
                 column_names[reader->field_slot[field]],
-                text == text_end ? "empty value" : "not a number", quoted);
+                problem != NULL        ? problem
+                : text == text_end     ? "empty value"
+                                       : "not a number",
+                quoted);
 }
 
 static session_status_t parse_row(session_reader_t *reader, const char *line, size_t length,
                                   session_row_t *row)
 {
-    double values[SESSION_COL_COUNT];
+    double values[SESSION_SLOT_COUNT];
+    const char *t_text = line;    /* the t field as written, for a range message */
+    size_t t_length = 0;
     const char *p = line;
     const char *const end = line + length;
     size_t field = 0;
@@ -471,7 +510,18 @@ static session_status_t parse_row(session_reader_t *reader, const char *line, si
                 const char *comma = memchr(p, ',', (size_t)(end - p));
                 const char *text_end = comma != NULL ? comma : end;
                 trim(&text, &text_end);
-                return bad_value(reader, line, length, field, text, text_end);
+                return bad_value(reader, line, length, field, text, text_end, NULL);
+            }
+            if (slot >= SLOT_ADC_FIRST) {
+                uint32_t count;
+                if (!replay_frame_count(text, taken, &count)) {
+                    return bad_value(reader, line, length, field, text, text + taken,
+                                     "not a count (0..4294967295, digits only)");
+                }
+                row->adc[slot - SLOT_ADC_FIRST] = count;
+            } else if (slot == SESSION_COL_T) {
+                t_text = text;
+                t_length = taken;
             }
             p = stop;
         }
@@ -499,11 +549,34 @@ static session_status_t parse_row(session_reader_t *reader, const char *line, si
         return fail(reader, reader->line, reader->slot_field[SESSION_COL_T],
                     "t=%s does not increase (previous %s)", now, before);
     }
+    row->time_us = 0;
+    if (reader->mode == SESSION_MODE_ADC &&
+        !replay_frame_time_us(values[SESSION_COL_T], &row->time_us)) {
+        return fail(reader, reader->line, reader->slot_field[SESSION_COL_T],
+                    "column 't': ADC mode needs 0 <= t < 2^53 us, got %.*s",
+                    (int)(t_length < QUOTE_MAX ? t_length : QUOTE_MAX), t_text);
+    }
     reader->have_previous_t = true;
     reader->previous_t = values[SESSION_COL_T];
 
     row->t = values[SESSION_COL_T];
     s->dt_s = 0.0f;
+    s->sensor_flags = 0;
+    s->wrist_m.x = to_float(values[SESSION_COL_WRIST_X]);
+    s->wrist_m.y = to_float(values[SESSION_COL_WRIST_Y]);
+    s->wrist_m.z = to_float(values[SESSION_COL_WRIST_Z]);
+    s->hand.w = to_float(values[SESSION_COL_HAND_Q0]);
+    s->hand.x = to_float(values[SESSION_COL_HAND_Q1]);
+    s->hand.y = to_float(values[SESSION_COL_HAND_Q2]);
+    s->hand.z = to_float(values[SESSION_COL_HAND_Q3]);
+    if (reader->mode == SESSION_MODE_ADC) {
+        /* The front end makes these from the counts; the SI columns were not read. */
+        s->gyro_radps = (vec3_t){0.0f, 0.0f, 0.0f};
+        s->accel_a_mps2 = (vec3_t){0.0f, 0.0f, 0.0f};
+        s->accel_b_mps2 = (vec3_t){0.0f, 0.0f, 0.0f};
+        return SESSION_OK;
+    }
+    memset(row->adc, 0, sizeof row->adc);
     s->gyro_radps.x = to_float(values[SESSION_COL_GYRO_X]);
     s->gyro_radps.y = to_float(values[SESSION_COL_GYRO_Y]);
     s->gyro_radps.z = to_float(values[SESSION_COL_GYRO_Z]);
@@ -513,14 +586,6 @@ static session_status_t parse_row(session_reader_t *reader, const char *line, si
     s->accel_b_mps2.x = to_float(values[SESSION_COL_ACC_B_X]);
     s->accel_b_mps2.y = to_float(values[SESSION_COL_ACC_B_Y]);
     s->accel_b_mps2.z = to_float(values[SESSION_COL_ACC_B_Z]);
-    s->wrist_m.x = to_float(values[SESSION_COL_WRIST_X]);
-    s->wrist_m.y = to_float(values[SESSION_COL_WRIST_Y]);
-    s->wrist_m.z = to_float(values[SESSION_COL_WRIST_Z]);
-    s->hand.w = to_float(values[SESSION_COL_HAND_Q0]);
-    s->hand.x = to_float(values[SESSION_COL_HAND_Q1]);
-    s->hand.y = to_float(values[SESSION_COL_HAND_Q2]);
-    s->hand.z = to_float(values[SESSION_COL_HAND_Q3]);
-    s->sensor_flags = 0;
     return SESSION_OK;
 }
 

@@ -24,6 +24,18 @@
  * reason. The time column is different: it structures the file, so t must be finite and
  * strictly increasing.
  *
+ * ADC mode (session_reader_open_mode, SESSION_MODE_ADC): the rows are the board's ADC frames.
+ * The required columns are then t, wrist_*, hand_* and the 14 adc_* count sums (the
+ * simulator's, scripts/armpose/simulate.py ADC_COLUMNS, in SENSOR_CHANNEL_* order: see
+ * session_adc_column_name); the SI sensor columns are not required and, like any other
+ * column, not read. A count must be written as decimal digits, of value 0 .. 2^32 - 1
+ * ("1e3" or "2048.0" are numbers but not counts); t must also be 0 or more and below
+ * 2^53 us, since it becomes the frame's time in whole microseconds
+ * (hal/replay/replay_frame.h):
+ *   session.csv:9: column 'adc_gyro_x': not a count (0..4294967295, digits only): "-3"
+ *   session.csv:2: column 't': ADC mode needs 0 <= t < 2^53 us, got -0.001
+ * In the SI mode the adc_* columns are ignored columns, as before.
+ *
  * Every error names the file and line, and the column when one field is at fault:
  *   session.csv:57: column 'gyro_y': not a number: "abc"
  * Once an error is reported the reader stays in the error state. */
@@ -49,7 +61,7 @@ typedef enum {
     SESSION_ERROR                 /* see session_reader_error() */
 } session_status_t;
 
-/* The required columns, in the order of session_column_names(). */
+/* The columns of the SI mode, in the order of session_column_name(). */
 typedef enum {
     SESSION_COL_T = 0,
     SESSION_COL_GYRO_X,
@@ -71,11 +83,24 @@ typedef enum {
     SESSION_COL_COUNT
 } session_column_t;
 
+/* The raw ADC columns of the ADC mode, in SENSOR_CHANNEL_* order. */
+#define SESSION_ADC_COLUMNS 14u
+/* Every column a reader can look for: the SI mode's, then the ADC count sums. */
+#define SESSION_SLOT_COUNT (SESSION_COL_COUNT + SESSION_ADC_COLUMNS)
+
+typedef enum {
+    SESSION_MODE_SI = 0,          /* the estimator's SI inputs (DESIGN.md section 5) */
+    SESSION_MODE_ADC              /* t, the robot pose and the raw ADC count sums */
+} session_mode_t;
+
 typedef struct {
     double t;                     /* s, finite, strictly increasing */
     /* Every sensor field filled; dt_s and sensor_flags are left 0 for the caller, which
-     * knows the previous sample's time. */
+     * knows the previous sample's time. ADC mode: only wrist_m and hand, the rest 0. */
     estimator_sample_t sample;
+    /* ADC mode only (0 otherwise): t in whole microseconds, the count sums. */
+    uint64_t time_us;
+    uint32_t adc[SESSION_ADC_COLUMNS];
 } session_row_t;
 
 typedef struct {
@@ -96,8 +121,11 @@ typedef struct {
     unsigned long line;           /* lines consumed so far */
     unsigned long pending_blank_line; /* first blank line after the header, if any */
     size_t field_count;           /* of the header */
-    uint8_t *field_slot;          /* per header field: session_column_t, or SLOT_NONE */
-    long slot_field[SESSION_COL_COUNT]; /* 1-based field number of each required column */
+    session_mode_t mode;
+    uint8_t *field_slot;          /* per header field: its slot (below), or SLOT_NONE */
+    /* 1-based field number of each column looked for, 0 if absent or not looked for. Slots
+     * are session_column_t, then SESSION_COL_COUNT + the ADC column's channel. */
+    long slot_field[SESSION_SLOT_COUNT];
     size_t last_required_field;   /* 0-based; the fields after it are only counted */
     bool have_previous_t;
     double previous_t;
@@ -107,6 +135,9 @@ typedef struct {
 /* Reads comments and the header. `name` is used in messages (copied, truncated to fit).
  * On SESSION_ERROR the error is set; session_reader_close must be called in every case. */
 session_status_t session_reader_open(session_reader_t *reader, FILE *file, const char *name);
+/* The same, in the given mode (session_reader_open is SESSION_MODE_SI). */
+session_status_t session_reader_open_mode(session_reader_t *reader, FILE *file,
+                                          const char *name, session_mode_t mode);
 /* SESSION_OK with *row filled, SESSION_END after the last row, or SESSION_ERROR. */
 session_status_t session_reader_next(session_reader_t *reader, session_row_t *row);
 const session_error_t *session_reader_error(const session_reader_t *reader);
@@ -114,5 +145,7 @@ const session_error_t *session_reader_error(const session_reader_t *reader);
 void session_reader_close(session_reader_t *reader);
 
 const char *session_column_name(session_column_t column);
+/* "adc_acc_a_x" ... "adc_gyro_ref_z" for channel 0 .. SESSION_ADC_COLUMNS - 1, else "?". */
+const char *session_adc_column_name(unsigned channel);
 
 #endif

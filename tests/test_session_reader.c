@@ -1,7 +1,8 @@
 /* Session CSV reader: the accepted layouts (comments, reordered and extra columns, CRLF,
  * blanks, a missing final newline, rows across buffer refills), numbers as fields and every
- * error path with its exact message, line and column. The number parser itself is
- * tests/test_number_text.c's. */
+ * error path with its exact message, line and column; the ADC mode's columns, counts and
+ * frame times. The number parser itself is tests/test_number_text.c's, the frame time's
+ * rounding tests/test_replay_frame.c's. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -14,6 +15,16 @@
     "t,gyro_x,gyro_y,gyro_z,acc_a_x,acc_a_y,acc_a_z,acc_b_x,acc_b_y,acc_b_z,"             \
     "wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3"
 #define ROW_AT(t) t ",0.1,0.2,0.3,1,2,9.81,1.5,2.5,9.5,0.27,0.01,-0.3,1,0,0,0"
+
+/* The ADC mode's columns without the SI sensor ones, and a row of them: the 14 counts
+ * 1000 .. 13000 in channel order, then 4294967295 for the last. */
+#define ADC_NAMES                                                                          \
+    "adc_acc_a_x,adc_acc_a_y,adc_acc_a_z,adc_acc_a_x2,adc_acc_b_x,adc_acc_b_y,adc_acc_b_z,"  \
+    "adc_acc_b_x2,adc_gyro_x,adc_gyro_y,adc_gyro_z,adc_gyro_ref_x,adc_gyro_ref_y,"           \
+    "adc_gyro_ref_z"
+#define ADC_HEADER "t,wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3," ADC_NAMES
+#define ADC_COUNTS "1000,2000,3000,4000,5000,6000,7000,8000,9000,10000,11000,12000,13000"
+#define ADC_ROW_AT(t) t ",0.27,0.01,-0.3,1,0,0,0," ADC_COUNTS ",4294967295"
 
 /* ---------------------------------------------------------------------------------------
  * Helpers */
@@ -58,13 +69,19 @@ static session_status_t drain(fixture_t *f, unsigned long *rows)
     return status;
 }
 
+static session_status_t open_adc(fixture_t *f, const char *text)
+{
+    f->file = file_with(text, strlen(text));
+    return session_reader_open_mode(&f->reader, f->file, "session.csv", SESSION_MODE_ADC);
+}
+
 /* The whole file must fail, at open or at some row, with exactly this error. */
-static void expect_error(const char *text, const char *message, unsigned long line,
-                         long column)
+static void expect_error_in(session_mode_t mode, const char *text, const char *message,
+                            unsigned long line, long column)
 {
     fixture_t f;
     unsigned long rows = 0;
-    session_status_t status = open_text(&f, text);
+    session_status_t status = mode == SESSION_MODE_ADC ? open_adc(&f, text) : open_text(&f, text);
     if (status == SESSION_OK) {
         status = drain(&f, &rows);
     }
@@ -73,6 +90,18 @@ static void expect_error(const char *text, const char *message, unsigned long li
     assert_int_equal(session_reader_error(&f.reader)->line, line);
     assert_int_equal(session_reader_error(&f.reader)->column, column);
     done(&f);
+}
+
+static void expect_error(const char *text, const char *message, unsigned long line,
+                         long column)
+{
+    expect_error_in(SESSION_MODE_SI, text, message, line, column);
+}
+
+static void expect_adc_error(const char *text, const char *message, unsigned long line,
+                             long column)
+{
+    expect_error_in(SESSION_MODE_ADC, text, message, line, column);
 }
 
 static void assert_same_double(double actual, double expected)
@@ -534,6 +563,195 @@ static void test_column_names(void **state)
     assert_string_equal(session_column_name(SESSION_COL_COUNT), "?");
 }
 
+/* ---------------------------------------------------------------------------------------
+ * ADC mode */
+
+static void test_adc_mode_reads_counts_and_frame_times(void **state)
+{
+    fixture_t f;
+    session_row_t row;
+    unsigned i;
+    (void)state;
+    assert_int_equal(open_adc(&f, "# board recording\n" ADC_HEADER "\n" ADC_ROW_AT("0") "\n"
+                                  ADC_ROW_AT("0.001") "\n" ADC_ROW_AT("12345.678901") "\n"),
+                     SESSION_OK);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_same_double(row.t, 0.0);
+    assert_true(row.time_us == 0u);
+    for (i = 0; i < 13; i++) {
+        assert_int_equal(row.adc[i], 1000u * (i + 1u));
+    }
+    assert_true(row.adc[13] == 4294967295u);
+    assert_true(row.sample.wrist_m.x == (float)0.27 && row.sample.wrist_m.y == (float)0.01 &&
+                row.sample.wrist_m.z == (float)-0.3);
+    assert_true(row.sample.hand.w == 1.0f && row.sample.hand.x == 0.0f &&
+                row.sample.hand.y == 0.0f && row.sample.hand.z == 0.0f);
+    /* The front end makes the SI values; the reader leaves them 0. */
+    assert_true(row.sample.gyro_radps.x == 0.0f && row.sample.gyro_radps.y == 0.0f &&
+                row.sample.gyro_radps.z == 0.0f);
+    assert_true(row.sample.accel_a_mps2.z == 0.0f && row.sample.accel_b_mps2.z == 0.0f);
+    assert_true(row.sample.dt_s == 0.0f && row.sample.sensor_flags == 0u);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_true(row.time_us == 1000u);  /* 0.001 is a little above or below: rounded */
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_true(row.time_us == 12345678901u);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_END);
+    done(&f);
+}
+
+static void test_adc_mode_columns(void **state)
+{
+    /* Any order, among ignored columns; the SI sensor columns are ignored columns here,
+     * garbage included; counts with leading zeros and blanks around. */
+    fixture_t f;
+    session_row_t row;
+    (void)state;
+    assert_int_equal(
+        open_adc(&f, "adc_gyro_ref_z,note,gyro_x,adc_gyro_ref_y,adc_gyro_ref_x,adc_gyro_z,"
+                     "adc_gyro_y,adc_gyro_x,adc_acc_b_x2,adc_acc_b_z,adc_acc_b_y,adc_acc_b_x,"
+                     "adc_acc_a_x2,adc_acc_a_z,adc_acc_a_y,adc_acc_a_x,hand_q3,hand_q2,"
+                     "hand_q1,hand_q0,wrist_z,wrist_y,wrist_x,t,acc_a_z\n"
+                     "14,hi,not-a-number,13,12,11,10,9,8,7,6,5,4,003,\t2, 1 ,0.4,0.3,0.2,"
+                     "0.1,-3,-2,-1,2.5,x\n"),
+        SESSION_OK);
+    assert_int_equal(f.reader.slot_field[SESSION_COL_T], 24);
+    assert_int_equal(f.reader.slot_field[SESSION_COL_GYRO_X], 0); /* not looked for */
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    for (unsigned i = 0; i < SESSION_ADC_COLUMNS; i++) {
+        assert_int_equal(row.adc[i], i + 1u);
+    }
+    assert_true(row.time_us == 2500000u);
+    assert_true(row.sample.wrist_m.x == -1.0f && row.sample.hand.z == 0.4f);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_END);
+    done(&f);
+
+    /* A full simulator header: the SI sensor columns present and unused. */
+    assert_int_equal(open_adc(&f, HEADER "," ADC_NAMES "\n"
+                                  "0.002,0.1,0.2,0.3,1,2,9.81,1.5,2.5,9.5,0.27,0.01,-0.3,1,0,"
+                                  "0,0," ADC_COUNTS ",0\n"),
+                     SESSION_OK);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_true(row.time_us == 2000u && row.adc[0] == 1000u && row.adc[13] == 0u);
+    assert_true(row.sample.gyro_radps.x == 0.0f);
+    done(&f);
+}
+
+static void test_si_mode_ignores_adc_columns(void **state)
+{
+    /* The SI mode is as it was: adc_* columns are ignored, whatever they hold. */
+    fixture_t f;
+    session_row_t row;
+    (void)state;
+    assert_int_equal(open_text(&f, HEADER ",adc_gyro_x,adc_acc_a_x\n" ROW_AT("-1") ",-5,x\n"),
+                     SESSION_OK);
+    assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
+    assert_same_double(row.t, -1.0);
+    assert_true(row.time_us == 0u && row.adc[0] == 0u && row.adc[8] == 0u);
+    assert_true(row.sample.gyro_radps.x == (float)0.1);
+    done(&f);
+}
+
+static void test_adc_mode_missing_columns(void **state)
+{
+    (void)state;
+    expect_adc_error(HEADER "\n" ROW_AT("0") "\n",
+                     "session.csv:1: missing columns 'adc_acc_a_x', 'adc_acc_a_y', "
+                     "'adc_acc_a_z', 'adc_acc_a_x2', 'adc_acc_b_x', 'adc_acc_b_y', "
+                     "'adc_acc_b_z', 'adc_acc_b_x2', 'adc_gyro_x', 'adc_gyro_y', 'adc_gyro_z', "
+                     "'adc_gyro_ref_x', 'adc_gyro_ref_y', 'adc_gyro_ref_z'",
+                     1, 0);
+    expect_adc_error("# c\nt,wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3,"
+                     "adc_acc_a_x,adc_acc_a_y,adc_acc_a_z,adc_acc_a_x2,adc_acc_b_x,adc_acc_b_y,"
+                     "adc_acc_b_z,adc_acc_b_x2,adc_gyro_x,adc_gyro_y,adc_gyro_z,adc_gyro_ref_x,"
+                     "adc_gyro_ref_z\n",
+                     "session.csv:2: missing column 'adc_gyro_ref_y'", 2, 0);
+    expect_adc_error("t,wrist_x,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3," ADC_NAMES "\n",
+                     "session.csv:1: missing column 'wrist_y'", 1, 0);
+    /* Duplicates still count, looked-for or not. */
+    expect_adc_error(ADC_HEADER ",adc_gyro_x\n",
+                     "session.csv:1: duplicate column 'adc_gyro_x' (fields 17 and 23)", 1, 23);
+}
+
+static void test_adc_mode_bad_counts(void **state)
+{
+    /* Column 9 is adc_acc_a_x, 22 adc_gyro_ref_z. */
+    static const struct {
+        const char *count;
+        const char *message;
+    } cases[] = {
+        {"-1", "not a count (0..4294967295, digits only): \"-1\""},
+        {"2048.5", "not a count (0..4294967295, digits only): \"2048.5\""},
+        {"4294967296", "not a count (0..4294967295, digits only): \"4294967296\""},
+        /* Numbers whose double is whole: the text decides. */
+        {" 1e3 ", "not a count (0..4294967295, digits only): \"1e3\""},
+        {"2048.0", "not a count (0..4294967295, digits only): \"2048.0\""},
+        {"1e-400", "not a count (0..4294967295, digits only): \"1e-400\""},
+        {"nan", "not a count (0..4294967295, digits only): \"nan\""},
+        {"-inf", "not a count (0..4294967295, digits only): \"-inf\""},
+        {"12abc", "not a number: \"12abc\""},
+        {"", "empty value: \"\""},
+    };
+    char text[1024];
+    char message[256];
+    (void)state;
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        snprintf(text, sizeof text,
+                 ADC_HEADER "\n" ADC_ROW_AT("0") "\n0.001,0.27,0.01,-0.3,1,0,0,0,%s,"
+                            "2,3,4,5,6,7,8,9,10,11,12,13,14\n",
+                 cases[i].count);
+        snprintf(message, sizeof message, "session.csv:3: column 'adc_acc_a_x': %s",
+                 cases[i].message);
+        expect_adc_error(text, message, 3, 9);
+    }
+    expect_adc_error(ADC_HEADER "\n0,0.27,0.01,-0.3,1,0,0,0," ADC_COUNTS ",0.5\n",
+                     "session.csv:2: column 'adc_gyro_ref_z': not a count (0..4294967295, "
+                     "digits only): \"0.5\"",
+                     2, 22);
+    /* A wrong field count explains the bad value better. */
+    expect_adc_error(ADC_HEADER "\n0,0.27,0.01,-0.3,1,0,0,0,-1,2\n",
+                     "session.csv:2: 10 fields, the header has 22", 2, 0);
+}
+
+static void test_adc_mode_time_range(void **state)
+{
+    (void)state;
+    expect_adc_error(ADC_HEADER "\n" ADC_ROW_AT("-0.001") "\n",
+                     "session.csv:2: column 't': ADC mode needs 0 <= t < 2^53 us, got -0.001",
+                     2, 1);
+    expect_adc_error(ADC_HEADER "\n" ADC_ROW_AT("0") "\n" ADC_ROW_AT("1e10") "\n",
+                     "session.csv:3: column 't': ADC mode needs 0 <= t < 2^53 us, got 1e10",
+                     3, 1);
+    expect_adc_error(ADC_HEADER "\n" ADC_ROW_AT("0") "\n" ADC_ROW_AT(" 9007199254.740993 ")
+                                                       "\n",
+                     "session.csv:3: column 't': ADC mode needs 0 <= t < 2^53 us, got "
+                     "9007199254.740993",
+                     3, 1);
+    /* The SI mode's time rules come first and still hold. */
+    expect_adc_error(ADC_HEADER "\n" ADC_ROW_AT("0.5") "\n" ADC_ROW_AT("0.5") "\n",
+                     "session.csv:3: t=0.5 does not increase (previous 0.5)", 3, 1);
+    expect_adc_error(ADC_HEADER "\n" ADC_ROW_AT("-inf") "\n",
+                     "session.csv:2: column 't': time must be finite, got -inf", 2, 1);
+    /* Negative t is fine without --adc. */
+    {
+        fixture_t f;
+        unsigned long rows = 0;
+        assert_int_equal(open_text(&f, HEADER "\n" ROW_AT("-0.001") "\n"), SESSION_OK);
+        assert_int_equal(drain(&f, &rows), SESSION_END);
+        assert_int_equal(rows, 1);
+        done(&f);
+    }
+}
+
+static void test_adc_column_names(void **state)
+{
+    (void)state;
+    assert_string_equal(session_adc_column_name(0), "adc_acc_a_x");
+    assert_string_equal(session_adc_column_name(3), "adc_acc_a_x2");
+    assert_string_equal(session_adc_column_name(8), "adc_gyro_x");
+    assert_string_equal(session_adc_column_name(13), "adc_gyro_ref_z");
+    assert_string_equal(session_adc_column_name(14), "?");
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -557,6 +775,13 @@ int main(void)
         cmocka_unit_test(test_error_is_sticky),
         cmocka_unit_test(test_close_is_safe_after_failed_open),
         cmocka_unit_test(test_column_names),
+        cmocka_unit_test(test_adc_mode_reads_counts_and_frame_times),
+        cmocka_unit_test(test_adc_mode_columns),
+        cmocka_unit_test(test_si_mode_ignores_adc_columns),
+        cmocka_unit_test(test_adc_mode_missing_columns),
+        cmocka_unit_test(test_adc_mode_bad_counts),
+        cmocka_unit_test(test_adc_mode_time_range),
+        cmocka_unit_test(test_adc_column_names),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "number_text.h"
+#include "replay_frame.h"
 
 #define END_OF_INPUT (-1)
 #define QUOTE_MAX 40u
@@ -35,6 +36,26 @@ const char *emu_session_column_name(emu_column_t column)
 bool emu_session_has(const emu_session_t *session, emu_column_t column)
 {
     return (unsigned)column < EMU_COL_COUNT && session->column_present[column];
+}
+
+static bool is_adc_column(unsigned column)
+{
+    return column >= EMU_COL_ADC_FIRST && column < EMU_COL_COUNT;
+}
+
+/* ADC mode leaves the SI sensor columns alone, as the host's reader does. */
+static bool looked_for(const emu_session_t *s, unsigned column)
+{
+    return s->mode == EMU_SESSION_MODE_SI ||
+           !(column >= EMU_COL_GYRO_X && column <= EMU_COL_ACC_B_Z);
+}
+
+static bool required(const emu_session_t *s, unsigned column)
+{
+    if (s->mode == EMU_SESSION_MODE_SI) {
+        return column < EMU_COL_REQUIRED_COUNT;
+    }
+    return looked_for(s, column);
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -213,8 +234,8 @@ static void skip_line(emu_session_t *s)
 /* ---------------------------------------------------------------------------------------
  * Header */
 
-emu_session_status_t emu_session_open(emu_session_t *s, const char *name, emu_read_fn read,
-                                      void *context)
+emu_session_status_t emu_session_open(emu_session_t *s, const char *name,
+                                      emu_session_mode_t mode, emu_read_fn read, void *context)
 {
     field_t field;
     uint32_t header_line;
@@ -224,6 +245,7 @@ emu_session_status_t emu_session_open(emu_session_t *s, const char *name, emu_re
 
     memset(s, 0, sizeof *s);
     s->name = name;
+    s->mode = mode;
     s->read = read;
     s->context = context;
     s->line = 1;
@@ -279,7 +301,7 @@ emu_session_status_t emu_session_open(emu_session_t *s, const char *name, emu_re
             continue;             /* longer than any name looked for */
         }
         for (i = 0; i < EMU_COL_COUNT; i++) {
-            if (strcmp(field.text, column_names[i]) == 0) {
+            if (looked_for(s, i) && strcmp(field.text, column_names[i]) == 0) {
                 if (s->column_present[i]) {
                     (void)fail_at(s, header_line);
                     append_text(s, "duplicate column '");
@@ -303,16 +325,16 @@ emu_session_status_t emu_session_open(emu_session_t *s, const char *name, emu_re
     }
     s->line++;
 
-    for (i = 0; i < EMU_COL_REQUIRED_COUNT; i++) {
-        missing += !s->column_present[i];
+    for (i = 0; i < EMU_COL_COUNT; i++) {
+        missing += required(s, i) && !s->column_present[i];
     }
     if (missing == 0) {
         return EMU_SESSION_OK;
     }
     (void)fail_at(s, header_line);
     append_text(s, missing > 1 ? "missing columns " : "missing column ");
-    for (i = 0, missing = 0; i < EMU_COL_REQUIRED_COUNT; i++) {
-        if (!s->column_present[i]) {
+    for (i = 0, missing = 0; i < EMU_COL_COUNT; i++) {
+        if (required(s, i) && !s->column_present[i]) {
             append_text(s, missing++ > 0 ? ", '" : "'");
             append_text(s, column_names[i]);
             append_text(s, "'");
@@ -406,8 +428,18 @@ emu_session_status_t emu_session_next(emu_session_t *s, emu_row_t *row)
         if (next_present < s->present_count &&
             s->column_field[s->order[next_present]] == index) {
             unsigned column = s->order[next_present++];
+            const char *problem = NULL;
             if (field.truncated ||
                 !number_text_parse_double(field.text, field.length, &row->value[column])) {
+                problem = field.length == 0 ? "empty value: "
+                          : field.truncated ? "field too long: "
+                                            : "not a number: ";
+            } else if (s->mode == EMU_SESSION_MODE_ADC && is_adc_column(column) &&
+                       !replay_frame_count(field.text, field.length,
+                                           &row->adc[column - EMU_COL_ADC_FIRST])) {
+                problem = "not a count (0..4294967295, digits only): ";
+            }
+            if (problem != NULL) {
                 /* A wrong field count explains a bad value better than the value. */
                 uint32_t fields = count_rest(s, index + 1, field.terminator);
                 bool at_end = peek_char(s) == END_OF_INPUT;
@@ -419,9 +451,7 @@ emu_session_status_t emu_session_next(emu_session_t *s, emu_row_t *row)
                 append_text(s, "column '");
                 append_text(s, column_names[column]);
                 append_text(s, "': ");
-                append_text(s, field.length == 0 ? "empty value: "
-                               : field.truncated ? "field too long: "
-                                                 : "not a number: ");
+                append_text(s, problem);
                 append_quoted(s, field.text, field.length, field.truncated);
                 return EMU_SESSION_ERROR;
             }
@@ -453,6 +483,13 @@ emu_session_status_t emu_session_next(emu_session_t *s, emu_row_t *row)
         append_text(s, " does not increase (previous ");
         append_text(s, s->previous_t_text);
         append_text(s, ")");
+        return EMU_SESSION_ERROR;
+    }
+    if (s->mode == EMU_SESSION_MODE_ADC &&
+        !replay_frame_time_us(row->value[EMU_COL_T], &row->time_us)) {
+        (void)fail_at(s, line);
+        append_text(s, "column 't': ADC mode needs 0 <= t < 2^53 us, got ");
+        append(s, t_text, strlen(t_text) < QUOTE_MAX ? strlen(t_text) : QUOTE_MAX);
         return EMU_SESSION_ERROR;
     }
     s->have_previous_t = true;

@@ -20,6 +20,12 @@
  * Numbers are not a difference: both readers convert them with hal/replay/number_text (the
  * same grammar, the correctly rounded double), so the same text gives the same double.
  *
+ * ADC mode (EMU_SESSION_MODE_ADC, the replay's --adc), as the host reader's
+ * SESSION_MODE_ADC: t, wrist_*, hand_* and the 14 adc_* columns are required, the SI sensor
+ * columns are not looked for; every count must be decimal digits, 0 .. 2^32 - 1, and t must
+ * convert to a frame time (0 <= t < 2^53 us, hal/replay/replay_frame.h), which the row then
+ * carries with the counts.
+ *
  * Every error is one message "NAME:LINE: ..." with the 1-based line number, worded as the
  * host's (tests/python/test_target.py compares them word for word). */
 #ifndef ARMPOSE_EMU_SESSION_H
@@ -31,10 +37,10 @@
 
 #define EMU_SESSION_CHUNK 512u
 #define EMU_SESSION_FIELD_MAX 64u
-#define EMU_SESSION_MESSAGE_MAX 200u
+#define EMU_SESSION_MESSAGE_MAX 512u  /* as the host's: room for every ADC column in a message */
 
-/* The columns the reader looks for: the 17 estimator inputs (required), then the 14 raw ADC
- * count sums of the front end (optional). */
+/* The columns the reader looks for: the 17 estimator inputs, then the 14 raw ADC count sums
+ * of the front end. SI mode: the first required, the sums optional. ADC mode: see above. */
 typedef enum {
     EMU_COL_T = 0,
     EMU_COL_GYRO_X, EMU_COL_GYRO_Y, EMU_COL_GYRO_Z,
@@ -46,6 +52,13 @@ typedef enum {
     EMU_COL_ADC_FIRST = EMU_COL_REQUIRED_COUNT, /* adc_acc_a_x ... adc_gyro_ref_z */
     EMU_COL_COUNT = EMU_COL_ADC_FIRST + 14
 } emu_column_t;
+
+#define EMU_ADC_COLUMNS 14u
+
+typedef enum {
+    EMU_SESSION_MODE_SI = 0,
+    EMU_SESSION_MODE_ADC
+} emu_session_mode_t;
 
 typedef enum {
     EMU_SESSION_OK = 0,
@@ -60,6 +73,7 @@ typedef struct {
     emu_read_fn read;
     void *context;
     const char *name;             /* for messages; not copied */
+    emu_session_mode_t mode;
     char chunk[EMU_SESSION_CHUNK];
     uint32_t position;
     uint32_t length;
@@ -82,11 +96,15 @@ typedef struct {
 
 typedef struct {
     double value[EMU_COL_COUNT];  /* the present columns; others 0 */
+    /* ADC mode only (0 otherwise): t in whole microseconds, the count sums. */
+    uint64_t time_us;
+    uint32_t adc[EMU_ADC_COLUMNS];
 } emu_row_t;
 
 /* Reads comments and the header. `name` is used in messages. */
 emu_session_status_t emu_session_open(emu_session_t *session, const char *name,
-                                      emu_read_fn read, void *context);
+                                      emu_session_mode_t mode, emu_read_fn read,
+                                      void *context);
 emu_session_status_t emu_session_next(emu_session_t *session, emu_row_t *row);
 bool emu_session_has(const emu_session_t *session, emu_column_t column);
 const char *emu_session_column_name(emu_column_t column);

@@ -2,6 +2,7 @@
  * host through semihosting. The emulated counterpart of host_sim/armpose_sim.c:
  *
  *   armpose-emu --input SESSION.csv --output POSTURE.csv [--bench] [--quiet]
+ *   armpose-emu --adc --input SESSION.csv --output POSTURE.csv [--quiet]
  *   armpose-emu --format-check VALUES.txt OUT.txt
  *   armpose-emu --calibrate
  *   armpose-emu --fault-test
@@ -10,6 +11,12 @@
  * emulator's working directory and may not contain spaces). The posture file is written in
  * exactly armpose-sim's format, to OUTPUT.tmp first and renamed on success. dt is the
  * difference of consecutive t in double, as the host computes it; sensor_flags are 0.
+ *
+ * --adc is armpose-sim's ADC mode: the board application (firmware/app/app.h) with its
+ * default settings on the session's raw adc_* columns, row by row through
+ * hal/replay/app_replay.c, the code the host links for the same mode; the summary is the
+ * host's text without its timing. It does not combine with --bench, which measures
+ * estimator_update alone.
  *
  * --bench prints `name: value unit` lines: instructions per estimator_update (mean and max
  * over every step after the one that runs the global initial fit, which is reported on its
@@ -36,6 +43,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "app_replay.h"
 #include "emu_counter.h"
 #include "emu_format.h"
 #include "emu_session.h"
@@ -118,6 +126,7 @@ typedef struct {
     char output[PATH_MAX_LENGTH];
     bool bench;
     bool quiet;
+    bool adc;
     bool calibrate;
     bool format_check;
     bool fault_test;
@@ -169,6 +178,8 @@ static int parse_options(options_t *options)
             options->bench = true;
         } else if (strcmp(arg, "--quiet") == 0) {
             options->quiet = true;
+        } else if (strcmp(arg, "--adc") == 0) {
+            options->adc = true;
         } else if (strcmp(arg, "--calibrate") == 0) {
             options->calibrate = true;
         } else if (strcmp(arg, "--fault-test") == 0) {
@@ -199,9 +210,13 @@ static int parse_options(options_t *options)
     }
     if (!options->calibrate && !options->format_check && !options->fault_test &&
         (options->input[0] == '\0' || options->output[0] == '\0')) {
-        error_message("usage: --input SESSION.csv --output POSTURE.csv [--bench] [--quiet]"
-                      " | --format-check VALUES OUT | --calibrate | --fault-test",
+        error_message("usage: [--adc] --input SESSION.csv --output POSTURE.csv [--bench]"
+                      " [--quiet] | --format-check VALUES OUT | --calibrate | --fault-test",
                       NULL, NULL);
+        return EXIT_USAGE;
+    }
+    if (options->adc && options->bench) {
+        error_message("--bench measures estimator_update alone: not with --adc", NULL, NULL);
         return EXIT_USAGE;
     }
     return EXIT_OK;
@@ -398,6 +413,44 @@ static void profile_step(replay_stats_t *stats, uint32_t whole)
 }
 #endif
 
+typedef enum {
+    ROW_WRITTEN,
+    ROW_OUTPUT_FAILED,            /* the output reported its own error: stop, then drain */
+    ROW_RANGE_ERROR               /* reported here */
+} row_write_t;
+
+static row_write_t write_row(const emu_session_t *session, output_t *out, double t,
+                             const estimator_output_t *posture, uint32_t *nonfinite)
+{
+    char line[EMU_ROW_MAX];
+    size_t length = emu_format_row(line, t, posture, nonfinite);
+    if (length == 0) {
+        error_message(session->name, ": an output value is beyond the target's range",
+                      " (|value| * 10^decimals >= 9e18)");
+        return ROW_RANGE_ERROR;
+    }
+    return output_text(out, line, (uint32_t)length) ? ROW_WRITTEN : ROW_OUTPUT_FAILED;
+}
+
+/* After the last row (or a failed one): the reader's error, the output's, the warning. */
+static int finish_replay(const emu_session_t *session, emu_session_status_t status,
+                         output_t *out, uint32_t nonfinite)
+{
+    if (status == EMU_SESSION_ERROR) {
+        error_message(session->message, NULL, NULL);
+        return EXIT_DATA;
+    }
+    if (!output_drain(out)) {
+        return EXIT_DATA;
+    }
+    if (nonfinite > 0) {
+        sh_puts_stderr(PROGRAM ": warning: ");
+        put_unsigned(true, nonfinite);
+        sh_puts_stderr(" non-finite output values written as nan\n");
+    }
+    return EXIT_OK;
+}
+
 static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
                   replay_stats_t *stats)
 {
@@ -406,7 +459,6 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
     double previous_t = 0.0;
     uint32_t nonfinite = 0;
     emu_session_status_t status;
-    char line[EMU_ROW_MAX];
 
 #ifdef EMU_PROFILE
     stats->residual = profile_residual();
@@ -471,29 +523,41 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
         stats->gyro_only += (flags & ESTIMATOR_FLAG_GYRO_ONLY) != 0;
         stats->restarts += (flags & ESTIMATOR_FLAG_RESTARTED) != 0;
 
-        size_t length = emu_format_row(line, row.value[EMU_COL_T], &posture, &nonfinite);
-        if (length == 0) {
-            error_message(session->name, ": an output value is beyond the target's range",
-                          " (|value| * 10^decimals >= 9e18)");
+        row_write_t written = write_row(session, out, row.value[EMU_COL_T], &posture, &nonfinite);
+        if (written == ROW_RANGE_ERROR) {
             return EXIT_DATA;
         }
-        if (!output_text(out, line, (uint32_t)length)) {
+        if (written == ROW_OUTPUT_FAILED) {
             break;
         }
     }
-    if (status == EMU_SESSION_ERROR) {
-        error_message(session->message, NULL, NULL);
-        return EXIT_DATA;
+    return finish_replay(session, status, out, nonfinite);
+}
+
+/* ADC mode: every row through the board application. */
+static int replay_adc(emu_session_t *session, app_replay_t *app, output_t *out)
+{
+    emu_row_t row;
+    app_step_result_t result;
+    uint32_t nonfinite = 0;
+    emu_session_status_t status;
+
+    while ((status = emu_session_next(session, &row)) == EMU_SESSION_OK) {
+        const double *v = row.value;
+        vec3_t wrist = {to_float(v[EMU_COL_WRIST_X]), to_float(v[EMU_COL_WRIST_Y]),
+                        to_float(v[EMU_COL_WRIST_Z])};
+        quat_t hand = {to_float(v[EMU_COL_HAND_Q0]), to_float(v[EMU_COL_HAND_Q1]),
+                       to_float(v[EMU_COL_HAND_Q2]), to_float(v[EMU_COL_HAND_Q3])};
+        app_replay_row(app, row.time_us, row.adc, wrist, hand, &result);
+        row_write_t written = write_row(session, out, v[EMU_COL_T], &result.output, &nonfinite);
+        if (written == ROW_RANGE_ERROR) {
+            return EXIT_DATA;
+        }
+        if (written == ROW_OUTPUT_FAILED) {
+            break;
+        }
     }
-    if (!output_drain(out)) {
-        return EXIT_DATA;
-    }
-    if (nonfinite > 0) {
-        sh_puts_stderr(PROGRAM ": warning: ");
-        put_unsigned(true, nonfinite);
-        sh_puts_stderr(" non-finite output values written as nan\n");
-    }
-    return EXIT_OK;
+    return finish_replay(session, status, out, nonfinite);
 }
 
 static void print_bench(const replay_stats_t *s)
@@ -628,6 +692,7 @@ static emu_session_t session;
 static estimator_t estimator;
 static output_t output;
 static replay_stats_t stats;
+static app_replay_t app;
 
 int main(void)
 {
@@ -654,11 +719,22 @@ int main(void)
         return EXIT_COUNTER;
     }
 
-    estimator_config_default(&config);
-    init_error = estimator_init(&estimator, &config);
-    if (init_error != ESTIMATOR_OK) {
-        error_message("invalid configuration: ", estimator_error_string(init_error), NULL);
-        return EXIT_USAGE;
+    if (options.adc) {
+        app_settings_t settings;
+        app_settings_default(&settings);
+        if (app_replay_init(&app, &settings) != APP_OK) {
+            error_message("invalid configuration: the application refused its defaults",
+                          NULL, NULL);
+            return EXIT_USAGE;
+        }
+    } else {
+        estimator_config_default(&config);
+        init_error = estimator_init(&estimator, &config);
+        if (init_error != ESTIMATOR_OK) {
+            error_message("invalid configuration: ", estimator_error_string(init_error),
+                          NULL);
+            return EXIT_USAGE;
+        }
     }
 
     input = -1;
@@ -669,7 +745,9 @@ int main(void)
             return EXIT_DATA;
         }
         /* The header first: a wrong file fails before the output is created. */
-        if (emu_session_open(&session, options.input, read_host, &input) != EMU_SESSION_OK) {
+        if (emu_session_open(&session, options.input,
+                             options.adc ? EMU_SESSION_MODE_ADC : EMU_SESSION_MODE_SI,
+                             read_host, &input) != EMU_SESSION_OK) {
             error_message(session.message, NULL, NULL);
             (void)sh_close(input);
             return EXIT_DATA;
@@ -691,9 +769,13 @@ int main(void)
     if (options.format_check) {
         status = format_check(&options, &output);
     } else {
-        status = output_text(&output, EMU_POSTURE_HEADER, sizeof EMU_POSTURE_HEADER - 1)
-                     ? replay(&session, &estimator, &output, &stats)
-                     : EXIT_DATA;
+        if (!output_text(&output, EMU_POSTURE_HEADER, sizeof EMU_POSTURE_HEADER - 1)) {
+            status = EXIT_DATA;
+        } else if (options.adc) {
+            status = replay_adc(&session, &app, &output);
+        } else {
+            status = replay(&session, &estimator, &output, &stats);
+        }
         (void)sh_close(input);
     }
     if (output.failed) {
@@ -713,7 +795,16 @@ int main(void)
         return status;
     }
 
-    if (!options.format_check && !options.quiet) {
+    if (options.adc && !options.quiet) {
+        char line[APP_REPLAY_SUMMARY_MAX];
+        (void)app_replay_summary_counts(&app, line);
+        sh_puts_stderr(PROGRAM ": ");
+        sh_puts_stderr(line);
+        sh_puts_stderr("\n" PROGRAM ": ");
+        (void)app_replay_summary_app(&app, line);
+        sh_puts_stderr(line);
+        sh_puts_stderr("\n");
+    } else if (!options.format_check && !options.quiet) {
         sh_puts_stderr(PROGRAM ": ");
         put_unsigned(true, stats.samples);
         sh_puts_stderr(" samples, ");

@@ -1,11 +1,16 @@
 """armpose-sim command line: options, exit codes, error messages, and that a failed run
-leaves no output behind. Runs the sanitized build (env ARMPOSE_SIM overrides the path)."""
+leaves no output behind; the ADC mode (--adc) against the SI mode on a simulated session.
+Runs the sanitized build (env ARMPOSE_SIM overrides the path)."""
+import math
 import os
 import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
+
+from armpose import session as session_io, simulate
 
 REPO = os.path.normpath(os.path.join(os.path.dirname(__file__), '..', '..'))
 # Absolute: some tests run the binary from another working directory.
@@ -69,11 +74,14 @@ def test_help_documents_every_option():
     assert result.stderr == ''
     for option in ('--input', '--output', '--upper-arm', '--forearm', '--accel-a',
                    '--accel-b', '--sensor-filter-hz', '--no-gate', '--handle-offset',
-                   '--quiet', '--help'):
+                   '--adc', '--quiet', '--help'):
         assert option in result.stdout
     for default in ('0.3 m', '0.27 m', '0.1 m', '0.22 m', '50,40 Hz'):
         assert default in result.stdout
     assert 'Exit status' in result.stdout
+    assert 'ADC mode (--adc)' in result.stdout
+    for column in simulate.ADC_COLUMNS:
+        assert column in result.stdout
     assert run('-h').stdout == result.stdout
 
 
@@ -169,10 +177,10 @@ def test_stdin_to_stdout():
 
 # --- data errors: exit 1, FILE:LINE in the message, no output --------------------------------
 
-def data_error(tmp_path, text, expected_message):
+def data_error(tmp_path, text, expected_message, *options):
     session = write(tmp_path / 'session.csv', text)
     output = tmp_path / 'posture.csv'
-    result = run('--input', session, '--output', str(output))
+    result = run('--input', session, '--output', str(output), *options)
     assert result.returncode == 1, result.stderr
     assert result.stderr == f'armpose-sim: {session}:{expected_message}\n'
     assert not output.exists()
@@ -268,6 +276,7 @@ def test_output_directory_missing(tmp_path):
     (['--handle-offset', '1,0,0'], '--handle-offset: expected four finite numbers'),
     (['--handle-offset', '1,0,0,nan'], '--handle-offset: expected four finite numbers'),
     (['--quiet=1'], '--quiet takes no value'),
+    (['--adc=1'], '--adc takes no value'),
     (['--quiet', '--quiet'], '--quiet given more than once'),
     (['stray'], "unexpected argument 'stray'"),
     (['--accel-a', '0.5'], 'invalid configuration: invalid geometry'),
@@ -324,3 +333,231 @@ def test_interrupted_run_leaves_no_temporary_file(tmp_path):
         process.stderr.close()
     assert process.returncode == -signal.SIGTERM
     assert os.listdir(tmp_path) == []
+
+
+# --- ADC mode (--adc) ------------------------------------------------------------------------
+
+POSE = ['t', 'wrist_x', 'wrist_y', 'wrist_z', 'hand_q0', 'hand_q1', 'hand_q2', 'hand_q3']
+ADC_COLUMNS = list(simulate.ADC_COLUMNS)
+# REST in counts (sums of 4): 0 g reads 2.5 V, 1 g 3.5 V, through the 2:3 divider into a
+# 3.3 V 12-bit ADC; the gyros at rest read their 2.5 V REF.
+ADC_REST = dict(zip(ADC_COLUMNS, ['8274', '8274', '11584', '8274', '8274', '8274', '11584',
+                                  '8274', '8274', '8274', '8274', '8274', '8274', '8274']))
+# One count of a sum is 1/4 LSB of the mean code: 3.3 V / 4096 / (2/3) / 4 = 0.302 mV of
+# sensor output, 0.302 mg at 1 V/g. Along a horizontal axis that tilts gravity by 3.0e-4
+# rad, and the joint angles follow the attitude about one to one.
+ONE_COUNT_TILT_RAD = 3.3 / 4096 / (2 / 3) / 4
+
+
+def adc_session_text(times, columns=None, overrides=None):
+    """An ADC-mode session (pose and counts only) with one rest row per time."""
+    columns = columns or POSE + ADC_COLUMNS
+    lines = ['# armpose ADC test session', ','.join(columns)]
+    for i, t in enumerate(times):
+        values = dict(REST, **ADC_REST, t=t)
+        values.update((overrides or {}).get(i, {}))
+        lines.append(','.join(values[c] for c in columns))
+    return '\n'.join(lines) + '\n'
+
+
+@pytest.fixture(scope='module')
+def simulated(tmp_path_factory):
+    """A 3 s fast session with datasheet noise, ADC counts and SI columns from the same
+    conversions; and the SI mode's posture for it."""
+    directory = tmp_path_factory.mktemp('adc')
+    columns = simulate.simulate('fast', 3.0, 2)
+    path = directory / 'session.csv'
+    session_io.write_session(path, columns, columns.comments)
+    si = directory / 'si.csv'
+    result = run('--input', str(path), '--output', str(si), '--quiet')
+    assert result.returncode == 0, result.stderr
+    return columns, path, session_io.read_posture(si)
+
+
+def posture_is_finite(path):
+    posture = session_io.read_posture(path)
+    for name in session_io.POSTURE_COLUMNS:
+        assert np.all(np.isfinite(posture[name])), name
+    return posture
+
+
+def test_adc_mode_matches_the_si_mode(simulated, tmp_path):
+    """The session's SI columns are the simulator's float64 decode of the very counts the
+    ADC mode feeds the board application, so the two modes see the same quantised
+    measurement: they differ only in the decoding arithmetic (the front end in float, the
+    SI text %.9g then float) and in dt (integer microseconds against a double difference),
+    a few float ulps per sample. Measured over fast seeds 1-2, wall 1 and slow 2 (20 s):
+    worst joint RMS difference 1.5e-6 rad, largest 6.6e-6 rad, flags identical. The bound is
+    a tenth of the tilt one count of a sum causes (3.0e-4 rad): a decoder a single count off
+    on one axis (a wrong zero, divider or the code's half-LSB centre, worth two counts),
+    would exceed it, the float-against-double noise is 20 times below it."""
+    columns, path, si = simulated
+    output = tmp_path / 'adc.csv'
+    result = run('--adc', '--input', str(path), '--output', str(output))
+    assert result.returncode == 0, result.stderr
+    rows = len(columns['t'])
+    lines = output.read_text().splitlines()
+    assert lines[0] == POSTURE_HEADER
+    assert len(lines) == rows + 1
+    adc = posture_is_finite(output)
+    assert np.array_equal(adc['t'], si['t'])
+    assert np.array_equal(adc['flags'], si['flags'])
+    worst = max(math.sqrt(np.mean((adc[f'theta{i}'] - si[f'theta{i}']) ** 2))
+                for i in range(1, 8))
+    assert worst <= ONE_COUNT_TILT_RAD / 10, f'worst joint RMS difference {worst:.3g} rad'
+    summary = result.stderr.splitlines()
+    assert len(summary) == 2, result.stderr
+    assert summary[0].startswith(f'armpose-sim: {rows} samples, 0 rejected, ')
+    assert summary[1] == (
+        f'armpose-sim: app: state=tracking faults=none frames={rows} frames_lost=0 '
+        'frames_out_of_order=0 samples_rejected=0 samples_pose_stale=0 '
+        f'samples_sensor_fault=0 poses_received={rows} poses_out_of_order=0 pose_losses=0 '
+        'restarts=0')
+    assert leftovers(tmp_path, ['adc.csv']) == []
+
+
+# Rows the application counts as a sensor fault while the channel is stuck for 100 rows:
+# after the front end's 50-sample rail window, at once for a REF pin (its plausibility
+# window), never for a redundant x chip (its partner carries on: redundancy lost only).
+STUCK_FAULT_ROWS = {'adc_acc_a_y': 51, 'adc_acc_b_x2': 0, 'adc_gyro_x': 51,
+                    'adc_gyro_ref_z': 100}
+
+
+@pytest.mark.parametrize('column', sorted(STUCK_FAULT_ROWS))
+def test_adc_rail_stuck_channel(simulated, tmp_path, column):
+    """One channel at the bottom rail for 100 rows: the front end faults it, the application
+    reports the sensor fault and keeps estimating without that channel, and recovers when it
+    reads again."""
+    columns, _, _ = simulated
+    stuck = dict(columns)
+    counts = np.array(columns[column])
+    counts[1000:1100] = 0
+    stuck[column] = counts
+    path = tmp_path / 'stuck.csv'
+    session_io.write_session(path, stuck, columns.comments)
+    output = tmp_path / 'posture.csv'
+    result = run('--adc', '--input', str(path), '--output', str(output))
+    assert result.returncode == 0, result.stderr
+    posture = posture_is_finite(output)
+    assert len(posture['t']) == len(columns['t'])
+    faults = int(result.stderr.split('samples_sensor_fault=')[1].split()[0])
+    assert faults == STUCK_FAULT_ROWS[column], result.stderr
+    assert 'app: state=tracking faults=none' in result.stderr
+    # Redundancy or not, the posture stays on the arm: nowhere off by more than a few
+    # degrees (gyro-only through the fault) and the same as before the fault in the end.
+    si = simulated[2]
+    difference = max(np.max(np.abs(posture[f'theta{i}'] - si[f'theta{i}'])) for i in range(1, 8))
+    assert difference < np.deg2rad(5.0)
+    late = posture['t'] >= 2.5
+    assert max(np.max(np.abs(posture[f'theta{i}'][late] - si[f'theta{i}'][late]))
+               for i in range(1, 8)) < np.deg2rad(0.5)
+
+
+def test_adc_tiny_session_without_si_columns(tmp_path):
+    """A board recording has no SI columns: not needed with --adc."""
+    times = ['0', '0.001', '0.002', '0.0035', '0.004']
+    session = write(tmp_path / 's.csv', adc_session_text(times))
+    output = tmp_path / 'p.csv'
+    result = run('--adc', '--input', session, '--output', str(output), '--quiet')
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ''
+    lines = output.read_text().splitlines()
+    assert len(lines) == 1 + len(times)
+    assert [line.split(',')[0] for line in lines[1:]] == [f'{float(t):.6f}' for t in times]
+    assert all(int(line.split(',')[23]) & FLAG_INPUT_REJECTED == 0 for line in lines[1:])
+
+
+def test_adc_geometry_options_reach_the_application(tmp_path):
+    session = write(tmp_path / 's.csv', adc_session_text(['0', '0.001', '0.002']))
+
+    def last_row(*options):
+        output = tmp_path / 'p.csv'
+        result = run('--adc', '--input', session, '--output', str(output), '--quiet', *options)
+        assert result.returncode == 0, result.stderr
+        return [float(v) for v in output.read_text().splitlines()[-1].split(',')]
+
+    default = last_row()
+    # theta4 (column 17) from |wrist| with l_u and l_f; qw (columns 10-13) after the offset.
+    assert last_row('--forearm', '0.28')[16] != default[16]
+    assert last_row('--upper-arm=0.31')[16] != default[16]
+    assert last_row('--handle-offset', '0,1,0,0')[9:13] != default[9:13]
+    # The accelerometer distances only matter in motion; test_adc_bad_options shows they
+    # reach the settings' validation.
+
+
+def test_adc_missing_column(tmp_path):
+    columns = [c for c in POSE + ADC_COLUMNS if c != 'adc_gyro_ref_y']
+    data_error(tmp_path, adc_session_text(['0'], columns),
+               "2: missing column 'adc_gyro_ref_y'", '--adc')
+
+
+def test_adc_si_only_session_names_every_adc_column(tmp_path):
+    result = data_error(tmp_path, session_text(['0']),
+                        "2: missing columns 'adc_acc_a_x', " + ', '.join(
+                            f"'{c}'" for c in ADC_COLUMNS[1:]), '--adc')
+    assert 'gyro_x' not in result.stderr.replace('adc_gyro_x', '')
+
+
+@pytest.mark.parametrize('count', ['2048.5', '2048.0', '1e3', '0x800'])
+def test_adc_non_integer_count(tmp_path, count):
+    text = adc_session_text(['0', '0.001', '0.002'], overrides={1: {'adc_acc_b_z': count}})
+    data_error(tmp_path, text,
+               f"4: column 'adc_acc_b_z': not a count (0..4294967295, digits only): \"{count}\"",
+               '--adc')
+
+
+@pytest.mark.parametrize('count', ['-3', '-0'])
+def test_adc_negative_count(tmp_path, count):
+    text = adc_session_text(['0', '0.001'], overrides={1: {'adc_gyro_y': count}})
+    data_error(tmp_path, text,
+               f"4: column 'adc_gyro_y': not a count (0..4294967295, digits only): \"{count}\"",
+               '--adc')
+
+
+def test_adc_count_beyond_32_bits(tmp_path):
+    text = adc_session_text(['0', '0.001'], overrides={0: {'adc_acc_a_x': '4294967296'}})
+    data_error(tmp_path, text, "3: column 'adc_acc_a_x': not a count (0..4294967295, digits "
+               "only): \"4294967296\"", '--adc')
+
+
+def test_adc_count_not_a_number(tmp_path):
+    text = adc_session_text(['0'], overrides={0: {'adc_gyro_ref_x': 'abc'}})
+    data_error(tmp_path, text, "3: column 'adc_gyro_ref_x': not a number: \"abc\"", '--adc')
+
+
+@pytest.mark.parametrize('t', ['-0.001', '9007199254.740993', '1e300'])
+def test_adc_time_out_of_the_frame_clock(tmp_path, t):
+    text = adc_session_text(['-1', t] if t == '-0.001' else ['0', t])
+    line = 3 if t == '-0.001' else 4
+    shown = '-1' if t == '-0.001' else t
+    data_error(tmp_path, text, f"{line}: column 't': ADC mode needs 0 <= t < 2^53 us, got {shown}",
+               '--adc')
+
+
+def test_si_mode_ignores_bad_adc_values(tmp_path):
+    """Without --adc the adc_* columns are ignored columns, as before."""
+    session = write(tmp_path / 's.csv', session_text(
+        ['-0.5', '0'], REQUIRED + ['adc_gyro_x'], overrides={0: {'adc_gyro_x': '-1.5'}}))
+    output = tmp_path / 'p.csv'
+    assert run('--input', session, '--output', str(output), '--quiet').returncode == 0
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--no-gate'], '--no-gate cannot be used with --adc'),
+    (['--sensor-filter-hz', '0,0'], '--sensor-filter-hz cannot be used with --adc'),
+    (['--accel-a', '0.5'], 'invalid configuration: arm geometry refused by the estimator '
+                           '(invalid geometry'),
+    (['--forearm', '-1'], 'invalid configuration: arm geometry refused by the estimator'),
+    (['--accel-a', '0.1', '--accel-b', '0.1'], 'invalid configuration: arm geometry refused'),
+    (['--handle-offset', '2,0,0,0'], 'invalid configuration: arm geometry refused'),
+    (['--adc'], '--adc given more than once'),
+])
+def test_adc_bad_options(tmp_path, args, message):
+    session = write(tmp_path / 'session.csv', adc_session_text(['0']))
+    output = tmp_path / 'posture.csv'
+    result = run('--adc', '--input', session, '--output', str(output), *args)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.startswith('armpose-sim: ' + message), result.stderr
+    assert "Try 'armpose-sim --help'" in result.stderr
+    assert not output.exists()
+    assert leftovers(tmp_path, ['session.csv']) == []

@@ -17,6 +17,15 @@ largest difference measured, 4 ulp at pi, 16 at 1.0, so a 1-2 ulp libm differenc
 enter the (stable) filter would still pass, while anything the estimator could get wrong
 shows at 1e-4 or more. t is compared as text (same double, same formatter), flags exactly.
 
+ADC mode (--adc, the board application on the adc_* columns, hal/replay/app_replay.c on
+both): the same session, the same bound, for the same reason. The front end adds only
+integer steps and IEEE float adds, multiplies and divides (its libm calls, sqrtf and floorf,
+run at initialisation and are exact), the frame time is integer arithmetic on the parsed
+double (hal/replay/replay_frame.c), the application's dt an integer difference times a
+float constant. Measured in ADC mode over the same five 20 s sessions: again the filter
+state printed identically on every row and the joint angles differed by at most 1.2e-7 rad.
+The application's summary (final state, faults, every counter) must be the same text.
+
 These tests fail, not skip, when the cross toolchain or QEMU is missing: `make test`
 installs them (scripts/apt-packages.txt)."""
 import math
@@ -67,11 +76,17 @@ def work(tmp_path_factory):
 
 
 @pytest.fixture(scope='module')
-def replayed(images, work):
-    """Both builds on one simulated session: (host rows, target rows, target stdout)."""
+def session_csv(work):
+    """The simulated session both modes replay (with its adc_* columns)."""
     columns = simulate.simulate(SCENARIO, DURATION_S, SEED)
     session.write_session(work / 'session.csv', columns, columns.comments)
-    subprocess.run([str(HOST_SIM), '--input', 'session.csv', '--output', 'host.csv', '--quiet'],
+    return 'session.csv'
+
+
+@pytest.fixture(scope='module')
+def replayed(images, work, session_csv):
+    """Both builds on one simulated session: (host rows, target rows, target stdout)."""
+    subprocess.run([str(HOST_SIM), '--input', session_csv, '--output', 'host.csv', '--quiet'],
                    cwd=work, check=True, timeout=60)
     result = emu.run(images, ['--input', 'session.csv', '--output', 'target.csv', '--bench',
                               '--quiet'], cwd=work, timeout=120)
@@ -81,8 +96,23 @@ def replayed(images, work):
     return host, target, result.stdout
 
 
-def test_target_output_matches_host_on_every_sample(replayed):
-    host, target, _ = replayed
+@pytest.fixture(scope='module')
+def replayed_adc(images, work, session_csv):
+    """Both builds in ADC mode on the same session: (host rows, target rows, host stderr,
+    target stderr)."""
+    host = subprocess.run([str(HOST_SIM), '--adc', '--input', session_csv, '--output',
+                           'host_adc.csv'], cwd=work, capture_output=True, text=True,
+                          timeout=60)
+    assert host.returncode == 0, host.stderr
+    result = emu.run(images, ['--adc', '--input', session_csv, '--output', 'target_adc.csv'],
+                     cwd=work, timeout=120)
+    assert result.returncode == 0, result.stderr
+    return ((work / 'host_adc.csv').read_text().splitlines(),
+            (work / 'target_adc.csv').read_text().splitlines(), host.stderr, result.stderr)
+
+
+def largest_difference(host, target):
+    """Every row's format, t and flags identical; the largest value difference and where."""
     assert target[0] == POSTURE_HEADER == host[0]
     assert len(target) == len(host) == int(DURATION_S * 1000) + 2
     worst = (0.0, None)
@@ -98,8 +128,70 @@ def test_target_output_matches_host_on_every_sample(replayed):
             assert math.isfinite(difference), f'line {line_number} column {i + 1}'
             if difference > worst[0]:
                 worst = (difference, (line_number, host[0].split(',')[i]))
+    return worst
+
+
+def test_target_output_matches_host_on_every_sample(replayed):
+    host, target, _ = replayed
+    worst = largest_difference(host, target)
     assert worst[0] <= TOLERANCE, f'largest difference {worst[0]:.3g} at {worst[1]}'
     print(f'largest host-target difference: {worst[0]:.3g} at {worst[1]}')
+
+
+def test_target_adc_mode_matches_host_on_every_sample(replayed_adc):
+    host, target, _, _ = replayed_adc
+    worst = largest_difference(host, target)
+    assert worst[0] <= TOLERANCE, f'largest difference {worst[0]:.3g} at {worst[1]}'
+    print(f'largest host-target difference in ADC mode: {worst[0]:.3g} at {worst[1]}')
+
+
+def test_target_adc_mode_summary_matches_host(replayed_adc):
+    """The same application state and counters, word for word; only the host times itself."""
+    _, _, host, target = replayed_adc
+    host_lines = [re.sub(r' \([0-9.]+ s, [0-9]+ samples/s\)$', '', line)
+                  for line in host.splitlines()]
+    assert [line.replace('armpose-sim: ', '', 1) for line in host_lines] \
+        == [line.replace('armpose-emu: ', '', 1) for line in target.splitlines()]
+    rows = int(DURATION_S * 1000) + 1
+    assert target.splitlines()[1] == (
+        f'armpose-emu: app: state=tracking faults=none frames={rows} frames_lost=0 '
+        'frames_out_of_order=0 samples_rejected=0 samples_pose_stale=0 '
+        f'samples_sensor_fault=0 poses_received={rows} poses_out_of_order=0 pose_losses=0 '
+        'restarts=0')
+
+
+def test_target_adc_mode_with_a_stuck_channel(images, work):
+    """Fault handling on both: adc_gyro_x at the rail for 100 rows (the front end faults it
+    after 50) and a REF pin out of its window for 20 (faulted at once): same posture, same
+    counters."""
+    columns = simulate.simulate(SCENARIO, DURATION_S, SEED)
+    for name, first, count in (('adc_gyro_x', 500, 100), ('adc_gyro_ref_y', 1200, 20)):
+        values = columns[name].copy()
+        values[first:first + count] = 0
+        columns[name] = values
+    session.write_session(work / 'stuck.csv', columns, columns.comments)
+    host = subprocess.run([str(HOST_SIM), '--adc', '--input', 'stuck.csv', '--output',
+                           'stuck_host.csv'], cwd=work, capture_output=True, text=True,
+                          timeout=60)
+    assert host.returncode == 0, host.stderr
+    target = emu.run(images, ['--adc', '--input', 'stuck.csv', '--output', 'stuck_target.csv'],
+                     cwd=work, timeout=120)
+    assert target.returncode == 0, target.stderr
+    assert 'samples_sensor_fault=71 ' in target.stderr
+    assert host.stderr.splitlines()[1].replace('armpose-sim: ', '') \
+        == target.stderr.splitlines()[1].replace('armpose-emu: ', '')
+    worst = largest_difference((work / 'stuck_host.csv').read_text().splitlines(),
+                               (work / 'stuck_target.csv').read_text().splitlines())
+    assert worst[0] <= TOLERANCE, f'largest difference {worst[0]:.3g} at {worst[1]}'
+
+
+def test_target_refuses_bench_in_adc_mode(images, work, session_csv):
+    """--bench measures estimator_update alone; the ADC mode runs the whole application."""
+    result = emu.run(images, ['--adc', '--bench', '--input', session_csv, '--output',
+                              'bench_adc.csv'], cwd=work, timeout=60)
+    assert result.returncode == 2
+    assert '--bench' in result.stderr and '--adc' in result.stderr
+    assert not (work / 'bench_adc.csv').exists()
 
 
 def test_bench_figures_are_sane(replayed):
@@ -205,22 +297,91 @@ BAD_FILES = {
 }
 
 
-@pytest.mark.parametrize('name', sorted(BAD_FILES))
-def test_bad_session_fails_with_the_hosts_message(images, work, name):
-    """Exit status 1, no output left behind, and the host's message word for word:
-    "armpose-sim: NAME:LINE: ..." and "armpose-emu: NAME:LINE: ..."."""
+ADC_REST = {name: '8274' for name in simulate.ADC_COLUMNS}
+ADC_COLUMNS = ['t', 'wrist_x', 'wrist_y', 'wrist_z', 'hand_q0', 'hand_q1', 'hand_q2',
+               'hand_q3'] + list(simulate.ADC_COLUMNS) + ['note']
+
+
+def adc_rows(count, overrides=None, columns=ADC_COLUMNS):
+    """An ADC-mode session: pose and counts, no SI sensor columns."""
+    lines = ['# an ADC test session', ','.join(columns)]
+    for i in range(count):
+        values = dict(REST, **ADC_REST, t=f'{i / 1000:.3f}', note='x')
+        values.update((overrides or {}).get(i, {}))
+        lines.append(','.join(values[c] for c in columns))
+    return lines
+
+
+ADC_BAD_FILES = {
+    'adc_missing_column': '\n'.join(
+        adc_rows(3, columns=[c for c in ADC_COLUMNS if c != 'adc_acc_b_y'])) + '\n',
+    'adc_si_file': '\n'.join(rows(3)) + '\n',
+    'adc_fraction': '\n'.join(adc_rows(5, {3: {'adc_gyro_z': '8274.5'}})) + '\n',
+    'adc_exponent': '\n'.join(adc_rows(5, {2: {'adc_acc_a_x2': '8.274e3'}})) + '\n',
+    'adc_negative': '\n'.join(adc_rows(5, {4: {'adc_gyro_ref_z': '-1'}})) + '\n',
+    'adc_too_large': '\n'.join(adc_rows(2, {1: {'adc_acc_a_x': '4294967296'}})) + '\n',
+    'adc_not_a_number': '\n'.join(adc_rows(2, {1: {'adc_acc_a_x': 'x1'}})) + '\n',
+    'adc_empty_count': '\n'.join(adc_rows(2, {0: {'adc_acc_a_y': ''}})) + '\n',
+    'adc_negative_time': '\n'.join(adc_rows(3, {0: {'t': '-0.001'}})) + '\n',
+    'adc_time_beyond_clock': '\n'.join(adc_rows(3, {2: {'t': '9.1e9'}})) + '\n',
+    'adc_short_row': '\n'.join(adc_rows(3) + ['0.003,1,2']) + '\n',
+}
+
+
+def compare_failures(images, work, name, text, mode_args):
     path = work / f'{name}.csv'
-    path.write_text(BAD_FILES[name], newline='')
-    host = subprocess.run([str(HOST_SIM), '--input', path.name, '--output', 'bad_host.csv'],
-                          cwd=work, capture_output=True, text=True, timeout=60)
-    target = emu.run(images, ['--input', path.name, '--output', f'{name}_out.csv'], cwd=work,
-                     timeout=60)
+    path.write_text(text, newline='')
+    host = subprocess.run([str(HOST_SIM), *mode_args, '--input', path.name, '--output',
+                           'bad_host.csv'], cwd=work, capture_output=True, text=True,
+                          timeout=60)
+    target = emu.run(images, [*mode_args, '--input', path.name, '--output', f'{name}_out.csv'],
+                     cwd=work, timeout=60)
     assert host.returncode == 1
     assert target.returncode == 1, target.stderr
     assert not (work / f'{name}_out.csv').exists()
     assert not (work / f'{name}_out.csv.tmp').exists()
     assert path.name in target.stderr
     assert target.stderr.replace('armpose-emu: ', '') == host.stderr.replace('armpose-sim: ', '')
+    return target.stderr
+
+
+@pytest.mark.parametrize('name', sorted(BAD_FILES))
+def test_bad_session_fails_with_the_hosts_message(images, work, name):
+    """Exit status 1, no output left behind, and the host's message word for word:
+    "armpose-sim: NAME:LINE: ..." and "armpose-emu: NAME:LINE: ..."."""
+    compare_failures(images, work, name, BAD_FILES[name], [])
+
+
+@pytest.mark.parametrize('name', sorted(ADC_BAD_FILES))
+def test_bad_adc_session_fails_with_the_hosts_message(images, work, name):
+    """The same in ADC mode, with its own column rules (counts, the frame clock)."""
+    message = compare_failures(images, work, name, ADC_BAD_FILES[name], ['--adc'])
+    assert 'column' in message or 'fields' in message
+
+
+def test_target_adc_mode_accepts_what_the_host_accepts(images, work):
+    """An ADC-mode session without SI columns, CRLF, blanks around counts, leading zeros,
+    bad SI values in columns the mode does not read: the same rows on both."""
+    lines = adc_rows(6, {1: {'adc_gyro_x': ' 008274\t'}, 2: {'gyro_x': 'not-read'},
+                         4: {'t': '0.0045'}}, columns=ADC_COLUMNS + ['gyro_x'])
+    text = '\r\n'.join(lines) + '\r\n'
+    (work / 'adc_odd.csv').write_text(text, newline='')
+    host = subprocess.run([str(HOST_SIM), '--adc', '--input', 'adc_odd.csv', '--output',
+                           'adc_odd_host.csv'], cwd=work, capture_output=True, text=True,
+                          timeout=60)
+    assert host.returncode == 0, host.stderr
+    result = emu.run(images, ['--adc', '--input', 'adc_odd.csv', '--output', 'adc_odd_target.csv'],
+                     cwd=work, timeout=60)
+    assert result.returncode == 0, result.stderr
+    host_rows = (work / 'adc_odd_host.csv').read_text().splitlines()
+    target_rows = (work / 'adc_odd_target.csv').read_text().splitlines()
+    assert len(target_rows) == len(host_rows) == 7
+    for h, t in zip(host_rows[1:], target_rows[1:]):
+        hf, tf = h.split(','), t.split(',')
+        assert tf[0] == hf[0] and tf[23] == hf[23]
+        assert max(abs(float(a) - float(b)) for a, b in zip(hf[1:23], tf[1:23])) <= TOLERANCE
+    assert host.stderr.splitlines()[1].replace('armpose-sim: ', '') \
+        == result.stderr.splitlines()[1].replace('armpose-emu: ', '')
 
 
 def test_target_accepts_what_the_host_accepts(images, work):
