@@ -37,7 +37,8 @@ TESTS      := $(patsubst tests/%.c,$(SAN)/tests/%,$(TEST_SRC))
 
 .SECONDARY:
 .DELETE_ON_ERROR:
-.PHONY: all help deps test test-c test-python demo bench clean firmware-emu test-target bench-target
+.PHONY: all help deps test test-c test-python demo bench clean firmware-emu test-target bench-target \
+        firmware flash flash-stlink
 all: $(SIM)
 
 help:
@@ -48,6 +49,10 @@ help:
 	@echo "make firmware-emu  build $(EMU_ELF) (QEMU netduinoplus2), memory and stack figures"
 	@echo "make test-target   emulated Cortex-M4F output against the host build's (also in make test)"
 	@echo "make bench-target  Cortex-M4F instructions per step and per stage, stack (also in make bench)"
+	@echo "make firmware      build $(BOARD_ELF) (+ .bin, .map) for the STM32F405 board, memory figures"
+	@echo "make flash         program the board with OpenOCD through an ST-LINK"
+	@echo "make flash-stlink  program the board with st-flash (erases the stored configuration)"
+	@echo "make test-vcan     SocketCAN harness: frames over vcan0 in a QEMU VM (also in make test)"
 	@echo "make deps       install missing Debian packages (as root) and the .venv"
 	@echo "make clean      remove $(BUILD)/"
 
@@ -66,26 +71,45 @@ $(HOST)/obj/%.o: %.c $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
 
-$(SIM): $(call host_objs,$(HOST),$(LIB_SRC) host_sim/armpose_sim.c)
-	$(CC) $(CFLAGS) $^ -o $@ $(LDLIBS)
+# LIB_SRC goes into an archive so that a program pulls only the modules it uses: the
+# application's HAL-facing modules (app_loop, settings_store) need a platform, which a
+# unit test or the estimator bench does not link. Objects first, then the archive.
+link_inputs = $(filter %.o,$^) $(filter %.a,$^)
 
-$(BENCH): $(call host_objs,$(HOST),$(LIB_SRC) tests/bench/bench_estimator.c)
-	$(CC) $(CFLAGS) $^ -o $@ $(LDLIBS)
+$(HOST)/libarmpose.a: $(call host_objs,$(HOST),$(LIB_SRC))
+	@rm -f $@
+	$(AR) rcs $@ $^
+
+$(SAN)/libarmpose.a: $(call host_objs,$(SAN),$(LIB_SRC))
+	@rm -f $@
+	$(AR) rcs $@ $^
+
+$(SIM): $(call host_objs,$(HOST),host_sim/armpose_sim.c) $(HOST)/libarmpose.a
+	$(CC) $(CFLAGS) $(link_inputs) -o $@ $(LDLIBS)
+
+$(BENCH): $(call host_objs,$(HOST),tests/bench/bench_estimator.c) $(HOST)/libarmpose.a
+	$(CC) $(CFLAGS) $(link_inputs) -o $@ $(LDLIBS)
 
 # Sanitized build: what the tests run.
 $(SAN)/obj/%.o: %.c $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(CPPFLAGS) -Itests/support $(TEST_DEFS) $(CFLAGS) $(SANITIZE) -c $< -o $@
+	$(CC) $(CPPFLAGS) -Itests/support -Itests/fakes $(TEST_DEFS) $(CFLAGS) $(SANITIZE) -c $< -o $@
 
-$(SIM_SAN): $(call host_objs,$(SAN),$(LIB_SRC) host_sim/armpose_sim.c)
-	$(CC) $(CFLAGS) $(SANITIZE) $^ -o $@ $(LDLIBS)
+$(SIM_SAN): $(call host_objs,$(SAN),host_sim/armpose_sim.c) $(SAN)/libarmpose.a
+	$(CC) $(CFLAGS) $(SANITIZE) $(link_inputs) -o $@ $(LDLIBS)
 
-$(SAN)/tests/%: $(call host_objs,$(SAN),$(LIB_SRC) $(TEST_SUPPORT)) $(SAN)/obj/tests/%.o
+# A fake in tests/fakes/ stands in for one platform's implementation of a hal/*.h
+# interface; only the tests that need it link it.
+$(SAN)/tests/test_settings_store: $(call host_objs,$(SAN),tests/fakes/fake_hal_storage.c)
+$(SAN)/tests/test_app_loop: $(call host_objs,$(SAN),tests/fakes/fake_hal_storage.c \
+                             tests/fakes/fake_hal_board.c)
+
+$(SAN)/tests/%: $(SAN)/obj/tests/%.o $(call host_objs,$(SAN),$(TEST_SUPPORT)) $(SAN)/libarmpose.a
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) $(SANITIZE) $^ -o $@ -lcmocka $(LDLIBS)
+	$(CC) $(CFLAGS) $(SANITIZE) $(link_inputs) -o $@ -lcmocka $(LDLIBS)
 
 test: deps
-	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM)
+	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL)
 	@tests/run-suites.sh $(TESTS) -- $(PYTHON)
 
 demo: deps $(SIM)
@@ -98,6 +122,7 @@ demo: deps $(SIM)
 
 bench: deps $(SIM) $(BENCH)
 	@$(PYENV) $(PYTHON) -m armpose.bench --sim $(SIM) --bench $(BENCH) --workdir $(BUILD)/bench
+	@$(PYENV) $(PYTHON) -m armpose.busload --dbc $(CAN_DBC)
 	@$(MAKE) --no-print-directory bench-target
 
 clean:
@@ -106,5 +131,6 @@ clean:
 include mk/target.mk
 include mk/stm32f4.mk
 include mk/can.mk
+include mk/vcan.mk
 
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)
