@@ -21,7 +21,10 @@ typedef struct {
     uint64_t time_us;                /* hal_time_us() when the frame completed */
 } hal_adc_frame_t;
 
-/* frame_rate_hz: 1000 on the board; oversample 1..HAL_MAX_OVERSAMPLE. */
+/* frame_rate_hz: 1000 on the board; oversample 1..HAL_MAX_OVERSAMPLE. A platform refuses
+ * (HAL_ERROR_ARGUMENT) a pair its trigger timer cannot hit exactly: on the STM32F405 the
+ * trigger period is 84 MHz / (rate x oversample), so at 1 kHz oversample must divide 84,000
+ * (4 and 8 do; 64 does not). */
 hal_status_t hal_sampling_start(uint32_t frame_rate_hz, uint32_t oversample);
 void hal_sampling_stop(void);
 /* The newest completed frame if it was not taken before: true and *frame filled. */

@@ -120,6 +120,7 @@ void stm32f4_can1_rx0_irq_handler(void) WEAK_HANDLER;     /* IRQ 20 */
 void stm32f4_can1_rx1_irq_handler(void) WEAK_HANDLER;     /* IRQ 21 */
 void stm32f4_can1_sce_irq_handler(void) WEAK_HANDLER;     /* IRQ 22 */
 void stm32f4_tim2_irq_handler(void) WEAK_HANDLER;         /* IRQ 28 */
+void stm32f4_tim5_irq_handler(void) WEAK_HANDLER;         /* IRQ 50 */
 void stm32f4_dma2_stream0_irq_handler(void) WEAK_HANDLER; /* IRQ 56 */
 
 typedef union {
@@ -161,7 +162,9 @@ const vector_t stm32f4_vectors[STM32F4_VECTOR_COUNT] = {
     IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 29-34 */
     IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 35-40 */
     IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 41-46 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 47-52 */
+    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 47-49 */
+    {.handler = stm32f4_tim5_irq_handler}, /* IRQ 50 */
+    IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 51-52 */
     IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 53-55 */
     {.handler = stm32f4_dma2_stream0_irq_handler}, /* IRQ 56 */
     IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 57-62 */

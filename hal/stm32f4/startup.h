@@ -2,9 +2,9 @@
  *
  * Reset: enable the FPU (CP10/CP11 full access) before any floating-point instruction, copy
  * .data from flash, zero .bss, paint the stack, stm32f4_platform_init(), main(), then
- * stm32f4_platform_exit() with main's return value. Every hook is weak: the board build
- * overrides init with the clock tree, the emulated build overrides exit and the fault report
- * with semihosting. */
+ * stm32f4_platform_exit() with main's return value. Every hook is weak: the emulated build
+ * overrides exit and the fault report with semihosting; the board build keeps them and sets
+ * up its clock tree from main (hal_board_init), where a failure can be reported. */
 #ifndef ARMPOSE_STM32F4_STARTUP_H
 #define ARMPOSE_STM32F4_STARTUP_H
 

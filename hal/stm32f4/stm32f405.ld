@@ -1,5 +1,12 @@
 /* STM32F405xG: 1 MiB flash, 128 KiB SRAM (SRAM1 + SRAM2), 64 KiB CCM data RAM.
  *
+ * Flash layout: sector 0 (16 KiB) holds only the vector table, which must sit at
+ * 0x08000000; sectors 1-2 (2 x 16 KiB) are the configuration slots (hal/stm32f4/storage.c
+ * erases and programs them at run time, so nothing of the image may live there); code and
+ * constants start at sector 3. Neither the ELF nor the .bin gives the configuration
+ * sectors any content. The slot addresses are exported below for tools; storage.c uses
+ * the same constants (stm32f4_regs.h), asserted equal here.
+ *
  * SRAM layout, bottom up: the stack (grows down towards 0x20000000, so an overflow runs
  * into unmapped memory and faults instead of overwriting data), then .data and .bss. The
  * stack is painted at reset (stack_paint.c) and its high-water mark read at exit.
@@ -16,17 +23,26 @@ __stack_size = DEFINED(__stack_size) ? __stack_size : 8K;
 
 MEMORY
 {
-    FLASH (rx)  : ORIGIN = 0x08000000, LENGTH = 1024K
-    SRAM  (rwx) : ORIGIN = 0x20000000, LENGTH = 128K
-    CCM   (rw)  : ORIGIN = 0x10000000, LENGTH = 64K
+    FLASH_VECTORS (rx) : ORIGIN = 0x08000000, LENGTH = 16K     /* sector 0 */
+    CONFIG (r)         : ORIGIN = 0x08004000, LENGTH = 32K     /* sectors 1-2 */
+    FLASH (rx)         : ORIGIN = 0x0800C000, LENGTH = 1024K - 48K
+    SRAM  (rwx)        : ORIGIN = 0x20000000, LENGTH = 128K
+    CCM   (rw)         : ORIGIN = 0x10000000, LENGTH = 64K
 }
+
+__config_slot_size = 16K;
+__config_slot0_start = ORIGIN(CONFIG);
+__config_slot1_start = ORIGIN(CONFIG) + __config_slot_size;
+__config_end = ORIGIN(CONFIG) + LENGTH(CONFIG);
+ASSERT(__config_slot0_start == 0x08004000 && __config_slot_size == 0x4000,
+       "stm32f405.ld: CONFIG must be sectors 1-2, as STM32F4_CONFIG_BASE says")
 
 SECTIONS
 {
     .isr_vector :
     {
         KEEP(*(.isr_vector))
-    } > FLASH
+    } > FLASH_VECTORS
 
     .text :
     {

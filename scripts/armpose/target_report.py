@@ -199,8 +199,8 @@ def report(elf, su_dir, objdump, size_tool, roots):
     lines = []
     sections = section_sizes(elf, size_tool)
     figures = memory(sections)
-    lines.append(f"m4f_flash_bytes: {figures['flash']} bytes (emulated image: vectors, code, "
-                 "constants, .data image)")
+    lines.append(f"m4f_flash_bytes: {figures['flash']} bytes (vectors, code, constants, "
+                 ".data image)")
     map_path = pathlib.Path(elf).with_suffix('.map')
     if map_path.exists():
         parts = map_breakdown(map_path)
