@@ -4,7 +4,8 @@
 #
 #   make firmware-emu   build/target-emu/armpose-emu.elf (+ .map), memory and stack figures
 #   make test-target    tests/python/test_target.py: emulated output against the host's
-#   make bench-target   m4f_* instruction and stack figures (also part of `make bench`)
+#   make bench-target   m4f_* instruction and stack figures (also part of `make bench`),
+#                       the estimator's step and one whole frame of the board loop
 #
 # Included from the Makefile; uses its BUILD, HOST, SIM, PYTHON, PYENV, FIRMWARE_SRC and
 # REPLAY_SRC (hal/replay/: the session number text, shared with the host build).
@@ -16,6 +17,7 @@ ARM_OBJDUMP ?= arm-none-eabi-objdump
 TARGET_EMU := $(BUILD)/target-emu
 EMU_ELF    := $(TARGET_EMU)/armpose-emu.elf
 EMU_PROFILE_ELF := $(TARGET_EMU)/armpose-emu-profile.elf
+EMU_BOARD_ELF   := $(TARGET_EMU)/armpose-emu-board.elf
 
 # -fno-math-errno as on the host: sqrtf becomes the VSQRT instruction, and nothing reads
 # errno. -std=c99 (not gnu99) also means -ffp-contract=off: no fused multiply-adds, so the
@@ -23,7 +25,7 @@ EMU_PROFILE_ELF := $(TARGET_EMU)/armpose-emu-profile.elf
 TARGET_ARCH     := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 TARGET_WARNINGS := -Wall -Wextra -Wdouble-promotion -Wconversion -Wshadow \
                    -Wstrict-prototypes -Wmissing-prototypes -Werror
-TARGET_CPPFLAGS := -Ifirmware -Ifirmware/app -Ifirmware/can -Ihal -Ihal/stm32f4 -Ihal/qemu -Ihal/replay -MMD -MP
+TARGET_CPPFLAGS := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/stm32f4 -Ihal/qemu -Ihal/replay -MMD -MP
 TARGET_CFLAGS   := $(TARGET_ARCH) -std=c99 -O2 -g -fno-math-errno $(TARGET_WARNINGS) \
                    -ffunction-sections -fdata-sections -fstack-usage
 TARGET_LDFLAGS  := $(TARGET_ARCH) -nostartfiles --specs=nano.specs \
@@ -41,6 +43,12 @@ EMU_OBJ     := $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(EMU_SRC))
 # The profiling build: every firmware object with estimator.c's stage hook defined.
 EMU_PROFILE_SRC := $(EMU_SRC) hal/qemu/emu_frontend_bench.c
 EMU_PROFILE_OBJ := $(patsubst %.c,$(TARGET_EMU)/profile/%.o,$(EMU_PROFILE_SRC))
+# The board bench build: the plain image's firmware objects, so app_step is the code the
+# plain image runs, with replay.c's --adc --bench (EMU_BOARD_BENCH) and its bench code. An
+# image of its own, so that the plain one and its figures do not carry the bench.
+EMU_BOARD_OBJ := $(filter-out $(TARGET_EMU)/obj/hal/qemu/replay.o,$(EMU_OBJ)) \
+                 $(TARGET_EMU)/board/hal/qemu/replay.o \
+                 $(TARGET_EMU)/board/hal/qemu/emu_board_bench.o
 
 
 $(TARGET_EMU)/obj/%.o: %.c mk/target.mk
@@ -55,15 +63,22 @@ $(TARGET_EMU)/profile/hal/%.o: hal/%.c mk/target.mk
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -DEMU_PROFILE -c $< -o $@
 
+$(TARGET_EMU)/board/hal/%.o: hal/%.c mk/target.mk
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -DEMU_BOARD_BENCH -c $< -o $@
+
 $(EMU_ELF): $(EMU_OBJ) hal/stm32f4/stm32f405.ld
 	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_OBJ) $(TARGET_LDLIBS) -o $@
 
 $(EMU_PROFILE_ELF): $(EMU_PROFILE_OBJ) hal/stm32f4/stm32f405.ld
 	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_PROFILE_OBJ) $(TARGET_LDLIBS) -o $@
 
+$(EMU_BOARD_ELF): $(EMU_BOARD_OBJ) hal/stm32f4/stm32f405.ld
+	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_BOARD_OBJ) $(TARGET_LDLIBS) -o $@
+
 # Memory (flash, static RAM, reserved stack) and the worst stack of the 1 kHz path from the
 # -fstack-usage files over the image's call graph.
-firmware-emu: $(EMU_ELF) $(EMU_PROFILE_ELF)
+firmware-emu: $(EMU_ELF) $(EMU_PROFILE_ELF) $(EMU_BOARD_ELF)
 	@$(ARM_SIZE) $(EMU_ELF)
 	@$(PYENV) python3 -m armpose.target_report --elf $(EMU_ELF) \
 	    --su-dir $(TARGET_EMU)/obj --objdump $(ARM_OBJDUMP) --size $(ARM_SIZE) \
@@ -73,7 +88,7 @@ firmware-emu: $(EMU_ELF) $(EMU_PROFILE_ELF)
 test-target: deps $(EMU_ELF) $(SIM)
 	$(PYENV) $(PYTHON) -m pytest tests/python/test_target.py -q -p no:cacheprovider
 
-bench-target: deps $(EMU_ELF) $(EMU_PROFILE_ELF)
+bench-target: deps $(EMU_ELF) $(EMU_PROFILE_ELF) $(EMU_BOARD_ELF)
 	@$(PYENV) $(PYTHON) -m armpose.target_bench --elf $(EMU_ELF) \
-	    --profile-elf $(EMU_PROFILE_ELF) --su-dir $(TARGET_EMU)/obj \
+	    --profile-elf $(EMU_PROFILE_ELF) --board-elf $(EMU_BOARD_ELF) --su-dir $(TARGET_EMU)/obj \
 	    --objdump $(ARM_OBJDUMP) --size $(ARM_SIZE) --workdir $(BUILD)/bench

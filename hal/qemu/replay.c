@@ -3,6 +3,8 @@
  *
  *   armpose-emu --input SESSION.csv --output POSTURE.csv [--bench] [--quiet]
  *   armpose-emu --adc --input SESSION.csv --output POSTURE.csv [--quiet]
+ *   armpose-emu --adc --input SESSION.csv --output POSTURE.csv --bench [--quiet]
+ *       (the board bench image, armpose-emu-board.elf, only)
  *   armpose-emu --format-check VALUES.txt OUT.txt
  *   armpose-emu --calibrate
  *   armpose-emu --fault-test
@@ -16,7 +18,7 @@
  * default settings on the session's raw adc_* columns, row by row through
  * hal/replay/app_replay.c, the code the host links for the same mode; the summary is the
  * host's text without its timing. It does not combine with --bench, which measures
- * estimator_update alone.
+ * estimator_update alone, except in the board bench image (EMU_BOARD_BENCH, below).
  *
  * --bench prints `name: value unit` lines: instructions per estimator_update (mean and max
  * over every step after the one that runs the global initial fit, which is reported on its
@@ -25,6 +27,13 @@
  * high-water mark of the whole program. The profiling build (EMU_PROFILE, estimator.c's
  * stage hook defined by emu_profile.h) prints the per-stage breakdown instead, and the
  * sensor front end's cost when the session has the adc_* columns.
+ *
+ * The board bench image (EMU_BOARD_BENCH: the plain image's firmware objects, this file and
+ * emu_board_bench.c) takes --adc --bench: it prints what one 1 kHz frame of the board loop
+ * costs, part by part (app_step, the hand pose received over CAN, the posture and status
+ * published at their rates) and their sum, and writes the posture file --adc writes. It is
+ * an image of its own so that the plain one, its step counts and memory figures, stay as
+ * they are without the bench's code.
  *
  * --calibrate prints the counter check (below); --fault-test reads unmapped memory, for the
  * test that a fault ends the emulation with status 3.
@@ -47,10 +56,15 @@
 #include "emu_counter.h"
 #include "emu_format.h"
 #include "emu_session.h"
+#include "emu_stat.h"
 #include "estimator.h"
 #include "number_text.h"
 #include "semihosting.h"
 #include "stack_paint.h"
+
+#ifdef EMU_BOARD_BENCH
+#include "emu_board_bench.h"
+#endif
 
 #ifdef EMU_PROFILE
 #include "emu_frontend_bench.h"
@@ -215,10 +229,12 @@ static int parse_options(options_t *options)
                       NULL, NULL);
         return EXIT_USAGE;
     }
+#ifndef EMU_BOARD_BENCH
     if (options->adc && options->bench) {
         error_message("--bench measures estimator_update alone: not with --adc", NULL, NULL);
         return EXIT_USAGE;
     }
+#endif
     return EXIT_OK;
 }
 
@@ -266,29 +282,6 @@ static bool check_counter(bool verbose)
         return false;
     }
     return true;
-}
-
-/* ---------------------------------------------------------------------------------------
- * Statistics */
-
-typedef struct {
-    uint64_t sum;
-    uint32_t max;
-    uint32_t count;
-} stat_t;
-
-static void stat_add(stat_t *stat, uint32_t value)
-{
-    stat->sum += value;
-    stat->count++;
-    if (value > stat->max) {
-        stat->max = value;
-    }
-}
-
-static uint64_t stat_mean(const stat_t *stat)
-{
-    return stat->count > 0 ? (stat->sum + stat->count / 2u) / stat->count : 0u;
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -366,16 +359,16 @@ typedef struct {
     uint32_t rejected;
     uint32_t gyro_only;
     uint32_t restarts;
-    stat_t step;
+    emu_stat_t step;
     uint32_t fit_steps;
     uint32_t fit_max;             /* steps that ran the global initial fit */
     uint32_t step_stack_max;
     uint32_t program_stack_max;
 #ifdef EMU_PROFILE
-    stat_t stage[ESTIMATOR_STAGE_COUNT];
-    stat_t other;
-    stat_t profiled_step;
-    stat_t frontend;
+    emu_stat_t stage[ESTIMATOR_STAGE_COUNT];
+    emu_stat_t other;
+    emu_stat_t profiled_step;
+    emu_stat_t frontend;
     uint32_t residual;            /* hook instructions charged per call */
     bool frontend_ok;
 #endif
@@ -402,14 +395,14 @@ static void profile_step(replay_stats_t *stats, uint32_t whole)
         uint32_t overhead = stats->residual * emu_profile.calls[i];
         uint32_t charged = emu_profile.charged[i];
         uint32_t net = charged > overhead ? charged - overhead : 0u;
-        stat_add(&stats->stage[i], net);
+        emu_stat_add(&stats->stage[i], net);
         staged += net;
         calls += emu_profile.calls[i];
     }
     uint32_t hooks = emu_profile.excluded + stats->residual * calls;
     uint32_t net_whole = whole > hooks ? whole - hooks : 0u;
-    stat_add(&stats->profiled_step, net_whole);
-    stat_add(&stats->other, net_whole > staged ? net_whole - staged : 0u);
+    emu_stat_add(&stats->profiled_step, net_whole);
+    emu_stat_add(&stats->other, net_whole > staged ? net_whole - staged : 0u);
 }
 #endif
 
@@ -503,7 +496,7 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
                 stats->fit_max = whole;
             }
         } else {
-            stat_add(&stats->step, whole);
+            emu_stat_add(&stats->step, whole);
 #ifdef EMU_PROFILE
             profile_step(stats, whole);
 #endif
@@ -515,7 +508,7 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
                 error_message(session->name, ": an adc_* value is not a count", NULL);
                 return EXIT_DATA;
             }
-            stat_add(&stats->frontend, cost);
+            emu_stat_add(&stats->frontend, cost);
         }
 #endif
         stats->samples++;
@@ -577,17 +570,17 @@ static void print_bench(const replay_stats_t *s)
         memcpy(name, "m4f_", 4);
         memcpy(name + 4, names[i], n);
         memcpy(name + 4 + n, "_instructions_mean", sizeof "_instructions_mean");
-        figure(name, stat_mean(&s->stage[i]), "instructions");
+        figure(name, emu_stat_mean(&s->stage[i]), "instructions");
         memcpy(name + 4 + n, "_instructions_max", sizeof "_instructions_max");
         figure(name, s->stage[i].max, "instructions");
     }
-    figure("m4f_other_instructions_mean", stat_mean(&s->other),
+    figure("m4f_other_instructions_mean", emu_stat_mean(&s->other),
            "instructions (call, flags, publish: the rest of the step)");
-    figure("m4f_profiled_step_instructions_mean", stat_mean(&s->profiled_step),
+    figure("m4f_profiled_step_instructions_mean", emu_stat_mean(&s->profiled_step),
            "instructions (sum of the stages; hook bookkeeping taken out)");
     figure("m4f_profile_hook_residual", s->residual, "instructions per hook call (subtracted)");
     if (s->frontend.count > 0) {
-        figure("m4f_frontend_instructions_mean", stat_mean(&s->frontend),
+        figure("m4f_frontend_instructions_mean", emu_stat_mean(&s->frontend),
                "instructions (sensor_frontend_convert, adc_* columns)");
         figure("m4f_frontend_instructions_max", s->frontend.max, "instructions");
     } else {
@@ -595,7 +588,7 @@ static void print_bench(const replay_stats_t *s)
                        "end did not initialise)\n");
     }
 #else
-    figure("m4f_step_instructions_mean", stat_mean(&s->step),
+    figure("m4f_step_instructions_mean", emu_stat_mean(&s->step),
            "instructions (estimator_update, Cortex-M4F, -O2, QEMU -icount shift=0)");
     figure("m4f_step_instructions_max", s->step.max, "instructions");
     figure("m4f_steps_measured", s->step.count, "steps");
@@ -608,6 +601,94 @@ static void print_bench(const replay_stats_t *s)
     figure("m4f_stack_size_bytes", stack_size_bytes(), "bytes");
 #endif
 }
+
+#ifdef EMU_BOARD_BENCH
+/* ADC mode with the board's CAN work around each step, every part counted. */
+static int replay_board(emu_session_t *session, app_replay_t *app, output_t *out,
+                        emu_board_bench_t *bench)
+{
+    emu_row_t row;
+    app_step_result_t result;
+    uint32_t nonfinite = 0;
+    emu_session_status_t status;
+
+    emu_board_bench_init(bench);
+    while ((status = emu_session_next(session, &row)) == EMU_SESSION_OK) {
+        const double *v = row.value;
+        vec3_t wrist = {to_float(v[EMU_COL_WRIST_X]), to_float(v[EMU_COL_WRIST_Y]),
+                        to_float(v[EMU_COL_WRIST_Z])};
+        quat_t hand = {to_float(v[EMU_COL_HAND_Q0]), to_float(v[EMU_COL_HAND_Q1]),
+                       to_float(v[EMU_COL_HAND_Q2]), to_float(v[EMU_COL_HAND_Q3])};
+        emu_board_row_t taken = emu_board_bench_row(bench, app, row.time_us, row.adc, wrist,
+                                                    hand, &result);
+        if (taken != EMU_BOARD_ROW_OK) {
+            /* Counting on would time the reject paths, not the board's normal frame. */
+            error_message(session->name,
+                          taken == EMU_BOARD_ROW_POSE_UNSENDABLE
+                              ? ": a hand pose the CAN frames cannot carry (--bench)"
+                              : ": the CAN receiver did not take a hand pose whole (--bench)",
+                          NULL);
+            return EXIT_DATA;
+        }
+        row_write_t written = write_row(session, out, v[EMU_COL_T], &result.output, &nonfinite);
+        if (written == ROW_RANGE_ERROR) {
+            return EXIT_DATA;
+        }
+        if (written == ROW_OUTPUT_FAILED) {
+            break;
+        }
+    }
+    return finish_replay(session, status, out, nonfinite);
+}
+
+/* value / 100 with two decimals: "12.34". */
+static void put_hundredths(uint64_t value)
+{
+    char decimals[4] = {'.', (char)('0' + value / 10u % 10u), (char)('0' + value % 10u), '\0'};
+    put_unsigned(false, value / 100u);
+    sh_puts_stdout(decimals);
+}
+
+/* The core's cycles per frame: 168 MHz at 1 kHz. */
+#define CORE_CYCLES_PER_FRAME 168000u
+
+static void print_board_bench(const emu_board_bench_t *b)
+{
+    uint64_t frame = emu_board_bench_frame_mean(b);
+    figure("m4f_app_step_instructions_mean", emu_stat_mean(&b->app_step),
+           "instructions (app_step: front end, pose supervision, estimator; --adc)");
+    figure("m4f_app_step_instructions_max", b->app_step.max, "instructions");
+    figure("m4f_app_steps_measured", b->app_step.count,
+           "frames (every frame but the global fit's)");
+    figure("m4f_can_receive_pose_instructions_mean", emu_stat_mean(&b->receive),
+           "instructions (can_receiver_process: HandPoseWrist + HandPoseOrientation of a"
+           " sample, decoded and paired)");
+    figure("m4f_can_receive_pose_instructions_max", b->receive.max, "instructions");
+    figure("m4f_can_receive_frame_check_instructions_mean", emu_stat_mean(&b->frame_check),
+           "instructions (of which can_frame_check, both frames: id, DLC, CRC-8, counter)");
+    figure("m4f_can_receive_decode_instructions_mean", emu_stat_mean(&b->decode),
+           "instructions (of which hand_pose_decode_wrist + hand_pose_decode_orientation)");
+    figure("m4f_can_crc8_frame_instructions_mean", emu_stat_mean(&b->crc),
+           "instructions (can_crc8_frame, one frame: in every check and every seal)");
+    figure("m4f_can_publish_posture_instructions_mean", emu_stat_mean(&b->posture),
+           "instructions (can_publish_posture: 5 frames, per call)");
+    figure("m4f_can_publish_status_instructions_mean", emu_stat_mean(&b->status),
+           "instructions (can_publish_status: 3 frames, per call)");
+    figure("m4f_can_publish_instructions_per_frame_mean", emu_stat_mean(&b->publish),
+           "instructions (both, amortised at the default rates, posture every 10th frame,"
+           " status every 100th; queue and CAN driver not counted)");
+    figure("m4f_board_frame_instructions_mean", frame,
+           "instructions (app step + pose receive + publish, the sum of the three means)");
+    figure("m4f_board_frame_instructions_max", b->frame.max,
+           "instructions (the worst single frame)");
+    sh_puts_stdout("m4f_board_frame_core_percent: ");
+    put_hundredths((frame * 10000u + CORE_CYCLES_PER_FRAME / 2u) / CORE_CYCLES_PER_FRAME);
+    sh_puts_stdout(" % (of a 168 MHz core at 1 kHz, 168,000 cycles a frame, at one"
+                   " instruction per cycle)\n");
+    figure("m4f_counter_overhead", b->overhead,
+           "instructions per count (two back-to-back reads; subtracted)");
+}
+#endif
 
 /* ---------------------------------------------------------------------------------------
  * Formatter check */
@@ -693,6 +774,9 @@ static estimator_t estimator;
 static output_t output;
 static replay_stats_t stats;
 static app_replay_t app;
+#ifdef EMU_BOARD_BENCH
+static emu_board_bench_t board_bench;
+#endif
 
 int main(void)
 {
@@ -771,6 +855,10 @@ int main(void)
     } else {
         if (!output_text(&output, EMU_POSTURE_HEADER, sizeof EMU_POSTURE_HEADER - 1)) {
             status = EXIT_DATA;
+#ifdef EMU_BOARD_BENCH
+        } else if (options.adc && options.bench) {
+            status = replay_board(&session, &app, &output, &board_bench);
+#endif
         } else if (options.adc) {
             status = replay_adc(&session, &app, &output);
         } else {
@@ -815,6 +903,12 @@ int main(void)
         put_unsigned(true, stats.restarts);
         sh_puts_stderr(" restarts\n");
     }
+#ifdef EMU_BOARD_BENCH
+    if (options.bench && options.adc) {
+        print_board_bench(&board_bench);
+        return EXIT_OK;
+    }
+#endif
     if (options.bench) {
         print_bench(&stats);
     }

@@ -15,22 +15,49 @@ app_error_t app_replay_init(app_replay_t *replay, const app_settings_t *settings
     return error;
 }
 
+/* The halves of a row, inlined into app_replay_row and wrapped for the callers that time
+ * app_step on their own. The pose goes by pointer: copied by value, the inlined structs
+ * grew app_replay_row by 24 bytes on the target, which the image's memory figures show. */
+static inline void begin_row(app_replay_t *replay, uint64_t time_us,
+                             const uint32_t sums[HAL_ADC_CHANNELS], const vec3_t *wrist_m,
+                             const quat_t *hand, hal_adc_frame_t *frame)
+{
+    memcpy(frame->sums, sums, sizeof frame->sums);
+    /* Wraps after 2^32 rows, as the board's counter does; the application takes the
+     * difference modulo 2^32. */
+    frame->sequence = replay->rows + 1u;
+    frame->time_us = time_us;
+    app_set_hand_pose(&replay->app, *wrist_m, *hand, time_us);
+}
+
+static inline void end_row(app_replay_t *replay, const app_step_result_t *result)
+{
+    replay->rows++;
+    if (result->estimated && (result->output.flags & ESTIMATOR_FLAG_GYRO_ONLY) != 0u) {
+        replay->gyro_only++;
+    }
+}
+
 void app_replay_row(app_replay_t *replay, uint64_t time_us,
                     const uint32_t sums[HAL_ADC_CHANNELS], vec3_t wrist_m, quat_t hand,
                     app_step_result_t *result)
 {
     hal_adc_frame_t frame;
-    memcpy(frame.sums, sums, sizeof frame.sums);
-    /* Wraps after 2^32 rows, as the board's counter does; the application takes the
-     * difference modulo 2^32. */
-    frame.sequence = replay->rows + 1u;
-    frame.time_us = time_us;
-    app_set_hand_pose(&replay->app, wrist_m, hand, time_us);
+    begin_row(replay, time_us, sums, &wrist_m, &hand, &frame);
     app_step(&replay->app, &frame, result);
-    replay->rows++;
-    if (result->estimated && (result->output.flags & ESTIMATOR_FLAG_GYRO_ONLY) != 0u) {
-        replay->gyro_only++;
-    }
+    end_row(replay, result);
+}
+
+void app_replay_begin_row(app_replay_t *replay, uint64_t time_us,
+                          const uint32_t sums[HAL_ADC_CHANNELS], vec3_t wrist_m, quat_t hand,
+                          hal_adc_frame_t *frame)
+{
+    begin_row(replay, time_us, sums, &wrist_m, &hand, frame);
+}
+
+void app_replay_end_row(app_replay_t *replay, const app_step_result_t *result)
+{
+    end_row(replay, result);
 }
 
 /* ---------------------------------------------------------------------------------------

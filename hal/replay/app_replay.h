@@ -33,6 +33,17 @@ void app_replay_row(app_replay_t *replay, uint64_t time_us,
                     const uint32_t sums[HAL_ADC_CHANNELS], vec3_t wrist_m, quat_t hand,
                     app_step_result_t *result);
 
+/* app_replay_row in the pieces around its app_step, for a caller that times the step on
+ * its own (hal/qemu/replay.c --adc --bench); app_replay_row is exactly
+ *   app_replay_begin_row(replay, time_us, sums, wrist_m, hand, &frame);
+ *   app_step(&replay->app, &frame, result);
+ *   app_replay_end_row(replay, result);
+ * begin sets the row's pose and builds its frame, end counts the row. */
+void app_replay_begin_row(app_replay_t *replay, uint64_t time_us,
+                          const uint32_t sums[HAL_ADC_CHANNELS], vec3_t wrist_m, quat_t hand,
+                          hal_adc_frame_t *frame);
+void app_replay_end_row(app_replay_t *replay, const app_step_result_t *result);
+
 /* Longest summary line, terminator included. */
 #define APP_REPLAY_SUMMARY_MAX 400u
 

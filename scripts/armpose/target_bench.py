@@ -1,11 +1,14 @@
 """`make bench-target`: the Cortex-M4F cost of the 1 kHz step, one `name: value unit` line each.
 
 Replays a simulated 20 s fast session (seed 1, the host benchmark's) on the emulated
-STM32F405 twice: the plain image for the whole step (instructions per estimator_update, mean
-and max; the stack it uses, painted) and the profiling image for the per-stage breakdown and
-the sensor front end. Both counts are exact and repeatable: QEMU runs with -icount shift=0
-and the image counts with TIM2, which QEMU clocks at one count per instruction there
-(hal/qemu/emu_counter.h). Then the image's flash, static RAM and -fstack-usage worst path.
+STM32F405 three times: the plain image for the whole step (instructions per estimator_update,
+mean and max; the stack it uses, painted), the profiling image for the per-stage breakdown and
+the sensor front end, and the board bench image in ADC mode for one 1 kHz frame of the board
+loop: app_step, the hand pose received over CAN, the posture and status published at their
+rates, and their sum (hal/qemu/emu_board_bench.h). Every count is exact and repeatable: QEMU runs
+with -icount shift=0 and the image counts with TIM2, which QEMU clocks at one count per
+instruction there (hal/qemu/emu_counter.h). Then the image's flash, static RAM and
+-fstack-usage worst path.
 """
 import argparse
 import pathlib
@@ -16,8 +19,9 @@ from . import emu, session, simulate, target_report
 SCENARIO, DURATION_S, SEED = 'fast', 20.0, 1
 
 
-def run_bench(elf, work, name):
-    result = emu.run(elf, ['--input', name, '--output', 'm4f_posture.csv', '--bench', '--quiet'],
+def run_bench(elf, work, name, mode=()):
+    output = 'm4f_posture_adc.csv' if mode else 'm4f_posture.csv'
+    result = emu.run(elf, [*mode, '--input', name, '--output', output, '--bench', '--quiet'],
                      cwd=work, timeout=600)
     if result.returncode != 0:
         sys.stderr.write(result.stderr)
@@ -29,6 +33,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--elf', required=True)
     parser.add_argument('--profile-elf', required=True)
+    parser.add_argument('--board-elf', required=True)
     parser.add_argument('--su-dir', required=True)
     parser.add_argument('--objdump', default='arm-none-eabi-objdump')
     parser.add_argument('--size', default='arm-none-eabi-size')
@@ -46,6 +51,8 @@ def main():
     for line in run_bench(pathlib.Path(args.elf).resolve(), work, name):
         print(line)
     for line in run_bench(pathlib.Path(args.profile_elf).resolve(), work, name):
+        print(line)
+    for line in run_bench(pathlib.Path(args.board_elf).resolve(), work, name, ['--adc']):
         print(line)
     for line in target_report.report(args.elf, args.su_dir, args.objdump, args.size,
                                      ['estimator_update']):

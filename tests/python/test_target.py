@@ -42,6 +42,7 @@ from armpose import emu, session, simulate
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 ELF = ROOT / 'build/target-emu/armpose-emu.elf'
+BOARD_ELF = ROOT / 'build/target-emu/armpose-emu-board.elf'
 HOST_SIM = ROOT / 'build/host/armpose-sim'
 TOLERANCE = 1e-6
 SCENARIO, DURATION_S, SEED = 'fast', 2.0, 3
@@ -186,7 +187,8 @@ def test_target_adc_mode_with_a_stuck_channel(images, work):
 
 
 def test_target_refuses_bench_in_adc_mode(images, work, session_csv):
-    """--bench measures estimator_update alone; the ADC mode runs the whole application."""
+    """--bench measures estimator_update alone; the ADC mode runs the whole application (the
+    board bench image, below, takes both)."""
     result = emu.run(images, ['--adc', '--bench', '--input', session_csv, '--output',
                               'bench_adc.csv'], cwd=work, timeout=60)
     assert result.returncode == 2
@@ -203,6 +205,34 @@ def test_bench_figures_are_sane(replayed):
     assert figures['m4f_initial_fit_instructions'] > figures['m4f_step_instructions_max']
     assert 0 < figures['m4f_step_stack_bytes'] < figures['m4f_stack_high_water_bytes']
     assert figures['m4f_stack_high_water_bytes'] < figures['m4f_stack_size_bytes']
+
+
+def test_board_bench_counts_a_frame_of_the_board_loop(images, work, session_csv, replayed,
+                                                      replayed_adc):
+    """The board bench image in ADC mode writes the ADC mode's posture file, row for row, and
+    its figures hold together: app_step costs more than the estimator step alone, the
+    receive's timed parts fit inside it, the publish per frame is the two encoders at 1/10
+    and 1/100, and the frame is the sum of the three."""
+    make(str(BOARD_ELF.relative_to(ROOT)))
+    result = emu.run(BOARD_ELF, ['--adc', '--bench', '--quiet', '--input', session_csv,
+                                 '--output', 'board.csv'], cwd=work, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert (work / 'board.csv').read_text().splitlines() == replayed_adc[1]
+    f = emu.figures(result.stdout)
+    step = emu.figures(replayed[2])['m4f_step_instructions_mean']
+    assert f['m4f_app_steps_measured'] == int(DURATION_S * 1000)
+    app = f['m4f_app_step_instructions_mean']
+    assert step < app <= f['m4f_app_step_instructions_max']
+    receive = f['m4f_can_receive_pose_instructions_mean']
+    check = f['m4f_can_receive_frame_check_instructions_mean']
+    assert 2 * f['m4f_can_crc8_frame_instructions_mean'] < check
+    assert check + f['m4f_can_receive_decode_instructions_mean'] < receive
+    publish = f['m4f_can_publish_instructions_per_frame_mean']
+    amortised = (f['m4f_can_publish_posture_instructions_mean'] / 10
+                 + f['m4f_can_publish_status_instructions_mean'] / 100)
+    assert abs(publish - amortised) <= 1
+    assert f['m4f_board_frame_instructions_mean'] == app + receive + publish
+    assert f['m4f_board_frame_instructions_mean'] <= f['m4f_board_frame_instructions_max']
 
 
 def test_counter_counts_instructions(images, work):
