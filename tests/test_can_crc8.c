@@ -14,6 +14,19 @@ static void test_check_value(void **state)
     assert_int_equal(can_crc8(text, sizeof text), 0x4b);
 }
 
+/* The table against the polynomial itself: each entry shifted through 0x1D bit by bit. */
+static void test_table_is_the_polynomial(void **state)
+{
+    (void)state;
+    for (unsigned b = 0; b < 256u; b++) {
+        unsigned crc = b;
+        for (int bit = 0; bit < 8; bit++) {
+            crc = (crc & 0x80u) ? ((crc << 1) ^ 0x1du) & 0xffu : (crc << 1) & 0xffu;
+        }
+        assert_int_equal(can_crc8_table[b], crc);
+    }
+}
+
 static void test_reference_vectors(void **state)
 {
     (void)state;
@@ -80,6 +93,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_check_value),
+        cmocka_unit_test(test_table_is_the_polynomial),
         cmocka_unit_test(test_reference_vectors),
         cmocka_unit_test(test_frame_covers_identifier_then_seven_bytes),
         cmocka_unit_test(test_every_single_bit_error_is_detected),

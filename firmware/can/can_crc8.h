@@ -13,6 +13,9 @@
 #define CAN_CRC8_CHECK_VALUE 0x4bu    /* of the nine bytes "123456789" */
 #define CAN_CRC8_PAYLOAD_BYTES 7u     /* data bytes covered; byte 7 holds the CRC */
 
+/* The byte-wise lookup table of the polynomial (exposed for its test). */
+extern const uint8_t can_crc8_table[256];
+
 /* Over `length` bytes of `data` (none when length is 0: the result is 0x00). */
 uint8_t can_crc8(const uint8_t *data, size_t length);
 /* The protocol's CRC: identifier (low 11 bits) high byte, low byte, then data[0..6]. */
