@@ -1,7 +1,9 @@
 /* armpose-sim: replays a session CSV through the estimator and writes the posture CSV
  * (DESIGN.md section 5); with --adc, through the board application on the session's raw
- * ADC columns instead (hal/replay/app_replay.h). Run with --help for the options, formats
- * and exit codes. */
+ * ADC columns instead (hal/replay/app_replay.h); with --adc-replay, through the board's
+ * whole application loop on the host HAL (host_sim/hal/host_hal.h), its CAN bus a pair of
+ * candump logs or a SocketCAN interface. Run with --help for the options, formats and exit
+ * codes. */
 #define _POSIX_C_SOURCE 200809L
 
 #include <errno.h>
@@ -20,6 +22,7 @@
 #include "app_replay.h"
 #include "app_settings.h"
 #include "estimator.h"
+#include "hal/host_hal.h"
 #include "posture_writer.h"
 #include "session_reader.h"
 
@@ -31,6 +34,10 @@ enum {
     EXIT_USAGE_ERROR = 2          /* command line or configuration */
 };
 
+#define DEFAULT_PACE_TIMEOUT_MS 50u
+#define DEFAULT_START_TIMEOUT_MS 10000u
+#define MAX_TIMEOUT_MS 3600000u
+
 typedef struct {
     const char *input;
     const char *output;
@@ -38,6 +45,15 @@ typedef struct {
     bool help;
     bool adc;
     estimator_config_t config;
+    /* The board modes (--adc-replay). */
+    const char *adc_replay;
+    const char *can_in;
+    const char *can_out;
+    const char *can_iface;
+    const char *storage;
+    uint32_t pace_timeout_ms;
+    uint32_t start_timeout_ms;
+    host_geometry_t geometry;     /* which geometry options were given */
 } options_t;
 
 /* ---------------------------------------------------------------------------------------
@@ -87,6 +103,10 @@ static void print_help(FILE *out)
     estimator_config_default(&d);
     fprintf(out,
             "usage: " PROGRAM " --input SESSION.csv --output POSTURE.csv [--adc] [options]\n"
+            "       " PROGRAM " --adc-replay SESSION.csv --can-in ROBOT.log --can-out OUT.log\n"
+            "                   [--storage DIR] [options]\n"
+            "       " PROGRAM " --adc-replay SESSION.csv --can IFACE [--storage DIR]\n"
+            "                   [options]\n"
             "\n"
             "Replays a recorded or simulated session through the arm posture estimator\n"
             "(one estimator update per row) and writes one posture row per session row.\n"
@@ -116,6 +136,11 @@ static void print_help(FILE *out)
             "  --adc                    ADC mode: run the board application (sensor front\n"
             "                           end, supervision, estimator; firmware/app/app.h) on\n"
             "                           the session's adc_* count sums; see below\n"
+            "  --adc-replay PATH        board mode: the board's whole loop on the ADC rows of\n"
+            "                           session PATH, with CAN from --can-in/--can-out (log\n"
+            "                           mode) or --can (live mode); see below, with\n"
+            "                           --can-in, --can-out, --can, --storage, --pace-timeout\n"
+            "                           and --start-timeout\n"
             "  --quiet                  no summary on standard error\n"
             "  -h, --help               this text\n"
             "Option values must be finite numbers; each option may be given once.\n"
@@ -165,7 +190,68 @@ static void print_help(FILE *out)
           "the application's final state, faults and counters) goes to standard error.\n"
           "\n"
           "Exit status: 0 success; 1 data or I/O error (the message names FILE:LINE and\n"
-          "the column); 2 usage or configuration error.\n",
+          "the column); 2 usage or configuration error.\n"
+          "\n",
+          out);
+    fputs("Board modes (--adc-replay PATH): the board's application loop\n"
+          "(firmware/app/app_loop.h: settings from storage, CAN receive, sampling, estimator,\n"
+          "posture and status frames, configuration requests) runs on the ADC rows of\n"
+          "session PATH (columns as in ADC mode) over the host's HAL (host_sim/hal/).\n"
+          "No posture CSV: the board's output is its CAN frames (firmware/can/armpose.dbc).\n"
+          "  --can-in PATH            log mode: the frames the board receives (robot hand\n"
+          "                           poses, configuration requests), a candump -L log:\n"
+          "                           lines \"(SEC.USEC) IFACE ID#DATA\", e.g.\n"
+          "                           (1700000000.001000) vcan0 100#0011223344556677;\n"
+          "                           lines not starting with '(' are skipped, as canplayer\n"
+          "                           does; it must be a file (it is read twice)\n"
+          "  --can-out PATH           log mode: the frames the board sends, as a candump -L\n"
+          "                           log at the virtual time, with the input's first\n"
+          "                           interface name (vcan0 if it has no frame); written and\n"
+          "                           renamed like --output ('-': standard output)\n"
+          "  --can IFACE              live mode: a SocketCAN raw socket on IFACE (vcan0,\n"
+          "                           can0...), receive filters as the board's, error\n"
+          "                           frames on, non-blocking transmit\n"
+          "  --storage DIR            the configuration flash: DIR/slot0.bin and\n"
+          "                           DIR/slot1.bin, 16 KiB each, created erased (DIR too,\n"
+          "                           one level); default: RAM, erased at every start\n"
+          "  --pace-timeout MS        live mode: after MS ms of real time without a complete\n"
+          "                           hand pose, release frames at 1 kHz (default 50)\n"
+          "  --start-timeout MS       live mode: the same before the first pose (default\n"
+          "                           10000)\n"
+          "The geometry options and --handle-offset replace the settings the board booted\n"
+          "with (storage or defaults), as if booted with them; they are not saved.\n"
+          "--sensor-filter-hz and --no-gate are refused, as with --adc; so are --input,\n"
+          "--output and --adc.\n"
+          "\n"
+          "Time: row i (from 0) is ADC frame i+1 at t_i, t in whole microseconds. The\n"
+          "board's clock is virtual: the time of the last frame released, t_0 before the\n"
+          "first, so a pose received before frame i is stamped t_{i-1}; sent frames carry\n"
+          "it in --can-out.\n"
+          "Log mode: before frame i is released, every input frame whose aligned time is\n"
+          "<= t_i is received, in the log's order (timestamps must not go backwards).\n"
+          "Aligned time = log time - T + t_0, T the log time of the first hand pose frame\n"
+          "(0x100 or 0x101) in the log, or of its first frame if it has none: the robot's\n"
+          "first pose meets the first row. Frames after the last row are not received.\n"
+          "Extended, remote and CAN FD frames and identifiers the board's filters do not\n"
+          "take (0x080, 0x100, 0x101) are dropped as the filters would; error frames\n"
+          "(candump's 8-digit 2xxxxxxx identifiers) change the bus status as on a live bus.\n",
+          out);
+    fputs("Live mode: frame i is released once a complete hand pose has been received\n"
+          "since frame i-1 was (the frames behind that pose wait for the next frame), or by\n"
+          "the timeouts above, so that a silent robot gives a pose fault, not a stall.\n"
+          "With one complete pose per row at the row's t and other frames strictly between\n"
+          "rows, both modes send the same frames. \"" PROGRAM ": ready on IFACE\" goes to\n"
+          "standard error (with --quiet too) once the socket is bound and filtered. Error\n"
+          "frames count; bus-off and error-passive are the board's CAN status (StatusFaults).\n"
+          "\n"
+          "Both modes end after the last row, once the transmit queue is empty; live mode\n"
+          "also on SIGINT or SIGTERM, cleanly (summary, exit 0). The summary adds the loop's\n"
+          "counters, CAN counters and rejects by reason (the StatusCounters figures), the\n"
+          "pacing, and the virtual watchdog (a lapse beyond its timeout in virtual time is\n"
+          "reported and counted; it never resets) and fault LED. Fault LED and bus state\n"
+          "changes are reported as they happen, unless --quiet.\n"
+          "Exit status 2 also for a CAN interface that is missing, down or not CAN, a kernel\n"
+          "without SocketCAN (AF_CAN), and a --storage slot file of the wrong size.\n",
           out);
 }
 
@@ -213,6 +299,29 @@ static bool parse_floats(const char *text, float *values, size_t count)
     return *p == '\0';
 }
 
+/* Whole milliseconds 1..MAX_TIMEOUT_MS, digits only. */
+static bool parse_milliseconds(const char *text, uint32_t *ms)
+{
+    uint32_t value = 0;
+    if (*text == '\0') {
+        return false;
+    }
+    for (const char *p = text; *p != '\0'; p++) {
+        if (*p < '0' || *p > '9') {
+            return false;
+        }
+        value = value * 10u + (uint32_t)(*p - '0');
+        if (value > MAX_TIMEOUT_MS) {
+            return false;
+        }
+    }
+    if (value == 0u) {
+        return false;
+    }
+    *ms = value;
+    return true;
+}
+
 typedef enum {
     OPT_INPUT,
     OPT_OUTPUT,
@@ -224,6 +333,13 @@ typedef enum {
     OPT_NO_GATE,
     OPT_HANDLE_OFFSET,
     OPT_ADC,
+    OPT_ADC_REPLAY,
+    OPT_CAN_IN,
+    OPT_CAN_OUT,
+    OPT_CAN,
+    OPT_STORAGE,
+    OPT_PACE_TIMEOUT,
+    OPT_START_TIMEOUT,
     OPT_QUIET,
     OPT_HELP,
     OPT_COUNT
@@ -244,9 +360,67 @@ static const struct {
     [OPT_NO_GATE] = {"--no-gate", false, NULL},
     [OPT_HANDLE_OFFSET] = {"--handle-offset", true, "Q0,Q1,Q2,Q3"},
     [OPT_ADC] = {"--adc", false, NULL},
+    [OPT_ADC_REPLAY] = {"--adc-replay", true, "PATH"},
+    [OPT_CAN_IN] = {"--can-in", true, "PATH"},
+    [OPT_CAN_OUT] = {"--can-out", true, "PATH"},
+    [OPT_CAN] = {"--can", true, "IFACE"},
+    [OPT_STORAGE] = {"--storage", true, "DIR"},
+    [OPT_PACE_TIMEOUT] = {"--pace-timeout", true, "MS"},
+    [OPT_START_TIMEOUT] = {"--start-timeout", true, "MS"},
     [OPT_QUIET] = {"--quiet", false, NULL},
     [OPT_HELP] = {"--help", false, NULL},
 };
+
+/* The combinations of the board modes. EXIT_SUCCESS_CODE, or the usage error reported. */
+static int check_board_options(const options_t *options, const bool seen[OPT_COUNT])
+{
+    static const option_id_t other_modes[] = {OPT_INPUT, OPT_OUTPUT, OPT_ADC};
+    static const option_id_t not_in_app[] = {OPT_SENSOR_FILTER, OPT_NO_GATE};
+    size_t i;
+    for (i = 0; i < sizeof other_modes / sizeof other_modes[0]; i++) {
+        if (seen[other_modes[i]]) {
+            return usage_error("%s cannot be used with --adc-replay: the board modes read the "
+                               "session given to --adc-replay and send CAN frames, no posture "
+                               "CSV", option_table[other_modes[i]].name);
+        }
+    }
+    for (i = 0; i < sizeof not_in_app / sizeof not_in_app[0]; i++) {
+        if (seen[not_in_app[i]]) {
+            return usage_error("%s cannot be used with --adc-replay: the application always "
+                               "runs the estimator's own filter inversion and gate",
+                               option_table[not_in_app[i]].name);
+        }
+    }
+    bool live = seen[OPT_CAN];
+    bool log = seen[OPT_CAN_IN] || seen[OPT_CAN_OUT];
+    if (live && log) {
+        return usage_error("--can (live bus) and --can-in/--can-out (log files) exclude each "
+                           "other");
+    }
+    if (!live && !log) {
+        return usage_error("--adc-replay needs a bus: --can-in LOG --can-out LOG, or --can "
+                           "IFACE");
+    }
+    if (log && options->can_in == NULL) {
+        return usage_error("--can-out needs --can-in: the log of the frames the board "
+                           "receives");
+    }
+    if (log && options->can_out == NULL) {
+        return usage_error("--can-in needs --can-out: where the frames the board sends go");
+    }
+    if (log && strcmp(options->can_in, "-") == 0) {
+        return usage_error("--can-in: a file, not standard input (the log is read twice)");
+    }
+    if (log && strcmp(options->can_in, options->can_out) == 0) {
+        return usage_error("--can-in and --can-out name the same file");
+    }
+    if (!live && (seen[OPT_PACE_TIMEOUT] || seen[OPT_START_TIMEOUT])) {
+        return usage_error("%s applies to the live mode (--can) only",
+                           option_table[seen[OPT_PACE_TIMEOUT] ? OPT_PACE_TIMEOUT
+                                                               : OPT_START_TIMEOUT].name);
+    }
+    return EXIT_SUCCESS_CODE;
+}
 
 /* EXIT_SUCCESS_CODE, or the exit status of a usage error already reported. */
 static int parse_options(int argc, char **argv, options_t *options)
@@ -256,6 +430,8 @@ static int parse_options(int argc, char **argv, options_t *options)
 
     memset(options, 0, sizeof *options);
     estimator_config_default(&options->config);
+    options->pace_timeout_ms = DEFAULT_PACE_TIMEOUT_MS;
+    options->start_timeout_ms = DEFAULT_START_TIMEOUT_MS;
 
     for (i = 1; i < argc; i++) {
         const char *arg = argv[i];
@@ -319,12 +495,20 @@ static int parse_options(int argc, char **argv, options_t *options)
             }
             if (id == OPT_UPPER_ARM) {
                 options->config.upper_arm_m = numbers[0];
+                options->geometry.upper_arm_given = true;
+                options->geometry.upper_arm_m = numbers[0];
             } else if (id == OPT_FOREARM) {
                 options->config.forearm_m = numbers[0];
+                options->geometry.forearm_given = true;
+                options->geometry.forearm_m = numbers[0];
             } else if (id == OPT_ACCEL_A) {
                 options->config.accel_a_m = numbers[0];
+                options->geometry.accel_a_given = true;
+                options->geometry.accel_a_m = numbers[0];
             } else {
                 options->config.accel_b_m = numbers[0];
+                options->geometry.accel_b_given = true;
+                options->geometry.accel_b_m = numbers[0];
             }
             break;
         case OPT_SENSOR_FILTER:
@@ -342,6 +526,8 @@ static int parse_options(int argc, char **argv, options_t *options)
             }
             options->config.handle_offset =
                 (quat_t){numbers[0], numbers[1], numbers[2], numbers[3]};
+            options->geometry.handle_offset_given = true;
+            options->geometry.handle_offset = options->config.handle_offset;
             break;
         case OPT_NO_GATE:
             options->config.gate_enabled = false;
@@ -349,6 +535,40 @@ static int parse_options(int argc, char **argv, options_t *options)
         case OPT_ADC:
             options->adc = true;
             break;
+        case OPT_ADC_REPLAY:
+        case OPT_CAN_IN:
+        case OPT_CAN_OUT:
+        case OPT_STORAGE:
+            if (value[0] == '\0') {
+                return usage_error("%s: empty path", option_table[id].name);
+            }
+            if (id == OPT_ADC_REPLAY) {
+                options->adc_replay = value;
+            } else if (id == OPT_CAN_IN) {
+                options->can_in = value;
+            } else if (id == OPT_CAN_OUT) {
+                options->can_out = value;
+            } else {
+                options->storage = value;
+            }
+            break;
+        case OPT_CAN:
+            if (value[0] == '\0' || strlen(value) >= HOST_CAN_IFACE_MAX) {
+                return usage_error("--can: an interface name has 1 to %u characters, got '%s'",
+                                   HOST_CAN_IFACE_MAX - 1u, value);
+            }
+            options->can_iface = value;
+            break;
+        case OPT_PACE_TIMEOUT:
+        case OPT_START_TIMEOUT: {
+            uint32_t *ms = id == OPT_PACE_TIMEOUT ? &options->pace_timeout_ms
+                                                  : &options->start_timeout_ms;
+            if (!parse_milliseconds(value, ms)) {
+                return usage_error("%s: expected whole milliseconds 1..%u, got '%s'",
+                                   option_table[id].name, MAX_TIMEOUT_MS, value);
+            }
+            break;
+        }
         case OPT_QUIET:
             options->quiet = true;
             break;
@@ -361,6 +581,17 @@ static int parse_options(int argc, char **argv, options_t *options)
     }
     if (options->help) {
         return EXIT_SUCCESS_CODE;
+    }
+    if (options->adc_replay != NULL) {
+        return check_board_options(options, seen);
+    }
+    static const option_id_t board_only[] = {OPT_CAN_IN, OPT_CAN_OUT, OPT_CAN, OPT_STORAGE,
+                                             OPT_PACE_TIMEOUT, OPT_START_TIMEOUT};
+    for (i = 0; i < (int)(sizeof board_only / sizeof board_only[0]); i++) {
+        if (seen[board_only[i]]) {
+            return usage_error("%s needs --adc-replay SESSION.csv (the board modes)",
+                               option_table[board_only[i]].name);
+        }
     }
     if (options->adc) {
         /* The application's settings have no field for these: silently ignoring one would
@@ -532,6 +763,161 @@ static int replay_adc(session_reader_t *reader, app_replay_t *app, posture_write
     return finish_replay(reader, status, writer, output_name);
 }
 
+/* ---------------------------------------------------------------------------------------
+ * Board modes (--adc-replay) */
+
+static volatile sig_atomic_t stop_requested = 0;
+
+static void on_stop_signal(int sig)
+{
+    (void)sig;
+    stop_requested = 1;
+}
+
+/* Live mode: SIGINT and SIGTERM end the run cleanly. No SA_RESTART, so that a poll waiting
+ * on the socket returns at once. */
+static void arm_stop_handlers(void)
+{
+    static const int signals[] = {SIGINT, SIGTERM};
+    struct sigaction action;
+    size_t i;
+
+    memset(&action, 0, sizeof action);
+    action.sa_handler = on_stop_signal;
+    (void)sigemptyset(&action.sa_mask);
+    for (i = 0; i < sizeof signals / sizeof signals[0]; i++) {
+        (void)sigaction(signals[i], &action, NULL);
+    }
+}
+
+/* The CAN side of a board mode: the socket, or the input log and the output file. */
+typedef struct {
+    host_can_socket_t *socket;
+    host_can_log_t *log;
+    FILE *out;
+    bool to_stdout;
+} board_bus_t;
+
+static int open_bus(const options_t *options, board_bus_t *bus)
+{
+    char error[HOST_ERROR_MAX];
+    if (options->can_iface != NULL) {
+        host_socket_result_t result;
+        bus->socket = host_can_socket_open(options->can_iface, &result, error);
+        if (bus->socket == NULL) {
+            fprintf(stderr, PROGRAM ": %s\n", error);
+            return EXIT_USAGE_ERROR;
+        }
+        host_can_select(&host_can_socket_backend, bus->socket);
+        host_can_set_reporting(options->can_iface, options->quiet);
+        arm_stop_handlers();
+        return EXIT_SUCCESS_CODE;
+    }
+    bus->log = host_can_log_open(options->can_in, host_sampling_first_time_us(), error);
+    if (bus->log == NULL) {
+        fprintf(stderr, PROGRAM ": %s\n", error);
+        return EXIT_DATA_ERROR;
+    }
+    /* Created only once both inputs have been read this far. */
+    bus->to_stdout = strcmp(options->can_out, "-") == 0;
+    if (bus->to_stdout) {
+        bus->out = stdout;
+    } else {
+        arm_signal_handlers();
+        bus->out = open_temp_output(options->can_out);
+        if (bus->out == NULL) {
+            fprintf(stderr, PROGRAM ": cannot create a temporary file beside %s: %s\n",
+                    options->can_out, strerror(errno));
+            return EXIT_DATA_ERROR;
+        }
+    }
+    host_can_log_set_output(bus->log, bus->out);
+    host_can_select(&host_can_log_backend, bus->log);
+    host_can_set_reporting(host_can_log_interface(bus->log), options->quiet);
+    return EXIT_SUCCESS_CODE;
+}
+
+/* Completes the output log (renamed into place only when everything succeeded) and closes
+ * the bus. Returns the final status. */
+static int close_bus(const options_t *options, board_bus_t *bus, int status)
+{
+    if (bus->out != NULL && bus->to_stdout) {
+        if (fflush(stdout) != 0 && status == EXIT_SUCCESS_CODE) {
+            fprintf(stderr, PROGRAM ": <stdout>: write error: %s\n", strerror(errno));
+            status = EXIT_DATA_ERROR;
+        }
+    } else if (bus->out != NULL) {
+        bool failed = ferror(bus->out) != 0;
+        if ((fclose(bus->out) != 0 || failed) && status == EXIT_SUCCESS_CODE) {
+            fprintf(stderr, PROGRAM ": %s: write error: %s\n", options->can_out,
+                    failed ? "a write failed" : strerror(errno));
+            status = EXIT_DATA_ERROR;
+        }
+        if (status == EXIT_SUCCESS_CODE) {
+            if (rename(temp_path, options->can_out) != 0) {
+                fprintf(stderr, PROGRAM ": cannot rename %s to %s: %s\n", temp_path,
+                        options->can_out, strerror(errno));
+                status = EXIT_DATA_ERROR;
+            } else {
+                temp_exists = 0;
+            }
+        }
+        if (status != EXIT_SUCCESS_CODE) {
+            remove_temp();
+        }
+    }
+    host_can_log_close(bus->log);
+    host_can_socket_close(bus->socket);
+    return status;
+}
+
+static int run_board(const options_t *options)
+{
+    session_reader_t reader;
+    char error[HOST_ERROR_MAX];
+    board_bus_t bus = {NULL, NULL, NULL, false};
+    bool live = options->can_iface != NULL;
+    int status = EXIT_SUCCESS_CODE;
+
+    FILE *in = fopen(options->adc_replay, "rb");
+    if (in == NULL) {
+        fprintf(stderr, PROGRAM ": %s: %s\n", options->adc_replay, strerror(errno));
+        return EXIT_DATA_ERROR;
+    }
+    host_pacing_t pacing = {live ? HOST_PACE_LIVE : HOST_PACE_LOG, options->pace_timeout_ms,
+                            options->start_timeout_ms};
+    if (session_reader_open_mode(&reader, in, options->adc_replay, SESSION_MODE_ADC) !=
+        SESSION_OK) {
+        fprintf(stderr, PROGRAM ": %s\n", session_reader_error(&reader)->message);
+        status = EXIT_DATA_ERROR;
+    } else if (!host_sampling_open(&reader, &pacing, error)) {
+        fprintf(stderr, PROGRAM ": %s\n", error);
+        status = EXIT_DATA_ERROR;
+    } else if (!host_storage_open(options->storage, error)) {
+        fprintf(stderr, PROGRAM ": %s\n", error);
+        status = EXIT_USAGE_ERROR;
+    } else {
+        status = open_bus(options, &bus);
+    }
+    if (status == EXIT_SUCCESS_CODE) {
+        host_board_configure(options->quiet, live);
+        host_app_config_t config = {
+            .live = live,
+            .quiet = options->quiet,
+            .interface = options->can_iface,
+            .geometry = options->geometry,
+            .stop = &stop_requested,
+            .log = bus.log,
+        };
+        status = host_app_run(&config);
+    }
+    status = close_bus(options, &bus, status);
+    host_storage_close();
+    session_reader_close(&reader);
+    (void)fclose(in);
+    return status;
+}
+
 int main(int argc, char **argv)
 {
     options_t options;
@@ -555,6 +941,9 @@ int main(int argc, char **argv)
     if (options.help) {
         print_help(stdout);
         return fflush(stdout) == 0 ? EXIT_SUCCESS_CODE : EXIT_DATA_ERROR;
+    }
+    if (options.adc_replay != NULL) {
+        return run_board(&options);
     }
     if (options.adc) {
         status = start_application(&options, &app);

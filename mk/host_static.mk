@@ -1,0 +1,26 @@
+# The host simulator's platform (host_sim/hal/: the hal/*.h backends of armpose-sim's board
+# modes, --adc-replay) and a statically linked armpose-sim for machines without this one's
+# libraries: the QEMU VM of tests/vcan/run-in-vm.sh (tests/python/test_vcan_live.py).
+#
+#   $(SIM_STATIC)   build/host-static/armpose-sim: the release objects, linked -static
+#                   (built by make test and make test-vcan)
+#
+# host_sim/hal/ is a subdirectory so that LIB_SRC's host_sim/*.c leaves it out: the unit
+# tests link fakes of the same hal/*.h functions (tests/fakes/), the simulator links these.
+# Included from the Makefile; uses its BUILD, HOST, SAN, CC, CFLAGS, SANITIZE, LDLIBS,
+# host_objs and link_inputs.
+
+HOST_HAL_SRC := $(wildcard host_sim/hal/*.c)
+SIM_STATIC   := $(BUILD)/host-static/armpose-sim
+
+$(SIM): $(call host_objs,$(HOST),$(HOST_HAL_SRC))
+$(SIM_SAN): $(call host_objs,$(SAN),$(HOST_HAL_SRC))
+
+# The release build's objects: the VM then runs exactly the code of $(SIM).
+$(SIM_STATIC): $(call host_objs,$(HOST),host_sim/armpose_sim.c $(HOST_HAL_SRC)) \
+               $(HOST)/libarmpose.a
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -static $(link_inputs) -o $@ $(LDLIBS)
+
+# Defined here, after mk/vcan.mk: a prerequisite is expanded when its rule is read.
+test-vcan: $(SIM_STATIC)
