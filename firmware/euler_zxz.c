@@ -1,4 +1,5 @@
 #include "euler_zxz.h"
+#include "arctangent.h"
 
 #include <math.h>
 #include <stddef.h>
@@ -39,16 +40,16 @@ bool zxz_from_quat(quat_t q, const float previous[3], float angles[3])
     float s = sqrtf(q.x * q.x + q.y * q.y);
     float c = sqrtf(q.w * q.w + q.z * q.z);
     float l1 = previous != NULL ? previous[0] : 0.0f;
-    float l2 = 2.0f * atan2f(s, c);
+    float l2 = 2.0f * arctangent2(s, c);
     float l3;
     bool gimbal = true;
     if (s < ZXZ_GIMBAL_EPSILON) {
-        l3 = 2.0f * atan2f(q.z, q.w) - l1;
+        l3 = 2.0f * arctangent2(q.z, q.w) - l1;
     } else if (c < ZXZ_GIMBAL_EPSILON) {
-        l3 = l1 - 2.0f * atan2f(q.y, q.x);
+        l3 = l1 - 2.0f * arctangent2(q.y, q.x);
     } else {
-        float sum = 2.0f * atan2f(q.z, q.w);
-        float difference = 2.0f * atan2f(q.y, q.x);
+        float sum = 2.0f * arctangent2(q.z, q.w);
+        float difference = 2.0f * arctangent2(q.y, q.x);
         l1 = 0.5f * (sum + difference);
         l3 = 0.5f * (sum - difference);
         gimbal = false;

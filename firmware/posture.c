@@ -1,4 +1,5 @@
 #include "posture.h"
+#include "arctangent.h"
 
 #include <math.h>
 #include <stddef.h>
@@ -15,7 +16,7 @@ static float middle_sine(quat_t q)
 void posture_compute(posture_t *posture, quat_t qs, float elbow_sine, quat_t hand,
                      const posture_t *previous, float gimbal_sine)
 {
-    float theta4 = asinf(elbow_sine);
+    float theta4 = arcsine(elbow_sine);
     quat_t qe = arm_elbow_quat_from_sine(elbow_sine);
     quat_t qw = quat_multiply(quat_conjugate(quat_multiply(qs, qe)), hand);
     /* The robot's hand quaternion may come with either sign; keep Q_w's continuous. */

@@ -6,24 +6,22 @@ error messages; the instruction counter and the stack measurement.
 Tolerance. Both builds do the same IEEE float arithmetic: the host is x86-64 SSE (no x87, no
 FMA at -O3 on baseline x86-64), the target FPv4-SP with -std=c99, hence -ffp-contract=off,
 so no fused multiply-adds either, and the session text parses to the same doubles on both
-(both link hal/replay/number_text: the correctly rounded double). Only libm differs:
-glibc's float functions are correctly rounded or within 1 ulp, newlib's (fdlibm-derived,
-float) within about 1-2 ulp. Measured over fast seeds 1-3, wall seed 1 and slow seed 2, 20 s
-each (100,005 rows): the filter state (qs, qe, qw, bias) printed identically on every row,
-because the loop's only libm calls take arguments that repeat or fall on the series path;
-the joint angles, six atan2f and one asinf on the output side, differed by at most 1.2e-7
-rad, 1 ulp of a float near 2 rad. The bound below is 1e-6 for every value: 8 times the
-largest difference measured, 4 ulp at pi, 16 at 1.0, so a 1-2 ulp libm difference that did
-enter the (stable) filter would still pass, while anything the estimator could get wrong
-shows at 1e-4 or more. t is compared as text (same double, same formatter), flags exactly.
+(both link hal/replay/number_text: the correctly rounded double). Only libm could differ, and
+the step calls none that differ: the angles come from firmware/arctangent.c (the same code on
+both), sqrtf is correctly rounded on both, and sinf/cosf run only beyond the rotation-vector
+series (half angles above 0.025 rad in one step, after a long gap). Measured over fast seeds
+1-3, wall seed 1 and slow seed 2, 20 s each, in both modes: the posture files are byte for
+byte identical (with newlib's atan2f/asinf against glibc's the joint angles differed by up to
+1.2e-7 rad). The bound below stays 1e-6 for every value, 4 ulp at pi, so that a 1-2 ulp libm
+difference on the rare sinf/cosf path would still pass, while anything the estimator could
+get wrong shows at 1e-4 or more. t is compared as text (same double, same formatter), flags exactly.
 
 ADC mode (--adc, the board application on the adc_* columns, hal/replay/app_replay.c on
 both): the same session, the same bound, for the same reason. The front end adds only
 integer steps and IEEE float adds, multiplies and divides (its libm calls, sqrtf and floorf,
 run at initialisation and are exact), the frame time is integer arithmetic on the parsed
 double (hal/replay/replay_frame.c), the application's dt an integer difference times a
-float constant. Measured in ADC mode over the same five 20 s sessions: again the filter
-state printed identically on every row and the joint angles differed by at most 1.2e-7 rad.
+float constant.
 The application's summary (final state, faults, every counter) must be the same text.
 
 These tests fail, not skip, when the cross toolchain or QEMU is missing: `make test`
