@@ -233,9 +233,10 @@ static void print_help(FILE *out)
           "Aligned time = log time - T + t_0, T the log time of the first hand pose frame\n"
           "(0x100 or 0x101) in the log, or of its first frame if it has none: the robot's\n"
           "first pose meets the first row. Frames after the last row are not received.\n"
-          "Extended, remote and CAN FD frames and identifiers the board's filters do not\n"
-          "take (0x080, 0x100, 0x101) are dropped as the filters would; error frames\n"
-          "(candump's 8-digit 2xxxxxxx identifiers) change the bus status as on a live bus.\n",
+          "Extended, remote and CAN FD frames and identifiers other than the three the\n"
+          "board's filters take (0x080, 0x100, 0x101) are dropped as the filters would;\n"
+          "error frames (candump's 8-digit 2xxxxxxx identifiers) change the bus status as\n"
+          "on a live bus.\n",
           out);
     fputs("Live mode: frame i is released once a complete hand pose has been received\n"
           "since frame i-1 was (the frames behind that pose wait for the next frame), or by\n"

@@ -32,6 +32,8 @@ BOARD_OBJ    := $(patsubst %.c,$(TARGET_BOARD)/obj/%.o,$(BOARD_SRC))
 # The emulated build's flags without its QEMU headers (deferred: mk/can.mk may add to them).
 BOARD_CPPFLAGS = $(filter-out -Ihal/qemu,$(TARGET_CPPFLAGS))
 
+$(call target_unrolled,$(TARGET_BOARD)/obj): TARGET_CFLAGS += -funroll-loops
+
 $(TARGET_BOARD)/obj/%.o: %.c mk/target.mk mk/stm32f4.mk
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(BOARD_CPPFLAGS) $(TARGET_CFLAGS) -c $< -o $@

@@ -28,6 +28,13 @@ TARGET_WARNINGS := -Wall -Wextra -Wdouble-promotion -Wconversion -Wshadow \
 TARGET_CPPFLAGS := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/stm32f4 -Ihal/qemu -Ihal/replay -MMD -MP
 TARGET_CFLAGS   := $(TARGET_ARCH) -std=c99 -O2 -g -fno-math-errno $(TARGET_WARNINGS) \
                    -ffunction-sections -fdata-sections -fstack-usage
+# The matrix loops of the filter and the fit have fixed, small trip counts: unrolled, the
+# step takes ~30% fewer instructions for a few KiB of flash. Unrolling reorders no float
+# operation, so the results stay bit for bit the host's. Applied per object below and in
+# mk/stm32f4.mk, so the rest of the image keeps -O2's size.
+TARGET_UNROLLED_SRC := firmware/ekf.c firmware/attitude_gauss_newton.c firmware/sensor_frontend.c
+target_unrolled = $(patsubst %.c,$(1)/%.o,$(TARGET_UNROLLED_SRC))
+
 TARGET_LDFLAGS  := $(TARGET_ARCH) -nostartfiles --specs=nano.specs \
                    -T hal/stm32f4/stm32f405.ld -Wl,--gc-sections
 TARGET_LDLIBS   := -lm -lc -lgcc
@@ -50,6 +57,9 @@ EMU_BOARD_OBJ := $(filter-out $(TARGET_EMU)/obj/hal/qemu/replay.o,$(EMU_OBJ)) \
                  $(TARGET_EMU)/board/hal/qemu/replay.o \
                  $(TARGET_EMU)/board/hal/qemu/emu_board_bench.o
 
+
+$(call target_unrolled,$(TARGET_EMU)/obj) $(call target_unrolled,$(TARGET_EMU)/profile): \
+    TARGET_CFLAGS += -funroll-loops
 
 $(TARGET_EMU)/obj/%.o: %.c mk/target.mk
 	@mkdir -p $(dir $@)

@@ -188,6 +188,10 @@ static void test_lost_and_out_of_order_frames_are_counted(void **state)
     track(f, 1);
     assert_int_equal(f->app.counters.frames_lost, 3);
     assert_true(f->result.estimated);
+    /* Frames the sampling chain dropped without numbering them show as a time gap. */
+    f->time_us += 4000u;
+    track(f, 1);
+    assert_int_equal(f->app.counters.frames_lost, 3 + 4);
     /* A repeated sequence number, and one going back: dropped, counted, output held. */
     estimator_output_t before = f->result.output;
     f->sequence -= 1;
@@ -199,7 +203,7 @@ static void test_lost_and_out_of_order_frames_are_counted(void **state)
     f->sequence -= 2;
     step_with(f, NULL);
     assert_int_equal(f->app.counters.frames_out_of_order, 2);
-    assert_int_equal(f->app.counters.frames_lost, 3);
+    assert_int_equal(f->app.counters.frames_lost, 7);
 }
 
 static void test_absurd_pose_is_rejected_and_counted(void **state)

@@ -12,6 +12,7 @@
 #include "arm_kinematics.h"
 #include "armpose_can.h"
 #include "can_frame_guard.h"
+#include "can_publish.h"
 #include "config_link.h"
 #include "fake_hal_board.h"
 #include "fake_hal_storage.h"
@@ -230,18 +231,34 @@ static void test_full_mailboxes_never_block_and_drops_are_counted(void **state)
         fake_board.tx_room = 0u;
         assert_true(app_loop_poll(&f->loop));
     }
-    /* Frames 1, 11, 21 wanted 3 posture samples (15 frames) and 1 status cycle (3): 18 for
-     * a queue of 16 and no mailbox. */
+    /* Frame 1 queued a posture sample and a status cycle (8 frames), frame 11 a sample (13);
+     * frame 21's sample did not fit the 16: the queue was flushed for it, newest data first. */
     assert_int_equal(fake_board.tx_count, 0);
-    assert_int_equal(f->loop.tx_count, APP_LOOP_TX_QUEUE);
-    assert_int_equal(f->loop.counters.tx_dropped, 2);
+    assert_int_equal(f->loop.tx_count, CAN_PUBLISH_POSTURE_FRAMES);
+    assert_int_equal(f->loop.counters.tx_dropped, 13);
     assert_int_equal(f->loop.app.counters.frames, 30);
-    /* The bus recovers: the queue drains in order, oldest first. */
+    /* The bus recovers: the newest sample goes out whole, in order. */
     fake_board.tx_room = 64u;
     (void)app_loop_poll(&f->loop);
-    assert_int_equal(fake_board.tx_count, APP_LOOP_TX_QUEUE);
-    assert_int_equal(fake_board.tx[0].id, 0x180);
-    assert_int_equal(fake_board.tx[5].id, 0x190);
+    assert_int_equal(fake_board.tx_count, CAN_PUBLISH_POSTURE_FRAMES);
+    for (uint32_t i = 0; i < CAN_PUBLISH_POSTURE_FRAMES; i++) {
+        assert_int_equal(fake_board.tx[i].id, 0x180 + i);
+        assert_int_equal(can_frame_counter(&fake_board.tx[i]), 2); /* the third sample */
+    }
+}
+
+static void test_saves_are_rate_limited(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    assert_int_equal(request(f, CAN_CONFIG_OP_SAVE_TO_FLASH, 0u, 0.0f).result,
+                     CAN_CONFIG_RESULT_OK);
+    assert_int_equal(request(f, CAN_CONFIG_OP_SAVE_TO_FLASH, 0u, 0.0f).result,
+                     CAN_CONFIG_RESULT_BUSY);
+    fake_board.now_us += APP_LOOP_SAVE_INTERVAL_US;
+    assert_int_equal(request(f, CAN_CONFIG_OP_SAVE_TO_FLASH, 0u, 0.0f).result,
+                     CAN_CONFIG_RESULT_OK);
+    assert_int_equal(fake_storage.erases, 2);
 }
 
 static void test_configuration_requests(void **state)
@@ -365,6 +382,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_full_mailboxes_never_block_and_drops_are_counted,
                                         setup, teardown),
         cmocka_unit_test_setup_teardown(test_configuration_requests, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_saves_are_rate_limited, setup, teardown),
         cmocka_unit_test_setup_teardown(test_storage_failure_is_reported, setup, teardown),
         cmocka_unit_test_setup_teardown(test_corrupt_storage_boots_on_defaults, setup,
                                         teardown),

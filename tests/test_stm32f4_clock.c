@@ -132,7 +132,7 @@ static void test_idle_waits_for_interrupt(void **state)
 {
     (void)state;
     hal_board_idle();
-    assert_int_equal(fake.wfi_calls, 1u);
+    assert_int_equal(fake.wfe_calls, 1u);
 }
 
 static void test_time_base_configuration(void **state)

@@ -3,10 +3,8 @@
 #include <stddef.h>
 #include <string.h>
 
-static void count(uint32_t *counter, uint32_t amount)
-{
-    *counter = *counter > UINT32_MAX - amount ? UINT32_MAX : *counter + amount;
-}
+#include "saturating.h"
+
 
 static estimator_output_t identity_output(void)
 {
@@ -25,7 +23,11 @@ static app_error_t configure(app_t *app, const app_settings_t *settings)
     estimator_config_t estimator_config;
     sensor_frontend_config_t frontend_config;
     app_settings_apply(settings, &estimator_config, &frontend_config);
-    if (estimator_init(&app->estimator, &estimator_config) != ESTIMATOR_OK ||
+    /* Both validated before either is initialised, so a refusal leaves the running pair as
+     * it was (init only validates and derives). */
+    if (estimator_config_validate(&estimator_config) != ESTIMATOR_OK ||
+        sensor_frontend_config_validate(&frontend_config) != SENSOR_FRONTEND_OK ||
+        estimator_init(&app->estimator, &estimator_config) != ESTIMATOR_OK ||
         sensor_frontend_init(&app->frontend, &frontend_config) != SENSOR_FRONTEND_OK) {
         return APP_ERROR_INTERNAL;
     }
@@ -60,11 +62,20 @@ app_error_t app_reconfigure(app_t *app, const app_settings_t *settings)
     const size_t model_bytes = offsetof(app_settings_t, posture_rate_hz);
     if (memcmp(settings, &app->settings, model_bytes) == 0) {
         app->settings = *settings;
+        /* A faster rate applies from the next frame, not after the old period runs out. */
+        uint32_t posture_period = APP_FRAME_RATE_HZ / settings->posture_rate_hz;
+        uint32_t status_period = APP_FRAME_RATE_HZ / settings->status_rate_hz;
+        if (app->posture_countdown > posture_period) {
+            app->posture_countdown = posture_period;
+        }
+        if (app->status_countdown > status_period) {
+            app->status_countdown = status_period;
+        }
         return APP_OK;
     }
     app_error_t error = configure(app, settings);
     if (error == APP_OK) {
-        count(&app->counters.restarts, 1u);
+        saturating_add(&app->counters.restarts, 1u);
     }
     return error;
 }
@@ -72,20 +83,20 @@ app_error_t app_reconfigure(app_t *app, const app_settings_t *settings)
 void app_reset_filter(app_t *app)
 {
     estimator_reset(&app->estimator);
-    count(&app->counters.restarts, 1u);
+    saturating_add(&app->counters.restarts, 1u);
 }
 
 void app_set_hand_pose(app_t *app, vec3_t wrist_m, quat_t hand, uint64_t time_us)
 {
     if (app->have_pose && time_us < app->pose_time_us) {
-        count(&app->counters.poses_out_of_order, 1u);
+        saturating_add(&app->counters.poses_out_of_order, 1u);
         return;
     }
     app->have_pose = true;
     app->wrist_m = wrist_m;
     app->hand = hand;
     app->pose_time_us = time_us;
-    count(&app->counters.poses_received, 1u);
+    saturating_add(&app->counters.poses_received, 1u);
 }
 
 static bool due(uint32_t *countdown, uint32_t rate_hz)
@@ -103,10 +114,16 @@ static bool accept_frame(app_t *app, const hal_adc_frame_t *frame)
     if (app->have_frame) {
         uint32_t advance = frame->sequence - app->frame_sequence;
         if (advance == 0u || advance > 0x7fffffffu || frame->time_us <= app->frame_time_us) {
-            count(&app->counters.frames_out_of_order, 1u);
+            saturating_add(&app->counters.frames_out_of_order, 1u);
             return false;
         }
-        count(&app->counters.frames_lost, advance - 1u);
+        /* Frames the sampling chain dropped without a sequence number (a restart after an
+         * ADC overrun, an interrupt late by more than a buffer lap) show as a time gap. */
+        uint64_t periods = (frame->time_us - app->frame_time_us + APP_FRAME_PERIOD_US / 2u) /
+                           APP_FRAME_PERIOD_US;
+        uint64_t missing = periods > advance ? periods - 1u : advance - 1u;
+        saturating_add(&app->counters.frames_lost,
+                       missing > UINT32_MAX ? UINT32_MAX : (uint32_t)missing);
     }
     app->have_frame = true;
     app->frame_sequence = frame->sequence;
@@ -123,7 +140,7 @@ static bool estimate(app_t *app, estimator_sample_t *sample, uint64_t time_us, f
     if (age_us > (uint64_t)app->settings.pose_fault_ms * 1000u) {
         if (!(app->faults & APP_FAULT_POSE_LOST)) {
             app->faults |= APP_FAULT_POSE_LOST;
-            count(&app->counters.pose_losses, 1u);
+            saturating_add(&app->counters.pose_losses, 1u);
         }
         return false;
     }
@@ -131,21 +148,21 @@ static bool estimate(app_t *app, estimator_sample_t *sample, uint64_t time_us, f
         /* The attitude drifted through the loss: start over from the fresh pose. */
         app->faults &= ~(uint32_t)APP_FAULT_POSE_LOST;
         estimator_reset(&app->estimator);
-        count(&app->counters.restarts, 1u);
+        saturating_add(&app->counters.restarts, 1u);
     }
     if (age_us > (uint64_t)app->settings.pose_stale_ms * 1000u) {
         sample->sensor_flags |= ESTIMATOR_INPUT_POSE_STALE;
-        count(&app->counters.samples_pose_stale, 1u);
+        saturating_add(&app->counters.samples_pose_stale, 1u);
     }
     sample->dt_s = dt_s;
     sample->wrist_m = app->wrist_m;
     sample->hand = app->hand;
     uint32_t flags = estimator_update(&app->estimator, sample, &app->last_output);
     if (flags & ESTIMATOR_FLAG_INPUT_REJECTED) {
-        count(&app->counters.samples_rejected, 1u);
+        saturating_add(&app->counters.samples_rejected, 1u);
     }
     if (flags & ESTIMATOR_FLAG_RESTARTED) {
-        count(&app->counters.restarts, 1u);
+        saturating_add(&app->counters.restarts, 1u);
     }
     return true;
 }
@@ -153,7 +170,7 @@ static bool estimate(app_t *app, estimator_sample_t *sample, uint64_t time_us, f
 void app_step(app_t *app, const hal_adc_frame_t *frame, app_step_result_t *result)
 {
     *result = (app_step_result_t){.state = app->state, .faults = app->faults};
-    count(&app->counters.frames, 1u);
+    saturating_add(&app->counters.frames, 1u);
     if (app->state == APP_STATE_BOOT) {
         result->output = app->last_output;
         return;
@@ -174,7 +191,7 @@ void app_step(app_t *app, const hal_adc_frame_t *frame, app_step_result_t *resul
     result->frontend_status = sensor_frontend_convert(&app->frontend, frame->sums, &sample);
     if (result->frontend_status & (SENSOR_FRONTEND_ACCEL_FAULT | SENSOR_FRONTEND_GYRO_FAULT)) {
         app->faults |= APP_FAULT_SENSOR;
-        count(&app->counters.samples_sensor_fault, 1u);
+        saturating_add(&app->counters.samples_sensor_fault, 1u);
     } else {
         app->faults &= ~(uint32_t)APP_FAULT_SENSOR;
     }

@@ -44,7 +44,8 @@ enum {
  * stops at its maximum instead of wrapping to a small, misleading number. */
 typedef struct {
     uint32_t frames;                  /* frames processed */
-    uint32_t frames_lost;             /* gaps in the frame sequence (the loop was late) */
+    uint32_t frames_lost;             /* gaps in the frame sequence or in time: frames the
+                                       * loop was late for or the sampling chain dropped */
     uint32_t frames_out_of_order;     /* a sequence or time not after the previous: dropped */
     uint32_t samples_rejected;        /* the estimator refused the sample (INPUT_REJECTED) */
     uint32_t samples_pose_stale;

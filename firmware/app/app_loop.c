@@ -8,11 +8,8 @@
 #include "hal_sampling.h"
 #include "hal_time.h"
 #include "hal_watchdog.h"
+#include "saturating.h"
 
-static void count(uint32_t *counter, uint32_t amount)
-{
-    *counter = *counter > UINT32_MAX - amount ? UINT32_MAX : *counter + amount;
-}
 
 app_loop_boot_t app_loop_boot(app_loop_t *loop)
 {
@@ -25,6 +22,7 @@ app_loop_boot_t app_loop_boot(app_loop_t *loop)
     loop->settings_source = settings_store_load(&loop->store, &settings);
     if (app_init(&loop->app, &settings) != APP_OK) {
         loop->boot = APP_LOOP_BOOT_SETTINGS;
+        hal_fault_led_set(true);
         return loop->boot;
     }
     can_receiver_init(&loop->can);
@@ -49,19 +47,38 @@ app_loop_boot_t app_loop_boot(app_loop_t *loop)
 /* ---------------------------------------------------------------------------------------
  * Transmit queue */
 
-static void queue_frame(app_loop_t *loop, const hal_can_frame_t *frame)
+/* A group (a posture sample, a status cycle, a response) goes in whole or not at all, so
+ * that no sample is torn. When it does not fit, the queue is flushed first: after an outage
+ * the newest data matters, not what was waiting since it began. Every frame not sent is
+ * counted. Without a started controller nothing is queued. */
+static void queue_frames(app_loop_t *loop, const hal_can_frame_t *frames, uint32_t count)
 {
-    if (loop->tx_count == APP_LOOP_TX_QUEUE) {
-        count(&loop->counters.tx_dropped, 1u);
+    if (loop->boot == APP_LOOP_BOOT_CAN) {
+        saturating_add(&loop->counters.tx_dropped, count);
         return;
     }
-    loop->tx_queue[(loop->tx_head + loop->tx_count) % APP_LOOP_TX_QUEUE] = *frame;
-    loop->tx_count++;
+    if (APP_LOOP_TX_QUEUE - loop->tx_count < count) {
+        saturating_add(&loop->counters.tx_dropped, loop->tx_count);
+        loop->tx_head = 0u;
+        loop->tx_count = 0u;
+    }
+    for (uint32_t i = 0; i < count; i++) {
+        loop->tx_queue[(loop->tx_head + loop->tx_count) % APP_LOOP_TX_QUEUE] = frames[i];
+        loop->tx_count++;
+    }
 }
 
+/* BUSY (mailboxes full) is retried on the next pass; any other refusal drops that frame. */
 static void feed_mailboxes(app_loop_t *loop)
 {
-    while (loop->tx_count > 0u && hal_can_transmit(&loop->tx_queue[loop->tx_head]) == HAL_OK) {
+    while (loop->tx_count > 0u) {
+        hal_status_t status = hal_can_transmit(&loop->tx_queue[loop->tx_head]);
+        if (status == HAL_ERROR_BUSY) {
+            return;
+        }
+        if (status != HAL_OK) {
+            saturating_add(&loop->counters.tx_dropped, 1u);
+        }
         loop->tx_head = (loop->tx_head + 1u) % APP_LOOP_TX_QUEUE;
         loop->tx_count--;
     }
@@ -70,7 +87,7 @@ static void feed_mailboxes(app_loop_t *loop)
 /* ---------------------------------------------------------------------------------------
  * Configuration requests */
 
-static uint8_t write_result(app_settings_error_t error)
+static uint8_t config_result_of(app_settings_error_t error)
 {
     switch (error) {
     case APP_SETTINGS_OK:
@@ -82,10 +99,16 @@ static uint8_t write_result(app_settings_error_t error)
     }
 }
 
-/* Saving erases a flash sector, which stalls the core: not while a patient is tracked. */
+/* Saving erases a flash sector, which stalls the core for up to 500 ms: only while no
+ * patient is tracked (before the first robot pose, or after it was lost), and at most once
+ * per APP_LOOP_SAVE_INTERVAL_US, so that a flood of requests cannot wear the flash. */
 static bool may_save(const app_loop_t *loop)
 {
-    return loop->app.state != APP_STATE_INITIALISING && loop->app.state != APP_STATE_TRACKING;
+    bool idle = loop->app.state == APP_STATE_WAITING_POSE ||
+                (loop->app.faults & APP_FAULT_POSE_LOST) != 0u;
+    bool rested = !loop->saved_once ||
+                  hal_time_us() - loop->last_save_us >= APP_LOOP_SAVE_INTERVAL_US;
+    return idle && rested;
 }
 
 static can_config_response_t serve_request(app_loop_t *loop, const can_config_request_t *req)
@@ -98,11 +121,11 @@ static can_config_response_t serve_request(app_loop_t *loop, const can_config_re
     uint8_t result = CAN_CONFIG_RESULT_OK;
     switch (req->operation) {
     case CAN_CONFIG_OP_READ:
-        result = write_result(app_settings_get(&app->settings, req->parameter_id, &value));
+        result = config_result_of(app_settings_get(&app->settings, req->parameter_id, &value));
         break;
     case CAN_CONFIG_OP_WRITE: {
         app_settings_t candidate = app->settings;
-        result = write_result(app_settings_set(&candidate, req->parameter_id, req->value));
+        result = config_result_of(app_settings_set(&candidate, req->parameter_id, req->value));
         if (result == CAN_CONFIG_RESULT_OK && app_reconfigure(app, &candidate) != APP_OK) {
             result = CAN_CONFIG_RESULT_OUT_OF_RANGE;
         }
@@ -115,10 +138,13 @@ static can_config_response_t serve_request(app_loop_t *loop, const can_config_re
             break;
         }
         hal_watchdog_kick();
+        loop->saved_once = true;
+        loop->last_save_us = hal_time_us();
         if (settings_store_save(&loop->store, &app->settings) == SETTINGS_SAVE_OK) {
-            count(&loop->counters.config_saves, 1u);
+            saturating_add(&loop->counters.config_saves, 1u);
+            loop->settings_source = SETTINGS_SOURCE_FLASH;
         } else {
-            count(&loop->counters.storage_errors, 1u);
+            saturating_add(&loop->counters.storage_errors, 1u);
             result = CAN_CONFIG_RESULT_STORAGE_ERROR;
         }
         hal_watchdog_kick();
@@ -131,6 +157,8 @@ static can_config_response_t serve_request(app_loop_t *loop, const can_config_re
         app_settings_default(&defaults);
         if (app_reconfigure(app, &defaults) != APP_OK) {
             result = CAN_CONFIG_RESULT_BAD_REQUEST;
+        } else {
+            loop->settings_source = SETTINGS_SOURCE_DEFAULTS_EMPTY;
         }
         break;
     }
@@ -155,11 +183,11 @@ static void receive(app_loop_t *loop)
             app_set_hand_pose(&loop->app, pose.wrist_m, pose.hand, hal_time_us());
             break;
         case CAN_RECEIVER_CONFIG_REQUEST: {
-            count(&loop->counters.config_requests, 1u);
+            saturating_add(&loop->counters.config_requests, 1u);
             can_config_response_t response = serve_request(loop, &request);
             hal_can_frame_t out;
             config_link_encode_response(&response, &out);
-            queue_frame(loop, &out);
+            queue_frames(loop, &out, 1u);
             break;
         }
         case CAN_RECEIVER_NOTHING:
@@ -184,12 +212,10 @@ static void publish_posture(app_loop_t *loop, const app_step_result_t *result)
         posture.theta_rad[i] = out->theta_rad[i];
     }
     hal_can_frame_t frames[CAN_PUBLISH_POSTURE_FRAMES];
-    count(&loop->counters.tx_clamped_values,
+    saturating_add(&loop->counters.tx_clamped_values,
           can_publish_posture(&posture, loop->posture_counter, frames));
     loop->posture_counter = can_counter_next(loop->posture_counter);
-    for (uint32_t i = 0; i < CAN_PUBLISH_POSTURE_FRAMES; i++) {
-        queue_frame(loop, &frames[i]);
-    }
+    queue_frames(loop, frames, CAN_PUBLISH_POSTURE_FRAMES);
 }
 
 static void publish_status(app_loop_t *loop, const app_step_result_t *result)
@@ -198,7 +224,7 @@ static void publish_status(app_loop_t *loop, const app_step_result_t *result)
     hal_can_status_t bus;
     hal_can_get_status(&bus);
     uint32_t lost = c->frames_lost;
-    count(&lost, c->frames_out_of_order);
+    saturating_add(&lost, c->frames_out_of_order);
     can_status_t status = {
         .gyro_bias_radps = result->output.gyro_bias_radps,
         .rejected_can_frames = can_reject_counters_frames(&loop->can.rejects),
@@ -213,12 +239,10 @@ static void publish_status(app_loop_t *loop, const app_step_result_t *result)
         .can_bus_off_seen = bus.bus_off_events > 0u,
     };
     hal_can_frame_t frames[CAN_PUBLISH_STATUS_FRAMES];
-    count(&loop->counters.tx_clamped_values,
+    saturating_add(&loop->counters.tx_clamped_values,
           can_publish_status(&status, loop->status_counter, frames));
     loop->status_counter = can_counter_next(loop->status_counter);
-    for (uint32_t i = 0; i < CAN_PUBLISH_STATUS_FRAMES; i++) {
-        queue_frame(loop, &frames[i]);
-    }
+    queue_frames(loop, frames, CAN_PUBLISH_STATUS_FRAMES);
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -244,6 +268,9 @@ bool app_loop_poll(app_loop_t *loop)
             publish_status(loop, &loop->last);
         }
         hal_fault_led_set(loop->last.state == APP_STATE_FAULT || loop->boot != APP_LOOP_BOOT_OK);
+        hal_watchdog_kick();
+    } else if (loop->boot == APP_LOOP_BOOT_SAMPLING) {
+        /* No frames will come: resetting would only repeat the failed start, forever. */
         hal_watchdog_kick();
     }
     feed_mailboxes(loop);

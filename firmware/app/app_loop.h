@@ -4,9 +4,11 @@
  *
  * Nothing here waits on the bus. Frames go through a software queue into the controller's
  * mailboxes as they free up (the five posture frames of a sample outnumber bxCAN's three
- * mailboxes); a frame that finds the queue full is dropped and counted. The watchdog is
- * kicked once per processed frame, so a stalled sampling chain resets the board; its
- * timeout covers a flash sector erase (SaveToFlash, up to 500 ms at 32-bit parallelism). */
+ * mailboxes); a group of frames that does not fit flushes the queue (the newest data wins)
+ * and every frame not sent is counted. The watchdog is kicked once per processed frame, so
+ * a stalled sampling chain resets the board (unless sampling never started: then a reset
+ * would only repeat the failure); its timeout covers a flash sector erase (SaveToFlash, up
+ * to 500 ms at 32-bit parallelism). */
 #ifndef ARMPOSE_APP_LOOP_H
 #define ARMPOSE_APP_LOOP_H
 
@@ -26,6 +28,7 @@
  * hand pose halves arrive per millisecond; the controller's ring holds more). */
 #define APP_LOOP_RX_PER_POLL 16u
 #define APP_LOOP_TX_QUEUE 16u       /* a posture sample, a status cycle and a response fit */
+#define APP_LOOP_SAVE_INTERVAL_US 1000000u
 
 typedef enum {
     APP_LOOP_BOOT_OK = 0,
@@ -37,7 +40,8 @@ typedef enum {
 } app_loop_boot_t;
 
 typedef struct {
-    uint32_t tx_dropped;            /* frames that found the transmit queue full */
+    uint32_t tx_dropped;            /* frames not sent: flushed from a full queue, refused by
+                                     * the controller, or no controller */
     uint32_t tx_clamped_values;     /* values sent as their signal's limit (can_publish) */
     uint32_t config_requests;
     uint32_t config_saves;
@@ -52,6 +56,8 @@ typedef struct {
     bool after_watchdog_reset;
     app_loop_boot_t boot;
     app_step_result_t last;         /* the last step's result */
+    bool saved_once;
+    uint64_t last_save_us;
     bool pose_lost_seen;
     uint8_t posture_counter;
     uint8_t status_counter;
@@ -63,7 +69,7 @@ typedef struct {
 
 /* Brings the board up. Every failure is reported and the loop still runs as far as it can:
  * without CAN it samples and estimates (the fault LED says so), without sampling it answers
- * configuration requests. */
+ * configuration requests. The fault LED is on after any failure. */
 app_loop_boot_t app_loop_boot(app_loop_t *loop);
 /* One pass; true when an ADC frame was processed. Never waits. */
 bool app_loop_poll(app_loop_t *loop);

@@ -15,6 +15,7 @@
 #include "sensor_frontend.h"
 
 #define APP_FRAME_RATE_HZ 1000u
+#define APP_FRAME_PERIOD_US (1000000u / APP_FRAME_RATE_HZ)
 #define APP_MAX_STATUS_RATE_HZ 100u
 #define APP_MAX_POSE_STALE_MS 1000u
 #define APP_MAX_POSE_FAULT_MS 60000u

@@ -122,10 +122,11 @@ uint32_t can_publish_posture(const can_posture_t *posture, uint8_t counter,
     armpose_can_posture_angle7_flags_init(&a7);
     a7.theta7 = armpose_can_posture_angle7_flags_theta7_encode(deg[6]);
     a7.estimator_flags = (uint16_t)(posture->estimator_flags & 0xffffu);
-    a7.app_state = posture->app_state > CAN_FRAME_COUNTER_MASK ? (uint8_t)CAN_FRAME_COUNTER_MASK
-                                                                : posture->app_state;
-    changed += armpose_can_posture_angle7_flags_app_state_is_in_range(posture->app_state) ? 0u
-                                                                                          : 1u;
+    /* A state beyond the DBC's table goes out as its last value, Fault: a receiver must
+     * never read an unknown state as a good one. */
+    bool state_known = armpose_can_posture_angle7_flags_app_state_is_in_range(posture->app_state);
+    a7.app_state = state_known ? posture->app_state : CAN_PUBLISH_APP_STATE_LIMIT;
+    changed += state_known ? 0u : 1u;
     a7.counter = counter;
     start_frame(&frames[4], ARMPOSE_CAN_POSTURE_ANGLE7_FLAGS_FRAME_ID);
     (void)armpose_can_posture_angle7_flags_pack(frames[4].data, &a7, CAN_FRAME_DLC);

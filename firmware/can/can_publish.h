@@ -25,6 +25,7 @@
 #define CAN_PUBLISH_QUAT_LIMIT 1.0f
 #define CAN_PUBLISH_ANGLE_LIMIT_DEG 180.0f
 #define CAN_PUBLISH_BIAS_LIMIT_RADPS 0.32767f
+#define CAN_PUBLISH_APP_STATE_LIMIT 4u   /* AppState Fault, the table's last value */
 
 typedef struct {
     quat_t shoulder;              /* Q_s, upper arm in base; any sign, any nonzero norm */

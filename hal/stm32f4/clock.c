@@ -184,9 +184,11 @@ hal_status_t hal_board_init(void)
     return status;
 }
 
+/* WFE, not WFI: a frame that completed between the loop's last look and this call must not
+ * be slept through (see stm32f4_wfe). */
 void hal_board_idle(void)
 {
-    stm32f4_wfi();
+    stm32f4_wfe();
 }
 
 void hal_fault_led_set(bool on)

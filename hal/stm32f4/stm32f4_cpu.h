@@ -17,7 +17,7 @@
 
 uint32_t stm32f4_irq_save(void);
 void stm32f4_irq_restore(uint32_t saved);
-void stm32f4_wfi(void);
+void stm32f4_wfe(void);
 void stm32f4_poll_hook(void);
 uint32_t stm32f4_bus_address(const volatile void *pointer);
 /* The set and clear registers are write-1 registers that RAM cannot imitate. */
@@ -42,10 +42,13 @@ static inline void stm32f4_irq_restore(uint32_t saved)
     __asm__ volatile("msr primask, %0" ::"r"(saved) : "memory");
 }
 
-static inline void stm32f4_wfi(void)
+/* Sleep until an event. Taking an interrupt sets the event register (ARMv7-M B1.5.18), so
+ * an interrupt that came after the caller last looked for work makes this return at once,
+ * where WFI would sleep through to the next one. */
+static inline void stm32f4_wfe(void)
 {
     __asm__ volatile("dsb\n"
-                     "wfi\n" ::: "memory");
+                     "wfe\n" ::: "memory");
 }
 
 static inline void stm32f4_poll_hook(void)

@@ -289,8 +289,8 @@ def main(argv=None):
             samples, counts = decode_posture(read_log(args.log))
             write_posture_csv(args.output, samples)
             print(f'{args.output}: {len(samples)} posture samples; dropped '
-                  f'{counts["bad_crc"]} frames with a bad CRC, {counts["incomplete"]} '
-                  'incomplete samples', file=sys.stderr)
+                  f'{counts["bad_crc"]} frames with a bad CRC, {counts["bad_dlc"]} with a bad '
+                  f'length, {counts["incomplete"]} incomplete samples', file=sys.stderr)
     except (OSError, ValueError) as error:
         print(f'armpose.candump: {error}', file=sys.stderr)
         return 1

@@ -11,8 +11,11 @@ Each request carries a new Counter and the tool waits for the ConfigResponse ech
 (and the operation and parameter): --timeout seconds, --save-timeout for save (the board
 erases a flash sector first). The board drops a request whose Counter repeats its previous
 one unanswered, and another run of this tool may have used it: so an unanswered request is
-sent once more with the next Counter (--retries). Requests are at least 10 ms apart (the
-DBC's GenMsgDelayTime).
+sent once more with the next Counter (--retries). If only the answer was lost, the retry
+runs the operation twice: harmless for read, write and restore-defaults, a second filter
+restart for reset-filter, and for save an answer of Busy (the board saves at most once a
+second); --retries 0 avoids that. Requests are at least 10 ms apart (the DBC's
+GenMsgDelayTime).
 
 Exit status: 0 when every answer is Ok, 1 when the board answered with an error result
 (its name is printed), 3 when it did not answer, 2 for a bad command line.

@@ -5,7 +5,7 @@
 
 Per session row, HandPoseWrist (wrist_x/y/z) then HandPoseOrientation (hand_q1..q3 of the
 normalised hand quaternion, sign chosen so that q0 >= 0), both with one Counter that
-advances by one per row. Rows go out at the session's times t, divided by --rate-scale
+advances by one per pose sent (a skipped row does not advance it). Rows go out at the session's times t, divided by --rate-scale
 (2 plays twice as fast), each at an absolute deadline on the monotonic clock, so lateness
 never accumulates. A row whose pose is not finite is skipped (the robot had no pose);
 a pose outside the DBC's ranges is an error before anything is sent. --loop repeats the

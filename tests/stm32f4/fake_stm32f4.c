@@ -66,9 +66,9 @@ void stm32f4_irq_restore(uint32_t saved)
     fake.irq_masked = saved != 0u;
 }
 
-void stm32f4_wfi(void)
+void stm32f4_wfe(void)
 {
-    fake.wfi_calls++;
+    fake.wfe_calls++;
 }
 
 uint32_t stm32f4_bus_address(const volatile void *pointer)

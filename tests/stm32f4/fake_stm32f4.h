@@ -80,7 +80,7 @@ typedef struct {
     uint32_t flash_stuck_zero_bits;
     /* Observations. */
     uint32_t polls;
-    uint32_t wfi_calls;
+    uint32_t wfe_calls;
     uint32_t erases[16];                         /* per sector number */
     uint32_t words_programmed;
     uint32_t flash_bad_writes;                   /* changed without PG and PSIZE x32 */
