@@ -126,7 +126,7 @@ static void test_posture_limits(void **state)
     p.theta_rad[6] = NAN;
     p.shoulder = (quat_t){0.0f, 0.0f, 0.0f, 0.0f};
     p.wrist = (quat_t){1.0f, NAN, 0.0f, 0.0f};
-    p.app_state = 7;                 /* past the DBC table (0..4), still within 4 bits */
+    p.app_state = 7;                 /* past the DBC table (0..4): sent as Fault */
     hal_can_frame_t frames[CAN_PUBLISH_POSTURE_FRAMES];
     assert_int_equal(can_publish_posture(&p, 0, frames), 6);
     struct armpose_can_posture_shoulder_quat_t qs;
@@ -142,14 +142,14 @@ static void test_posture_limits(void **state)
     struct armpose_can_posture_angle7_flags_t a7;
     assert_int_equal(armpose_can_posture_angle7_flags_unpack(&a7, frames[4].data, 8), 0);
     assert_int_equal(a7.theta7, 0);
-    assert_int_equal(a7.app_state, 7);
+    assert_int_equal(a7.app_state, 4); /* a state the DBC lacks goes out as Fault */
 
     p = posture_example();
     p.app_state = 200;
     p.theta_rad[2] = -3.15f;         /* -180.48 deg: more than half an LSB past */
     assert_int_equal(can_publish_posture(&p, 0, frames), 2);
     assert_int_equal(armpose_can_posture_angle7_flags_unpack(&a7, frames[4].data, 8), 0);
-    assert_int_equal(a7.app_state, 15);
+    assert_int_equal(a7.app_state, 4);
     assert_int_equal(armpose_can_posture_angles123_unpack(&a123, frames[2].data, 8), 0);
     assert_int_equal(a123.theta3, -18000);
 }

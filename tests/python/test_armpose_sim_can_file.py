@@ -412,7 +412,10 @@ def test_storage_round_trip_after_a_pose_loss(work, db, tmp_path):
     result, out = run_board(work, with_frames(kept, extra), 'save', '--storage', storage)
     assert [str(m['Result']) for _, m in responses(out, db)] == ['Ok', 'Ok']
     assert summary(result.stderr)['loop']['config_saves'] == '1'
-    assert status_sources(out) == {0}
+    # Defaults until the save, flash after it.
+    sources = [c['ConfigSource'] for c in candump.decode_status(out)[0]]
+    assert sources[0] == 0 and sources[-1] == 1
+    assert sources == sorted(sources)
     assert sorted(os.listdir(storage)) == ['slot0.bin', 'slot1.bin']
     assert all(os.path.getsize(storage / n) == 16384 for n in os.listdir(storage))
 
