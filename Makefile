@@ -10,7 +10,7 @@ PYENV      := PYTHONPATH=scripts
 CC         ?= cc
 WARNINGS   := -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion \
               -Wstrict-prototypes -Wmissing-prototypes -Werror
-CPPFLAGS   := -Ifirmware -Ifirmware/app -Ifirmware/can -Ihal -Ihal/replay -Ihost_sim -MMD -MP
+CPPFLAGS   := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/replay -Ihost_sim -MMD -MP
 TEST_DEFS  := -DTEST_SOURCE_DIR=\"$(CURDIR)/tests\"
 CFLAGS     := -std=c99 -O3 -fno-math-errno -g $(WARNINGS)
 SANITIZE   := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
@@ -18,7 +18,7 @@ LDLIBS     := -lm
 
 # The estimator core, the board application (without the board's main) and the CAN codec:
 # portable C, linked by every build.
-FIRMWARE_SRC := $(wildcard firmware/*.c) \
+FIRMWARE_SRC := $(wildcard firmware/*.c) $(wildcard firmware/fixed/*.c) \
                 $(filter-out firmware/app/board_main.c,$(wildcard firmware/app/*.c)) \
                 $(wildcard firmware/can/*.c)
 # Platform-independent replay code that the target build (mk/target.mk) links as well.
@@ -53,6 +53,7 @@ help:
 	@echo "make flash         program the board with OpenOCD through an ST-LINK"
 	@echo "make flash-stlink  program the board with st-flash (erases the stored configuration)"
 	@echo "make test-vcan     SocketCAN harness: frames over vcan0 in a QEMU VM (also in make test)"
+	@echo "make fuzz          libFuzzer targets (clang), FUZZ_SECONDS=60 each; corpus replay in make test"
 	@echo "make deps       install missing Debian packages (as root) and the .venv"
 	@echo "make clean      remove $(BUILD)/"
 
@@ -109,7 +110,7 @@ $(SAN)/tests/%: $(SAN)/obj/tests/%.o $(call host_objs,$(SAN),$(TEST_SUPPORT)) $(
 	$(CC) $(CFLAGS) $(SANITIZE) $(link_inputs) -o $@ -lcmocka $(LDLIBS)
 
 test: deps
-	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL)
+	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL) $(FUZZ_REPLAY) $(SIM_STATIC)
 	@tests/run-suites.sh $(TESTS) -- $(PYTHON)
 
 demo: deps $(SIM)
@@ -132,5 +133,7 @@ include mk/target.mk
 include mk/stm32f4.mk
 include mk/can.mk
 include mk/vcan.mk
+include mk/host_static.mk
+include mk/fuzz.mk
 
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)
