@@ -406,6 +406,19 @@ static void profile_step(replay_stats_t *stats, uint32_t whole)
 }
 #endif
 
+/* The robot pose of a row, as the application receives it. */
+static vec3_t row_wrist(const double *v)
+{
+    return (vec3_t){to_float(v[EMU_COL_WRIST_X]), to_float(v[EMU_COL_WRIST_Y]),
+                    to_float(v[EMU_COL_WRIST_Z])};
+}
+
+static quat_t row_hand(const double *v)
+{
+    return (quat_t){to_float(v[EMU_COL_HAND_Q0]), to_float(v[EMU_COL_HAND_Q1]),
+                    to_float(v[EMU_COL_HAND_Q2]), to_float(v[EMU_COL_HAND_Q3])};
+}
+
 typedef enum {
     ROW_WRITTEN,
     ROW_OUTPUT_FAILED,            /* the output reported its own error: stop, then drain */
@@ -537,10 +550,8 @@ static int replay_adc(emu_session_t *session, app_replay_t *app, output_t *out)
 
     while ((status = emu_session_next(session, &row)) == EMU_SESSION_OK) {
         const double *v = row.value;
-        vec3_t wrist = {to_float(v[EMU_COL_WRIST_X]), to_float(v[EMU_COL_WRIST_Y]),
-                        to_float(v[EMU_COL_WRIST_Z])};
-        quat_t hand = {to_float(v[EMU_COL_HAND_Q0]), to_float(v[EMU_COL_HAND_Q1]),
-                       to_float(v[EMU_COL_HAND_Q2]), to_float(v[EMU_COL_HAND_Q3])};
+        vec3_t wrist = row_wrist(v);
+        quat_t hand = row_hand(v);
         app_replay_row(app, row.time_us, row.adc, wrist, hand, &result);
         row_write_t written = write_row(session, out, v[EMU_COL_T], &result.output, &nonfinite);
         if (written == ROW_RANGE_ERROR) {
@@ -615,10 +626,8 @@ static int replay_board(emu_session_t *session, app_replay_t *app, output_t *out
     emu_board_bench_init(bench);
     while ((status = emu_session_next(session, &row)) == EMU_SESSION_OK) {
         const double *v = row.value;
-        vec3_t wrist = {to_float(v[EMU_COL_WRIST_X]), to_float(v[EMU_COL_WRIST_Y]),
-                        to_float(v[EMU_COL_WRIST_Z])};
-        quat_t hand = {to_float(v[EMU_COL_HAND_Q0]), to_float(v[EMU_COL_HAND_Q1]),
-                       to_float(v[EMU_COL_HAND_Q2]), to_float(v[EMU_COL_HAND_Q3])};
+        vec3_t wrist = row_wrist(v);
+        quat_t hand = row_hand(v);
         emu_board_row_t taken = emu_board_bench_row(bench, app, row.time_us, row.adc, wrist,
                                                     hand, &result);
         if (taken != EMU_BOARD_ROW_OK) {
