@@ -2,6 +2,7 @@
 
 #include <stddef.h>
 
+#include "app_messages.h"
 #include "can_publish.h"
 #include "config_link.h"
 #include "hal_board.h"
@@ -201,46 +202,24 @@ static void receive(app_loop_t *loop)
 
 static void publish_posture(app_loop_t *loop, const app_step_result_t *result)
 {
-    const estimator_output_t *out = &result->output;
-    can_posture_t posture = {
-        .shoulder = out->qs,
-        .wrist = out->qw,
-        .estimator_flags = out->flags,
-        .app_state = (uint8_t)result->state,
-    };
-    for (int i = 0; i < 7; i++) {
-        posture.theta_rad[i] = out->theta_rad[i];
-    }
+    can_posture_t posture = app_posture_message(result);
     hal_can_frame_t frames[CAN_PUBLISH_POSTURE_FRAMES];
     saturating_add(&loop->counters.tx_clamped_values,
-          can_publish_posture(&posture, loop->posture_counter, frames));
+                   can_publish_posture(&posture, loop->posture_counter, frames));
     loop->posture_counter = can_counter_next(loop->posture_counter);
     queue_frames(loop, frames, CAN_PUBLISH_POSTURE_FRAMES);
 }
 
 static void publish_status(app_loop_t *loop, const app_step_result_t *result)
 {
-    const app_counters_t *c = &loop->app.counters;
     hal_can_status_t bus;
     hal_can_get_status(&bus);
-    uint32_t lost = c->frames_lost;
-    saturating_add(&lost, c->frames_out_of_order);
-    can_status_t status = {
-        .gyro_bias_radps = result->output.gyro_bias_radps,
-        .rejected_can_frames = can_reject_counters_frames(&loop->can.rejects),
-        .rejected_samples = c->samples_rejected,
-        .lost_adc_frames = lost,
-        .incomplete_poses = loop->can.rejects.count[CAN_REJECT_ORPHAN_HALF],
-        .frontend_status = result->frontend_status,
-        .pose_stale = (result->output.flags & ESTIMATOR_FLAG_POSE_STALE) != 0u,
-        .pose_fault = (result->faults & APP_FAULT_POSE_LOST) != 0u,
-        .config_from_flash = loop->settings_source == SETTINGS_SOURCE_FLASH,
-        .can_error_passive = bus.error_passive,
-        .can_bus_off_seen = bus.bus_off_events > 0u,
-    };
+    can_status_t status = app_status_message(&loop->app, result, &loop->can.rejects,
+                                             loop->settings_source == SETTINGS_SOURCE_FLASH,
+                                             &bus);
     hal_can_frame_t frames[CAN_PUBLISH_STATUS_FRAMES];
     saturating_add(&loop->counters.tx_clamped_values,
-          can_publish_status(&status, loop->status_counter, frames));
+                   can_publish_status(&status, loop->status_counter, frames));
     loop->status_counter = can_counter_next(loop->status_counter);
     queue_frames(loop, frames, CAN_PUBLISH_STATUS_FRAMES);
 }

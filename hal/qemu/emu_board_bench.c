@@ -1,6 +1,8 @@
 /* The board loop's per-frame cost on the emulated target: see emu_board_bench.h. */
 #include "emu_board_bench.h"
 
+#include "app_messages.h"
+
 #include <math.h>
 #include <string.h>
 
@@ -158,7 +160,7 @@ static emu_board_row_t receive_pose(emu_board_bench_t *bench, vec3_t wrist_m, qu
                : EMU_BOARD_ROW_POSE_NOT_TAKEN;
 }
 
-/* The inputs as app_loop.c's publish_posture and publish_status build them (not counted);
+/* The encoders' inputs from app_messages, as app_loop.c builds them (not counted);
  * the bus status is all clear, there being no CAN controller to ask. Returns the
  * instructions of the encoders the step asked for; *posture_cost and *status_cost are 0 for
  * one that did not run. */
@@ -169,14 +171,7 @@ static uint32_t publish(emu_board_bench_t *bench, const app_t *app,
     *posture_cost = 0u;
     *status_cost = 0u;
     if (result->publish_posture) {
-        const estimator_output_t *out = &result->output;
-        can_posture_t posture = {
-            .shoulder = out->qs,
-            .wrist = out->qw,
-            .estimator_flags = out->flags,
-            .app_state = (uint8_t)result->state,
-        };
-        memcpy(posture.theta_rad, out->theta_rad, sizeof posture.theta_rad);
+        can_posture_t posture = app_posture_message(result);
         hal_can_frame_t frames[CAN_PUBLISH_POSTURE_FRAMES];
         uint32_t start = emu_counter_read();
         (void)can_publish_posture(&posture, bench->posture_counter, frames);
@@ -184,18 +179,8 @@ static uint32_t publish(emu_board_bench_t *bench, const app_t *app,
         bench->posture_counter = can_counter_next(bench->posture_counter);
     }
     if (result->publish_status) {
-        const app_counters_t *c = &app->counters;
-        uint32_t lost = c->frames_lost + c->frames_out_of_order;
-        can_status_t status = {
-            .gyro_bias_radps = result->output.gyro_bias_radps,
-            .rejected_can_frames = can_reject_counters_frames(&bench->receiver.rejects),
-            .rejected_samples = c->samples_rejected,
-            .lost_adc_frames = lost < c->frames_lost ? UINT32_MAX : lost,
-            .incomplete_poses = bench->receiver.rejects.count[CAN_REJECT_ORPHAN_HALF],
-            .frontend_status = result->frontend_status,
-            .pose_stale = (result->output.flags & ESTIMATOR_FLAG_POSE_STALE) != 0u,
-            .pose_fault = (result->faults & APP_FAULT_POSE_LOST) != 0u,
-        };
+        can_status_t status =
+            app_status_message(app, result, &bench->receiver.rejects, false, NULL);
         hal_can_frame_t frames[CAN_PUBLISH_STATUS_FRAMES];
         uint32_t start = emu_counter_read();
         (void)can_publish_status(&status, bench->status_counter, frames);

@@ -1,0 +1,20 @@
+/* What the board publishes, from the application's state: the inputs of can_publish's
+ * posture and status encoders. One place, so that the board loop and the emulated bench
+ * encode the same messages. */
+#ifndef ARMPOSE_APP_MESSAGES_H
+#define ARMPOSE_APP_MESSAGES_H
+
+#include <stdbool.h>
+
+#include "app.h"
+#include "can_frame_guard.h"
+#include "can_publish.h"
+#include "hal_can.h"
+
+can_posture_t app_posture_message(const app_step_result_t *result);
+/* rejects: the CAN receiver's counters; bus: the controller's status, NULL for all clear. */
+can_status_t app_status_message(const app_t *app, const app_step_result_t *result,
+                                const can_reject_counters_t *rejects, bool config_from_flash,
+                                const hal_can_status_t *bus);
+
+#endif
