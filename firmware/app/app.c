@@ -119,11 +119,14 @@ static bool accept_frame(app_t *app, const hal_adc_frame_t *frame)
         }
         /* Frames the sampling chain dropped without a sequence number (a restart after an
          * ADC overrun, an interrupt late by more than a buffer lap) show as a time gap. */
-        uint64_t periods = (frame->time_us - app->frame_time_us + APP_FRAME_PERIOD_US / 2u) /
-                           APP_FRAME_PERIOD_US;
-        uint64_t missing = periods > advance ? periods - 1u : advance - 1u;
+        /* In 32 bits: a 64-bit division is a library call on the Cortex-M, every frame. A
+         * gap beyond 71 minutes counts as that long. */
+        uint64_t gap_us = frame->time_us - app->frame_time_us;
+        uint32_t gap = gap_us > UINT32_MAX ? UINT32_MAX : (uint32_t)gap_us;
+        uint32_t periods = gap / APP_FRAME_PERIOD_US +
+                           (gap % APP_FRAME_PERIOD_US >= APP_FRAME_PERIOD_US / 2u ? 1u : 0u);
         saturating_add(&app->counters.frames_lost,
-                       missing > UINT32_MAX ? UINT32_MAX : (uint32_t)missing);
+                       periods > advance ? periods - 1u : advance - 1u);
     }
     app->have_frame = true;
     app->frame_sequence = frame->sequence;
