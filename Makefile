@@ -2,25 +2,48 @@
 # Everything is built out of tree under build/.
 
 BUILD      ?= build
-HOST       := $(BUILD)/host
-SAN        := $(BUILD)/host-san
+# The estimator's arithmetic, chosen at compile time: float (the default, for parts with an
+# FPU) or fixed (firmware/fixed/, for Cortex-M0+/M3 parts without one). Each has its own
+# build directories; `make test` builds and tests both.
+ARITH      ?= float
+# The sanitized builds also count every clamped fixed-point result (fixed_point.h).
+SAN_DEFS   := -DFX_COUNT_SATURATIONS
+ifeq ($(ARITH),float)
+ARITH_SUFFIX :=
+ARITH_DEFS   :=
+else ifeq ($(ARITH),fixed)
+ARITH_SUFFIX := -fixed
+ARITH_DEFS   := -DARMPOSE_ARITH_FIXED
+else
+$(error ARITH must be float or fixed, not '$(ARITH)')
+endif
+HOST       := $(BUILD)/host$(ARITH_SUFFIX)
+SAN        := $(BUILD)/host$(ARITH_SUFFIX)-san
 PYTHON     := .venv/bin/python
 PYENV      := PYTHONPATH=scripts
 
 CC         ?= cc
 WARNINGS   := -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion \
               -Wstrict-prototypes -Wmissing-prototypes -Werror
-CPPFLAGS   := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/replay -Ihost_sim -MMD -MP
+CPPFLAGS   := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/replay -Ihost_sim \
+              $(ARITH_DEFS) -MMD -MP
 TEST_DEFS  := -DTEST_SOURCE_DIR=\"$(CURDIR)/tests\"
 CFLAGS     := -std=c99 -O3 -fno-math-errno -g $(WARNINGS)
 SANITIZE   := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 LDLIBS     := -lm
 
 # The estimator core, the board application (without the board's main) and the CAN codec:
-# portable C, linked by every build.
-FIRMWARE_SRC := $(wildcard firmware/*.c) $(wildcard firmware/fixed/*.c) \
-                $(filter-out firmware/app/board_main.c,$(wildcard firmware/app/*.c)) \
-                $(wildcard firmware/can/*.c)
+# portable C, linked by every build. The fixed-point core is in both (its unit tests run in
+# the float build too); what differs is which file implements estimator.h.
+ESTIMATOR_FLOAT := firmware/estimator.c
+ESTIMATOR_FIXED := firmware/fixed/estimator_on_fixed.c
+FIRMWARE_COMMON := $(filter-out $(ESTIMATOR_FLOAT) $(ESTIMATOR_FIXED), \
+                   $(wildcard firmware/*.c) $(wildcard firmware/fixed/*.c) \
+                   $(filter-out firmware/app/board_main.c,$(wildcard firmware/app/*.c)) \
+                   $(wildcard firmware/can/*.c))
+FLOAT_FIRMWARE_SRC := $(FIRMWARE_COMMON) $(ESTIMATOR_FLOAT)
+FIXED_FIRMWARE_SRC := $(FIRMWARE_COMMON) $(ESTIMATOR_FIXED)
+FIRMWARE_SRC := $(if $(ARITH_DEFS),$(FIXED_FIRMWARE_SRC),$(FLOAT_FIRMWARE_SRC))
 # Platform-independent replay code that the target build (mk/target.mk) links as well.
 REPLAY_SRC   := $(wildcard hal/replay/*.c)
 HOST_SIM_SRC := $(filter-out host_sim/armpose_sim.c,$(wildcard host_sim/*.c))
@@ -38,7 +61,7 @@ TESTS      := $(patsubst tests/%.c,$(SAN)/tests/%,$(TEST_SRC))
 .SECONDARY:
 .DELETE_ON_ERROR:
 .PHONY: all help deps test test-c test-python demo bench clean firmware-emu test-target bench-target \
-        firmware flash flash-stlink
+        firmware flash flash-stlink firmware-m3 bench-m3
 all: $(SIM)
 
 help:
@@ -49,6 +72,9 @@ help:
 	@echo "make firmware-emu  build $(EMU_ELF) (QEMU netduinoplus2), memory and stack figures"
 	@echo "make test-target   emulated Cortex-M4F output against the host build's (also in make test)"
 	@echo "make bench-target  Cortex-M4F instructions per step and per stage, stack (also in make bench)"
+	@echo "make firmware-m3   the Cortex-M3 images (QEMU mps2-an385): fixed point and soft-float"
+	@echo "make bench-m3      Cortex-M3 instructions per step, fixed point against soft-float (in make bench)"
+	@echo "make ARITH=fixed   the host build with the fixed-point estimator, in $(BUILD)/host-fixed/"
 	@echo "make firmware      build $(BOARD_ELF) (+ .bin, .map) for the STM32F405 board, memory figures"
 	@echo "make flash         program the board with OpenOCD through an ST-LINK"
 	@echo "make flash-stlink  program the board with st-flash (erases the stored configuration)"
@@ -61,10 +87,10 @@ deps:
 	@scripts/install-deps.sh
 
 # Objects depend on the flags they were built with: changing CFLAGS rebuilds them.
-FLAGS_STAMP := $(BUILD)/flags-$(shell echo '$(CC) $(CPPFLAGS) $(TEST_DEFS) $(CFLAGS) $(SANITIZE)' | md5sum | cut -c1-12)
+FLAGS_STAMP := $(BUILD)/flags-$(ARITH)-$(shell echo '$(CC) $(CPPFLAGS) $(TEST_DEFS) $(SAN_DEFS) $(CFLAGS) $(SANITIZE)' | md5sum | cut -c1-12)
 $(FLAGS_STAMP):
 	@mkdir -p $(BUILD)
-	@rm -f $(BUILD)/flags-*
+	@rm -f $(BUILD)/flags-$(ARITH)-*
 	@touch $@
 
 # Release build: what the benchmarks and the demo run.
@@ -94,7 +120,7 @@ $(BENCH): $(call host_objs,$(HOST),tests/bench/bench_estimator.c) $(HOST)/libarm
 # Sanitized build: what the tests run.
 $(SAN)/obj/%.o: %.c $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(CPPFLAGS) -Itests/support -Itests/fakes $(TEST_DEFS) $(CFLAGS) $(SANITIZE) -c $< -o $@
+	$(CC) $(CPPFLAGS) -Itests/support -Itests/fakes $(TEST_DEFS) $(SAN_DEFS) $(CFLAGS) $(SANITIZE) -c $< -o $@
 
 $(SIM_SAN): $(call host_objs,$(SAN),host_sim/armpose_sim.c) $(SAN)/libarmpose.a
 	$(CC) $(CFLAGS) $(SANITIZE) $(link_inputs) -o $@ $(LDLIBS)
@@ -109,8 +135,15 @@ $(SAN)/tests/%: $(SAN)/obj/tests/%.o $(call host_objs,$(SAN),$(TEST_SUPPORT)) $(
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(SANITIZE) $(link_inputs) -o $@ -lcmocka $(LDLIBS)
 
+# One `make test` covers both arithmetics (the fixed build's suites run from the float
+# build's tree): ARITH=fixed would compile the float build's white-box tests against it.
 test: deps
-	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL) $(FUZZ_REPLAY) $(SIM_STATIC)
+ifneq ($(ARITH),float)
+	$(error make test covers both builds: run it without ARITH=$(ARITH))
+endif
+	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL) $(FUZZ_REPLAY) $(SIM_STATIC) \
+	    $(M3_FIXED_ELF) $(M3_SOFTFLOAT_ELF)
+	@$(MAKE) --no-print-directory ARITH=fixed $(BUILD)/host-fixed-san/armpose-sim
 	@tests/run-suites.sh $(TESTS) -- $(PYTHON)
 
 demo: deps $(SIM)
@@ -124,12 +157,13 @@ demo: deps $(SIM)
 bench: deps $(SIM) $(BENCH)
 	@$(PYENV) $(PYTHON) -m armpose.bench --sim $(SIM) --bench $(BENCH) --workdir $(BUILD)/bench
 	@$(PYENV) $(PYTHON) -m armpose.busload --dbc $(CAN_DBC)
-	@$(MAKE) --no-print-directory bench-target
+	@$(MAKE) --no-print-directory bench-target bench-m3
 
 clean:
 	rm -rf $(BUILD)
 
 include mk/target.mk
+include mk/m3.mk
 include mk/stm32f4.mk
 include mk/can.mk
 include mk/vcan.mk

@@ -1,7 +1,7 @@
 /* armpose estimator: whole-arm posture from upper-arm gyros and two-point accelerometers
  * plus the robot's hand pose (Mihelj 2006 with the corrections of DESIGN.md section 2).
  *
- * Portable C99, float, no allocation, no globals: the caller owns the state. One call of
+ * Portable C99, float (or fixed point: ARMPOSE_ARITH_FIXED below), no allocation, no globals: the caller owns the state. One call of
  * estimator_update per sample (1 kHz on the board). */
 #ifndef ARMPOSE_ESTIMATOR_H
 #define ARMPOSE_ESTIMATOR_H
@@ -9,139 +9,23 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "estimator_types.h"
+
+#ifdef ARMPOSE_ARITH_FIXED
+/* The fixed-point build (make ARITH=fixed): the same API over fixed/fixed_estimator.h, in
+ * fixed/estimator_on_fixed.c, so the application, the host replay and the tests link either
+ * build unchanged. */
+#include "fixed_estimator.h"
+
+typedef struct {
+    fx_estimator_t fixed;
+} estimator_t;
+#else
 #include "attitude_gauss_newton.h"
 #include "ekf.h"
 #include "posture.h"
-#include "quaternion.h"
 #include "sensor_filter.h"
 #include "two_point_gravity.h"
-
-typedef struct {
-    /* Geometry (m): segment lengths and accelerometer distances from the shoulder centre. */
-    float upper_arm_m;
-    float forearm_m;
-    float accel_a_m;
-    float accel_b_m;
-    float gravity_mps2;
-    /* Robot handle frame to hand frame: Q_H = hand_sample * handle_offset. */
-    quat_t handle_offset;
-
-    /* Kalman filter (section 2.6, DESIGN.md section 4). */
-    float rate_time_constant_s;   /* tau of the Gauss-Markov rate model */
-    float rate_sigma_radps;       /* stationary standard deviation of the rate */
-    float bias_walk_radps_rthz;   /* gyro bias random walk, rad/s/sqrt(s) */
-    float quat_walk_rthz;         /* quaternion process noise per component, 1/sqrt(s) */
-    float gyro_sigma_radps;       /* gyro measurement noise */
-    /* How the Gauss-Newton attitude enters the filter: with the fit's own covariance
-     * (J^T W J)^-1, which needs gn_*_sigma to be the real measurement noise, or, as in the
-     * paper's eq 39, as a quaternion with attitude_sigma on every component. */
-    bool attitude_noise_from_fit;
-    float attitude_sigma;         /* Gauss-Newton quaternion noise per component */
-    float initial_rate_var;
-    float initial_bias_var;
-    float initial_quat_var;
-
-    /* Gauss-Newton attitude (section 2.5). Rows are weighted by 1 / sigma. */
-    uint32_t gn_iterations;       /* per sample, from the filter's prediction */
-    uint32_t gn_initial_iterations; /* per start of the first-sample global fit */
-    float gn_step_tolerance;      /* stop when the Gibbs step is below this */
-    float gn_damping;             /* Levenberg term relative to the trace of J^T J */
-    float gn_gravity_sigma_mps2;
-    float gn_wrist_sigma_m;
-
-    /* Saturation gate (DESIGN.md 2.18): no attitude update while either accelerometer is
-     * near its range, a gyro is near its range, or | |g| - gravity | exceeds the threshold,
-     * and for the hold-off after. */
-    bool gate_enabled;
-    float accel_range_mps2;
-    float gyro_range_radps;
-    float saturation_fraction;    /* of the range, where a reading counts as saturated */
-    float gravity_gate_mps2;
-    float gate_holdoff_s;
-
-    /* First-order output filters of the sensors, inverted before fusion; 0 disables. */
-    float accel_filter_hz;
-    float gyro_filter_hz;
-
-    /* Input rejection (per sample, the filter state is untouched). */
-    float max_accel_mps2;
-    float max_rate_radps;
-    float hand_norm_tolerance;    /* | |q| - 1 | above this rejects the sample */
-    float min_wrist_distance_m;
-    float max_gap_s;              /* a longer gap between samples restarts the estimator */
-
-    float settle_time_s;          /* INITIALISING for this long after the first fit */
-    float gimbal_flag_rad;        /* theta2 or theta6 within this of 0 or pi is flagged */
-} estimator_config_t;
-
-typedef enum {
-    ESTIMATOR_OK = 0,
-    ESTIMATOR_ERROR_NULL,
-    ESTIMATOR_ERROR_NOT_FINITE,
-    ESTIMATOR_ERROR_GEOMETRY,
-    ESTIMATOR_ERROR_TUNING,
-    ESTIMATOR_ERROR_GATE,
-    ESTIMATOR_ERROR_FILTER,
-    ESTIMATOR_ERROR_LIMITS
-} estimator_error_t;
-
-/* Status word of a sample. Exactly one of INITIALISING and TRACKING is set once the first
- * good sample has arrived; the others qualify it. */
-enum {
-    ESTIMATOR_FLAG_INITIALISING = 1u << 0,
-    ESTIMATOR_FLAG_TRACKING = 1u << 1,
-    ESTIMATOR_FLAG_GYRO_ONLY = 1u << 2,          /* gate active: no attitude update */
-    ESTIMATOR_FLAG_WRIST_OUT_OF_REACH = 1u << 3, /* eq 12 argument clipped */
-    ESTIMATOR_FLAG_GIMBAL_THETA2 = 1u << 4,
-    ESTIMATOR_FLAG_GIMBAL_THETA6 = 1u << 5,
-    ESTIMATOR_FLAG_INPUT_REJECTED = 1u << 6,     /* output repeats the last good posture */
-    ESTIMATOR_FLAG_ACCEL_SATURATED = 1u << 7,
-    ESTIMATOR_FLAG_GYRO_SATURATED = 1u << 8,
-    ESTIMATOR_FLAG_RESTARTED = 1u << 9,          /* gap longer than max_gap_s */
-    ESTIMATOR_FLAG_POSE_STALE = 1u << 10         /* input said so: gyro-only, see below */
-};
-
-/* Stages of a step, for ESTIMATOR_PROFILE_STAGE (see estimator.c). */
-typedef enum {
-    ESTIMATOR_STAGE_INPUT = 0,    /* checks, filter inversion, eq 5, eq 12 */
-    ESTIMATOR_STAGE_PREDICT,      /* rate prediction and attitude propagation */
-    ESTIMATOR_STAGE_UPDATE,       /* gyro and attitude measurement updates */
-    ESTIMATOR_STAGE_GAUSS_NEWTON,
-    ESTIMATOR_STAGE_POSTURE,
-    ESTIMATOR_STAGE_COUNT
-} estimator_stage_t;
-
-/* Input-only bits of estimator_sample_t.sensor_flags. GYRO_*_UNUSABLE: the gyro axes a
- * front end could not measure (a faulted rate or REF channel); they stay out of the update
- * whatever they read. POSE_STALE: wrist and hand are the last pose the robot sent, older
- * than the application's timeout; they still give the elbow and hand joints, but the
- * attitude is not updated from them (gyro-only, POSE_STALE in the output), and the
- * estimator does not start on such a sample. */
-enum {
-    ESTIMATOR_INPUT_GYRO_X_UNUSABLE = 1u << 16,
-    ESTIMATOR_INPUT_GYRO_Y_UNUSABLE = 1u << 17,
-    ESTIMATOR_INPUT_GYRO_Z_UNUSABLE = 1u << 18,
-    ESTIMATOR_INPUT_POSE_STALE = 1u << 19
-};
-
-typedef struct {
-    float dt_s;                   /* time since the previous sample; ignored on the first */
-    vec3_t gyro_radps;            /* body rates */
-    vec3_t accel_a_mps2;          /* specific force at point A, upper-arm axes */
-    vec3_t accel_b_mps2;
-    vec3_t wrist_m;               /* wrist position, base frame */
-    quat_t hand;                  /* robot handle orientation, base frame */
-    uint32_t sensor_flags;        /* ESTIMATOR_FLAG_*_SATURATED, ESTIMATOR_INPUT_* from a front end */
-} estimator_sample_t;
-
-typedef struct {
-    quat_t qs;                    /* upper arm in base */
-    quat_t qe;                    /* forearm in upper arm, eq 40 */
-    quat_t qw;                    /* hand in forearm, eq 41 */
-    float theta_rad[7];
-    vec3_t gyro_bias_radps;
-    uint32_t flags;
-} estimator_output_t;
 
 typedef struct {
     estimator_config_t config;
@@ -167,11 +51,7 @@ typedef struct {
     float time_since_start_s;
     bool started;
 } estimator_t;
-
-void estimator_config_default(estimator_config_t *config);
-/* Checks every field (finite, positive where it must be, d_A != d_B, ...). */
-estimator_error_t estimator_config_validate(const estimator_config_t *config);
-const char *estimator_error_string(estimator_error_t error);
+#endif
 
 /* Validates the configuration and resets the state; on error the state is left unusable. */
 estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_t *config);
@@ -181,5 +61,7 @@ void estimator_reset(estimator_t *estimator);
  * output: a rejected sample repeats the last good posture with INPUT_REJECTED set. */
 uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *sample,
                           estimator_output_t *output);
+/* Whether the next sample continues a fit (false before the first, after a restart). */
+bool estimator_started(const estimator_t *estimator);
 
 #endif

@@ -1056,5 +1056,9 @@ int main(int argc, char **argv)
                     elapsed, elapsed > 0.0 ? (double)counts.samples / elapsed : 0.0);
         }
     }
+#if defined(ARMPOSE_ARITH_FIXED) && defined(FX_COUNT_SATURATIONS)
+    /* The sanitized fixed-point build: tests/python/test_fixed_build.py reads this. */
+    fprintf(stderr, "fixed-point saturations: %lu\n", (unsigned long)fx_saturations);
+#endif
     return status;
 }

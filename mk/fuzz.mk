@@ -22,7 +22,7 @@
 # Included from the Makefile; uses its BUILD, SAN, CPPFLAGS, CFLAGS, SANITIZE, LDLIBS,
 # FIRMWARE_SRC, host_objs and link_inputs, and its deps target.
 
-FUZZ          := $(BUILD)/fuzz
+FUZZ          := $(BUILD)/fuzz$(ARITH_SUFFIX)
 FUZZ_CC       ?= clang
 FUZZ_SECONDS  ?= 60
 FUZZ_TARGETS  := can_receiver app_loop

@@ -11,7 +11,7 @@
 # host_objs and link_inputs.
 
 HOST_HAL_SRC := $(wildcard host_sim/hal/*.c)
-SIM_STATIC   := $(BUILD)/host-static/armpose-sim
+SIM_STATIC   := $(BUILD)/host-static$(ARITH_SUFFIX)/armpose-sim
 
 $(SIM): $(call host_objs,$(HOST),$(HOST_HAL_SRC))
 $(SIM_SAN): $(call host_objs,$(SAN),$(HOST_HAL_SRC))

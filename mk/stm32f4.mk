@@ -22,7 +22,7 @@ STM32F4_DRIVER_SRC := hal/stm32f4/clock.c hal/stm32f4/time.c hal/stm32f4/samplin
 # ---------------------------------------------------------------------------------------
 # The board image
 
-TARGET_BOARD := $(BUILD)/target
+TARGET_BOARD := $(BUILD)/target$(ARITH_SUFFIX)
 BOARD_ELF    := $(TARGET_BOARD)/armpose.elf
 BOARD_BIN    := $(TARGET_BOARD)/armpose.bin
 BOARD_MAIN   := firmware/app/board_main.c

@@ -14,7 +14,7 @@ ARM_CC     ?= arm-none-eabi-gcc
 ARM_SIZE   ?= arm-none-eabi-size
 ARM_OBJDUMP ?= arm-none-eabi-objdump
 
-TARGET_EMU := $(BUILD)/target-emu
+TARGET_EMU := $(BUILD)/target-emu$(ARITH_SUFFIX)
 EMU_ELF    := $(TARGET_EMU)/armpose-emu.elf
 EMU_PROFILE_ELF := $(TARGET_EMU)/armpose-emu-profile.elf
 EMU_BOARD_ELF   := $(TARGET_EMU)/armpose-emu-board.elf

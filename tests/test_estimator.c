@@ -9,28 +9,10 @@
 
 #include "arm_kinematics.h"
 #include "estimator.h"
+#include "golden_session.h"
+#include "resting_arm.h"
 
 #define DEG 0.01745329251994329577f
-#define GOLDEN_DIR TEST_SOURCE_DIR "/golden"
-
-static const float resting_theta[7] = {20.0f * DEG, 45.0f * DEG, 10.0f * DEG, 5.0f * DEG,
-                                       10.0f * DEG, 40.0f * DEG, -10.0f * DEG};
-static const vec3_t resting_bias = {0.02f, -0.01f, 0.025f};
-
-/* A sensor at rest reads R^T [0, 0, +g] (DESIGN.md 1.5); the gyros read their bias. */
-static estimator_sample_t resting_sample(const float theta[7])
-{
-    arm_pose_t pose = arm_forward(theta, 0.30f, 0.27f);
-    vec3_t gravity = quat_rotate_inverse(pose.qs, (vec3_t){0.0f, 0.0f, 9.81f});
-    return (estimator_sample_t){
-        .dt_s = 1e-3f,
-        .gyro_radps = resting_bias,
-        .accel_a_mps2 = gravity,
-        .accel_b_mps2 = gravity,
-        .wrist_m = pose.wrist_m,
-        .hand = pose.qh,
-    };
-}
 
 static void assert_output_finite(const estimator_output_t *out)
 {
@@ -471,49 +453,9 @@ static void test_handle_offset(void **state)
 
 /* Golden vectors: the CSV files in tests/golden hold a simulated session's inputs and the float64
  * twin's outputs (scripts/armpose/golden.py). */
-typedef struct {
-    double t;
-    estimator_sample_t sample;
-    float theta[7];
-    quat_t qs;
-    vec3_t bias;
-    uint32_t flags;
-} golden_row_t;
-
-static bool read_golden_row(FILE *f, golden_row_t *row)
-{
-    double v[32];
-    for (int i = 0; i < 32; i++) {
-        if (fscanf(f, i == 0 ? "%lf" : ",%lf", &v[i]) != 1) {
-            return false;
-        }
-    }
-    row->t = v[0];
-    row->sample.gyro_radps = (vec3_t){(float)v[1], (float)v[2], (float)v[3]};
-    row->sample.accel_a_mps2 = (vec3_t){(float)v[4], (float)v[5], (float)v[6]};
-    row->sample.accel_b_mps2 = (vec3_t){(float)v[7], (float)v[8], (float)v[9]};
-    row->sample.wrist_m = (vec3_t){(float)v[10], (float)v[11], (float)v[12]};
-    row->sample.hand = (quat_t){(float)v[13], (float)v[14], (float)v[15], (float)v[16]};
-    row->sample.sensor_flags = 0;
-    row->qs = (quat_t){(float)v[17], (float)v[18], (float)v[19], (float)v[20]};
-    for (int i = 0; i < 7; i++) {
-        row->theta[i] = (float)v[21 + i];
-    }
-    row->bias = (vec3_t){(float)v[28], (float)v[29], (float)v[30]};
-    row->flags = (uint32_t)v[31];
-    return true;
-}
-
 static void run_golden(const char *name)
 {
-    char path[512];
-    snprintf(path, sizeof path, "%s/%s", GOLDEN_DIR, name);
-    FILE *f = fopen(path, "r");
-    if (f == NULL) {
-        fail_msg("cannot open %s", path);
-    }
-    char header[4096];
-    assert_non_null(fgets(header, sizeof header, f));
+    FILE *f = golden_open(name);
     estimator_config_t config;
     estimator_config_default(&config);
     estimator_t est;
@@ -523,7 +465,7 @@ static void run_golden(const char *name)
     int rows = 0, flag_mismatch = 0;
     double previous_t = 0.0;
     golden_row_t row;
-    while (read_golden_row(f, &row)) {
+    while (golden_read_row(f, &row)) {
         row.sample.dt_s = rows == 0 ? 0.0f : (float)(row.t - previous_t);
         previous_t = row.t;
         estimator_output_t out;

@@ -264,6 +264,7 @@ static void test_quaternion_algebra(void **state)
     (void)state;
     test_rng_t rng = test_rng_seeded(14);
     double worst_mul = 0.0, worst_norm = 0.0, worst_unit = 0.0, worst_rot = 0.0, worst_rv = 0.0;
+    double worst_near = 0.0;
     for (int i = 0; i < 200000; i++) {
         fx_quat_t p = to_fx_quat(random_quat_d(&rng)), q = to_fx_quat(random_quat_d(&rng));
         quat_d pd = from_fx_quat(p), qd = from_fx_quat(q);
@@ -281,6 +282,15 @@ static void test_quaternion_algebra(void **state)
         worst_norm = fmax(worst_norm, quat_diff(got, expected));
         worst_unit = fmax(worst_unit, fabs(sqrt(got.w * got.w + got.x * got.x + got.y * got.y +
                                                 got.z * got.z) - 1.0));
+        /* Near unit, the series path (| |q|^2 - 1 | < 2^-10, what the filter renormalises):
+         * norms from 1 - 2^-11.5 to 1 + 2^-11.5, in LSB of Q1.30. */
+        double near_scale = 1.0 + uniform_d(&rng, -3.4e-4, 3.4e-4);
+        fx_quat_t nq = {fx_from_double(raw.w * near_scale, 30), fx_from_double(raw.x * near_scale, 30),
+                        fx_from_double(raw.y * near_scale, 30), fx_from_double(raw.z * near_scale, 30)};
+        quat_d nd = from_fx_quat(nq);
+        double nn = sqrt(nd.w * nd.w + nd.x * nd.x + nd.y * nd.y + nd.z * nd.z);
+        worst_near = fmax(worst_near, quat_diff(from_fx_quat(fx_quat_normalise(nq)),
+                                                (quat_d){nd.w / nn, nd.x / nn, nd.y / nn, nd.z / nn}) * Q30);
 
         /* Rotation of a length vector (Q4.27, up to 8 m per axis), against R(q) in double. */
         double v[3] = {uniform_d(&rng, -8, 8), uniform_d(&rng, -8, 8), uniform_d(&rng, -8, 8)};
@@ -321,6 +331,7 @@ static void test_quaternion_algebra(void **state)
     report("quat multiply (per component)", worst_mul, 2.5e-9, "");
     report("quat normalise (per component)", worst_norm, 4e-9, "");
     report("quat normalise: | |q| - 1 |", worst_unit, 4e-9, "");
+    report("quat normalise near unit (series)", worst_near, 0.75, "LSB");
     report("quat rotate (Q4.27 LSB, |v| <= 14 m)", worst_rot, 6.0, "LSB");
     report("quat from rotation vector", worst_rv, 1e-8, "");
 }

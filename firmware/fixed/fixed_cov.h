@@ -30,6 +30,7 @@
 #define FX_COV_BIAS 3
 #define FX_COV_QUAT 6
 #define FX_COV_GROUPS 7
+#define FX_COV_MAX_ROWS 4
 
 typedef struct {
     int32_t m[FX_COV_N][FX_COV_N];
@@ -59,5 +60,15 @@ void fx_cov_propagate(fx_cov_t *cov, fx_quat_t q, fx_quat_t dq, fx_time_t h, fx_
  * the corrected state). False, P untouched and dx zero, for a zero row or s <= 0. */
 bool fx_cov_update(fx_cov_t *cov, const int32_t h[FX_COV_N], int h_exp, fx_scaled_t noise_var,
                    fx_scaled_t innovation, fx_scaled_t dx[FX_COV_N]);
+
+/* Up to FX_COV_MAX_ROWS rows of independent noise in sequence, each as fx_cov_update from
+ * the covariance and state the previous rows left, with innovation[r] formed from the state
+ * before the first row (the rows are linear: the chaining is done here, in scaled
+ * arithmetic, not through a rounded state). The covariance is written in one pass and the
+ * correction returned directly in each state's Q format: dx[i] in units of 2^-frac[i]
+ * (saturated). A zero row or one with s <= 0 is skipped. Returns the rows applied. */
+int fx_cov_update_rows(fx_cov_t *cov, int rows, const int32_t h[][FX_COV_N], const int h_exp[],
+                       const fx_scaled_t noise_var[], const fx_scaled_t innovation[],
+                       const int frac[FX_COV_N], int32_t dx[FX_COV_N]);
 
 #endif

@@ -38,23 +38,47 @@ static int32_t cordic_shift(int32_t v, int i)
     return i == 0 ? v : (int32_t)(((int64_t)v + ((int64_t)1 << (i - 1))) >> i);
 }
 
+/* 2^15 / sqrt(x) at the midpoints of x in [(i + 8) / 32, (i + 9) / 32): within 3.0% on
+ * [1/4, 1), so three Newton steps (3.0e-2, 1.4e-3, 2.8e-6, 1.2e-11) reach the rounding. */
+static const uint16_t RSQRT_SEED_Q15[24] = {
+    63579, 60140, 57205, 54661, 52429, 50450, 48679, 47082, 45633, 44310, 43096, 41977,
+    40940, 39977, 39078, 38238, 37449, 36708, 36008, 35347, 34722, 34128, 33564, 33027,
+};
+
+uint32_t fx_rsqrt_mantissa(uint32_t m)
+{
+    uint32_t y = (uint32_t)RSQRT_SEED_Q15[(m >> 27) - 8u] << 15;
+    for (int i = 0; i < 3; i++) {
+        /* y' = y (3 - x y^2) / 2 with y^2 and x y^2 in Q2.29: y <= 2 keeps y^2 <= 2^31. */
+        uint32_t y2 = (uint32_t)(((uint64_t)y * y + ((uint64_t)1 << 30)) >> 31);
+        uint32_t xy2 = (uint32_t)(((uint64_t)m * y2 + ((uint64_t)1 << 31)) >> 32);
+        uint32_t factor = ((uint32_t)3 << 29) - xy2;
+        y = (uint32_t)(((uint64_t)y * factor + ((uint64_t)1 << 29)) >> 30);
+    }
+    return y;
+}
+
 uint32_t fx_isqrt64(uint64_t x)
 {
-    /* Digit by digit: exact, no division, 32 iterations at most. */
-    uint64_t rem = x, root = 0, bit = (uint64_t)1 << 62;
-    while (bit > rem) {
-        bit >>= 2;
+    if (x < 2) {
+        return (uint32_t)x;
     }
-    while (bit != 0) {
-        if (rem >= root + bit) {
-            rem -= root + bit;
-            root = (root >> 1) + bit;
-        } else {
-            root >>= 1;
-        }
-        bit >>= 2;
+    /* x = m 2^-n with m in [2^62, 2^64) and n even; sqrt(m) = t y / 2^30 from the top word
+     * t of m and y = 1/sqrt(t / 2^32), within a few units of the root; then exact. */
+    int n = fx_clz64(x) & ~1;
+    uint32_t t = (uint32_t)((x << n) >> 32);
+    uint64_t r = (((uint64_t)t * fx_rsqrt_mantissa(t)) >> 30) >> (n / 2);
+    if (r > UINT32_MAX) {
+        r = UINT32_MAX;
     }
-    return (uint32_t)root;
+    while (r * r > x) {
+        r--;
+    }
+    /* (r + 1)^2 <= x, without the overflow of (2^32)^2. */
+    while (r < UINT32_MAX && x - r * r >= 2 * r + 1) {
+        r++;
+    }
+    return (uint32_t)r;
 }
 
 uint32_t fx_sqrt_round64(uint64_t x)
@@ -245,7 +269,8 @@ int64_t fx_quat_dot(fx_quat_t p, fx_quat_t q)
     return product58(p.w, q.w) + product58(p.x, q.x) + product58(p.y, q.y) + product58(p.z, q.z);
 }
 
-fx_quat_t fx_quat_normalise(fx_quat_t q)
+/* The general case: any norm, 1/sqrt by fx_rsqrt. */
+static fx_quat_t normalise_any(fx_quat_t q)
 {
     /* Sum of squares in Q2.58 as unsigned: four squares of int32 do not fit Q60 signed. */
     uint64_t n2 = 0;
@@ -268,6 +293,48 @@ fx_quat_t fx_quat_normalise(fx_quat_t q)
         out[i] = fx_saturate(fx_shift64((int64_t)c[i] * inv.m, inv.e));
     }
     return (fx_quat_t){out[0], out[1], out[2], out[3]};
+}
+
+static uint32_t component_magnitude(int32_t x)
+{
+    return x < 0 ? (uint32_t)0 - (uint32_t)x : (uint32_t)x;
+}
+
+/* Near unit (| |q|^2 - 1 | < 2^-10: every quaternion the filter and the fit renormalise, and
+ * a robot's hand pose) by the series 1/sqrt(1 + d) = 1 - d/2 + 3d^2/8 - 5d^3/16 (the next
+ * term is below 2^-41) on the exact |q|^2: each component rounds once, ~0.5 LSB, at a fifth
+ * of the general path's cost. Components all below 2^-2 are first scaled up by a power of
+ * two: the general path's sum of squares keeps 58 fractional bits, which a quaternion of a
+ * few LSB would lose. */
+fx_quat_t fx_quat_normalise(fx_quat_t q)
+{
+    const uint64_t one = (uint64_t)1 << 60;
+    const uint64_t window = (uint64_t)1 << 50;
+    uint64_t n2 = (uint64_t)((int64_t)q.w * q.w) + (uint64_t)((int64_t)q.x * q.x) +
+                  (uint64_t)((int64_t)q.y * q.y) + (uint64_t)((int64_t)q.z * q.z);
+    /* Each square is at most 2^62: the unsigned sum wraps (to 0) only for four components
+     * of exactly -2, outside the window; the general path sums without wrapping. */
+    if (n2 > one - window && n2 < one + window) {
+        int64_t d = (int64_t)n2 - (int64_t)one;                            /* Q60, < 2^50 */
+        int32_t d40 = (int32_t)fx_round_shift(d, 20);                      /* Q40 */
+        int64_t d2 = (int64_t)d40 * d40;                                   /* Q80, <= 2^60 */
+        int64_t d3 = fx_round_shift((int64_t)(int32_t)fx_round_shift(d2, 30) * d40, 30);
+        int64_t eps = -fx_round_shift(d, 1) + fx_round_shift(3 * fx_round_shift(d2, 20), 3) -
+                      fx_round_shift(5 * d3, 4);                           /* Q60 */
+        int32_t e38 = (int32_t)fx_round_shift(eps, 22);                    /* Q38, < 2^28 */
+        /* |q_i| < 2^30 (1 + 2^-11): the products stay below 2^59. */
+        return (fx_quat_t){q.w + (int32_t)fx_round_shift((int64_t)q.w * e38, 38),
+                           q.x + (int32_t)fx_round_shift((int64_t)q.x * e38, 38),
+                           q.y + (int32_t)fx_round_shift((int64_t)q.y * e38, 38),
+                           q.z + (int32_t)fx_round_shift((int64_t)q.z * e38, 38)};
+    }
+    uint32_t all = component_magnitude(q.w) | component_magnitude(q.x) |
+                   component_magnitude(q.y) | component_magnitude(q.z);
+    if (all != 0 && all < ((uint32_t)1 << 28)) {
+        int32_t scale = (int32_t)1 << (28 - (32 - fx_clz32(all)));
+        q = (fx_quat_t){q.w * scale, q.x * scale, q.y * scale, q.z * scale};
+    }
+    return normalise_any(q);
 }
 
 void fx_quat_to_matrix(fx_quat_t q, fx_unit_t m[3][3])
@@ -328,12 +395,12 @@ fx_quat_t fx_quat_from_rotation_vector(fx_vec3_t r)
 {
     uint64_t n2 = (uint64_t)((int64_t)r.x * r.x) + (uint64_t)((int64_t)r.y * r.y) +
                   (uint64_t)((int64_t)r.z * r.z);
-    uint32_t angle = fx_sqrt_round64(n2); /* Q2.29 */
-    /* Half the angle in Q1.30 is the angle's raw Q2.29 value. */
-    if (angle < (uint32_t)26843546) { /* half < 0.025, as the float build */
+    /* Half the angle in Q1.30 is the angle's raw Q2.29 value, so n2, |r|^2 in Q58, is the
+     * half angle squared in Q60: the series needs no root. */
+    const uint64_t series_limit = (uint64_t)26843546 * 26843546; /* half < 0.025, as float */
+    if (n2 < series_limit) {
         /* The float build's series: the h^6 terms are below 4e-13, under half an LSB. */
-        int32_t h = (int32_t)angle;
-        int32_t h2 = fx_mul_unit(h, h);
+        int32_t h2 = (int32_t)fx_round_shift((int64_t)n2, 30);
         const int32_t k24 = 44739243, k12 = 89478485, k240 = 4473924; /* 1/24, 1/12, 1/240 */
         int32_t cosine = ONE - fx_mul_unit(h2, HALF - fx_mul_unit(h2, k24));
         int32_t scale = HALF - fx_mul_unit(h2, k12 - fx_mul_unit(h2, k240));
@@ -341,6 +408,7 @@ fx_quat_t fx_quat_from_rotation_vector(fx_vec3_t r)
         return (fx_quat_t){cosine, fx_mul(r.x, scale, 29), fx_mul(r.y, scale, 29),
                            fx_mul(r.z, scale, 29)};
     }
+    uint32_t angle = fx_sqrt_round64(n2); /* Q2.29 */
     fx_unit_t s, c;
     fx_sincos((fx_angle_t)((angle + 1) >> 1), &s, &c);
     /* r_i sin(h) / angle: Q2.29 * Q1.30 / Q2.29 = Q1.30. */

@@ -15,6 +15,9 @@
 
 #include "fixed_point.h"
 
+/* 1 / sqrt(m / 2^32) in Q1.30 for m in [2^30, 2^32): a seed table and three Newton steps,
+ * no division, within an LSB. */
+uint32_t fx_rsqrt_mantissa(uint32_t m);
 /* floor(sqrt(x)) and round(sqrt(x)) (the latter saturated at UINT32_MAX), exact. */
 uint32_t fx_isqrt64(uint64_t x);
 uint32_t fx_sqrt_round64(uint64_t x);

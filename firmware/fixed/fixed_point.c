@@ -6,80 +6,10 @@
  * relies on it being arithmetic (GCC, Clang, IAR and Arm Compiler document it so). */
 typedef char fx_requires_arithmetic_shift[((-1 >> 1) == -1 && ((int64_t)-1 >> 1) == -1) ? 1 : -1];
 
-int32_t fx_saturate(int64_t x)
-{
-    if (x > INT32_MAX) {
-        return INT32_MAX;
-    }
-    if (x < INT32_MIN) {
-        return INT32_MIN;
-    }
-    return (int32_t)x;
-}
-
-int64_t fx_round_shift(int64_t x, int s)
-{
-    if (s <= 0) {
-        return x;
-    }
-    if (s >= 64) {
-        return 0;
-    }
-    /* floor(x / 2^s) plus the first dropped bit: round half up with no x + half overflow. */
-    return (x >> s) + ((x >> (s - 1)) & 1);
-}
-
-int64_t fx_shift64(int64_t x, int s)
-{
-    if (s <= 0) {
-        return fx_round_shift(x, -s);
-    }
-    if (x == 0) {
-        return 0;
-    }
-    if (s >= 63) {
-        return x > 0 ? INT64_MAX : INT64_MIN;
-    }
-    int64_t limit = INT64_MAX >> s;
-    if (x > limit) {
-        return INT64_MAX;
-    }
-    if (x < -limit) {
-        return INT64_MIN;
-    }
-    /* A multiplication, not <<: a left shift of a negative value is undefined in C99. */
-    return x * ((int64_t)1 << s);
-}
-
-int32_t fx_shift(int32_t x, int s)
-{
-    return fx_saturate(fx_shift64(x, s));
-}
-
-int32_t fx_add(int32_t a, int32_t b)
-{
-    return fx_saturate((int64_t)a + b);
-}
-
-int32_t fx_sub(int32_t a, int32_t b)
-{
-    return fx_saturate((int64_t)a - b);
-}
-
-int32_t fx_neg(int32_t a)
-{
-    return fx_saturate(-(int64_t)a);
-}
-
-int32_t fx_mul(int32_t a, int32_t b, int shift)
-{
-    return fx_saturate(fx_round_shift((int64_t)a * b, shift));
-}
-
-int32_t fx_mul_unit(int32_t a, int32_t b)
-{
-    return fx_saturate(fx_round_shift((int64_t)a * b, FX_UNIT_FRAC));
-}
+#ifdef FX_COUNT_SATURATIONS
+/* The counter fixed_point.h's inline helpers increment (diagnostic builds only). */
+uint32_t fx_saturations;
+#endif
 
 int32_t fx_div(int32_t a, int32_t b, int frac)
 {
@@ -94,29 +24,6 @@ int32_t fx_div(int32_t a, int32_t b, int frac)
     return fx_saturate(q);
 }
 
-int fx_clz32(uint32_t x)
-{
-    if (x == 0) {
-        return 32;
-    }
-#if defined(__GNUC__)
-    return __builtin_clz(x);
-#else
-    int n = 0;
-    while (!(x & 0x80000000u)) {
-        x <<= 1;
-        n++;
-    }
-    return n;
-#endif
-}
-
-int fx_clz64(uint64_t x)
-{
-    uint32_t high = (uint32_t)(x >> 32);
-    return high != 0 ? fx_clz32(high) : 32 + fx_clz32((uint32_t)x);
-}
-
 static const fx_scaled_t SCALED_ZERO = {0, FX_SCALED_ZERO_EXP};
 
 fx_scaled_t fx_scaled_from_int64(int64_t m, int e)
@@ -126,7 +33,14 @@ fx_scaled_t fx_scaled_from_int64(int64_t m, int e)
     }
     uint64_t magnitude = m > 0 ? (uint64_t)m : (uint64_t)0 - (uint64_t)m;
     int shift = (64 - fx_clz64(magnitude)) - 30;
-    int64_t r = fx_shift64(m, -shift);
+    if (shift <= 0) {
+        /* At most 30 bits: an exact shift up in 32 bits (the covariance's per-row scalars
+         * and corrections come through here, so it skips fx_shift64's general checks). */
+        return (fx_scaled_t){(int32_t)m * ((int32_t)1 << -shift), (int32_t)(e + shift)};
+    }
+    /* floor(m / 2^shift + 1/2); |m| < 2^62 leaves room for the half. */
+    int64_t r = magnitude < ((uint64_t)1 << 62) ? (m + ((int64_t)1 << (shift - 1))) >> shift
+                                                 : fx_round_shift(m, shift);
     e += shift;
     /* Rounding up can carry into bit 30; 2^30 halves exactly. */
     if (r >= ((int64_t)1 << 30) || r <= -((int64_t)1 << 30)) {

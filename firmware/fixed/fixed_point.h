@@ -53,27 +53,130 @@ typedef struct {
 
 #define FX_SCALED_ZERO_EXP (-1000)
 
-int32_t fx_saturate(int64_t x);
-/* floor(x / 2^s + 1/2) for s in [0, 63], without the overflow of adding the half first. */
-int64_t fx_round_shift(int64_t x, int s);
-/* x * 2^s for s in [-63, 62]: rounded right shift for s < 0, saturating left shift else. */
-int64_t fx_shift64(int64_t x, int s);
-int32_t fx_shift(int32_t x, int s);
+#ifdef FX_COUNT_SATURATIONS
+/* Diagnostic builds only (the fixed build's sanitized host binaries): how many results
+ * fx_saturate and fx_shift64 clamped so far. The tests hold it to zero over whole sessions;
+ * the product builds have no such global. Defined in fixed_point.c. */
+extern uint32_t fx_saturations;
+#define FX_SATURATED_() (fx_saturations++)
+#else
+#define FX_SATURATED_() ((void)0)
+#endif
 
-int32_t fx_add(int32_t a, int32_t b);
-int32_t fx_sub(int32_t a, int32_t b);
-int32_t fx_neg(int32_t a);
+/* The helpers below are inline: the covariance and quaternion code call them per matrix
+ * entry, where a call and return cost more than the work. */
+
+static inline int32_t fx_saturate(int64_t x)
+{
+    if (x > INT32_MAX) {
+        FX_SATURATED_();
+        return INT32_MAX;
+    }
+    if (x < INT32_MIN) {
+        FX_SATURATED_();
+        return INT32_MIN;
+    }
+    return (int32_t)x;
+}
+
+/* floor(x / 2^s + 1/2) for s in [0, 63], without the overflow of adding the half first. */
+static inline int64_t fx_round_shift(int64_t x, int s)
+{
+    if (s <= 0) {
+        return x;
+    }
+    if (s >= 64) {
+        return 0;
+    }
+    /* floor(x / 2^s) plus the first dropped bit: round half up with no x + half overflow. */
+    return (x >> s) + ((x >> (s - 1)) & 1);
+}
+
+/* x * 2^s for s in [-63, 62]: rounded right shift for s < 0, saturating left shift else. */
+static inline int64_t fx_shift64(int64_t x, int s)
+{
+    if (s <= 0) {
+        return fx_round_shift(x, -s);
+    }
+    if (x == 0) {
+        return 0;
+    }
+    if (s >= 63) {
+        FX_SATURATED_();
+        return x > 0 ? INT64_MAX : INT64_MIN;
+    }
+    int64_t limit = INT64_MAX >> s;
+    if (x > limit) {
+        FX_SATURATED_();
+        return INT64_MAX;
+    }
+    if (x < -limit) {
+        FX_SATURATED_();
+        return INT64_MIN;
+    }
+    /* A multiplication, not <<: a left shift of a negative value is undefined in C99. */
+    return x * ((int64_t)1 << s);
+}
+
+static inline int32_t fx_shift(int32_t x, int s)
+{
+    return fx_saturate(fx_shift64(x, s));
+}
+
+static inline int32_t fx_add(int32_t a, int32_t b)
+{
+    return fx_saturate((int64_t)a + b);
+}
+
+static inline int32_t fx_sub(int32_t a, int32_t b)
+{
+    return fx_saturate((int64_t)a - b);
+}
+
+static inline int32_t fx_neg(int32_t a)
+{
+    return fx_saturate(-(int64_t)a);
+}
+
 /* a * b / 2^shift, rounded, saturated: operands of fractions fa, fb give fa + fb - shift. */
-int32_t fx_mul(int32_t a, int32_t b, int shift);
+static inline int32_t fx_mul(int32_t a, int32_t b, int shift)
+{
+    return fx_saturate(fx_round_shift((int64_t)a * b, shift));
+}
+
 /* Q1.30 product. */
-int32_t fx_mul_unit(int32_t a, int32_t b);
+static inline int32_t fx_mul_unit(int32_t a, int32_t b)
+{
+    return fx_saturate(fx_round_shift((int64_t)a * b, FX_UNIT_FRAC));
+}
+
 /* a * 2^frac / b rounded to nearest (ties away from zero), saturated; b != 0. Costs a 64-bit
  * division: kept off the 1 kHz path except where nothing else does. */
 int32_t fx_div(int32_t a, int32_t b, int frac);
 
 /* Leading zeros; 32 (64) for 0. */
-int fx_clz32(uint32_t x);
-int fx_clz64(uint64_t x);
+static inline int fx_clz32(uint32_t x)
+{
+    if (x == 0) {
+        return 32;
+    }
+#if defined(__GNUC__)
+    return __builtin_clz(x);
+#else
+    int n = 0;
+    while (!(x & 0x80000000u)) {
+        x <<= 1;
+        n++;
+    }
+    return n;
+#endif
+}
+
+static inline int fx_clz64(uint64_t x)
+{
+    uint32_t high = (uint32_t)(x >> 32);
+    return high != 0 ? fx_clz32(high) : 32 + fx_clz32((uint32_t)x);
+}
 
 /* Scaled scalars. */
 fx_scaled_t fx_scaled_from_int64(int64_t m, int e);

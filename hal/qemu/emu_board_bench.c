@@ -203,7 +203,7 @@ emu_board_row_t emu_board_bench_row(emu_board_bench_t *bench, app_replay_t *repl
     hal_adc_frame_t frame;
     const estimator_t *estimator = &replay->app.estimator;
     app_replay_begin_row(replay, time_us, sums, wrist_m, hand, &frame);
-    bool was_started = estimator->started;
+    bool was_started = estimator_started(estimator);
     uint32_t start = emu_counter_read();
     app_step(&replay->app, &frame, result);
     uint32_t step_cost = counted_since(bench, start);
@@ -213,7 +213,7 @@ emu_board_row_t emu_board_bench_row(emu_board_bench_t *bench, app_replay_t *repl
     uint32_t publish_cost = publish(bench, &replay->app, result, &posture_cost, &status_cost);
 
     /* Started here, or restarted after a gap and fitted again within the same step. */
-    bool fitted = result->estimated && estimator->started &&
+    bool fitted = result->estimated && estimator_started(estimator) &&
                   (!was_started || (result->output.flags & ESTIMATOR_FLAG_RESTARTED) != 0u);
     if (fitted) {
         bench->fit_frames++;

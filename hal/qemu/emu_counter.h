@@ -14,6 +14,11 @@
 #ifndef ARMPOSE_EMU_COUNTER_H
 #define ARMPOSE_EMU_COUNTER_H
 
+#ifdef EMU_MACHINE_MPS2
+/* The Cortex-M3 images run on QEMU's mps2-an385, which has no TIM2. */
+#include "mps2_counter.h"
+#else
+
 #include <stdint.h>
 
 #include "stm32f4_regs.h"
@@ -47,5 +52,7 @@ static inline uint32_t emu_systick_read(void)
 {
     return STM32F4_SYSTICK->VAL;
 }
+
+#endif /* EMU_MACHINE_MPS2 */
 
 #endif

@@ -1,4 +1,5 @@
-/* armpose-emu: the estimator on the emulated Cortex-M4F (QEMU netduinoplus2), fed from the
+/* armpose-emu: the estimator on the emulated Cortex-M4F (QEMU netduinoplus2; mk/m3.mk builds
+ * it for the Cortex-M3 of the mps2-an385 too, hal/mps2/), fed from the
  * host through semihosting. The emulated counterpart of host_sim/armpose_sim.c:
  *
  *   armpose-emu --input SESSION.csv --output POSTURE.csv [--bench] [--quiet]
@@ -73,6 +74,21 @@ emu_profile_t emu_profile;
 #endif
 
 #define PROGRAM "armpose-emu"
+
+/* Benchmark figure names start with the core and build they measure. */
+#ifndef EMU_FIGURE_PREFIX
+#define EMU_FIGURE_PREFIX "m4f_"
+#endif
+/* What the step figure counts. */
+#ifndef EMU_STEP_LABEL
+#define EMU_STEP_LABEL "estimator_update, Cortex-M4F"
+#endif
+/* How far the counter check may miss a loop of known length: 0 for TIM2 on the
+ * netduinoplus2 (one count per instruction), one count for coarser counters (the readings
+ * at either end each fall somewhere within a count). */
+#ifndef EMU_COUNTER_TOLERANCE
+#define EMU_COUNTER_TOLERANCE 0u
+#endif
 
 enum {
     EXIT_OK = 0,
@@ -276,8 +292,8 @@ static bool check_counter(bool verbose)
         figure("calibration_systick_ticks_per_1000_instructions",
                ((uint64_t)ticks * 1000u + expected / 2u) / expected, "ticks");
     }
-    if (tim2 != expected) {
-        error_message("TIM2 does not count one per instruction: run QEMU with -icount shift=0",
+    if (tim2 + EMU_COUNTER_TOLERANCE < expected || tim2 > expected + EMU_COUNTER_TOLERANCE) {
+        error_message("the counter does not count instructions: run QEMU with -icount shift=0",
                       NULL, NULL);
         return false;
     }
@@ -485,15 +501,28 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
             stats->program_stack_max = program;
         }
         uintptr_t top = stack_paint();
-        bool was_started = estimator->started;
+        bool was_started = estimator_started(estimator);
 
+#ifdef ARMPOSE_ARITH_FIXED
+        /* The fixed-point core alone: a board without an FPU feeds it in Q formats from its
+         * front end, so the float conversions of this replay are not part of its step. */
+        fx_estimator_sample_t fixed_sample;
+        fx_estimator_output_t fixed_posture;
+        fx_estimator_sample_from_float(&sample, &fixed_sample);
+#endif
         uint32_t start = emu_counter_read();
 #ifdef EMU_PROFILE
         memset(&emu_profile, 0, sizeof emu_profile);
         emu_profile.mark = emu_profile.last_entry = start;
 #endif
+#ifdef ARMPOSE_ARITH_FIXED
+        uint32_t flags = fx_estimator_update(&estimator->fixed, &fixed_sample, &fixed_posture);
+        uint32_t whole = emu_counter_read() - start;
+        fx_estimator_output_to_float(&fixed_posture, &posture);
+#else
         uint32_t flags = estimator_update(estimator, &sample, &posture);
         uint32_t whole = emu_counter_read() - start;
+#endif
 
         uint32_t depth = stack_used_below(top);
         if (depth > stats->step_stack_max) {
@@ -501,7 +530,7 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
         }
         /* A global fit happened when the estimator started here, or restarted after a gap
          * and fitted again within the same call. */
-        bool fitted = estimator->started &&
+        bool fitted = estimator_started(estimator) &&
                       (!was_started || (flags & ESTIMATOR_FLAG_RESTARTED) != 0u);
         if (fitted) {
             stats->fit_steps++;
@@ -578,38 +607,39 @@ static void print_bench(const replay_stats_t *s)
     char name[64];
     for (i = 0; i < ESTIMATOR_STAGE_COUNT; i++) {
         size_t n = strlen(names[i]);
-        memcpy(name, "m4f_", 4);
-        memcpy(name + 4, names[i], n);
-        memcpy(name + 4 + n, "_instructions_mean", sizeof "_instructions_mean");
+        const size_t prefix = sizeof EMU_FIGURE_PREFIX - 1;
+        memcpy(name, EMU_FIGURE_PREFIX, prefix);
+        memcpy(name + prefix, names[i], n);
+        memcpy(name + prefix + n, "_instructions_mean", sizeof "_instructions_mean");
         figure(name, emu_stat_mean(&s->stage[i]), "instructions");
-        memcpy(name + 4 + n, "_instructions_max", sizeof "_instructions_max");
+        memcpy(name + prefix + n, "_instructions_max", sizeof "_instructions_max");
         figure(name, s->stage[i].max, "instructions");
     }
-    figure("m4f_other_instructions_mean", emu_stat_mean(&s->other),
+    figure(EMU_FIGURE_PREFIX "other_instructions_mean", emu_stat_mean(&s->other),
            "instructions (call, flags, publish: the rest of the step)");
-    figure("m4f_profiled_step_instructions_mean", emu_stat_mean(&s->profiled_step),
+    figure(EMU_FIGURE_PREFIX "profiled_step_instructions_mean", emu_stat_mean(&s->profiled_step),
            "instructions (sum of the stages; hook bookkeeping taken out)");
-    figure("m4f_profile_hook_residual", s->residual, "instructions per hook call (subtracted)");
+    figure(EMU_FIGURE_PREFIX "profile_hook_residual", s->residual, "instructions per hook call (subtracted)");
     if (s->frontend.count > 0) {
-        figure("m4f_frontend_instructions_mean", emu_stat_mean(&s->frontend),
+        figure(EMU_FIGURE_PREFIX "frontend_instructions_mean", emu_stat_mean(&s->frontend),
                "instructions (sensor_frontend_convert, adc_* columns)");
-        figure("m4f_frontend_instructions_max", s->frontend.max, "instructions");
+        figure(EMU_FIGURE_PREFIX "frontend_instructions_max", s->frontend.max, "instructions");
     } else {
-        sh_puts_stdout("m4f_frontend_instructions_mean: n/a (no adc_* columns or the front "
+        sh_puts_stdout(EMU_FIGURE_PREFIX "frontend_instructions_mean: n/a (no adc_* columns or the front "
                        "end did not initialise)\n");
     }
 #else
-    figure("m4f_step_instructions_mean", emu_stat_mean(&s->step),
-           "instructions (estimator_update, Cortex-M4F, -O2, QEMU -icount shift=0)");
-    figure("m4f_step_instructions_max", s->step.max, "instructions");
-    figure("m4f_steps_measured", s->step.count, "steps");
-    figure("m4f_initial_fit_instructions", s->fit_max,
+    figure(EMU_FIGURE_PREFIX "step_instructions_mean", emu_stat_mean(&s->step),
+           "instructions (" EMU_STEP_LABEL ", -O2, QEMU -icount shift=0)");
+    figure(EMU_FIGURE_PREFIX "step_instructions_max", s->step.max, "instructions");
+    figure(EMU_FIGURE_PREFIX "steps_measured", s->step.count, "steps");
+    figure(EMU_FIGURE_PREFIX "initial_fit_instructions", s->fit_max,
            "instructions (the first sample's global fit, not in the max)");
-    figure("m4f_step_stack_bytes", s->step_stack_max,
+    figure(EMU_FIGURE_PREFIX "step_stack_bytes", s->step_stack_max,
            "bytes (estimator_update, deepest painted use)");
-    figure("m4f_stack_high_water_bytes", s->program_stack_max,
+    figure(EMU_FIGURE_PREFIX "stack_high_water_bytes", s->program_stack_max,
            "bytes (whole emulated program, painted)");
-    figure("m4f_stack_size_bytes", stack_size_bytes(), "bytes");
+    figure(EMU_FIGURE_PREFIX "stack_size_bytes", stack_size_bytes(), "bytes");
 #endif
 }
 
@@ -664,37 +694,37 @@ static void put_hundredths(uint64_t value)
 static void print_board_bench(const emu_board_bench_t *b)
 {
     uint64_t frame = emu_board_bench_frame_mean(b);
-    figure("m4f_app_step_instructions_mean", emu_stat_mean(&b->app_step),
+    figure(EMU_FIGURE_PREFIX "app_step_instructions_mean", emu_stat_mean(&b->app_step),
            "instructions (app_step: front end, pose supervision, estimator; --adc)");
-    figure("m4f_app_step_instructions_max", b->app_step.max, "instructions");
-    figure("m4f_app_steps_measured", b->app_step.count,
+    figure(EMU_FIGURE_PREFIX "app_step_instructions_max", b->app_step.max, "instructions");
+    figure(EMU_FIGURE_PREFIX "app_steps_measured", b->app_step.count,
            "frames (every frame but the global fit's)");
-    figure("m4f_can_receive_pose_instructions_mean", emu_stat_mean(&b->receive),
+    figure(EMU_FIGURE_PREFIX "can_receive_pose_instructions_mean", emu_stat_mean(&b->receive),
            "instructions (can_receiver_process: HandPoseWrist + HandPoseOrientation of a"
            " sample, decoded and paired)");
-    figure("m4f_can_receive_pose_instructions_max", b->receive.max, "instructions");
-    figure("m4f_can_receive_frame_check_instructions_mean", emu_stat_mean(&b->frame_check),
+    figure(EMU_FIGURE_PREFIX "can_receive_pose_instructions_max", b->receive.max, "instructions");
+    figure(EMU_FIGURE_PREFIX "can_receive_frame_check_instructions_mean", emu_stat_mean(&b->frame_check),
            "instructions (of which can_frame_check, both frames: id, DLC, CRC-8, counter)");
-    figure("m4f_can_receive_decode_instructions_mean", emu_stat_mean(&b->decode),
+    figure(EMU_FIGURE_PREFIX "can_receive_decode_instructions_mean", emu_stat_mean(&b->decode),
            "instructions (of which hand_pose_decode_wrist + hand_pose_decode_orientation)");
-    figure("m4f_can_crc8_frame_instructions_mean", emu_stat_mean(&b->crc),
+    figure(EMU_FIGURE_PREFIX "can_crc8_frame_instructions_mean", emu_stat_mean(&b->crc),
            "instructions (can_crc8_frame, one frame: in every check and every seal)");
-    figure("m4f_can_publish_posture_instructions_mean", emu_stat_mean(&b->posture),
+    figure(EMU_FIGURE_PREFIX "can_publish_posture_instructions_mean", emu_stat_mean(&b->posture),
            "instructions (can_publish_posture: 5 frames, per call)");
-    figure("m4f_can_publish_status_instructions_mean", emu_stat_mean(&b->status),
+    figure(EMU_FIGURE_PREFIX "can_publish_status_instructions_mean", emu_stat_mean(&b->status),
            "instructions (can_publish_status: 3 frames, per call)");
-    figure("m4f_can_publish_instructions_per_frame_mean", emu_stat_mean(&b->publish),
+    figure(EMU_FIGURE_PREFIX "can_publish_instructions_per_frame_mean", emu_stat_mean(&b->publish),
            "instructions (both, amortised at the default rates, posture every 10th frame,"
            " status every 100th; queue and CAN driver not counted)");
-    figure("m4f_board_frame_instructions_mean", frame,
+    figure(EMU_FIGURE_PREFIX "board_frame_instructions_mean", frame,
            "instructions (app step + pose receive + publish, the sum of the three means)");
-    figure("m4f_board_frame_instructions_max", b->frame.max,
+    figure(EMU_FIGURE_PREFIX "board_frame_instructions_max", b->frame.max,
            "instructions (the worst single frame)");
-    sh_puts_stdout("m4f_board_frame_core_percent: ");
+    sh_puts_stdout(EMU_FIGURE_PREFIX "board_frame_core_percent: ");
     put_hundredths((frame * 10000u + CORE_CYCLES_PER_FRAME / 2u) / CORE_CYCLES_PER_FRAME);
     sh_puts_stdout(" % (of a 168 MHz core at 1 kHz, 168,000 cycles a frame, at one"
                    " instruction per cycle)\n");
-    figure("m4f_counter_overhead", b->overhead,
+    figure(EMU_FIGURE_PREFIX "counter_overhead", b->overhead,
            "instructions per count (two back-to-back reads; subtracted)");
 }
 #endif

@@ -1,4 +1,5 @@
-"""Running the emulated Cortex-M4F image (build/target-emu/armpose-emu.elf) under QEMU.
+"""Running the emulated images under QEMU: the Cortex-M4F ones (build/target-emu/) on the
+netduinoplus2, the Cortex-M3 ones (build/target-m3-*/) on the mps2-an385.
 
 QEMU's netduinoplus2 is an STM32F405. `-icount shift=0` makes every instruction advance the
 virtual clock by 1 ns, which the image's instruction counter relies on; the program's
@@ -18,19 +19,20 @@ def missing_tools():
     return [tool for tool in TOOLS if shutil.which(tool) is None]
 
 
-def command(elf, args):
+def command(elf, args, machine='netduinoplus2'):
     for arg in args:
         if ',' in arg or ' ' in arg:
             raise ValueError(f'semihosting argument {arg!r}: no commas or spaces')
     semihosting = ','.join(['enable=on', 'target=native', 'arg=armpose-emu']
                            + [f'arg={arg}' for arg in args])
-    return [QEMU, '-M', 'netduinoplus2', '-nographic', '-monitor', 'none', '-serial', 'null',
+    return [QEMU, '-M', machine, '-nographic', '-monitor', 'none', '-serial', 'null',
             '-icount', 'shift=0', '-semihosting-config', semihosting, '-kernel', str(elf)]
 
 
-def run(elf, args, cwd, timeout=120):
-    """CompletedProcess of one emulated run (text output, not checked)."""
-    return subprocess.run(command(elf, args), cwd=cwd, capture_output=True, text=True,
+def run(elf, args, cwd, timeout=120, machine='netduinoplus2'):
+    """CompletedProcess of one emulated run (text output, not checked). machine is
+    'netduinoplus2' (the STM32F405 images) or 'mps2-an385' (the Cortex-M3 ones)."""
+    return subprocess.run(command(elf, args, machine), cwd=cwd, capture_output=True, text=True,
                           timeout=timeout, stdin=subprocess.DEVNULL)
 
 

@@ -74,6 +74,18 @@ def settle_time(t, error, threshold):
     return float(t[last + 1] - t[0])
 
 
+def bias_noise_floor(session_cols, settle_s=2.0):
+    """RMS after settle_s of an oracle that knows the true rate and takes the bias as the
+    running mean of gyro - true rate since t = 0: the gyro noise's own running mean, below
+    which no estimator can know the bias."""
+    error = np.column_stack([np.asarray(session_cols[f'gyro_{a}'])
+                             - session_cols[f'true_gyro_{a}'] - session_cols[f'true_bias_{a}']
+                             for a in 'xyz'])
+    running = np.cumsum(error, axis=0) / np.arange(1, len(error) + 1)[:, None]
+    settled = np.asarray(session_cols['t']) >= settle_s
+    return float(np.sqrt(np.mean(np.sum(running[settled] ** 2, axis=1))))
+
+
 def evaluate(session_cols, posture_cols, settle_s=2.0):
     """Metrics of posture_cols (posture file columns) against session_cols (with truth).
 

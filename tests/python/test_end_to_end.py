@@ -22,16 +22,6 @@ def replay(armpose_sim, tmp_path, scenario, seed, *options):
     return columns, metrics
 
 
-def bias_noise_floor(columns, settle_s=2.0):
-    """RMS after settle_s of an oracle that knows the true rate and takes the bias as the
-    running mean of gyro - true rate since t = 0: the gyro noise's own running mean."""
-    error = np.column_stack([np.asarray(columns[f'gyro_{a}']) - columns[f'true_gyro_{a}']
-                             - columns[f'true_bias_{a}'] for a in 'xyz'])
-    running = np.cumsum(error, axis=0) / np.arange(1, len(error) + 1)[:, None]
-    settled = np.asarray(columns['t']) >= settle_s
-    return float(np.sqrt(np.mean(np.sum(running[settled] ** 2, axis=1))))
-
-
 @pytest.mark.parametrize('seed', SEEDS)
 @pytest.mark.parametrize('scenario', ['slow', 'fast', 'wall'])
 def test_accuracy_bars(armpose_sim, tmp_path, scenario, seed):
@@ -45,7 +35,7 @@ def test_accuracy_bars(armpose_sim, tmp_path, scenario, seed):
     # The issue's 4e-4 rad/s is at the floor the gyro noise sets: no estimator can know the
     # bias better than the mean of the gyro's low-frequency noise so far. Where that floor
     # itself is above the bar (seeds 2 and 4), hold the estimator to within 10% of it.
-    assert m['bias_error_rms_rad_s'] <= max(4e-4, 1.1 * bias_noise_floor(columns))
+    assert m['bias_error_rms_rad_s'] <= max(4e-4, 1.1 * evaluate.bias_noise_floor(columns))
 
 
 @pytest.mark.parametrize('seed', SEEDS)

@@ -1,0 +1,504 @@
+#include "fixed_estimator.h"
+
+#include <math.h>
+#include <stddef.h>
+
+#include "fixed_math.h"
+
+/* The stage hook of estimator.c, with the same meaning. */
+#ifndef ESTIMATOR_PROFILE_STAGE
+#define ESTIMATOR_PROFILE_STAGE(stage) ((void)0)
+#endif
+
+#define TWO_PI_F 6.28318530717958647692f
+#define FX_TIME_MAX INT32_MAX
+
+/* ---------------------------------------------------------------------------------------
+ * Configuration time: float in, Q formats out. */
+
+static int32_t q_of(float value, int frac)
+{
+    return fx_from_double((double)value, frac);
+}
+
+static fx_scaled_t scaled_of(float value)
+{
+    return fx_scaled_from_double((double)value);
+}
+
+/* (value in frac bits)^2, for limits compared against squared norms. */
+static uint64_t square_of(float value, int frac)
+{
+    uint64_t raw = (uint64_t)fx_from_double((double)fabsf(value), frac);
+    return raw * raw;
+}
+
+static bool below(float value, float limit)
+{
+    return fabsf(value) < limit;
+}
+
+static void filter_inverse_init(fx_filter_inverse_t *filter, float corner_hz)
+{
+    filter->inverse_time_constant =
+        corner_hz > 0.0f ? scaled_of(TWO_PI_F * corner_hz) : fx_scaled_from_int64(0, 0);
+    filter->cached_dt = 0;
+    filter->decay = 0;
+    filter->gain = 1;
+    filter->gain_frac = 0;
+    filter->previous = (fx_vec3_t){0, 0, 0};
+    filter->primed = false;
+}
+
+/* Limits of the Q formats that the float configuration's own checks do not imply. */
+static estimator_error_t check_formats(const estimator_config_t *c)
+{
+    float span = c->accel_b_m - c->accel_a_m;
+    if (!below(c->upper_arm_m, 4.0f) || !below(c->forearm_m, 4.0f) ||
+        !below(c->accel_b_m / span, 16.0f) || !below(c->accel_a_m / span, 16.0f) ||
+        !below(c->gravity_mps2, 64.0f)) {
+        return ESTIMATOR_ERROR_GEOMETRY;
+    }
+    if (!below(c->gate_holdoff_s, 2.0f) || !below(c->gravity_gate_mps2, 64.0f)) {
+        return ESTIMATOR_ERROR_GATE;
+    }
+    if (!below(c->max_gap_s, 2.0f) || !below(c->max_accel_mps2, 256.0f) ||
+        !below(c->max_rate_radps, 32.0f) || !below(c->min_wrist_distance_m, 8.0f) ||
+        !below(c->settle_time_s, 1e6f)) {
+        return ESTIMATOR_ERROR_LIMITS;
+    }
+    return ESTIMATOR_OK;
+}
+
+estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_config_t *config)
+{
+    if (estimator == NULL) {
+        return ESTIMATOR_ERROR_NULL;
+    }
+    estimator->started = false;
+    estimator_error_t error = estimator_config_validate(config);
+    if (error == ESTIMATOR_OK) {
+        error = check_formats(config);
+    }
+    if (error != ESTIMATOR_OK) {
+        return error;
+    }
+    const estimator_config_t *c = config;
+    fx_arm_geometry_init(&estimator->arm, c->upper_arm_m, c->forearm_m);
+    const attitude_solver_t solver = {
+        .gravity_weight = 1.0f / c->gn_gravity_sigma_mps2,
+        .wrist_weight = 1.0f / c->gn_wrist_sigma_m,
+        .damping = c->gn_damping,
+        .step_tolerance = c->gn_step_tolerance,
+        .gravity_mps2 = c->gravity_mps2,
+    };
+    fx_attitude_solver_from_float(&estimator->solver, &solver);
+    const ekf_process_noise_t noise = {
+        .rate_time_constant_s = c->rate_time_constant_s,
+        .rate_sigma_radps = c->rate_sigma_radps,
+        .bias_walk_radps_rthz = c->bias_walk_radps_rthz,
+        .quat_walk_rthz = c->quat_walk_rthz,
+    };
+    fx_ekf_process_noise_from_float(&estimator->process_noise, &noise);
+    float span = c->accel_b_m - c->accel_a_m;
+    estimator->gravity_weight_a = q_of(c->accel_b_m / span, FX_LENGTH_FRAC);
+    estimator->gravity_weight_b = q_of(-c->accel_a_m / span, FX_LENGTH_FRAC);
+    /* | |g| - gravity | > gate as a band of |g|^2: no square root per sample. */
+    float low = c->gravity_mps2 - c->gravity_gate_mps2, high = c->gravity_mps2 + c->gravity_gate_mps2;
+    estimator->gravity_low_sq = low > 0.0f ? square_of(low, FX_ACCEL_FRAC) : 0;
+    estimator->gravity_high_sq = square_of(high, FX_ACCEL_FRAC);
+    estimator->handle_offset = fx_quat_normalise(
+        (fx_quat_t){q_of(c->handle_offset.w, FX_UNIT_FRAC), q_of(c->handle_offset.x, FX_UNIT_FRAC),
+                    q_of(c->handle_offset.y, FX_UNIT_FRAC), q_of(c->handle_offset.z, FX_UNIT_FRAC)});
+    estimator->handle_offset_is_identity =
+        estimator->handle_offset.w == FX_ONE_UNIT && estimator->handle_offset.x == 0 &&
+        estimator->handle_offset.y == 0 && estimator->handle_offset.z == 0;
+    estimator->gyro_variance = scaled_of(c->gyro_sigma_radps * c->gyro_sigma_radps);
+    estimator->attitude_variance = scaled_of(c->attitude_sigma * c->attitude_sigma);
+    estimator->initial_rate_var = scaled_of(c->initial_rate_var);
+    estimator->initial_bias_var = scaled_of(c->initial_bias_var);
+    estimator->initial_quat_var = scaled_of(c->initial_quat_var);
+    estimator->max_accel_sq = square_of(c->max_accel_mps2, FX_ACCEL_FRAC);
+    estimator->max_rate_sq = square_of(c->max_rate_radps, FX_RATE_FRAC);
+    estimator->min_wrist_sq = square_of(c->min_wrist_distance_m, FX_LENGTH_FRAC);
+    /* |q|^2 in Q58 (each square shifted by 2 so that four of them cannot overflow). */
+    float shortest = 1.0f - c->hand_norm_tolerance, longest = 1.0f + c->hand_norm_tolerance;
+    estimator->hand_norm_sq_low = (uint64_t)fx_from_double((double)(shortest * shortest), 29) << 29;
+    estimator->hand_norm_sq_high = (uint64_t)fx_from_double((double)(longest * longest), 29) << 29;
+    estimator->max_gap = q_of(c->max_gap_s, FX_TIME_FRAC);
+    estimator->accel_saturation = q_of(c->saturation_fraction * c->accel_range_mps2, FX_ACCEL_FRAC);
+    estimator->gyro_saturation = q_of(c->saturation_fraction * c->gyro_range_radps, FX_RATE_FRAC);
+    estimator->gate_holdoff = q_of(c->gate_holdoff_s, FX_TIME_FRAC);
+    estimator->settle_time = (int64_t)((double)c->settle_time_s * 1073741824.0 + 0.5);
+    estimator->gimbal_sine = q_of(sinf(c->gimbal_flag_rad), FX_UNIT_FRAC);
+    estimator->gn_iterations = c->gn_iterations;
+    estimator->gn_initial_iterations = c->gn_initial_iterations;
+    estimator->gate_enabled = c->gate_enabled;
+    estimator->attitude_noise_from_fit = c->attitude_noise_from_fit;
+    filter_inverse_init(&estimator->accel_a_filter, c->accel_filter_hz);
+    filter_inverse_init(&estimator->accel_b_filter, c->accel_filter_hz);
+    filter_inverse_init(&estimator->gyro_filter, c->gyro_filter_hz);
+    fx_estimator_reset(estimator);
+    return ESTIMATOR_OK;
+}
+
+static void filter_inverse_reset(fx_filter_inverse_t *filter)
+{
+    filter->previous = (fx_vec3_t){0, 0, 0};
+    filter->primed = false;
+}
+
+void fx_estimator_reset(fx_estimator_t *estimator)
+{
+    filter_inverse_reset(&estimator->accel_a_filter);
+    filter_inverse_reset(&estimator->accel_b_filter);
+    filter_inverse_reset(&estimator->gyro_filter);
+    const fx_quat_t identity = {FX_ONE_UNIT, 0, 0, 0};
+    estimator->posture = (fx_posture_t){.qs = identity, .qe = identity, .qw = identity};
+    estimator->last_flags = 0;
+    for (int i = 0; i < 3; i++) {
+        estimator->gyro_was_in_range[i] = true;
+    }
+    estimator->pending_dt = 0;
+    estimator->gate_remaining = 0;
+    estimator->time_since_start = 0;
+    estimator->started = false;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * The step. */
+
+/* Time sums clamp at the format's end, ~2 s: beyond max_gap (< 2 s) the estimator restarts
+ * anyway, so the clamp never changes a decision. Both operands are positive. */
+static fx_time_t add_time(fx_time_t a, fx_time_t b)
+{
+    return a > FX_TIME_MAX - b ? FX_TIME_MAX : a + b;
+}
+
+static uint64_t square(int32_t v)
+{
+    int64_t s = (int64_t)v * v;
+    return (uint64_t)s;
+}
+
+/* |v|^2 in twice v's fractional bits: < 3 * 2^62, no overflow in uint64. */
+static uint64_t norm_sq(fx_vec3_t v)
+{
+    return square(v.x) + square(v.y) + square(v.z);
+}
+
+static uint64_t quat_norm_sq_q58(fx_quat_t q)
+{
+    return (square(q.w) >> 2) + (square(q.x) >> 2) + (square(q.y) >> 2) + (square(q.z) >> 2);
+}
+
+static bool magnitude_at_least(int32_t v, int32_t limit)
+{
+    int64_t m = v < 0 ? -(int64_t)v : (int64_t)v;
+    return m >= limit;
+}
+
+static bool exceeds(fx_vec3_t v, int32_t limit)
+{
+    return magnitude_at_least(v.x, limit) || magnitude_at_least(v.y, limit) ||
+           magnitude_at_least(v.z, limit);
+}
+
+static bool sample_acceptable(const fx_estimator_t *e, const fx_estimator_sample_t *s)
+{
+    if (s->sensor_flags & FX_ESTIMATOR_INPUT_UNREPRESENTABLE) {
+        return false;
+    }
+    if (e->started && !(s->dt > 0)) {
+        return false;
+    }
+    uint64_t hand = quat_norm_sq_q58(s->hand);
+    return norm_sq(s->accel_a) <= e->max_accel_sq && norm_sq(s->accel_b) <= e->max_accel_sq &&
+           norm_sq(s->gyro) <= e->max_rate_sq && hand >= e->hand_norm_sq_low &&
+           hand <= e->hand_norm_sq_high && norm_sq(s->wrist) >= e->min_wrist_sq;
+}
+
+/* The discrete coefficients for a new sample period: exp and one 64-bit division, only when
+ * dt changes. 1 - a below 2^-30 (dt < 1e-9 tau) leaves gain 0: no usable inversion, and
+ * apply passes such samples through. */
+static void filter_inverse_cache(fx_filter_inverse_t *filter, fx_time_t dt)
+{
+    filter->cached_dt = dt;
+    fx_scaled_t x = fx_scaled_mul(fx_scaled_from_q(dt, FX_TIME_FRAC), filter->inverse_time_constant);
+    filter->decay = fx_exp_neg(fx_scaled_to_q(x, FX_RATE_FRAC));
+    int64_t one_minus = (int64_t)FX_ONE_UNIT - filter->decay;
+    filter->gain = 0;
+    filter->gain_frac = 0;
+    if (one_minus <= 0) {
+        return;
+    }
+    /* 1 / (1 - a) in Q32, then normalised to 30 significant bits. */
+    uint64_t inverse = ((uint64_t)1 << 62) / (uint64_t)one_minus;
+    int shift = 64 - fx_clz64(inverse) - 30;
+    if (shift < 0) {
+        shift = 0;
+    }
+    filter->gain = (int32_t)fx_round_shift((int64_t)inverse, shift);
+    filter->gain_frac = 32 - shift;
+}
+
+/* x_k = (y_k - a y_{k-1}) / (1 - a) per component, in the measurement's own format. The
+ * difference is kept with one extra bit: it saturates only beyond half the format's range
+ * (128 m/s^2, 16 rad/s), where the input checks or the gate have already given up on it. */
+static int32_t invert_component(const fx_filter_inverse_t *filter, int32_t y, int32_t previous)
+{
+    int64_t difference = (int64_t)y * FX_ONE_UNIT - (int64_t)filter->decay * previous;
+    int64_t d = fx_saturate(fx_round_shift(difference, FX_UNIT_FRAC - 1));
+    return fx_saturate(fx_round_shift(d * filter->gain, filter->gain_frac + 1));
+}
+
+static fx_vec3_t filter_inverse_apply(fx_filter_inverse_t *filter, fx_vec3_t measured,
+                                      fx_time_t dt)
+{
+    if (filter->inverse_time_constant.m == 0) {
+        return measured;
+    }
+    fx_vec3_t previous = filter->previous;
+    bool primed = filter->primed;
+    filter->previous = measured;
+    filter->primed = true;
+    if (!primed || !(dt > 0)) {
+        return measured;
+    }
+    if (dt != filter->cached_dt) {
+        filter_inverse_cache(filter, dt);
+    }
+    if (filter->gain == 0) {
+        return measured;
+    }
+    return (fx_vec3_t){invert_component(filter, measured.x, previous.x),
+                       invert_component(filter, measured.y, previous.y),
+                       invert_component(filter, measured.z, previous.z)};
+}
+
+/* Eq 5: g = w_a f_A + w_b f_B, weights in Q4.27. */
+static fx_vec3_t gravity_from_two_points(const fx_estimator_t *e, fx_vec3_t a, fx_vec3_t b)
+{
+    int64_t wa = e->gravity_weight_a, wb = e->gravity_weight_b;
+    return (fx_vec3_t){
+        fx_saturate(fx_round_shift(wa * a.x + wb * b.x, FX_LENGTH_FRAC)),
+        fx_saturate(fx_round_shift(wa * a.y + wb * b.y, FX_LENGTH_FRAC)),
+        fx_saturate(fx_round_shift(wa * a.z + wb * b.z, FX_LENGTH_FRAC)),
+    };
+}
+
+static uint32_t publish(const fx_estimator_t *e, uint32_t flags, fx_estimator_output_t *output)
+{
+    const fx_posture_t *posture = &e->posture;
+    output->qs = posture->qs;
+    output->qe = posture->qe;
+    output->qw = posture->qw;
+    for (int i = 0; i < 7; i++) {
+        output->theta[i] = posture->theta[i];
+    }
+    output->gyro_bias = e->started ? (fx_vec3_t){e->ekf.bias[0], e->ekf.bias[1], e->ekf.bias[2]}
+                                   : (fx_vec3_t){0, 0, 0};
+    output->flags = flags;
+    return flags;
+}
+
+static uint32_t reject(fx_estimator_t *e, const fx_estimator_sample_t *sample,
+                       fx_estimator_output_t *output)
+{
+    if (e->started && sample->dt > 0 &&
+        !(sample->sensor_flags & FX_ESTIMATOR_INPUT_UNREPRESENTABLE)) {
+        e->pending_dt = add_time(e->pending_dt, sample->dt);
+    }
+    uint32_t kept = e->last_flags & (ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_TRACKING);
+    return publish(e, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
+}
+
+uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sample,
+                             fx_estimator_output_t *output)
+{
+    if (!sample_acceptable(e, sample)) {
+        return reject(e, sample, output);
+    }
+    uint32_t flags = sample->sensor_flags &
+                     (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED);
+    fx_time_t dt = e->started ? add_time(sample->dt, e->pending_dt) : sample->dt;
+    e->pending_dt = 0;
+    if (e->started && dt > e->max_gap) {
+        fx_estimator_reset(e);
+        flags |= ESTIMATOR_FLAG_RESTARTED;
+    }
+
+    if (exceeds(sample->accel_a, e->accel_saturation) ||
+        exceeds(sample->accel_b, e->accel_saturation)) {
+        flags |= ESTIMATOR_FLAG_ACCEL_SATURATED;
+    }
+    const uint32_t unusable = sample->sensor_flags;
+    const bool gyro_in_range[3] = {
+        !magnitude_at_least(sample->gyro.x, e->gyro_saturation) &&
+            !(unusable & ESTIMATOR_INPUT_GYRO_X_UNUSABLE),
+        !magnitude_at_least(sample->gyro.y, e->gyro_saturation) &&
+            !(unusable & ESTIMATOR_INPUT_GYRO_Y_UNUSABLE),
+        !magnitude_at_least(sample->gyro.z, e->gyro_saturation) &&
+            !(unusable & ESTIMATOR_INPUT_GYRO_Z_UNUSABLE)};
+    if (!gyro_in_range[0] || !gyro_in_range[1] || !gyro_in_range[2]) {
+        flags |= ESTIMATOR_FLAG_GYRO_SATURATED;
+    }
+    bool gyro_usable[3];
+    for (int i = 0; i < 3; i++) {
+        gyro_usable[i] = gyro_in_range[i] && e->gyro_was_in_range[i];
+        e->gyro_was_in_range[i] = gyro_in_range[i];
+    }
+
+    fx_vec3_t accel_a = filter_inverse_apply(&e->accel_a_filter, sample->accel_a, dt);
+    fx_vec3_t accel_b = filter_inverse_apply(&e->accel_b_filter, sample->accel_b, dt);
+    fx_vec3_t gyro = filter_inverse_apply(&e->gyro_filter, sample->gyro, dt);
+
+    bool out_of_reach;
+    fx_unit_t elbow_sine = fx_arm_elbow_sine(&e->arm, sample->wrist, &out_of_reach);
+    if (out_of_reach) {
+        flags |= ESTIMATOR_FLAG_WRIST_OUT_OF_REACH;
+    }
+    fx_attitude_measurement_t measurement = {
+        .gravity = gravity_from_two_points(e, accel_a, accel_b),
+        .wrist = sample->wrist,
+        .wrist_upper_arm = fx_arm_wrist_in_upper_arm(&e->arm, elbow_sine),
+    };
+    fx_quat_t hand = fx_quat_normalise(sample->hand);
+    /* The product with an identity offset is exact: skipped, the result is the same. */
+    if (!e->handle_offset_is_identity) {
+        hand = fx_quat_multiply(hand, e->handle_offset);
+    }
+
+    uint64_t gravity_sq = norm_sq(measurement.gravity);
+    bool gate_condition = (flags & ESTIMATOR_FLAG_ACCEL_SATURATED) != 0 ||
+                          gravity_sq < e->gravity_low_sq || gravity_sq > e->gravity_high_sq;
+    if (gate_condition) {
+        e->gate_remaining = e->gate_holdoff;
+    }
+    bool gated = e->gate_enabled && (gate_condition || e->gate_remaining > 0);
+    if (!gate_condition) {
+        e->gate_remaining = e->gate_remaining > dt ? e->gate_remaining - dt : 0;
+    }
+    if (sample->sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
+        flags |= ESTIMATOR_FLAG_POSE_STALE;
+        gated = true;
+    }
+    ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_INPUT);
+
+    if (!e->started) {
+        if (gated) {
+            return publish(e, flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY,
+                           output);
+        }
+        fx_attitude_fit_t fit =
+            fx_attitude_global_fit(&e->solver, &measurement, e->gn_initial_iterations);
+        fx_ekf_init(&e->ekf, fit.attitude, e->initial_rate_var, e->initial_bias_var,
+                    e->initial_quat_var);
+        e->started = true;
+        e->time_since_start = 0;
+        fx_posture_compute(&e->posture, fit.attitude, elbow_sine, hand, NULL, e->gimbal_sine);
+    } else {
+        fx_ekf_predict_rate(&e->ekf, &e->process_noise, dt);
+        ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_PREDICT);
+        fx_ekf_update_gyro(&e->ekf, gyro, e->gyro_variance, gyro_usable);
+        ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_UPDATE);
+        fx_ekf_propagate_attitude(&e->ekf, dt);
+        ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_PREDICT);
+        if (gated) {
+            flags |= ESTIMATOR_FLAG_GYRO_ONLY;
+        } else {
+            fx_attitude_fit_t fit =
+                fx_attitude_gauss_newton(&e->solver, &measurement, e->ekf.q, e->gn_iterations);
+            ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_GAUSS_NEWTON);
+            if (!e->attitude_noise_from_fit) {
+                fx_ekf_update_attitude(&e->ekf, fit.attitude, e->attitude_variance);
+            } else if (!fx_ekf_update_attitude_information(
+                           &e->ekf, fit.attitude, (const int32_t(*)[3])fit.information,
+                           fit.information_exp)) {
+                flags |= ESTIMATOR_FLAG_GYRO_ONLY;
+            }
+            ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_UPDATE);
+        }
+        e->time_since_start += dt;
+        fx_posture_compute(&e->posture, e->ekf.q, elbow_sine, hand, &e->posture, e->gimbal_sine);
+        ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_POSTURE);
+    }
+
+    flags |= e->time_since_start < e->settle_time ? ESTIMATOR_FLAG_INITIALISING
+                                                  : ESTIMATOR_FLAG_TRACKING;
+    if (e->posture.gimbal_shoulder) {
+        flags |= ESTIMATOR_FLAG_GIMBAL_THETA2;
+    }
+    if (e->posture.gimbal_wrist) {
+        flags |= ESTIMATOR_FLAG_GIMBAL_THETA6;
+    }
+    e->last_flags = flags;
+    return publish(e, flags, output);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * The float boundary. */
+
+/* Largest float below 2^31. */
+#define FLOAT_BELOW_2_31 2147483520.0f
+
+static int32_t to_q(float value, int frac, uint32_t *flags)
+{
+    float scaled = ldexpf(value, frac);
+    if (!(fabsf(scaled) <= FLOAT_BELOW_2_31)) {
+        *flags |= FX_ESTIMATOR_INPUT_UNREPRESENTABLE;
+        return 0;
+    }
+    return (int32_t)lrintf(scaled);
+}
+
+static fx_vec3_t vec_to_q(vec3_t v, int frac, uint32_t *flags)
+{
+    return (fx_vec3_t){to_q(v.x, frac, flags), to_q(v.y, frac, flags), to_q(v.z, frac, flags)};
+}
+
+void fx_estimator_sample_from_float(const estimator_sample_t *sample, fx_estimator_sample_t *out)
+{
+    uint32_t flags = sample->sensor_flags;
+    /* A finite dt beyond the format is a gap longer than any max_gap_s: clamped, it still
+     * restarts the estimator, as in the float build. */
+    if (isfinite(sample->dt_s) && sample->dt_s >= 2.0f) {
+        out->dt = FX_TIME_MAX;
+    } else {
+        out->dt = to_q(sample->dt_s, FX_TIME_FRAC, &flags);
+    }
+    out->gyro = vec_to_q(sample->gyro_radps, FX_RATE_FRAC, &flags);
+    out->accel_a = vec_to_q(sample->accel_a_mps2, FX_ACCEL_FRAC, &flags);
+    out->accel_b = vec_to_q(sample->accel_b_mps2, FX_ACCEL_FRAC, &flags);
+    out->wrist = vec_to_q(sample->wrist_m, FX_LENGTH_FRAC, &flags);
+    out->hand = (fx_quat_t){to_q(sample->hand.w, FX_UNIT_FRAC, &flags),
+                            to_q(sample->hand.x, FX_UNIT_FRAC, &flags),
+                            to_q(sample->hand.y, FX_UNIT_FRAC, &flags),
+                            to_q(sample->hand.z, FX_UNIT_FRAC, &flags)};
+    out->sensor_flags = flags;
+}
+
+static float from_q(int32_t raw, int frac)
+{
+    return ldexpf((float)raw, -frac);
+}
+
+static quat_t quat_from_q(fx_quat_t q)
+{
+    return (quat_t){from_q(q.w, FX_UNIT_FRAC), from_q(q.x, FX_UNIT_FRAC),
+                    from_q(q.y, FX_UNIT_FRAC), from_q(q.z, FX_UNIT_FRAC)};
+}
+
+void fx_estimator_output_to_float(const fx_estimator_output_t *output, estimator_output_t *out)
+{
+    out->qs = quat_from_q(output->qs);
+    out->qe = quat_from_q(output->qe);
+    out->qw = quat_from_q(output->qw);
+    for (int i = 0; i < 7; i++) {
+        out->theta_rad[i] = from_q(output->theta[i], FX_POSTURE_ANGLE_FRAC);
+    }
+    out->gyro_bias_radps = (vec3_t){from_q(output->gyro_bias.x, FX_RATE_FRAC),
+                                    from_q(output->gyro_bias.y, FX_RATE_FRAC),
+                                    from_q(output->gyro_bias.z, FX_RATE_FRAC)};
+    out->flags = output->flags;
+}

@@ -1,0 +1,124 @@
+"""The fixed-point build (ARITH=fixed, build/host-fixed-san/armpose-sim) against the float
+build on the same simulated sessions: the estimator issue's accuracy bars, every joint within
+0.05 deg RMS of the float build's (issue 5), and no fixed-point result ever clamped.
+
+The fixed build's sanitized binary is compiled with FX_COUNT_SATURATIONS: every clamp of a
+result to its Q format's range is counted and printed on stderr at exit, and the tests hold
+the count to zero. Wrap-around cannot happen silently either: the arithmetic is signed, and
+UBSan (-fno-sanitize-recover) stops the program at any signed overflow or bad shift."""
+import os
+import pathlib
+import re
+import subprocess
+
+import numpy as np
+import pytest
+
+from armpose import evaluate, session, simulate
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+SEEDS = [1, 2, 3, 4, 5]
+JOINT_BAR_DEG = {'slow': 0.15, 'fast': 0.15, 'wall': 0.12}
+FIXED_TO_FLOAT_BAR_DEG = 0.05
+JOINTS = [f'theta{i}' for i in range(1, 8)]
+SATURATIONS_RE = re.compile(r'^fixed-point saturations: (\d+)$', re.M)
+
+
+@pytest.fixture(scope='session')
+def fixed_sim():
+    path = pathlib.Path(os.environ.get('ARMPOSE_SIM_FIXED',
+                                       ROOT / 'build/host-fixed-san/armpose-sim'))
+    if not path.exists():
+        subprocess.run(['make', '-C', str(ROOT), 'ARITH=fixed', str(path.relative_to(ROOT))],
+                       check=True)
+    return path
+
+
+def run(sim, session_path, posture_path, *options):
+    result = subprocess.run([str(sim), '--input', str(session_path), '--output',
+                             str(posture_path), '--quiet', *options],
+                            capture_output=True, text=True, check=True)
+    return result.stderr
+
+
+def saturations(stderr):
+    match = SATURATIONS_RE.search(stderr)
+    assert match, f'no saturation count in the fixed build\'s stderr:\n{stderr}'
+    return int(match.group(1))
+
+
+def joint_difference_rms_deg(a, b, settle_s=2.0):
+    """Per-joint RMS of the difference of two posture files after settle_s, wrapped."""
+    t = np.asarray(a['t'])
+    settled = t >= settle_s
+    out = {}
+    for joint in JOINTS:
+        d = np.asarray(a[joint]) - np.asarray(b[joint])
+        d = (d + np.pi) % (2.0 * np.pi) - np.pi
+        out[joint] = float(np.degrees(np.sqrt(np.mean(d[settled] ** 2))))
+    return out
+
+
+def replay_both(armpose_sim, fixed_sim, tmp_path, scenario, seed, duration_s=20.0, *options):
+    session_path = tmp_path / f'{scenario}_{seed}.csv'
+    columns = simulate.simulate(scenario, duration_s, seed)
+    session.write_session(session_path, columns, columns.comments)
+    float_path = tmp_path / f'{scenario}_{seed}_float.csv'
+    fixed_path = tmp_path / f'{scenario}_{seed}_fixed.csv'
+    run(armpose_sim, session_path, float_path, *options)
+    stderr = run(fixed_sim, session_path, fixed_path, *options)
+    float_posture = session.read_posture(float_path)
+    fixed_posture = session.read_posture(fixed_path)
+    return columns, float_posture, fixed_posture, stderr
+
+
+@pytest.mark.parametrize('seed', SEEDS)
+@pytest.mark.parametrize('scenario', ['slow', 'fast', 'wall'])
+def test_fixed_meets_the_bars_and_follows_float(armpose_sim, fixed_sim, tmp_path, scenario,
+                                                seed):
+    columns, float_posture, fixed_posture, stderr = replay_both(
+        armpose_sim, fixed_sim, tmp_path, scenario, seed)
+    assert saturations(stderr) == 0
+    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
+    m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
+    assert m['nonfinite_count'] == 0
+    assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG[scenario], m['joint_rms_deg']
+    assert m['qs_error_rms_deg'] <= 0.05
+    assert m['qs_error_max_deg'] <= 0.15
+    assert m['bias_settle_time_s'] <= 1.0
+    assert m['bias_error_rms_rad_s'] <= max(4e-4, 1.1 * evaluate.bias_noise_floor(columns))
+
+
+def test_fixed_fast_without_filter_inversion(armpose_sim, fixed_sim, tmp_path):
+    columns, float_posture, fixed_posture, stderr = replay_both(
+        armpose_sim, fixed_sim, tmp_path, 'fast', 1, 20.0, '--sensor-filter-hz', '0,0')
+    assert saturations(stderr) == 0
+    m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
+    assert m['qs_error_rms_deg'] <= 0.20
+    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
+
+
+def test_fixed_wall_without_gate(armpose_sim, fixed_sim, tmp_path):
+    """Without the gate the impacts reach the filter: the largest inputs the estimator sees."""
+    columns, _, fixed_posture, stderr = replay_both(
+        armpose_sim, fixed_sim, tmp_path, 'wall', 1, 20.0, '--no-gate')
+    assert saturations(stderr) == 0
+    m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
+    assert m['nonfinite_count'] == 0
+
+
+def test_fixed_ten_minute_session(armpose_sim, fixed_sim, tmp_path):
+    """600,000 steps of continuous reaching: no clamp, and no drift away from the float
+    build (the covariance recursion and the unwrapped angles run the whole time)."""
+    columns, float_posture, fixed_posture, stderr = replay_both(
+        armpose_sim, fixed_sim, tmp_path, 'fast', 6, 600.0)
+    assert len(fixed_posture['t']) == 600001
+    assert saturations(stderr) == 0
+    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
+    m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
+    assert m['nonfinite_count'] == 0
+    assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG['fast'], m['joint_rms_deg']
+    assert m['qs_error_rms_deg'] <= 0.05

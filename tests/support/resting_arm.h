@@ -1,0 +1,18 @@
+/* An arm at rest in the reference geometry (l_u 0.30 m, l_f 0.27 m): the sample both
+ * builds' estimator tests start from. */
+#ifndef ARMPOSE_RESTING_ARM_H
+#define ARMPOSE_RESTING_ARM_H
+
+#include "estimator_types.h"
+
+#define RESTING_DEG 0.01745329251994329577f
+
+/* The posture and gyro bias of resting_sample's default use. */
+extern const float resting_theta[7];
+extern const vec3_t resting_bias;
+
+/* A sensor at rest reads R^T [0, 0, +g] (DESIGN.md 1.5); the gyros read resting_bias;
+ * dt 1 ms. */
+estimator_sample_t resting_sample(const float theta[7]);
+
+#endif

@@ -1,0 +1,476 @@
+/* The fixed-point estimator (firmware/fixed/fixed_estimator.h): the float build's tests of
+ * estimator.c (configuration, every rejection path, the status word, the gate), its Q-format
+ * limits, and agreement on the committed golden vectors with the float64 twin and with the
+ * float build run side by side. */
+#include "test_support.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "estimator.h"
+#include "fixed_estimator.h"
+#include "golden_session.h"
+#include "resting_arm.h"
+
+#define DEG 0.01745329251994329577f
+#define Q26 67108864.0
+
+static uint32_t step(fx_estimator_t *est, const estimator_sample_t *sample, estimator_output_t *out)
+{
+    fx_estimator_sample_t fixed;
+    fx_estimator_output_t fixed_out;
+    fx_estimator_sample_from_float(sample, &fixed);
+    uint32_t flags = fx_estimator_update(est, &fixed, &fixed_out);
+    fx_estimator_output_to_float(&fixed_out, out);
+    assert_int_equal(out->flags, flags);
+    return flags;
+}
+
+static double theta_of(const fx_estimator_t *est, int i)
+{
+    return (double)est->posture.theta[i] / Q26;
+}
+
+static int setup_tracking(void **state)
+{
+    fx_estimator_t *est = malloc(sizeof *est);
+    assert_non_null(est);
+    estimator_config_t config;
+    estimator_config_default(&config);
+    assert_int_equal(fx_estimator_init(est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    estimator_output_t out;
+    for (int i = 0; i < 1500; i++) {
+        step(est, &sample, &out);
+    }
+    assert_true(out.flags & ESTIMATOR_FLAG_TRACKING);
+    *state = est;
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    free(*state);
+    return 0;
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Configuration */
+
+static void test_default_config_is_accepted(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    assert_int_equal(fx_estimator_init(NULL, &config), ESTIMATOR_ERROR_NULL);
+    assert_int_equal(fx_estimator_init(&est, NULL), ESTIMATOR_ERROR_NULL);
+}
+
+typedef void (*config_change_t)(estimator_config_t *c);
+/* The float build's own checks come first. */
+static void zero_upper_arm(estimator_config_t *c) { c->upper_arm_m = 0.0f; }
+static void nan_length(estimator_config_t *c) { c->accel_a_m = NAN; }
+/* Then the Q formats' limits. */
+static void long_upper_arm(estimator_config_t *c) { c->upper_arm_m = 5.0f; }
+static void close_accelerometers(estimator_config_t *c) { c->accel_b_m = c->accel_a_m + 0.005f; }
+static void long_holdoff(estimator_config_t *c) { c->gate_holdoff_s = 2.5f; }
+static void long_gap(estimator_config_t *c) { c->max_gap_s = 3.0f; }
+static void accel_limit_beyond_format(estimator_config_t *c) { c->max_accel_mps2 = 300.0f; }
+static void rate_limit_beyond_format(estimator_config_t *c) { c->max_rate_radps = 40.0f; }
+
+static void test_config_errors(void **state)
+{
+    (void)state;
+    const struct {
+        config_change_t change;
+        estimator_error_t expected;
+    } cases[] = {
+        {zero_upper_arm, ESTIMATOR_ERROR_GEOMETRY},
+        {nan_length, ESTIMATOR_ERROR_NOT_FINITE},
+        {long_upper_arm, ESTIMATOR_ERROR_GEOMETRY},
+        {close_accelerometers, ESTIMATOR_ERROR_GEOMETRY},
+        {long_holdoff, ESTIMATOR_ERROR_GATE},
+        {long_gap, ESTIMATOR_ERROR_LIMITS},
+        {accel_limit_beyond_format, ESTIMATOR_ERROR_LIMITS},
+        {rate_limit_beyond_format, ESTIMATOR_ERROR_LIMITS},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        estimator_config_t config;
+        estimator_config_default(&config);
+        cases[i].change(&config);
+        fx_estimator_t est;
+        assert_int_equal(fx_estimator_init(&est, &config), cases[i].expected);
+    }
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Behaviour, as test_estimator.c checks it for the float build */
+
+static void test_converges_at_rest(void **state)
+{
+    fx_estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    estimator_output_t out;
+    for (int i = 0; i < 2000; i++) {
+        step(est, &sample, &out);
+    }
+    assert_int_equal(out.flags, ESTIMATOR_FLAG_TRACKING);
+    /* Noiseless data: the fixed point of the filter is the truth up to the rounding of the
+     * float inputs (~3e-8 relative) and of the fit; the float build meets 2e-5 as well. */
+    for (int i = 0; i < 7; i++) {
+        assert_near(out.theta_rad[i], resting_theta[i], 2e-5f);
+    }
+    assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
+}
+
+static void test_isotropic_attitude_noise_converges_at_rest(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    config.attitude_noise_from_fit = false;
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    estimator_output_t out;
+    for (int i = 0; i < 3500; i++) {
+        step(&est, &sample, &out);
+    }
+    assert_int_equal(out.flags, ESTIMATOR_FLAG_TRACKING);
+    for (int i = 0; i < 7; i++) {
+        assert_near(out.theta_rad[i], resting_theta[i], 2e-5f);
+    }
+    assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
+}
+
+typedef void (*sample_change_t)(estimator_sample_t *s);
+static void nan_gyro(estimator_sample_t *s) { s->gyro_radps.y = NAN; }
+static void infinite_accel(estimator_sample_t *s) { s->accel_b_mps2.z = INFINITY; }
+static void nan_wrist(estimator_sample_t *s) { s->wrist_m.x = NAN; }
+static void nan_hand(estimator_sample_t *s) { s->hand.z = NAN; }
+static void huge_accel(estimator_sample_t *s) { s->accel_a_mps2.x = 21.0f * 9.81f; }
+static void accel_beyond_format(estimator_sample_t *s) { s->accel_a_mps2.x = 1e6f; }
+static void huge_rate(estimator_sample_t *s) { s->gyro_radps.z = 20.5f; }
+static void rate_beyond_format(estimator_sample_t *s) { s->gyro_radps.z = -40.0f; }
+static void long_hand(estimator_sample_t *s) { s->hand.w *= 1.2f; s->hand.x *= 1.2f; s->hand.y *= 1.2f; s->hand.z *= 1.2f; }
+static void hand_beyond_format(estimator_sample_t *s) { s->hand.x = 3.0f; }
+static void zero_hand(estimator_sample_t *s) { s->hand = (quat_t){0.0f, 0.0f, 0.0f, 0.0f}; }
+static void wrist_at_origin(estimator_sample_t *s) { s->wrist_m = (vec3_t){0.0f, 0.0f, 0.0f}; }
+static void wrist_beyond_format(estimator_sample_t *s) { s->wrist_m.y = 20.0f; }
+static void zero_dt(estimator_sample_t *s) { s->dt_s = 0.0f; }
+static void negative_dt(estimator_sample_t *s) { s->dt_s = -1e-3f; }
+static void nan_dt(estimator_sample_t *s) { s->dt_s = NAN; }
+
+static void test_rejected_inputs_leave_state_untouched(void **state)
+{
+    fx_estimator_t *est = *state;
+    const sample_change_t changes[] = {
+        nan_gyro, infinite_accel, nan_wrist, nan_hand, huge_accel, accel_beyond_format,
+        huge_rate, rate_beyond_format, long_hand, hand_beyond_format, zero_hand,
+        wrist_at_origin, wrist_beyond_format, zero_dt, negative_dt, nan_dt};
+    estimator_sample_t good = resting_sample(resting_theta);
+    for (size_t i = 0; i < sizeof changes / sizeof changes[0]; i++) {
+        estimator_output_t before, out;
+        step(est, &good, &before);
+        fx_ekf_t ekf_before = est->ekf;
+        fx_posture_t posture_before = est->posture;
+        estimator_sample_t bad = good;
+        changes[i](&bad);
+        uint32_t flags = step(est, &bad, &out);
+        assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
+        assert_memory_equal(&est->ekf, &ekf_before, sizeof ekf_before);
+        assert_memory_equal(&est->posture, &posture_before, sizeof posture_before);
+        assert_memory_equal(out.theta_rad, before.theta_rad, sizeof out.theta_rad);
+        flags = step(est, &good, &out);
+        assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING);
+        for (int j = 0; j < 7; j++) {
+            assert_near(out.theta_rad[j], resting_theta[j], 1e-4f);
+        }
+    }
+}
+
+static void test_rejected_time_is_carried_over(void **state)
+{
+    fx_estimator_t *est = *state;
+    estimator_sample_t good = resting_sample(resting_theta);
+    estimator_sample_t bad = good;
+    huge_rate(&bad);
+    estimator_output_t out;
+    for (int i = 0; i < 5; i++) {
+        step(est, &bad, &out);
+    }
+    const int32_t one_ms = 1073742; /* round(1e-3f * 2^30) */
+    assert_int_equal(est->pending_dt, 5 * one_ms);
+    step(est, &good, &out);
+    assert_int_equal(est->pending_dt, 0);
+    assert_int_equal(est->ekf.cached_dt, 6 * one_ms);
+}
+
+static void test_rejected_before_start(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t bad = resting_sample(resting_theta);
+    nan_hand(&bad);
+    estimator_output_t out;
+    assert_int_equal(step(&est, &bad, &out), ESTIMATOR_FLAG_INPUT_REJECTED);
+    assert_false(est.started);
+}
+
+static void test_gap_restarts(void **state)
+{
+    fx_estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    estimator_output_t out;
+    sample.dt_s = 0.5f;
+    assert_int_equal(step(est, &sample, &out),
+                     ESTIMATOR_FLAG_RESTARTED | ESTIMATOR_FLAG_INITIALISING);
+    /* Beyond the time format (2 s) a gap is clamped, and still restarts. */
+    sample.dt_s = 1e4f;
+    assert_int_equal(step(est, &sample, &out),
+                     ESTIMATOR_FLAG_RESTARTED | ESTIMATOR_FLAG_INITIALISING);
+}
+
+static void test_saturation_gate_and_holdoff(void **state)
+{
+    fx_estimator_t *est = *state;
+    estimator_sample_t good = resting_sample(resting_theta);
+    estimator_sample_t saturated = good;
+    saturated.accel_b_mps2.x = 1.7f * 9.81f;
+    estimator_output_t out;
+    uint32_t flags = step(est, &saturated, &out);
+    assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_GYRO_ONLY |
+                                ESTIMATOR_FLAG_ACCEL_SATURATED);
+    /* As in the float build: the first good sample trips the |g| test through the filter
+     * inversion, then 50 ms of hold-off; in Q1.30 seconds 50 steps of round(2^30 / 1000)
+     * leave 50 LSB of the 50 ms, one sample more. */
+    int gyro_only = 0;
+    for (int i = 0; i < 60; i++) {
+        flags = step(est, &good, &out);
+        gyro_only += (flags & ESTIMATOR_FLAG_GYRO_ONLY) != 0;
+    }
+    assert_in_range(gyro_only, 51, 52);
+    assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING);
+}
+
+static void test_first_sample_waits_for_the_gate(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.accel_a_mps2 = vec3_scale(sample.accel_a_mps2, 1.5f);
+    estimator_output_t out;
+    assert_int_equal(step(&est, &sample, &out),
+                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY);
+    assert_false(est.started);
+}
+
+static void test_stale_pose_is_gyro_only(void **state)
+{
+    fx_estimator_t *est = *state;
+    estimator_sample_t stale = resting_sample(resting_theta);
+    stale.sensor_flags = ESTIMATOR_INPUT_POSE_STALE;
+    stale.wrist_m.x += 0.05f;
+    estimator_output_t out;
+    double before = theta_of(est, 0);
+    uint32_t flags = 0;
+    for (int i = 0; i < 100; i++) {
+        flags = step(est, &stale, &out);
+    }
+    assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_GYRO_ONLY |
+                                ESTIMATOR_FLAG_POSE_STALE);
+    assert_true(fabs(theta_of(est, 0) - before) < 1e-4);
+}
+
+static void test_saturated_gyro_axis_is_not_used(void **state)
+{
+    fx_estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.gyro_radps.y = 3.0f;
+    estimator_output_t out;
+    int32_t bias_before = est->ekf.bias[1];
+    uint32_t flags = step(est, &sample, &out);
+    assert_true(flags & ESTIMATOR_FLAG_GYRO_SATURATED);
+    assert_false(flags & ESTIMATOR_FLAG_GYRO_ONLY);
+    assert_true(fabs((double)(est->ekf.bias[1] - bias_before) / Q26) < 1e-5);
+}
+
+static void test_wrist_out_of_reach_is_clipped(void **state)
+{
+    fx_estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.wrist_m = vec3_scale(sample.wrist_m, 0.6f / vec3_norm(sample.wrist_m));
+    estimator_output_t out;
+    uint32_t flags = step(est, &sample, &out);
+    assert_true(flags & ESTIMATOR_FLAG_WRIST_OUT_OF_REACH);
+    assert_near(out.theta_rad[3], 1.57079633f, 1e-6f);
+}
+
+static void test_gimbal_postures_are_flagged(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    const float theta[7] = {20.0f * DEG, 0.0f, 10.0f * DEG, 5.0f * DEG,
+                            10.0f * DEG, 0.0f, -10.0f * DEG};
+    estimator_sample_t sample = resting_sample(theta);
+    estimator_output_t out;
+    uint32_t flags = 0;
+    for (int i = 0; i < 1200; i++) {
+        flags = step(&est, &sample, &out);
+    }
+    assert_true(flags & ESTIMATOR_FLAG_GIMBAL_THETA2);
+    assert_true(flags & ESTIMATOR_FLAG_GIMBAL_THETA6);
+    assert_near(out.theta_rad[0] + out.theta_rad[2], theta[0] + theta[2], 1e-3f);
+    assert_near(out.theta_rad[4] + out.theta_rad[6], theta[4] + theta[6], 1e-3f);
+}
+
+static void test_handle_offset(void **state)
+{
+    (void)state;
+    const quat_t offset = quat_normalise((quat_t){0.9f, 0.1f, -0.3f, 0.2f});
+    estimator_config_t config;
+    estimator_config_default(&config);
+    config.handle_offset = offset;
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.hand = quat_multiply(sample.hand, quat_conjugate(offset));
+    estimator_output_t out;
+    for (int i = 0; i < 300; i++) {
+        step(&est, &sample, &out);
+    }
+    for (int i = 4; i < 7; i++) {
+        assert_near(out.theta_rad[i], resting_theta[i], 5e-5f);
+    }
+}
+
+/* ---------------------------------------------------------------------------------------
+ * Golden vectors: the fixed build against the float64 twin, and against the float build on
+ * the same rows */
+
+static void run_golden(const char *name)
+{
+    FILE *f = golden_open(name);
+    estimator_config_t config;
+    estimator_config_default(&config);
+    fx_estimator_t fixed;
+    estimator_t reference;
+    assert_int_equal(fx_estimator_init(&fixed, &config), ESTIMATOR_OK);
+    assert_int_equal(estimator_init(&reference, &config), ESTIMATOR_OK);
+    double twin_sq[7] = {0}, float_sq[7] = {0};
+    double worst_qs_twin = 0.0, worst_joint_float = 0.0;
+    int rows = 0, flag_mismatch = 0;
+    double previous_t = 0.0;
+    golden_row_t row;
+    while (golden_read_row(f, &row)) {
+        row.sample.dt_s = rows == 0 ? 0.0f : (float)(row.t - previous_t);
+        previous_t = row.t;
+        estimator_output_t out, float_out;
+        uint32_t flags = step(&fixed, &row.sample, &out);
+        estimator_update(&reference, &row.sample, &float_out);
+        flag_mismatch += flags != row.flags;
+        for (int i = 0; i < 7; i++) {
+            double d = (double)out.theta_rad[i] - (double)row.theta[i];
+            twin_sq[i] += d * d;
+            double e = (double)out.theta_rad[i] - (double)float_out.theta_rad[i];
+            float_sq[i] += e * e;
+            worst_joint_float = fmax(worst_joint_float, fabs(e));
+        }
+        worst_qs_twin = fmax(worst_qs_twin, (double)quat_angle_between(out.qs, row.qs));
+        rows++;
+    }
+    fclose(f);
+    assert_true(rows > 1000);
+    double worst_twin = 0.0, worst_float = 0.0;
+    for (int i = 0; i < 7; i++) {
+        worst_twin = fmax(worst_twin, sqrt(twin_sq[i] / rows));
+        worst_float = fmax(worst_float, sqrt(float_sq[i] / rows));
+    }
+    printf("%s: fixed vs twin worst joint RMS %.3g rad, Q_s max %.3g rad; fixed vs float "
+           "worst joint RMS %.3g rad, max %.3g rad; flag mismatches %d of %d\n",
+           name, worst_twin, worst_qs_twin, worst_float, worst_joint_float, flag_mismatch, rows);
+    /* Measured 3.8e-7 (fast) and 1.5e-6 rad (wall) against the twin, Q_s max 1.1e-6 and
+     * 8.8e-6: nearer the twin than the float build (4.0e-6, 1.3e-5), since the quaternion,
+     * covariance and fit carry 30 bits to float's 24. The bounds are 1.5x the worse of
+     * the two sessions. Against the float build the difference is the float build's own
+     * error (3.9e-6, 1.3e-5 rad RMS): bounded at 2e-5 rad, 0.0011 deg, where the issue
+     * allows 0.05 deg. */
+    if (!(worst_twin <= 2.5e-6)) {
+        fail_msg("%s: fixed vs twin worst joint RMS %.3g rad", name, worst_twin);
+    }
+    if (!(worst_qs_twin <= 1.5e-5)) {
+        fail_msg("%s: fixed vs twin Q_s max %.3g rad", name, worst_qs_twin);
+    }
+    if (!(worst_float <= 2e-5)) {
+        fail_msg("%s: fixed vs float worst joint RMS %.3g rad", name, worst_float);
+    }
+    /* The gate's | |g| - 9.81 | threshold decides a few knife-edge samples differently. */
+    assert_in_range(flag_mismatch, 0, rows / 200);
+}
+
+static void test_golden_fast(void **state)
+{
+    (void)state;
+    run_golden("fast.csv");
+}
+
+static void test_golden_wall(void **state)
+{
+    (void)state;
+    run_golden("wall.csv");
+}
+
+/* Last: nothing above, the bad inputs included, made the fixed-point layer clamp a result
+ * (the sanitized build counts every clamp, fixed_point.h). */
+static void test_no_result_was_clamped(void **state)
+{
+    (void)state;
+#ifdef FX_COUNT_SATURATIONS
+    assert_int_equal(fx_saturations, 0);
+#else
+    fail_msg("built without FX_COUNT_SATURATIONS: the Makefile's sanitized builds define it");
+#endif
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_default_config_is_accepted),
+        cmocka_unit_test(test_config_errors),
+        cmocka_unit_test_setup_teardown(test_converges_at_rest, setup_tracking, teardown),
+        cmocka_unit_test(test_isotropic_attitude_noise_converges_at_rest),
+        cmocka_unit_test_setup_teardown(test_rejected_inputs_leave_state_untouched,
+                                        setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_rejected_time_is_carried_over, setup_tracking,
+                                        teardown),
+        cmocka_unit_test(test_rejected_before_start),
+        cmocka_unit_test_setup_teardown(test_gap_restarts, setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_saturation_gate_and_holdoff, setup_tracking,
+                                        teardown),
+        cmocka_unit_test(test_first_sample_waits_for_the_gate),
+        cmocka_unit_test_setup_teardown(test_stale_pose_is_gyro_only, setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_saturated_gyro_axis_is_not_used, setup_tracking,
+                                        teardown),
+        cmocka_unit_test_setup_teardown(test_wrist_out_of_reach_is_clipped, setup_tracking,
+                                        teardown),
+        cmocka_unit_test(test_gimbal_postures_are_flagged),
+        cmocka_unit_test(test_handle_offset),
+        cmocka_unit_test(test_golden_fast),
+        cmocka_unit_test(test_golden_wall),
+        cmocka_unit_test(test_no_result_was_clamped),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
