@@ -153,28 +153,58 @@ void fx_cov_predict_rate(fx_cov_t *cov, fx_unit_t decay, fx_scaled_t rate_var, f
 {
     /* A decay above one would break the in-place bound (and the model): clamp it. */
     fx_unit_t a = decay > FX_ONE_UNIT ? FX_ONE_UNIT : decay < 0 ? 0 : decay;
-    /* Rate rows times a, rate columns times a again: the rate block gets a^2, rounded
-     * twice as in the float code's two passes. */
+    /* The new diagonals first (the rate block gets a^2, rounded twice as in the float
+     * code's two passes), so that the groups they move are known before the decay pass:
+     * the rate groups, which move at nearly every step, are shifted within it. */
+    int delta[FX_COV_GROUPS] = {0};
+    int64_t d[Q];
+    bool bias_moved = false;
+    for (int i = 0; i < Q; i++) {
+        int32_t kept = i < FX_COV_BIAS ? scale_unit(scale_unit(cov->m[i][i], a), a) : cov->m[i][i];
+        d[i] = kept + diagonal_units(cov, i, i < FX_COV_BIAS ? rate_var : bias_var);
+        delta[i] = group_delta(d[i]);
+        bias_moved = bias_moved || (i >= FX_COV_BIAS && delta[i] != 0);
+    }
+    /* Rate rows times a, rate columns times a again, then each entry's move: the values of
+     * a decay pass followed by rescale, in one pass. Every entry touching a rate state is in
+     * these rows (the rate states come first). */
+    int dj[N];
+    for (int j = 0; j < N; j++) {
+        dj[j] = j < Q ? delta[j] : 0;
+    }
     for (int i = FX_COV_RATE; i < FX_COV_RATE + 3; i++) {
-        for (int j = i; j < N; j++) {
+        for (int j = i + 1; j < N; j++) {
             int32_t v = scale_unit(cov->m[i][j], a);
             if (j < FX_COV_RATE + 3) {
                 v = scale_unit(v, a);
+            }
+            const int s = dj[i] + dj[j];
+            if (s != 0) {
+                v = scale_entry(v, -s);
             }
             cov->m[i][j] = v;
             cov->m[j][i] = v;
         }
     }
-    int delta[FX_COV_GROUPS] = {0};
-    int64_t d[Q];
-    bool moved = false;
-    for (int i = 0; i < Q; i++) {
-        d[i] = cov->m[i][i] + diagonal_units(cov, i, i < FX_COV_BIAS ? rate_var : bias_var);
-        delta[i] = group_delta(d[i]);
-        moved = moved || delta[i] != 0;
+    if (bias_moved) {
+        /* The bias rows' remaining entries (their rate columns moved in the pass above):
+         * each moved once by both its states' moves, as rescale would. */
+        for (int i = FX_COV_BIAS; i < Q; i++) {
+            if (dj[i] == 0) {
+                continue;
+            }
+            for (int j = FX_COV_BIAS; j < N; j++) {
+                if (j == i || (j < i && dj[j] != 0)) {
+                    continue;
+                }
+                int32_t v = scale_entry(cov->m[i][j], -(dj[i] + dj[j]));
+                cov->m[i][j] = v;
+                cov->m[j][i] = v;
+            }
+        }
     }
-    if (moved) {
-        rescale(cov, delta, true);
+    for (int g = 0; g < Q; g++) {
+        cov->e[g] += delta[g];
     }
     for (int i = 0; i < Q; i++) {
         cov->m[i][i] = fx_saturate(delta[i] == 0 ? d[i] : fx_shift64(d[i], -2 * delta[i]));
