@@ -11,7 +11,7 @@
 # optimisation settings. Included from the Makefile after mk/target.mk.
 
 M3_ARCH     := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
-M3_CPPFLAGS := $(TARGET_CPPFLAGS) -Ihal/mps2 -DEMU_MACHINE_MPS2 \
+M3_CPPFLAGS := $(filter-out $(ARITH_DEFS),$(TARGET_CPPFLAGS)) -Ihal/mps2 -DEMU_MACHINE_MPS2 \
                -DEMU_COUNTER_TOLERANCE=MPS2_INSTRUCTIONS_PER_COUNT
 M3_CFLAGS   := $(M3_ARCH) -std=c99 -O2 -g $(TARGET_WARNINGS) \
                -ffunction-sections -fdata-sections -fstack-usage
@@ -47,16 +47,16 @@ $(call m3_objs,$(M3_SOFTFLOAT)/profile,$(M3_UNROLLED_SRC)): M3_EXTRA := -funroll
 # One set of pattern rules per image directory: a pattern rule with two targets would
 # mean one recipe run makes both.
 define m3_rules
-$(1)/obj/%.o: %.c mk/m3.mk
+$(1)/obj/%.o: %.c mk/m3.mk mk/target.mk
 	@mkdir -p $$(dir $$@)
 	$$(ARM_CC) $$(M3_CPPFLAGS) $$(M3_DEFS) $$(M3_CFLAGS) $$(M3_EXTRA) -c $$< -o $$@
 
 # The profiling image: estimator stage hooks in the firmware objects, as mk/target.mk's.
-$(1)/profile/firmware/%.o: firmware/%.c mk/m3.mk hal/qemu/emu_profile.h
+$(1)/profile/firmware/%.o: firmware/%.c mk/m3.mk mk/target.mk hal/qemu/emu_profile.h
 	@mkdir -p $$(dir $$@)
 	$$(ARM_CC) $$(M3_CPPFLAGS) $$(M3_DEFS) $$(M3_CFLAGS) $$(M3_EXTRA) -include emu_profile.h -c $$< -o $$@
 
-$(1)/profile/hal/%.o: hal/%.c mk/m3.mk
+$(1)/profile/hal/%.o: hal/%.c mk/m3.mk mk/target.mk
 	@mkdir -p $$(dir $$@)
 	$$(ARM_CC) $$(M3_CPPFLAGS) $$(M3_DEFS) $$(M3_CFLAGS) -DEMU_PROFILE -c $$< -o $$@
 endef

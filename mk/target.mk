@@ -25,7 +25,8 @@ EMU_BOARD_ELF   := $(TARGET_EMU)/armpose-emu-board.elf
 TARGET_ARCH     := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 TARGET_WARNINGS := -Wall -Wextra -Wdouble-promotion -Wconversion -Wshadow \
                    -Wstrict-prototypes -Wmissing-prototypes -Werror
-TARGET_CPPFLAGS := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/stm32f4 -Ihal/qemu -Ihal/replay -MMD -MP
+TARGET_CPPFLAGS := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/stm32f4 -Ihal/qemu -Ihal/replay \
+                   $(ARITH_DEFS) -MMD -MP
 TARGET_CFLAGS   := $(TARGET_ARCH) -std=c99 -O2 -g -fno-math-errno $(TARGET_WARNINGS) \
                    -ffunction-sections -fdata-sections -fstack-usage
 # The matrix loops of the filter and the fit have fixed, small trip counts: unrolled, the

@@ -771,6 +771,33 @@ static void test_process_model(void **state)
 
 /* An information that is not positive definite is refused and changes nothing, as in
  * ekf.c: indefinite, singular (an exact zero pivot), zero, a negative diagonal. */
+/* Innovations of exactly zero on every row (gyro reading rate + bias, as on the first steps
+ * at rest): no correction, the covariance still reduced. The correction's shift was once
+ * computed from a sentinel exponent here, a signed overflow that -O3 happened to hide. */
+static void test_zero_innovation(void **state)
+{
+    (void)state;
+    fx_ekf_process_noise_t fx_noise;
+    fx_ekf_process_noise_from_float(&fx_noise, &NOISE);
+    fx_ekf_t fx;
+    fx_init_default(&fx, (quat_d){1.0, 0.0, 0.0, 0.0});
+    const fx_time_t dt = fx_from_double(1e-3, FX_TIME_FRAC);
+    fx_ekf_predict_rate(&fx, &fx_noise, dt);
+    const int32_t rate_var_before = fx.cov.m[FX_COV_RATE][FX_COV_RATE];
+    const int e_before = fx.cov.e[FX_COV_RATE];
+    const bool all[3] = {true, true, true};
+    fx_ekf_update_gyro(&fx, (fx_vec3_t){0, 0, 0},
+                       fx_scaled_from_double((double)(GYRO_SIGMA * GYRO_SIGMA)), all);
+    for (int i = 0; i < 3; i++) {
+        assert_int_equal(fx.rate[i], 0);
+        assert_int_equal(fx.bias[i], 0);
+    }
+    assert_int_equal(fx.q.w, 1 << 30);
+    /* The rate variance fell from ~1 to ~5e-5: its group moved up by several bits. */
+    assert_true(fx.cov.e[FX_COV_RATE] < e_before ||
+                fx.cov.m[FX_COV_RATE][FX_COV_RATE] < rate_var_before);
+}
+
 static void test_refuses_non_positive_definite(void **state)
 {
     (void)state;
@@ -825,6 +852,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_process_model),
         cmocka_unit_test(test_refuses_non_positive_definite),
+        cmocka_unit_test(test_zero_innovation),
         cmocka_unit_test(test_side_by_side),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

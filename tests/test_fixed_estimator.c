@@ -176,14 +176,16 @@ static void test_rejected_inputs_leave_state_untouched(void **state)
     for (size_t i = 0; i < sizeof changes / sizeof changes[0]; i++) {
         estimator_output_t before, out;
         step(est, &good, &before);
-        fx_ekf_t ekf_before = est->ekf;
-        fx_posture_t posture_before = est->posture;
+        fx_estimator_t state_before = *est;
         estimator_sample_t bad = good;
         changes[i](&bad);
         uint32_t flags = step(est, &bad, &out);
         assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
-        assert_memory_equal(&est->ekf, &ekf_before, sizeof ekf_before);
-        assert_memory_equal(&est->posture, &posture_before, sizeof posture_before);
+        /* Everything but the carried time: filter, fit inputs, sensor-filter inversions,
+         * gate, the last posture and flags. */
+        fx_estimator_t state_after = *est;
+        state_after.pending_dt = state_before.pending_dt;
+        assert_memory_equal(&state_after, &state_before, sizeof state_before);
         assert_memory_equal(out.theta_rad, before.theta_rad, sizeof out.theta_rad);
         flags = step(est, &good, &out);
         assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING);
@@ -197,11 +199,13 @@ static void test_rejected_time_is_carried_over(void **state)
 {
     fx_estimator_t *est = *state;
     estimator_sample_t good = resting_sample(resting_theta);
-    estimator_sample_t bad = good;
+    /* Out of the limits, and not even representable: both carry their time. */
+    estimator_sample_t bad = good, unrepresentable = good;
     huge_rate(&bad);
+    nan_gyro(&unrepresentable);
     estimator_output_t out;
     for (int i = 0; i < 5; i++) {
-        step(est, &bad, &out);
+        step(est, i % 2 == 0 ? &bad : &unrepresentable, &out);
     }
     const int32_t one_ms = 1073742; /* round(1e-3f * 2^30) */
     assert_int_equal(est->pending_dt, 5 * one_ms);

@@ -675,6 +675,14 @@ static void correction_q(const int32_t v[FX_COV_MAX_ROWS][N], const fx_scaled_t 
             top = omega[r].e > top ? omega[r].e : top;
         }
     }
+    if (top == INT32_MIN) {
+        /* No row applied, or every innovation exactly zero: no correction (and no shift
+         * computed from the sentinel, which would overflow). */
+        for (int i = 0; i < N; i++) {
+            dx[i] = 0;
+        }
+        return;
+    }
     int32_t w[FX_COV_MAX_ROWS];
     for (int r = 0; r < used; r++) {
         const int k = top - omega[r].e;
@@ -686,9 +694,7 @@ static void correction_q(const int32_t v[FX_COV_MAX_ROWS][N], const fx_scaled_t 
             acc += (int64_t)v[r][i] * w[r];
         }
         const int k = 30 - es[i] - top - frac[i];
-        dx[i] = top == INT32_MIN ? 0
-                : v_small        ? fx_saturate(product_shift(acc, k))
-                                 : fx_saturate(fx_shift64(acc, -k));
+        dx[i] = v_small ? fx_saturate(product_shift(acc, k)) : fx_saturate(fx_shift64(acc, -k));
     }
 }
 

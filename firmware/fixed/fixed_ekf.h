@@ -48,7 +48,9 @@ void fx_ekf_update_gyro(fx_ekf_t *ekf, fx_vec3_t gyro, fx_scaled_t variance,
                         const bool use_axis[3]);
 void fx_ekf_update_attitude(fx_ekf_t *ekf, fx_quat_t attitude, fx_scaled_t variance);
 /* information = information * 2^information_exp (fx_attitude_fit_t's form). False, the
- * filter untouched, when it is not positive definite. */
+ * filter untouched, when it is not positive definite. Also false, unlike ekf.c's
+ * all-or-nothing batch, when a whitened row meets s <= 0 (possible only once the covariance
+ * has lost definiteness): that row is skipped and the others are applied. */
 bool fx_ekf_update_attitude_information(fx_ekf_t *ekf, fx_quat_t attitude,
                                         const int32_t information[3][3], int information_exp);
 

@@ -305,8 +305,9 @@ static uint32_t publish(const fx_estimator_t *e, uint32_t flags, fx_estimator_ou
 static uint32_t reject(fx_estimator_t *e, const fx_estimator_sample_t *sample,
                        fx_estimator_output_t *output)
 {
-    if (e->started && sample->dt > 0 &&
-        !(sample->sensor_flags & FX_ESTIMATOR_INPUT_UNREPRESENTABLE)) {
+    /* As the float build, the time of any rejected sample with a usable dt is carried (a
+     * dt that did not convert is 0 here). */
+    if (e->started && sample->dt > 0) {
         e->pending_dt = add_time(e->pending_dt, sample->dt);
     }
     uint32_t kept = e->last_flags & (ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_TRACKING);
@@ -377,7 +378,10 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
     }
     bool gated = e->gate_enabled && (gate_condition || e->gate_remaining > 0);
     if (!gate_condition) {
-        e->gate_remaining = e->gate_remaining > dt ? e->gate_remaining - dt : 0;
+        /* Before the start dt is unchecked (as the float build's): a negative one counts as
+         * no time rather than lengthening the hold-off past the format's 2 s. */
+        fx_time_t elapsed = dt > 0 ? dt : 0;
+        e->gate_remaining = e->gate_remaining > elapsed ? e->gate_remaining - elapsed : 0;
     }
     if (sample->sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
         flags |= ESTIMATOR_FLAG_POSE_STALE;

@@ -1,11 +1,12 @@
 """The fixed-point build (ARITH=fixed, build/host-fixed-san/armpose-sim) against the float
-build on the same simulated sessions: the estimator issue's accuracy bars, every joint within
-0.05 deg RMS of the float build's (issue 5), and no fixed-point result ever clamped.
+build on the same simulated sessions: the estimator issue's accuracy bars, every joint close
+to the float build's (issue 5 asks for 0.05 deg RMS; FIXED_TO_FLOAT_BAR_DEG below), and no
+fixed-point result ever clamped.
 
-The fixed build's sanitized binary is compiled with FX_COUNT_SATURATIONS: every clamp of a
-result to its Q format's range is counted and printed on stderr at exit, and the tests hold
-the count to zero. Wrap-around cannot happen silently either: the arithmetic is signed, and
-UBSan (-fno-sanitize-recover) stops the program at any signed overflow or bad shift."""
+The fixed build's sanitized binary is compiled with FX_COUNT_SATURATIONS: every clamp by
+fx_saturate and fx_shift64 (the layer's saturating arithmetic) is counted and printed on
+stderr at exit, and the tests hold the count to zero. UBSan (-fno-sanitize-recover) stops
+the program at a signed overflow or bad shift on the paths the optimised build executes."""
 import os
 import pathlib
 import re
@@ -19,7 +20,11 @@ from armpose import evaluate, session, simulate
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SEEDS = [1, 2, 3, 4, 5]
 JOINT_BAR_DEG = {'slow': 0.15, 'fast': 0.15, 'wall': 0.12}
-FIXED_TO_FLOAT_BAR_DEG = 0.05
+# The issue's bar is 0.05 deg RMS per joint between the builds. Measured (worst joint, seeds
+# 1-5): 0.00054-0.00068 deg with the defaults, 0.0013 without the filter inversion, 0.00024
+# over 10 minutes. Held to 3x the worst of those, so that a regression shows long before
+# the issue's bar.
+FIXED_TO_FLOAT_BAR_DEG = 0.004
 JOINTS = [f'theta{i}' for i in range(1, 8)]
 SATURATIONS_RE = re.compile(r'^fixed-point saturations: (\d+)$', re.M)
 
@@ -82,7 +87,6 @@ def test_fixed_meets_the_bars_and_follows_float(armpose_sim, fixed_sim, tmp_path
     difference = joint_difference_rms_deg(fixed_posture, float_posture)
     assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
     m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
-    assert m['nonfinite_count'] == 0
     assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG[scenario], m['joint_rms_deg']
     assert m['qs_error_rms_deg'] <= 0.05
     assert m['qs_error_max_deg'] <= 0.15
@@ -102,11 +106,11 @@ def test_fixed_fast_without_filter_inversion(armpose_sim, fixed_sim, tmp_path):
 
 def test_fixed_wall_without_gate(armpose_sim, fixed_sim, tmp_path):
     """Without the gate the impacts reach the filter: the largest inputs the estimator sees."""
-    columns, _, fixed_posture, stderr = replay_both(
+    columns, float_posture, fixed_posture, stderr = replay_both(
         armpose_sim, fixed_sim, tmp_path, 'wall', 1, 20.0, '--no-gate')
     assert saturations(stderr) == 0
-    m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
-    assert m['nonfinite_count'] == 0
+    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
 
 
 def test_fixed_ten_minute_session(armpose_sim, fixed_sim, tmp_path):
@@ -119,6 +123,5 @@ def test_fixed_ten_minute_session(armpose_sim, fixed_sim, tmp_path):
     difference = joint_difference_rms_deg(fixed_posture, float_posture)
     assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
     m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
-    assert m['nonfinite_count'] == 0
     assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG['fast'], m['joint_rms_deg']
     assert m['qs_error_rms_deg'] <= 0.05

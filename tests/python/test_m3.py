@@ -6,7 +6,8 @@ is integer, the same C on both, and the float boundary (the session's doubles ro
 Q formats, the outputs back to float) is IEEE float on both. The soft-float image runs the
 float build with libgcc's IEEE single-precision routines, which round as the host's SSE does;
 the step calls no libm function that could differ (firmware/arctangent.c, correctly rounded
-sqrtf), so it is held to test_target.py's 1e-6 and measured byte-identical as well.
+sqrtf). Its files came out byte-identical on these sessions; the test holds them to
+test_target.py's 1e-6 per value, for the reason given there (the rare sinf/cosf path).
 
 These tests fail, not skip, when the cross toolchain or QEMU is missing: `make test` installs
 them (scripts/apt-packages.txt)."""
@@ -95,8 +96,9 @@ def test_m3_counter_counts_instructions(images, work, build):
     result = emu.run(images[build], ['--calibrate'], cwd=work, timeout=60, machine=MACHINE)
     assert result.returncode == 0, result.stderr
     figures = emu.figures(result.stdout)
-    # The MPS2's 25 MHz timer against 1 ns per instruction: one count per 40 instructions,
-    # so the two readings around the loop are within one count of the truth.
+    # The MPS2's 25 MHz clock against 1 ns per instruction: one count per 40 instructions
+    # (the image itself refuses a counter off by more than a count); SysTick, on the same
+    # clock, is the independent check of the rate.
     assert abs(figures['calibration_tim2_counts'] - figures['calibration_instructions']) <= 40
     assert figures['calibration_systick_ticks_per_1000_instructions'] == 25
 
