@@ -29,9 +29,6 @@ static const ekf_process_noise_t NOISE = {0.5f, 1.5f, 1e-5f, 1e-6f};
 static const float GYRO_SIGMA = 7e-3f;
 static const float ATTITUDE_SIGMA = 1e-3f;
 static const float INITIAL_VAR[3] = {1.0f, 0.03f * 0.03f, 1e-4f};
-#define GRAVITY_WEIGHT (1.0 / 0.045)
-#define WRIST_WEIGHT (1.0 / 2e-4)
-#define DAMPING 1e-6
 
 static void report(const char *what, double worst, double bound, const char *unit)
 {
@@ -305,25 +302,6 @@ static int to_fx_information(const double info[3][3], int32_t out[3][3])
     return exp;
 }
 
-/* The information of a Gauss-Newton fit (attitude_gauss_newton.h) for gravity g in
- * upper-arm axes and the wrist w0', damped as the solver damps it. */
-static void fit_information(const double g[3], const double w0[3], double info[3][3])
-{
-    double wg2 = 4 * GRAVITY_WEIGHT * GRAVITY_WEIGHT, ww2 = 4 * WRIST_WEIGHT * WRIST_WEIGHT;
-    double ng = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-    double nw = w0[0] * w0[0] + w0[1] * w0[1] + w0[2] * w0[2];
-    for (int i = 0; i < 3; i++) {
-        for (int j = 0; j < 3; j++) {
-            info[i][j] = wg2 * ((i == j ? ng : 0) - g[i] * g[j]) +
-                         ww2 * ((i == j ? nw : 0) - w0[i] * w0[j]);
-        }
-    }
-    double damping = DAMPING * (info[0][0] + info[1][1] + info[2][2]) / 3;
-    for (int i = 0; i < 3; i++) {
-        info[i][i] += damping;
-    }
-}
-
 static double gaussian(test_rng_t *rng)
 {
     /* Box-Muller; 1 - u keeps the logarithm finite. */
@@ -458,7 +436,7 @@ static void next_sample(test_rng_t *rng, long k, double *t, quat_d *q_true, samp
                    (1 - 2 * (q.x * q.x + q.y * q.y)) * 9.81};
     double elbow = 0.6 * sin(2 * PI * 0.05 * *t);
     double w0[3] = {0.27 * cos(elbow), 0.0, -0.30 - 0.27 * sin(elbow)};
-    fit_information(g, w0, s->info);
+    test_fit_information_d(g, w0, s->info);
     for (int i = 0; i < 3; i++) {
         for (int j = 0; j < 3; j++) {
             s->info_f[i][j] = (float)s->info[i][j];

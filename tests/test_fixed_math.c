@@ -480,9 +480,6 @@ static void test_cholesky_solve(void **state)
 #define BIAS_WALK 1e-5
 #define QUAT_WALK 1e-6
 #define GYRO_VAR (7e-3 * 7e-3)
-#define GRAVITY_WEIGHT (1.0 / 0.045)
-#define WRIST_WEIGHT (1.0 / 2e-4)
-#define DAMPING 1e-6
 
 typedef struct {
     double p[N][N];
@@ -606,25 +603,6 @@ static double min_pivot(double p[N][N])
     return worst;
 }
 
-/* The information matrix of a Gauss-Newton fit (attitude_gauss_newton.h) for gravity g^ in
- * upper-arm axes and the wrist w0'. */
-static void information_d(const double g[3], const double w0[3], double info[3][3])
-{
-    double wg2 = 4 * GRAVITY_WEIGHT * GRAVITY_WEIGHT, ww2 = 4 * WRIST_WEIGHT * WRIST_WEIGHT;
-    double ng = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-    double nw = w0[0] * w0[0] + w0[1] * w0[1] + w0[2] * w0[2];
-    for (int i = 0; i < 3; i++) {
-        for (int j = 0; j < 3; j++) {
-            info[i][j] = wg2 * ((i == j ? ng : 0) - g[i] * g[j]) +
-                         ww2 * ((i == j ? nw : 0) - w0[i] * w0[j]);
-        }
-    }
-    double damping = DAMPING * (info[0][0] + info[1][1] + info[2][2]) / 3;
-    for (int i = 0; i < 3; i++) {
-        info[i][i] += damping;
-    }
-}
-
 static void run_covariance(long steps)
 {
     double decay = exp(-DT / TAU);
@@ -716,7 +694,7 @@ static void run_covariance(long steps)
         double t4 = 0.6 * sin(2 * PI * 0.05 * t);
         double w0[3] = {0.27 * cos(t4), 0.0, -0.30 - 0.27 * sin(t4)};
         double info[3][3];
-        information_d(g, w0, info);
+        test_fit_information_d(g, w0, info);
         float info_f[3][3];
         for (int i = 0; i < 3; i++) {
             for (int j = 0; j < 3; j++) {

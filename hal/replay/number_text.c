@@ -61,8 +61,7 @@ static bool is_digit(char c)
     return c >= '0' && c <= '9';
 }
 
-/* 0-15, or -1 if c is not a hex digit. */
-static int hex_value(char c)
+int number_text_hex_digit(char c)
 {
     if (is_digit(c)) {
         return c - '0';
@@ -558,7 +557,7 @@ static const char *scan_hex(const char *p, const char *end, double *value)
             fraction = true;
             continue;
         }
-        digit = hex_value(*p);
+        digit = number_text_hex_digit(*p);
         if (digit < 0) {
             break;
         }

@@ -66,4 +66,7 @@ size_t number_text_format_fixed(char *out, double value, unsigned decimals);
 /* value in decimal, no terminator; returns the length (<= NUMBER_TEXT_UNSIGNED_MAX). */
 size_t number_text_format_unsigned(char *out, uint64_t value);
 
+/* 0-15 for a hex digit (either case), -1 for any other character. */
+int number_text_hex_digit(char c);
+
 #endif

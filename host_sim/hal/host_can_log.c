@@ -13,6 +13,7 @@
 
 #include "hal_time.h"
 #include "host_hal.h"
+#include "number_text.h"
 
 #define LINE_MAX_BYTES 512u       /* a CAN FD frame of 64 bytes is about 160 */
 #define ERROR_FLAG 0x20000000u    /* CAN_ERR_FLAG as candump prints it in an 8-digit id */
@@ -51,20 +52,6 @@ struct host_can_log {
     char message[HOST_ERROR_MAX];
 };
 
-static int hex_digit(char c)
-{
-    if (c >= '0' && c <= '9') {
-        return c - '0';
-    }
-    if (c >= 'a' && c <= 'f') {
-        return c - 'a' + 10;
-    }
-    if (c >= 'A' && c <= 'F') {
-        return c - 'A' + 10;
-    }
-    return -1;
-}
-
 /* Bytes as hex pairs, optionally separated by '.', as candump's parser takes them. */
 static const char *parse_data(const char *p, const char *end, uint8_t *data, size_t max,
                               size_t *count)
@@ -75,7 +62,7 @@ static const char *parse_data(const char *p, const char *end, uint8_t *data, siz
             p++;
             continue;
         }
-        if (end - p < 2 || hex_digit(p[0]) < 0 || hex_digit(p[1]) < 0) {
+        if (end - p < 2 || number_text_hex_digit(p[0]) < 0 || number_text_hex_digit(p[1]) < 0) {
             return "data bytes must be pairs of hex digits";
         }
         if (*count == max) {
@@ -83,7 +70,7 @@ static const char *parse_data(const char *p, const char *end, uint8_t *data, siz
                        ? "more than 8 data bytes in a classic CAN frame (CAN FD uses ##)"
                        : "more than 64 data bytes";
         }
-        data[(*count)++] = (uint8_t)(hex_digit(p[0]) * 16 + hex_digit(p[1]));
+        data[(*count)++] = (uint8_t)(number_text_hex_digit(p[0]) * 16 + number_text_hex_digit(p[1]));
         p += 2;
     }
     return NULL;
@@ -154,7 +141,7 @@ static const char *parse_line(const char *text, entry_t *e)
     size_t id_digits = (size_t)(hash - frame);
     uint32_t id = 0;
     for (size_t i = 0; i < id_digits; i++) {
-        int d = hex_digit(frame[i]);
+        int d = number_text_hex_digit(frame[i]);
         if (d < 0) {
             return "identifier must be hex digits";
         }
@@ -184,7 +171,7 @@ static const char *parse_line(const char *text, entry_t *e)
     size_t count = 0;
     if (data < frame_end && *data == '#') {
         uint8_t fd[64];
-        if (data + 1 >= frame_end || hex_digit(data[1]) < 0) {
+        if (data + 1 >= frame_end || number_text_hex_digit(data[1]) < 0) {
             return "CAN FD frame must be ID##FLAGS DATA";
         }
         const char *why = parse_data(data + 2, frame_end, fd, sizeof fd, &count);

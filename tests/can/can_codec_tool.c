@@ -30,6 +30,7 @@
 #include "can_publish.h"
 #include "config_link.h"
 #include "hand_pose_link.h"
+#include "number_text.h"
 
 #define LINE_MAX_CHARS 1024
 
@@ -232,20 +233,6 @@ static void print_frame(const hal_can_frame_t *frame)
     }
 }
 
-static int hex_digit(char c)
-{
-    if (c >= '0' && c <= '9') {
-        return c - '0';
-    }
-    if (c >= 'a' && c <= 'f') {
-        return c - 'a' + 10;
-    }
-    if (c >= 'A' && c <= 'F') {
-        return c - 'A' + 10;
-    }
-    return -1;
-}
-
 /* "ID DATA" from the remaining tokens into *frame. */
 static bool parse_frame(hal_can_frame_t *frame)
 {
@@ -267,7 +254,7 @@ static bool parse_frame(hal_can_frame_t *frame)
     frame->id = (uint32_t)id;
     frame->dlc = (uint8_t)(length / 2u);
     for (size_t i = 0; i < frame->dlc; i++) {
-        int high = hex_digit(data_text[2 * i]), low = hex_digit(data_text[2 * i + 1]);
+        int high = number_text_hex_digit(data_text[2 * i]), low = number_text_hex_digit(data_text[2 * i + 1]);
         if (high < 0 || low < 0) {
             return false;
         }

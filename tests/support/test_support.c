@@ -106,3 +106,21 @@ void assert_quat_near_impl(quat_t actual, quat_t expected, float tolerance, cons
         _fail(file, line);
     }
 }
+
+void test_fit_information_d(const double g[3], const double w0[3], double info[3][3])
+{
+    const double gravity_weight = 1.0 / 0.045, wrist_weight = 1.0 / 2e-4, damping = 1e-6;
+    double wg2 = 4 * gravity_weight * gravity_weight, ww2 = 4 * wrist_weight * wrist_weight;
+    double ng = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+    double nw = w0[0] * w0[0] + w0[1] * w0[1] + w0[2] * w0[2];
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) {
+            info[i][j] = wg2 * ((i == j ? ng : 0) - g[i] * g[j]) +
+                         ww2 * ((i == j ? nw : 0) - w0[i] * w0[j]);
+        }
+    }
+    double trace_damping = damping * (info[0][0] + info[1][1] + info[2][2]) / 3;
+    for (int i = 0; i < 3; i++) {
+        info[i][i] += trace_damping;
+    }
+}

@@ -28,6 +28,10 @@ vec3_t test_random_unit_vec3(test_rng_t *rng);
 /* [cos(angle/2), sin(angle/2) axis] for a unit axis, evaluated in double and rounded once:
  * a reference independent of quat_from_rotation_vector. */
 quat_t test_quat_axis_angle(vec3_t axis, double angle);
+/* The information J^T W J of a Gauss-Newton fit (attitude_gauss_newton.h) in double, for
+ * gravity g^ in upper-arm axes and the wrist w0', with estimator_config_default's weights
+ * (sigma_g 0.045 m/s^2, sigma_w 0.2 mm) and damping (1e-6), damped as the solver damps it. */
+void test_fit_information_d(const double g[3], const double w0[3], double info[3][3]);
 /* |v| evaluated in double. */
 double test_norm_d(vec3_t v);
 
