@@ -135,15 +135,19 @@ const char *estimator_error_string(estimator_error_t error)
         return "a configuration value is not finite";
     case ESTIMATOR_ERROR_GEOMETRY:
         return "invalid geometry: lengths must be positive, accelerometer distances within the "
-               "upper arm and apart, the handle offset a unit quaternion";
+               "upper arm and apart, the handle offset a unit quaternion (the fixed-point build "
+               "also needs lengths below 4 m and the accelerometers at least 1/16 of the farther "
+               "one's distance apart)";
     case ESTIMATOR_ERROR_TUNING:
         return "invalid filter or Gauss-Newton tuning: noise terms must be positive";
     case ESTIMATOR_ERROR_GATE:
-        return "invalid saturation gate: ranges and threshold must be positive";
+        return "invalid saturation gate: ranges and threshold must be positive (the fixed-point "
+               "build also needs the hold-off below 2 s and the threshold below 64 m/s^2)";
     case ESTIMATOR_ERROR_FILTER:
         return "invalid sensor filter corner: must be >= 0 (0 disables)";
     case ESTIMATOR_ERROR_LIMITS:
-        return "invalid input limits";
+        return "invalid input limits (the fixed-point build needs max_gap_s below 2 s, "
+               "max_accel_mps2 below 256, max_rate_radps below 32)";
     }
     return "unknown error";
 }

@@ -125,3 +125,21 @@ def test_fixed_ten_minute_session(armpose_sim, fixed_sim, tmp_path):
     m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
     assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG['fast'], m['joint_rms_deg']
     assert m['qs_error_rms_deg'] <= 0.05
+
+
+@pytest.mark.parametrize('options, message', [
+    (['--upper-arm', '5'], 'lengths below 4 m'),
+    (['--accel-a', '0.2', '--accel-b', '0.205'], '1/16 of the farther'),
+])
+def test_fixed_refuses_what_its_formats_cannot_hold(fixed_sim, tmp_path, options, message):
+    """A configuration the float build takes but the Q formats cannot: a clear error, no
+    output file."""
+    columns = simulate.simulate('slow', 0.1, 1)
+    session_path = tmp_path / 'session.csv'
+    session.write_session(session_path, columns, columns.comments)
+    posture_path = tmp_path / 'posture.csv'
+    result = subprocess.run([str(fixed_sim), '--input', str(session_path), '--output',
+                             str(posture_path), *options], capture_output=True, text=True)
+    assert result.returncode != 0
+    assert 'invalid configuration' in result.stderr and message in result.stderr, result.stderr
+    assert not posture_path.exists()
