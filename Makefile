@@ -86,12 +86,11 @@ help:
 deps:
 	@scripts/install-deps.sh
 
-# Objects depend on the flags they were built with: changing CFLAGS rebuilds them.
+# Objects depend on the flags they were built with: changing CFLAGS rebuilds them. The stamp
+# is made while the Makefile is read, not by a rule: under .SECONDARY a stamp that a rule
+# would make counts as an intermediate file, and a missing one rebuilds nothing.
 FLAGS_STAMP := $(BUILD)/flags-$(ARITH)-$(shell echo '$(CC) $(CPPFLAGS) $(TEST_DEFS) $(SAN_DEFS) $(CFLAGS) $(SANITIZE)' | md5sum | cut -c1-12)
-$(FLAGS_STAMP):
-	@mkdir -p $(BUILD)
-	@rm -f $(BUILD)/flags-$(ARITH)-*
-	@touch $@
+$(shell test -f $(FLAGS_STAMP) || { mkdir -p $(BUILD) && rm -f $(BUILD)/flags-$(ARITH)-* && touch $(FLAGS_STAMP); })
 
 # Release build: what the benchmarks and the demo run.
 $(HOST)/obj/%.o: %.c $(FLAGS_STAMP)
