@@ -3,6 +3,7 @@
 #include <math.h>
 
 #define N EKF_STATE_SIZE
+#define W EKF_ROW_STRIDE
 
 static void set_attitude(ekf_t *ekf, quat_t q)
 {
@@ -16,7 +17,7 @@ void ekf_init(ekf_t *ekf, quat_t attitude, float rate_var, float bias_var, float
 {
     for (int i = 0; i < N; i++) {
         ekf->x[i] = 0.0f;
-        for (int j = 0; j < N; j++) {
+        for (int j = 0; j < W; j++) {
             ekf->p[i][j] = 0.0f;
         }
     }
@@ -34,15 +35,6 @@ void ekf_init(ekf_t *ekf, quat_t attitude, float rate_var, float bias_var, float
     ekf->rate_var = 0.0f;
     ekf->bias_var = 0.0f;
     ekf->quat_var = 0.0f;
-}
-
-static void mirror_upper(float p[N][N])
-{
-    for (int r = 1; r < N; r++) {
-        for (int c = 0; c < r; c++) {
-            p[r][c] = p[c][r];
-        }
-    }
 }
 
 static void cache_process_model(ekf_t *ekf, const ekf_process_noise_t *noise, float dt_s)
@@ -63,12 +55,18 @@ void ekf_predict_rate(ekf_t *ekf, const ekf_process_noise_t *noise, float dt_s)
         cache_process_model(ekf, noise, dt_s);
     }
     float a = ekf->rate_decay;
-    float (*p)[N] = ekf->p;
+    float (*p)[W] = ekf->p;
+    /* P' = A P A with A = diag(a, a, a, 1, ...): the rate columns, then the rate rows (a
+     * rate-rate element is scaled twice, as it must be), each row a vector pass. */
+    for (int r = 0; r < N; r++) {
+        for (int c = 0; c < 3; c++) {
+            p[r][EKF_RATE + c] *= a;
+        }
+    }
     for (int i = 0; i < 3; i++) {
         ekf->x[EKF_RATE + i] *= a;
-        for (int j = 0; j < N; j++) {
-            p[EKF_RATE + i][j] *= a;
-            p[j][EKF_RATE + i] *= a;
+        for (int c = 0; c < W; c++) {
+            p[EKF_RATE + i][c] *= a;
         }
         p[EKF_RATE + i][EKF_RATE + i] += ekf->rate_var;
         p[EKF_BIAS + i][EKF_BIAS + i] += ekf->bias_var;
@@ -76,14 +74,15 @@ void ekf_predict_rate(ekf_t *ekf, const ekf_process_noise_t *noise, float dt_s)
 }
 
 /* F = [[I, 0, 0], [0, I, 0], [B, 0, M]] with B = dt/2 L(Q)[:, 1:] and M = Rm(dq)
- * (DESIGN.md 2.14). P' = F P F^T + Qd by blocks (R rate, B bias, Q quaternion):
- *   P'RQ = X, P'BQ = PBR B^T + PBQ M^T, P'QQ = B X + M W, the rest unchanged,
- * with X = PRR B^T + PRQ M^T and W = PQR B^T + PQQ M^T. A dense product would cost four
- * times as much: F is mostly identity or zero. */
+ * (DESIGN.md 2.14). P' = F P F^T + Qd changes only the quaternion rows and columns:
+ * with Y = F P restricted to those rows (Y_r = B_r P_rate + M_r P_quat, row by row),
+ * P'[Q, not Q] = Y[:, not Q] and P'QQ = Y[:, rate] B^T + Y[:, Q] M^T. A dense product would
+ * cost four times as much: F is mostly identity or zero. The passes run along rows of P
+ * (equal to its columns, P being exactly symmetric) so that they vectorise. */
 void ekf_propagate_attitude(ekf_t *ekf, float dt_s)
 {
     float *x = ekf->x;
-    float (*p)[N] = ekf->p;
+    float (*p)[W] = ekf->p;
     quat_t q = {x[EKF_QUAT], x[EKF_QUAT + 1], x[EKF_QUAT + 2], x[EKF_QUAT + 3]};
     vec3_t rate = {x[EKF_RATE], x[EKF_RATE + 1], x[EKF_RATE + 2]};
     quat_t dq = quat_from_rotation_vector(vec3_scale(rate, dt_s));
@@ -104,52 +103,34 @@ void ekf_propagate_attitude(ekf_t *ekf, float dt_s)
         {dq.z, dq.y, -dq.x, dq.w},
     };
 
-    /* Rows 0-5 against Q: [X; Y] = P[0:6, 0:3] B^T + P[0:6, 6:10] M^T; rows 6-9: W. */
-    float xy[6][4], w[4][4];
-    for (int i = 0; i < 6; i++) {
-        for (int r = 0; r < 4; r++) {
-            float sum = 0.0f;
-            for (int k = 0; k < 3; k++) {
-                sum += p[i][EKF_RATE + k] * b[r][k];
-            }
-            for (int k = 0; k < 4; k++) {
-                sum += p[i][EKF_QUAT + k] * m[r][k];
-            }
-            xy[i][r] = sum;
+    float y[4][W];
+    for (int r = 0; r < 4; r++) {
+        for (int c = 0; c < W; c++) {
+            y[r][c] = b[r][0] * p[EKF_RATE][c] + b[r][1] * p[EKF_RATE + 1][c] +
+                      b[r][2] * p[EKF_RATE + 2][c] + m[r][0] * p[EKF_QUAT][c] +
+                      m[r][1] * p[EKF_QUAT + 1][c] + m[r][2] * p[EKF_QUAT + 2][c] +
+                      m[r][3] * p[EKF_QUAT + 3][c];
         }
     }
-    for (int i = 0; i < 4; i++) {
-        for (int r = 0; r < 4; r++) {
-            float sum = 0.0f;
-            for (int k = 0; k < 3; k++) {
-                sum += p[EKF_QUAT + i][EKF_RATE + k] * b[r][k];
-            }
-            for (int k = 0; k < 4; k++) {
-                sum += p[EKF_QUAT + i][EKF_QUAT + k] * m[r][k];
-            }
-            w[i][r] = sum;
-        }
-    }
-    /* P'QQ = B X + M W, upper triangle. */
+    float qq[4][4];
     for (int r = 0; r < 4; r++) {
         for (int c = r; c < 4; c++) {
-            float sum = 0.0f;
-            for (int k = 0; k < 3; k++) {
-                sum += b[r][k] * xy[EKF_RATE + k][c];
-            }
-            for (int k = 0; k < 4; k++) {
-                sum += m[r][k] * w[k][c];
-            }
-            p[EKF_QUAT + r][EKF_QUAT + c] = sum;
+            qq[r][c] = b[r][0] * y[c][EKF_RATE] + b[r][1] * y[c][EKF_RATE + 1] +
+                       b[r][2] * y[c][EKF_RATE + 2] + m[r][0] * y[c][EKF_QUAT] +
+                       m[r][1] * y[c][EKF_QUAT + 1] + m[r][2] * y[c][EKF_QUAT + 2] +
+                       m[r][3] * y[c][EKF_QUAT + 3];
         }
-        p[EKF_QUAT + r][EKF_QUAT + r] += ekf->quat_var;
+        qq[r][r] += ekf->quat_var;
     }
-    for (int i = 0; i < 6; i++) {
-        for (int r = 0; r < 4; r++) {
-            p[i][EKF_QUAT + r] = xy[i][r];
+    for (int r = 0; r < 4; r++) {
+        for (int c = 0; c < EKF_QUAT; c++) {
+            p[EKF_QUAT + r][c] = y[r][c];
+            p[c][EKF_QUAT + r] = y[r][c];
+        }
+        for (int c = 0; c < 4; c++) {
+            p[EKF_QUAT + r][EKF_QUAT + c] = r <= c ? qq[r][c] : qq[c][r];
         }
     }
-    mirror_upper(p);
 
     set_attitude(ekf, quat_multiply(q, dq));
 }
@@ -179,21 +160,39 @@ static bool cholesky(int m, float a[MAX_ROWS][MAX_ROWS], float l[MAX_ROWS][MAX_R
     return true;
 }
 
-/* Linear update of m rows given U = P H^T (N x m), S = H P H^T + R and the innovation:
+/* A scalar target (EKF_VECTOR_WIDTH 1) updates the upper triangle of P and copies it to the
+ * lower: a copy costs less than the multiply-adds, far less in soft float. A vector target
+ * updates whole rows, without strided copies; each element then gets the same sum of the
+ * same products as its mirror image, so P stays exactly symmetric either way. */
+#define UPPER_ONLY (EKF_VECTOR_WIDTH == 1)
+
+static int first_updated_column(int row)
+{
+    return UPPER_ONLY ? row : 0;
+}
+
+static void mirror_upper(float p[N][W])
+{
+    for (int r = 1; r < N; r++) {
+        for (int c = 0; c < first_updated_column(r); c++) {
+            p[r][c] = p[c][r];
+        }
+    }
+}
+
+/* Linear update of m rows given U^T = H P (m x N), S = H P H^T + R and the innovation:
  * x += U S^-1 innovation, P -= U S^-1 U^T. With S = L L^T and V = L^-1 U^T the covariance
- * step is P -= V^T V: symmetric by construction, and one pass over P for all the rows where
- * row-by-row updates would make m. P must be full on entry; it is full on return. */
-static bool batch_update(ekf_t *ekf, float u[N][MAX_ROWS], float s[MAX_ROWS][MAX_ROWS],
+ * step is P -= V^T V: one pass over P for all the rows where row-by-row updates would make
+ * m. P must be symmetric on entry. */
+static bool batch_update(ekf_t *ekf, const float ut[MAX_ROWS][W], float s[MAX_ROWS][MAX_ROWS],
                          const float innovation[MAX_ROWS], int m)
 {
     float l[MAX_ROWS][MAX_ROWS];
     if (!cholesky(m, s, l)) {
         return false;
     }
-    /* V^T, padded with zero rows to MAX_ROWS so that the loops below have fixed lengths
-     * (unrolled, no per-element loop control). */
-    float vt[N][MAX_ROWS] = {{0.0f}};
-    float w[MAX_ROWS] = {0.0f};
+    float v[MAX_ROWS][W];
+    float w[MAX_ROWS];
     for (int i = 0; i < m; i++) {
         float inv = 1.0f / l[i][i];
         float wi = innovation[i];
@@ -201,33 +200,45 @@ static bool batch_update(ekf_t *ekf, float u[N][MAX_ROWS], float s[MAX_ROWS][MAX
             wi -= l[i][k] * w[k];
         }
         w[i] = wi * inv;
-        for (int c = 0; c < N; c++) {
-            float sum = u[c][i];
-            for (int k = 0; k < i; k++) {
-                sum -= l[i][k] * vt[c][k];
+        for (int c = 0; c < W; c++) {
+            v[i][c] = ut[i][c];
+        }
+        for (int k = 0; k < i; k++) {
+            for (int c = 0; c < W; c++) {
+                v[i][c] -= l[i][k] * v[k][c];
             }
-            vt[c][i] = sum * inv;
+        }
+        for (int c = 0; c < W; c++) {
+            v[i][c] *= inv;
         }
     }
-    float (*p)[N] = ekf->p;
-    for (int r = 0; r < N; r++) {
-        const float *vr = vt[r];
-        ekf->x[r] += vr[0] * w[0] + vr[1] * w[1] + vr[2] * w[2] + vr[3] * w[3];
+    /* Rows of V past m are zero so that the sums below have fixed lengths. */
+    for (int i = m; i < MAX_ROWS; i++) {
+        w[i] = 0.0f;
+        for (int c = 0; c < W; c++) {
+            v[i][c] = 0.0f;
+        }
     }
+    float (*p)[W] = ekf->p;
     /* Three rows is the common case (gyro, fitted attitude): a quarter less work than four. */
     if (m <= 3) {
+        for (int c = 0; c < N; c++) {
+            ekf->x[c] += v[0][c] * w[0] + v[1][c] * w[1] + v[2][c] * w[2];
+        }
         for (int r = 0; r < N; r++) {
-            const float *vr = vt[r];
-            for (int c = r; c < N; c++) {
-                p[r][c] -= vr[0] * vt[c][0] + vr[1] * vt[c][1] + vr[2] * vt[c][2];
+            float v0 = v[0][r], v1 = v[1][r], v2 = v[2][r];
+            for (int c = first_updated_column(r); c < W; c++) {
+                p[r][c] -= v0 * v[0][c] + v1 * v[1][c] + v2 * v[2][c];
             }
         }
     } else {
+        for (int c = 0; c < N; c++) {
+            ekf->x[c] += v[0][c] * w[0] + v[1][c] * w[1] + v[2][c] * w[2] + v[3][c] * w[3];
+        }
         for (int r = 0; r < N; r++) {
-            const float *vr = vt[r];
-            for (int c = r; c < N; c++) {
-                p[r][c] -= vr[0] * vt[c][0] + vr[1] * vt[c][1] + vr[2] * vt[c][2] +
-                           vr[3] * vt[c][3];
+            float v0 = v[0][r], v1 = v[1][r], v2 = v[2][r], v3 = v[3][r];
+            for (int c = first_updated_column(r); c < W; c++) {
+                p[r][c] -= v0 * v[0][c] + v1 * v[1][c] + v2 * v[2][c] + v3 * v[3][c];
             }
         }
     }
@@ -238,8 +249,8 @@ static bool batch_update(ekf_t *ekf, float u[N][MAX_ROWS], float s[MAX_ROWS][MAX
 void ekf_update_gyro(ekf_t *ekf, vec3_t gyro_radps, float variance, const bool use_axis[3])
 {
     const float z[3] = {gyro_radps.x, gyro_radps.y, gyro_radps.z};
-    float (*p)[N] = ekf->p;
-    float u[N][MAX_ROWS], s[MAX_ROWS][MAX_ROWS], innovation[MAX_ROWS];
+    float (*p)[W] = ekf->p;
+    float ut[MAX_ROWS][W], s[MAX_ROWS][MAX_ROWS], innovation[MAX_ROWS];
     int axes[3], m = 0;
     for (int i = 0; i < 3; i++) {
         if (use_axis[i]) {
@@ -250,49 +261,46 @@ void ekf_update_gyro(ekf_t *ekf, vec3_t gyro_radps, float variance, const bool u
     for (int r = 0; r < m; r++) {
         int rate = EKF_RATE + axes[r], bias = EKF_BIAS + axes[r];
         innovation[r] = z[axes[r]] - ekf->x[rate] - ekf->x[bias];
-        for (int k = 0; k < N; k++) {
-            u[k][r] = p[k][rate] + p[k][bias];
+        for (int k = 0; k < W; k++) {
+            ut[r][k] = p[rate][k] + p[bias][k];
         }
     }
     for (int r = 0; r < m; r++) {
         for (int c = 0; c < m; c++) {
-            s[r][c] = u[EKF_RATE + axes[r]][c] + u[EKF_BIAS + axes[r]][c] +
+            s[r][c] = ut[c][EKF_RATE + axes[r]] + ut[c][EKF_BIAS + axes[r]] +
                       (r == c ? variance : 0.0f);
         }
     }
-    (void)batch_update(ekf, u, s, innovation, m); /* S >= variance I > 0 */
+    (void)batch_update(ekf, (const float(*)[W])ut, s, innovation, m); /* S >= variance I > 0 */
 }
 
-/* Rows h (m x 4) acting on the quaternion, with noise R: U = P[:, Q] h^T, S = h PQQ h^T + R. */
+/* Rows h (m x 4) acting on the quaternion, with noise R: U^T = h P[Q, :], S = U^T[:, Q] h^T + R. */
 static bool quaternion_update(ekf_t *ekf, const float h[MAX_ROWS][4], const float z[MAX_ROWS],
                               float r[MAX_ROWS][MAX_ROWS], int m)
 {
-    float (*p)[N] = ekf->p;
-    float u[N][MAX_ROWS], s[MAX_ROWS][MAX_ROWS], innovation[MAX_ROWS];
+    float (*p)[W] = ekf->p;
+    float ut[MAX_ROWS][W], s[MAX_ROWS][MAX_ROWS], innovation[MAX_ROWS];
     for (int i = 0; i < m; i++) {
         float predicted = 0.0f;
         for (int j = 0; j < 4; j++) {
             predicted += h[i][j] * ekf->x[EKF_QUAT + j];
         }
         innovation[i] = z[i] - predicted;
-        for (int k = 0; k < N; k++) {
-            float sum = 0.0f;
-            for (int j = 0; j < 4; j++) {
-                sum += p[k][EKF_QUAT + j] * h[i][j];
-            }
-            u[k][i] = sum;
+        for (int k = 0; k < W; k++) {
+            ut[i][k] = h[i][0] * p[EKF_QUAT][k] + h[i][1] * p[EKF_QUAT + 1][k] +
+                       h[i][2] * p[EKF_QUAT + 2][k] + h[i][3] * p[EKF_QUAT + 3][k];
         }
     }
     for (int i = 0; i < m; i++) {
         for (int c = 0; c < m; c++) {
             float sum = r[i][c];
             for (int j = 0; j < 4; j++) {
-                sum += h[i][j] * u[EKF_QUAT + j][c];
+                sum += h[i][j] * ut[c][EKF_QUAT + j];
             }
             s[i][c] = sum;
         }
     }
-    if (!batch_update(ekf, u, s, innovation, m)) {
+    if (!batch_update(ekf, (const float(*)[W])ut, s, innovation, m)) {
         return false;
     }
     set_attitude(ekf, quat_normalise(ekf_attitude(ekf)));

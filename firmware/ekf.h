@@ -13,6 +13,19 @@
 #define EKF_RATE 0
 #define EKF_BIAS 3
 #define EKF_QUAT 6
+/* Floats that one vector operation of the target handles: 4 where the compiler vectorises
+ * float loops (x86-64 SSE, NEON), 1 on a scalar FPU such as the Cortex-M4F's or in soft
+ * float. Rows of P are padded to whole vectors (the padding stays zero) so that the row
+ * passes need no scalar tail; a scalar target pays for no padding. */
+#ifndef EKF_VECTOR_WIDTH
+#if defined(__SSE__) || defined(__ARM_NEON)
+#define EKF_VECTOR_WIDTH 4
+#else
+#define EKF_VECTOR_WIDTH 1
+#endif
+#endif
+#define EKF_ROW_STRIDE \
+    ((EKF_STATE_SIZE + EKF_VECTOR_WIDTH - 1) / EKF_VECTOR_WIDTH * EKF_VECTOR_WIDTH)
 
 typedef struct {
     float rate_time_constant_s;
@@ -23,7 +36,7 @@ typedef struct {
 
 typedef struct {
     float x[EKF_STATE_SIZE];
-    float p[EKF_STATE_SIZE][EKF_STATE_SIZE];
+    float p[EKF_STATE_SIZE][EKF_ROW_STRIDE];
     /* Discrete process model for cached_dt_s, recomputed only when dt changes. */
     float cached_dt_s;
     float rate_decay;

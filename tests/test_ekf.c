@@ -40,7 +40,7 @@ static void random_state(test_rng_t *rng, ekf_t *ekf)
 }
 
 /* P = A A^T / N + 0.1 I with A uniform in [-1, 1]: SPD, entries O(1), well conditioned. */
-static void random_spd(test_rng_t *rng, float p[N][N])
+static void random_spd(test_rng_t *rng, float p[N][EKF_ROW_STRIDE])
 {
     float a[N][N];
     for (int i = 0; i < N; i++) {
@@ -60,7 +60,7 @@ static void random_spd(test_rng_t *rng, float p[N][N])
 }
 
 /* Cholesky of the float matrix in double; returns the smallest pivot (<= 0: not PD). */
-static double cholesky_min_pivot(float p[N][N])
+static double cholesky_min_pivot(float p[N][EKF_ROW_STRIDE])
 {
     double l[N][N] = {{0.0}};
     double smallest = INFINITY;
@@ -85,14 +85,21 @@ static double cholesky_min_pivot(float p[N][N])
     return smallest;
 }
 
-static void assert_symmetric(float p[N][N])
+/* Symmetric bit for bit (every pass gives an element and its mirror the same sum of the same
+ * products), and the row padding still zero. */
+static void assert_symmetric(float p[N][EKF_ROW_STRIDE])
 {
     for (int i = 0; i < N; i++) {
         for (int j = 0; j < i; j++) {
-            /* Mirrored by construction: bit-exact. */
             if (!(p[i][j] == p[j][i])) {
                 print_error("P[%d][%d] = %.9g but P[%d][%d] = %.9g\n", i, j, (double)p[i][j], j, i,
                             (double)p[j][i]);
+                fail();
+            }
+        }
+        for (int j = N; j < EKF_ROW_STRIDE; j++) {
+            if (p[i][j] != 0.0f) {
+                print_error("padding P[%d][%d] = %.9g\n", i, j, (double)p[i][j]);
                 fail();
             }
         }
@@ -174,7 +181,7 @@ static void discrete_noise(const ekf_process_noise_t *noise, double rate_half_qd
     }
 }
 
-static void assert_covariance_near(float actual[N][N], double expected[N][N], double tolerance,
+static void assert_covariance_near(float actual[N][EKF_ROW_STRIDE], double expected[N][N], double tolerance,
                                    int which)
 {
     for (int i = 0; i < N; i++) {
