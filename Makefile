@@ -29,6 +29,10 @@ CPPFLAGS   := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -I
               $(ARITH_DEFS) -MMD -MP
 TEST_DEFS  := -DTEST_SOURCE_DIR=\"$(CURDIR)/tests\"
 CFLAGS     := -std=c99 -O3 -fno-math-errno -g $(WARNINGS)
+# The release build (benchmarks, demo, the VM's static simulator) is optimised across files:
+# the estimator's small vector and quaternion helpers are then inlined where they are used.
+RELEASE_CFLAGS := $(CFLAGS) -flto=auto
+RELEASE_AR := gcc-ar
 SANITIZE   := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 LDLIBS     := -lm
 
@@ -89,13 +93,13 @@ deps:
 # Objects depend on the flags they were built with: changing CFLAGS rebuilds them. The stamp
 # is made while the Makefile is read, not by a rule: under .SECONDARY a stamp that a rule
 # would make counts as an intermediate file, and a missing one rebuilds nothing.
-FLAGS_STAMP := $(BUILD)/flags-$(ARITH)-$(shell echo '$(CC) $(CPPFLAGS) $(TEST_DEFS) $(SAN_DEFS) $(CFLAGS) $(SANITIZE)' | md5sum | cut -c1-12)
+FLAGS_STAMP := $(BUILD)/flags-$(ARITH)-$(shell echo '$(CC) $(CPPFLAGS) $(TEST_DEFS) $(SAN_DEFS) $(RELEASE_CFLAGS) $(SANITIZE)' | md5sum | cut -c1-12)
 $(shell test -f $(FLAGS_STAMP) || { mkdir -p $(BUILD) && rm -f $(BUILD)/flags-$(ARITH)-* && touch $(FLAGS_STAMP); })
 
 # Release build: what the benchmarks and the demo run.
 $(HOST)/obj/%.o: %.c $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
+	$(CC) $(CPPFLAGS) $(RELEASE_CFLAGS) -c $< -o $@
 
 # LIB_SRC goes into an archive so that a program pulls only the modules it uses: the
 # application's HAL-facing modules (app_loop, settings_store) need a platform, which a
@@ -104,17 +108,17 @@ link_inputs = $(filter %.o,$^) $(filter %.a,$^)
 
 $(HOST)/libarmpose.a: $(call host_objs,$(HOST),$(LIB_SRC))
 	@rm -f $@
-	$(AR) rcs $@ $^
+	$(RELEASE_AR) rcs $@ $^
 
 $(SAN)/libarmpose.a: $(call host_objs,$(SAN),$(LIB_SRC))
 	@rm -f $@
 	$(AR) rcs $@ $^
 
 $(SIM): $(call host_objs,$(HOST),host_sim/armpose_sim.c) $(HOST)/libarmpose.a
-	$(CC) $(CFLAGS) $(link_inputs) -o $@ $(LDLIBS)
+	$(CC) $(RELEASE_CFLAGS) $(link_inputs) -o $@ $(LDLIBS)
 
 $(BENCH): $(call host_objs,$(HOST),tests/bench/bench_estimator.c) $(HOST)/libarmpose.a
-	$(CC) $(CFLAGS) $(link_inputs) -o $@ $(LDLIBS)
+	$(CC) $(RELEASE_CFLAGS) $(link_inputs) -o $@ $(LDLIBS)
 
 # Sanitized build: what the tests run.
 $(SAN)/obj/%.o: %.c $(FLAGS_STAMP)

@@ -7,7 +7,7 @@
 #
 # host_sim/hal/ is a subdirectory so that LIB_SRC's host_sim/*.c leaves it out: the unit
 # tests link fakes of the same hal/*.h functions (tests/fakes/), the simulator links these.
-# Included from the Makefile; uses its BUILD, HOST, SAN, CC, CFLAGS, SANITIZE, LDLIBS,
+# Included from the Makefile; uses its BUILD, HOST, SAN, CC, RELEASE_CFLAGS, SANITIZE, LDLIBS,
 # host_objs and link_inputs.
 
 HOST_HAL_SRC := $(wildcard host_sim/hal/*.c)
@@ -20,7 +20,7 @@ $(SIM_SAN): $(call host_objs,$(SAN),$(HOST_HAL_SRC))
 $(SIM_STATIC): $(call host_objs,$(HOST),host_sim/armpose_sim.c $(HOST_HAL_SRC)) \
                $(HOST)/libarmpose.a
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -static $(link_inputs) -o $@ $(LDLIBS)
+	$(CC) $(RELEASE_CFLAGS) -static $(link_inputs) -o $@ $(LDLIBS)
 
 # Defined here, after mk/vcan.mk: a prerequisite is expanded when its rule is read.
 test-vcan: $(SIM_STATIC)

@@ -177,7 +177,9 @@ static void receive(app_loop_t *loop)
 {
     hal_can_frame_t frame;
     for (uint32_t i = 0; i < APP_LOOP_RX_PER_POLL && hal_can_receive(&frame); i++) {
-        hand_pose_t pose;
+        /* Written only for CAN_RECEIVER_HAND_POSE; zeroed because a whole-program build
+         * cannot prove that and warns. */
+        hand_pose_t pose = {0};
         can_config_request_t request;
         switch (can_receiver_process(&loop->can, &frame, &pose, &request)) {
         case CAN_RECEIVER_HAND_POSE:

@@ -46,10 +46,14 @@ def main():
     if shutil.which('valgrind'):
         # Instructions are repeatable where seconds on a shared VM are not.
         out = work / 'callgrind.out'
+        # The release build is optimised across files: the compiler may specialise
+        # estimator_update into a clone (estimator_update.constprop.0).
         subprocess.run(['valgrind', '--tool=callgrind', f'--callgrind-out-file={out}',
-                        '--toggle-collect=estimator_update', args.bench, str(path), '--once'],
+                        '--toggle-collect=estimator_update*', args.bench, str(path), '--once'],
                        check=True, capture_output=True)
         totals = re.search(r'^summary:\s+(\d+)', out.read_text(), re.MULTILINE)
+        if totals is None or int(totals.group(1)) == 0:
+            raise SystemExit(f'{out}: callgrind counted nothing in estimator_update')
         print(f'host_estimator_instructions_per_step: {int(totals.group(1)) / samples:.0f} '
               'instructions (x86-64, callgrind)')
 
