@@ -42,6 +42,7 @@ def test_truth_as_estimate_gives_zeros(truth):
         assert metrics[f'{name}_error_rms_deg'] < 1e-6     # angle_between of q and itself
         assert metrics[f'{name}_error_max_deg'] < 1e-6
     assert metrics['bias_error_rms_rad_s'] == 0.0
+    assert metrics['bias_error_rms_components_rad_s'] == 0.0
     assert metrics['bias_settle_time_s'] == 0.0
     assert metrics['nonfinite_count'] == 0
     assert metrics['flag_counts'] == {} and metrics['flagged_samples'] == 0
@@ -73,6 +74,9 @@ def test_known_errors(truth):
     assert metrics['qs_error_max_deg'] == pytest.approx(0.3, abs=1e-9)
     assert metrics['qe_error_rms_deg'] < 1e-6
     assert metrics['bias_error_rms_rad_s'] == pytest.approx(1e-3, abs=1e-12)
+    # One axis of three in error: the RMS over the components is the norm's over sqrt(3).
+    assert metrics['bias_error_rms_components_rad_s'] == pytest.approx(1e-3 / np.sqrt(3),
+                                                                       abs=1e-12)
     assert metrics['bias_settle_time_s'] == pytest.approx(1.234, abs=1e-12)
     assert metrics['flag_counts'] == {0: 10, 4: 3}
     assert metrics['flag_fractions'][4] == pytest.approx(3 / len(t))
