@@ -32,7 +32,8 @@ CFLAGS     := -std=c99 -O3 -fno-math-errno -g $(WARNINGS)
 # The release build (benchmarks, demo, the VM's static simulator) is optimised across files:
 # the estimator's small vector and quaternion helpers are then inlined where they are used.
 RELEASE_CFLAGS := $(CFLAGS) -flto=auto
-RELEASE_AR := gcc-ar
+# An archive of LTO objects needs the compiler's own archiver to be indexed.
+RELEASE_AR := $(if $(findstring clang,$(CC)),llvm-ar,gcc-ar)
 SANITIZE   := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 LDLIBS     := -lm
 
@@ -91,10 +92,13 @@ deps:
 	@scripts/install-deps.sh
 
 # Objects depend on the flags they were built with: changing CFLAGS rebuilds them. The stamp
-# is made while the Makefile is read, not by a rule: under .SECONDARY a stamp that a rule
-# would make counts as an intermediate file, and a missing one rebuilds nothing.
+# is made while the Makefile is read: under .SECONDARY a stamp that only a rule makes counts
+# as an intermediate file, and a missing one would rebuild nothing.
 FLAGS_STAMP := $(BUILD)/flags-$(ARITH)-$(shell echo '$(CC) $(CPPFLAGS) $(TEST_DEFS) $(SAN_DEFS) $(RELEASE_CFLAGS) $(SANITIZE)' | md5sum | cut -c1-12)
 $(shell test -f $(FLAGS_STAMP) || { mkdir -p $(BUILD) && rm -f $(BUILD)/flags-$(ARITH)-* && touch $(FLAGS_STAMP); })
+# Again if it is gone since (make clean all).
+$(FLAGS_STAMP):
+	@mkdir -p $(@D) && touch $@
 
 # Release build: what the benchmarks and the demo run.
 $(HOST)/obj/%.o: %.c $(FLAGS_STAMP)

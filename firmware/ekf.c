@@ -5,6 +5,19 @@
 #define N EKF_STATE_SIZE
 #define W EKF_ROW_STRIDE
 
+/* On a vector target P stays exactly symmetric only if each element and its mirror image get
+ * the same sum of the same products rounded the same way (see mirror_upper), so no
+ * multiply-add may be fused: lanes and scalar code could fuse differently. GCC fuses none in
+ * an ISO C mode (-std=c99, as every build here uses) unless told to (-ffp-contract=fast);
+ * clang follows the pragma. */
+#if EKF_VECTOR_WIDTH > 1
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__) && !defined(__STRICT_ANSI__)
+#error "ekf.c with EKF_VECTOR_WIDTH > 1 needs an ISO C mode (-std=c99): GNU modes fuse multiply-adds"
+#endif
+#endif
+
 static void set_attitude(ekf_t *ekf, quat_t q)
 {
     ekf->x[EKF_QUAT + 0] = q.w;
@@ -56,8 +69,8 @@ void ekf_predict_rate(ekf_t *ekf, const ekf_process_noise_t *noise, float dt_s)
     }
     float a = ekf->rate_decay;
     float (*p)[W] = ekf->p;
-    /* P' = A P A with A = diag(a, a, a, 1, ...): the rate columns, then the rate rows (a
-     * rate-rate element is scaled twice, as it must be), each row a vector pass. */
+    /* P' = A P A with A = diag(a, a, a, 1, ...): the rate columns, then the rate rows, whole
+     * rows at a time (a rate-rate element is scaled twice, as it must be). */
     for (int r = 0; r < N; r++) {
         for (int c = 0; c < 3; c++) {
             p[r][EKF_RATE + c] *= a;
@@ -162,8 +175,10 @@ static bool cholesky(int m, float a[MAX_ROWS][MAX_ROWS], float l[MAX_ROWS][MAX_R
 
 /* A scalar target (EKF_VECTOR_WIDTH 1) updates the upper triangle of P and copies it to the
  * lower: a copy costs less than the multiply-adds, far less in soft float. A vector target
- * updates whole rows, without strided copies; each element then gets the same sum of the
- * same products as its mirror image, so P stays exactly symmetric either way. */
+ * updates whole rows: there the 45 strided copies would cost more than the lanes they save
+ * (600 x86 instructions a step). Each element then gets the same sum of the same products as
+ * its mirror image, so P stays exactly symmetric either way (no fused multiply-adds: see the
+ * top of the file). */
 #define UPPER_ONLY (EKF_VECTOR_WIDTH == 1)
 
 static int first_updated_column(int row)

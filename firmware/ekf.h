@@ -16,7 +16,9 @@
 /* Floats that one vector operation of the target handles: 4 where the compiler vectorises
  * float loops (x86-64 SSE, NEON), 1 on a scalar FPU such as the Cortex-M4F's or in soft
  * float. Rows of P are padded to whole vectors (the padding stays zero) so that the row
- * passes need no scalar tail; a scalar target pays for no padding. */
+ * passes need no scalar tail; a scalar target pays for no padding. The stride is part of
+ * ekf_t's layout: every file that includes this header must be compiled for the same
+ * target (or with the same -DEKF_VECTOR_WIDTH). */
 #ifndef EKF_VECTOR_WIDTH
 #if defined(__SSE__) || defined(__ARM_NEON)
 #define EKF_VECTOR_WIDTH 4

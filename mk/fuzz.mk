@@ -52,6 +52,8 @@ fuzz-merge: $(foreach t,$(FUZZ_TARGETS),fuzz-merge-$(subst _,-,$(t)))
 # clang objects of their own, stamped with their own flags like the host builds.
 FUZZ_FLAGS_STAMP := $(FUZZ)/flags-$(shell echo '$(FUZZ_CC) $(CPPFLAGS) $(CFLAGS) $(FUZZ_SANITIZE) $(FUZZ_RELAX)' | md5sum | cut -c1-12)
 $(shell test -f $(FUZZ_FLAGS_STAMP) || { mkdir -p $(FUZZ) && rm -f $(FUZZ)/flags-* && touch $(FUZZ_FLAGS_STAMP); })
+$(FUZZ_FLAGS_STAMP):
+	@mkdir -p $(@D) && touch $@
 
 $(FUZZ)/obj/%.o: %.c $(FUZZ_FLAGS_STAMP) | deps
 	@mkdir -p $(dir $@)

@@ -47,9 +47,15 @@ def main():
         # Instructions are repeatable where seconds on a shared VM are not.
         out = work / 'callgrind.out'
         # The release build is optimised across files: the compiler may specialise
-        # estimator_update into a clone (estimator_update.constprop.0).
+        # estimator_update into a clone (estimator_update.constprop.0). Exactly one copy
+        # must exist: callgrind's toggle would stop counting inside a nested second one.
+        symbols = subprocess.run(['nm', args.bench], check=True, capture_output=True,
+                                 text=True).stdout.split()
+        step = [name for name in symbols if re.fullmatch(r'estimator_update(\..+)?', name)]
+        if len(step) != 1:
+            raise SystemExit(f'{args.bench}: want one estimator_update, found {step}')
         subprocess.run(['valgrind', '--tool=callgrind', f'--callgrind-out-file={out}',
-                        '--toggle-collect=estimator_update*', args.bench, str(path), '--once'],
+                        f'--toggle-collect={step[0]}', args.bench, str(path), '--once'],
                        check=True, capture_output=True)
         totals = re.search(r'^summary:\s+(\d+)', out.read_text(), re.MULTILINE)
         if totals is None or int(totals.group(1)) == 0:

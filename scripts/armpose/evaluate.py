@@ -91,9 +91,10 @@ def evaluate(session_cols, posture_cols, settle_s=2.0):
 
     Returns a dict: joint_rms_deg / joint_max_deg (per joint, wrapped to +-pi), qs_/qe_/qw_
     error rms and max (deg, quat.angle_between of the normalised estimate), qs_norm_error_max,
-    bias_error_rms_rad_s / bias_error_max_rad_s (vector norm), bias_error_rms_components_rad_s
-    (RMS over the components), bias_settle_time_s (max-axis error below BIAS_SETTLED_RAD_S
-    from then on, over the whole run), qs_highpass_noise (see highpass_noise), flag_counts {bit: count} and flag_fractions over the whole run,
+    bias_error_rms_rad_s / bias_error_max_rad_s (vector norm),
+    bias_error_rms_components_rad_s (pooled over the components), bias_settle_time_s (max-axis
+    error below BIAS_SETTLED_RAD_S from then on, over the whole run), qs_highpass_noise (see
+    highpass_noise), flag_counts {bit: count} and flag_fractions over the whole run,
     nonfinite_count (all posture values) and nonfinite_by_column.
     """
     t = np.asarray(session_cols['t'], dtype=float)
@@ -138,8 +139,8 @@ def evaluate(session_cols, posture_cols, settle_s=2.0):
     bias_error = _stack(posture_cols, 'bias_', AXES) - true_bias
     bias_norm = np.linalg.norm(bias_error, axis=-1)
     metrics['bias_error_rms_rad_s'] = float(_rms(bias_norm[settled]))
-    # The same errors as one RMS per component (over the three axes and time): the norm's
-    # RMS divided by sqrt(3).
+    # The same errors as one RMS pooled over the three components and time: exactly the
+    # norm's RMS divided by sqrt(3).
     metrics['bias_error_rms_components_rad_s'] = float(_rms(bias_error[settled]))
     metrics['bias_error_max_rad_s'] = float(np.max(bias_norm[settled]))
     metrics['bias_settle_time_s'] = settle_time(t, np.max(np.abs(bias_error), axis=-1),

@@ -32,12 +32,12 @@ def test_accuracy_bars(armpose_sim, tmp_path, scenario, seed):
     assert m['qs_error_rms_deg'] <= 0.05
     assert m['qs_error_max_deg'] <= 0.15
     assert m['bias_settle_time_s'] <= 1.0
-    # The 4e-4 rad/s, as an RMS over the bias components.
+    # The 4e-4 rad/s, as an RMS pooled over the bias components.
     assert m['bias_error_rms_components_rad_s'] <= 4e-4
-    # As an RMS of the error vector's norm (sqrt(3) larger) it is at the floor the gyro noise
-    # sets: no estimator can know the bias better than the mean of the gyro's low-frequency
-    # noise so far. Where that floor itself is above the bar (seeds 2 and 4), hold the
-    # estimator to within 10% of it.
+    # As an RMS of the error vector's norm (exactly sqrt(3) larger) it is at the floor the
+    # gyro noise sets: no estimator can expect to know the bias better than the mean of the
+    # gyro's low-frequency noise so far. Where that floor itself is above the bar (seeds 2
+    # and 4), hold the estimator to within 10% of it.
     assert m['bias_error_rms_rad_s'] <= max(4e-4, 1.1 * evaluate.bias_noise_floor(columns))
 
 
