@@ -177,7 +177,11 @@ static void flash_react(void)
         flash_flags |= STM32F4_FLASH_SR_EOP | fake.flash_error;
     }
     bool programming = unlocked && x32 && (cr & STM32F4_FLASH_CR_PG) != 0u;
-    for (uint32_t i = 0; i < FAKE_CONFIG_WORDS; i++) {
+    /* This runs on every poll of every driver, and on almost all of them the flash is as it
+     * was: one comparison of the block, not a loop over its words (the CAN init-timeout
+     * test alone polls 4,000,000 times). */
+    bool changed = memcmp(fake_regs.config_flash, flash_shadow, sizeof flash_shadow) != 0;
+    for (uint32_t i = 0; changed && i < FAKE_CONFIG_WORDS; i++) {
         uint32_t now = fake_regs.config_flash[i];
         if (now == flash_shadow[i]) {
             continue;
@@ -193,8 +197,11 @@ static void flash_react(void)
     }
     if (programming) {
         flash_apply_stuck_bits();
+        changed = true;
     }
-    memcpy(flash_shadow, fake_regs.config_flash, sizeof flash_shadow);
+    if (changed) {
+        memcpy(flash_shadow, fake_regs.config_flash, sizeof flash_shadow);
+    }
     flash->SR = flash_flags;
 }
 
