@@ -9,6 +9,7 @@ to `cwd`. The wall-clock timeout means a hung emulator fails the caller instead 
 import os
 import shutil
 import subprocess
+import sys
 
 QEMU = os.environ.get('QEMU_ARM', 'qemu-system-arm')
 TOOLS = ('arm-none-eabi-gcc', QEMU)
@@ -17,6 +18,15 @@ TOOLS = ('arm-none-eabi-gcc', QEMU)
 def missing_tools():
     """The cross tools that are not on PATH."""
     return [tool for tool in TOOLS if shutil.which(tool) is None]
+
+
+def missing_tools_message():
+    """What to install, or None when every cross tool is there."""
+    missing = missing_tools()
+    if not missing:
+        return None
+    return (f'missing {", ".join(missing)}: install gcc-arm-none-eabi, libnewlib-arm-none-eabi '
+            'and qemu-system-arm (make deps does, as root)')
 
 
 def command(elf, args, machine='netduinoplus2'):
@@ -34,6 +44,16 @@ def run(elf, args, cwd, timeout=120, machine='netduinoplus2'):
     'netduinoplus2' (the STM32F405 images) or 'mps2-an385' (the Cortex-M3 ones)."""
     return subprocess.run(command(elf, args, machine), cwd=cwd, capture_output=True, text=True,
                           timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+def bench_lines(elf, args, cwd, prefix, timeout, machine='netduinoplus2'):
+    """The `prefix...: value unit` lines of one emulated benchmark run; a failed run ends the
+    program with its stderr."""
+    result = run(elf, args, cwd=cwd, timeout=timeout, machine=machine)
+    if result.returncode != 0:
+        sys.stderr.write(result.stderr)
+        raise SystemExit(f'{elf}: exit status {result.returncode}')
+    return [line for line in result.stdout.splitlines() if line.startswith(prefix)]
 
 
 def figures(stdout):

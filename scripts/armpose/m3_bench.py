@@ -11,7 +11,6 @@ states and multi-cycle divisions and long multiplies only add to both builds).
 """
 import argparse
 import pathlib
-import sys
 
 from . import emu, session, simulate
 
@@ -22,12 +21,8 @@ M3_HZ, STEP_HZ = 72e6, 1000.0
 
 def run_bench(elf, work, session_name, build):
     output = f'm3_{build}_posture.csv'
-    result = emu.run(elf, ['--input', session_name, '--output', output, '--bench', '--quiet'],
-                     cwd=work, timeout=1200, machine=MACHINE)
-    if result.returncode != 0:
-        sys.stderr.write(result.stderr)
-        raise SystemExit(f'{elf}: exit status {result.returncode}')
-    return [line for line in result.stdout.splitlines() if line.startswith('m3_')]
+    return emu.bench_lines(elf, ['--input', session_name, '--output', output, '--bench',
+                                 '--quiet'], work, 'm3_', timeout=1200, machine=MACHINE)
 
 
 def main():
@@ -37,9 +32,9 @@ def main():
         parser.add_argument(f'--{build}-profile-elf', required=True)
     parser.add_argument('--workdir', default='build/bench')
     args = parser.parse_args()
-    missing = emu.missing_tools()
+    missing = emu.missing_tools_message()
     if missing:
-        raise SystemExit(f'missing: {", ".join(missing)} (make deps installs them as root)')
+        raise SystemExit(missing)
     work = pathlib.Path(args.workdir)
     work.mkdir(parents=True, exist_ok=True)
     name = 'm3_session.csv'

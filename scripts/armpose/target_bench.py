@@ -12,7 +12,6 @@ instruction there (hal/qemu/emu_counter.h). Then the image's flash, static RAM a
 """
 import argparse
 import pathlib
-import sys
 
 from . import emu, session, simulate, target_report
 
@@ -21,12 +20,8 @@ SCENARIO, DURATION_S, SEED = 'fast', 20.0, 1
 
 def run_bench(elf, work, name, mode=()):
     output = 'm4f_posture_adc.csv' if mode else 'm4f_posture.csv'
-    result = emu.run(elf, [*mode, '--input', name, '--output', output, '--bench', '--quiet'],
-                     cwd=work, timeout=600)
-    if result.returncode != 0:
-        sys.stderr.write(result.stderr)
-        raise SystemExit(f'{elf}: exit status {result.returncode}')
-    return [line for line in result.stdout.splitlines() if line.startswith('m4f_')]
+    return emu.bench_lines(elf, [*mode, '--input', name, '--output', output, '--bench',
+                                 '--quiet'], work, 'm4f_', timeout=600)
 
 
 def main():
@@ -39,9 +34,9 @@ def main():
     parser.add_argument('--size', default='arm-none-eabi-size')
     parser.add_argument('--workdir', default='build/bench')
     args = parser.parse_args()
-    missing = emu.missing_tools()
+    missing = emu.missing_tools_message()
     if missing:
-        raise SystemExit(f'missing: {", ".join(missing)} (make deps installs them as root)')
+        raise SystemExit(missing)
     work = pathlib.Path(args.workdir)
     work.mkdir(parents=True, exist_ok=True)
     name = 'm4f_session.csv'

@@ -38,10 +38,9 @@ def make(*args):
 
 @pytest.fixture(scope='module')
 def images():
-    missing = emu.missing_tools()
+    missing = emu.missing_tools_message()
     if missing:
-        pytest.fail(f'missing {", ".join(missing)}: install gcc-arm-none-eabi, '
-                    'libnewlib-arm-none-eabi and qemu-system-arm (make deps does, as root)')
+        pytest.fail(missing)
     make(str(FIXED_ELF.relative_to(ROOT)), str(SOFTFLOAT_ELF.relative_to(ROOT)),
          str(HOST_FLOAT.relative_to(ROOT)))
     make('ARITH=fixed', str(HOST_FIXED.relative_to(ROOT)))

@@ -60,10 +60,9 @@ def make(target):
 
 @pytest.fixture(scope='module')
 def images():
-    missing = emu.missing_tools()
+    missing = emu.missing_tools_message()
     if missing:
-        pytest.fail(f'missing {", ".join(missing)}: install gcc-arm-none-eabi, '
-                    'libnewlib-arm-none-eabi and qemu-system-arm (make deps does, as root)')
+        pytest.fail(missing)
     make(str(ELF.relative_to(ROOT)))
     make(str(HOST_SIM.relative_to(ROOT)))
     return ELF
