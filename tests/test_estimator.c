@@ -151,33 +151,16 @@ static void test_isotropic_attitude_noise_converges_at_rest(void **state)
     assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
 }
 
-typedef void (*sample_change_t)(estimator_sample_t *s);
-static void nan_gyro(estimator_sample_t *s) { s->gyro_radps.y = NAN; }
-static void infinite_accel(estimator_sample_t *s) { s->accel_b_mps2.z = INFINITY; }
-static void nan_wrist(estimator_sample_t *s) { s->wrist_m.x = NAN; }
-static void nan_hand(estimator_sample_t *s) { s->hand.z = NAN; }
-static void huge_accel(estimator_sample_t *s) { s->accel_a_mps2.x = 21.0f * 9.81f; }
-static void huge_rate(estimator_sample_t *s) { s->gyro_radps.z = 20.5f; }
-static void long_hand(estimator_sample_t *s) { s->hand.w *= 1.2f; s->hand.x *= 1.2f; s->hand.y *= 1.2f; s->hand.z *= 1.2f; }
-static void zero_hand(estimator_sample_t *s) { s->hand = (quat_t){0.0f, 0.0f, 0.0f, 0.0f}; }
-static void wrist_at_origin(estimator_sample_t *s) { s->wrist_m = (vec3_t){0.0f, 0.0f, 0.0f}; }
-static void zero_dt(estimator_sample_t *s) { s->dt_s = 0.0f; }
-static void negative_dt(estimator_sample_t *s) { s->dt_s = -1e-3f; }
-static void nan_dt(estimator_sample_t *s) { s->dt_s = NAN; }
-
 static void test_rejected_inputs_leave_state_untouched(void **state)
 {
     estimator_t *est = *state;
-    const sample_change_t changes[] = {nan_gyro, infinite_accel, nan_wrist, nan_hand,
-                                       huge_accel, huge_rate, long_hand, zero_hand,
-                                       wrist_at_origin, zero_dt, negative_dt, nan_dt};
     estimator_sample_t good = resting_sample(resting_theta);
-    for (size_t i = 0; i < sizeof changes / sizeof changes[0]; i++) {
+    for (size_t i = 0; i < REJECTED_SAMPLE_CHANGES; i++) {
         estimator_output_t before, out;
         estimator_update(est, &good, &before);
         ekf_t ekf_before = est->ekf;
         estimator_sample_t bad = good;
-        changes[i](&bad);
+        rejected_sample_changes[i](&bad);
         uint32_t flags = estimator_update(est, &bad, &out);
         assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
         assert_int_equal(out.flags, flags);
@@ -199,7 +182,7 @@ static void test_rejected_time_is_carried_over(void **state)
     estimator_t *est = *state;
     estimator_sample_t good = resting_sample(resting_theta);
     estimator_sample_t bad = good;
-    nan_gyro(&bad);
+    bad.gyro_radps.y = NAN;
     estimator_output_t out;
     for (int i = 0; i < 5; i++) {
         estimator_update(est, &bad, &out);
@@ -218,7 +201,7 @@ static void test_rejected_before_start(void **state)
     estimator_t est;
     assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
     estimator_sample_t bad = resting_sample(resting_theta);
-    nan_hand(&bad);
+    bad.hand.z = NAN;
     estimator_output_t out;
     assert_int_equal(estimator_update(&est, &bad, &out), ESTIMATOR_FLAG_INPUT_REJECTED);
     assert_output_finite(&out);

@@ -147,51 +147,46 @@ static void test_isotropic_attitude_noise_converges_at_rest(void **state)
     assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
 }
 
-typedef void (*sample_change_t)(estimator_sample_t *s);
-static void nan_gyro(estimator_sample_t *s) { s->gyro_radps.y = NAN; }
-static void infinite_accel(estimator_sample_t *s) { s->accel_b_mps2.z = INFINITY; }
-static void nan_wrist(estimator_sample_t *s) { s->wrist_m.x = NAN; }
-static void nan_hand(estimator_sample_t *s) { s->hand.z = NAN; }
-static void huge_accel(estimator_sample_t *s) { s->accel_a_mps2.x = 21.0f * 9.81f; }
+/* Beyond the rejection rules of both builds (resting_arm.h): values the Q formats cannot
+ * hold. */
 static void accel_beyond_format(estimator_sample_t *s) { s->accel_a_mps2.x = 1e6f; }
-static void huge_rate(estimator_sample_t *s) { s->gyro_radps.z = 20.5f; }
 static void rate_beyond_format(estimator_sample_t *s) { s->gyro_radps.z = -40.0f; }
-static void long_hand(estimator_sample_t *s) { s->hand.w *= 1.2f; s->hand.x *= 1.2f; s->hand.y *= 1.2f; s->hand.z *= 1.2f; }
 static void hand_beyond_format(estimator_sample_t *s) { s->hand.x = 3.0f; }
-static void zero_hand(estimator_sample_t *s) { s->hand = (quat_t){0.0f, 0.0f, 0.0f, 0.0f}; }
-static void wrist_at_origin(estimator_sample_t *s) { s->wrist_m = (vec3_t){0.0f, 0.0f, 0.0f}; }
 static void wrist_beyond_format(estimator_sample_t *s) { s->wrist_m.y = 20.0f; }
-static void zero_dt(estimator_sample_t *s) { s->dt_s = 0.0f; }
-static void negative_dt(estimator_sample_t *s) { s->dt_s = -1e-3f; }
-static void nan_dt(estimator_sample_t *s) { s->dt_s = NAN; }
+
+static void assert_rejected_leaves_state_untouched(fx_estimator_t *est, sample_change_t change)
+{
+    estimator_sample_t good = resting_sample(resting_theta);
+    estimator_output_t before, out;
+    step(est, &good, &before);
+    fx_estimator_t state_before = *est;
+    estimator_sample_t bad = good;
+    change(&bad);
+    uint32_t flags = step(est, &bad, &out);
+    assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
+    /* Everything but the carried time: filter, fit inputs, sensor-filter inversions, gate,
+     * the last posture and flags. */
+    fx_estimator_t state_after = *est;
+    state_after.pending_dt = state_before.pending_dt;
+    assert_memory_equal(&state_after, &state_before, sizeof state_before);
+    assert_memory_equal(out.theta_rad, before.theta_rad, sizeof out.theta_rad);
+    flags = step(est, &good, &out);
+    assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING);
+    for (int j = 0; j < 7; j++) {
+        assert_near(out.theta_rad[j], resting_theta[j], 1e-4f);
+    }
+}
 
 static void test_rejected_inputs_leave_state_untouched(void **state)
 {
     fx_estimator_t *est = *state;
-    const sample_change_t changes[] = {
-        nan_gyro, infinite_accel, nan_wrist, nan_hand, huge_accel, accel_beyond_format,
-        huge_rate, rate_beyond_format, long_hand, hand_beyond_format, zero_hand,
-        wrist_at_origin, wrist_beyond_format, zero_dt, negative_dt, nan_dt};
-    estimator_sample_t good = resting_sample(resting_theta);
-    for (size_t i = 0; i < sizeof changes / sizeof changes[0]; i++) {
-        estimator_output_t before, out;
-        step(est, &good, &before);
-        fx_estimator_t state_before = *est;
-        estimator_sample_t bad = good;
-        changes[i](&bad);
-        uint32_t flags = step(est, &bad, &out);
-        assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
-        /* Everything but the carried time: filter, fit inputs, sensor-filter inversions,
-         * gate, the last posture and flags. */
-        fx_estimator_t state_after = *est;
-        state_after.pending_dt = state_before.pending_dt;
-        assert_memory_equal(&state_after, &state_before, sizeof state_before);
-        assert_memory_equal(out.theta_rad, before.theta_rad, sizeof out.theta_rad);
-        flags = step(est, &good, &out);
-        assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING);
-        for (int j = 0; j < 7; j++) {
-            assert_near(out.theta_rad[j], resting_theta[j], 1e-4f);
-        }
+    const sample_change_t beyond_formats[] = {accel_beyond_format, rate_beyond_format,
+                                              hand_beyond_format, wrist_beyond_format};
+    for (size_t i = 0; i < REJECTED_SAMPLE_CHANGES; i++) {
+        assert_rejected_leaves_state_untouched(est, rejected_sample_changes[i]);
+    }
+    for (size_t i = 0; i < sizeof beyond_formats / sizeof beyond_formats[0]; i++) {
+        assert_rejected_leaves_state_untouched(est, beyond_formats[i]);
     }
 }
 
@@ -201,8 +196,8 @@ static void test_rejected_time_is_carried_over(void **state)
     estimator_sample_t good = resting_sample(resting_theta);
     /* Out of the limits, and not even representable: both carry their time. */
     estimator_sample_t bad = good, unrepresentable = good;
-    huge_rate(&bad);
-    nan_gyro(&unrepresentable);
+    bad.gyro_radps.z = 20.5f;
+    unrepresentable.gyro_radps.y = NAN;
     estimator_output_t out;
     for (int i = 0; i < 5; i++) {
         step(est, i % 2 == 0 ? &bad : &unrepresentable, &out);
@@ -222,7 +217,7 @@ static void test_rejected_before_start(void **state)
     fx_estimator_t est;
     assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
     estimator_sample_t bad = resting_sample(resting_theta);
-    nan_hand(&bad);
+    bad.hand.z = NAN;
     estimator_output_t out;
     assert_int_equal(step(&est, &bad, &out), ESTIMATOR_FLAG_INPUT_REJECTED);
     assert_false(est.started);

@@ -1,5 +1,7 @@
 #include "resting_arm.h"
 
+#include <math.h>
+
 #include "arm_kinematics.h"
 
 const float resting_theta[7] = {20.0f * RESTING_DEG, 45.0f * RESTING_DEG, 10.0f * RESTING_DEG,
@@ -20,3 +22,20 @@ estimator_sample_t resting_sample(const float theta[7])
         .hand = pose.qh,
     };
 }
+
+static void nan_gyro(estimator_sample_t *s) { s->gyro_radps.y = NAN; }
+static void infinite_accel(estimator_sample_t *s) { s->accel_b_mps2.z = INFINITY; }
+static void nan_wrist(estimator_sample_t *s) { s->wrist_m.x = NAN; }
+static void nan_hand(estimator_sample_t *s) { s->hand.z = NAN; }
+static void huge_accel(estimator_sample_t *s) { s->accel_a_mps2.x = 21.0f * 9.81f; }
+static void huge_rate(estimator_sample_t *s) { s->gyro_radps.z = 20.5f; }
+static void long_hand(estimator_sample_t *s) { s->hand.w *= 1.2f; s->hand.x *= 1.2f; s->hand.y *= 1.2f; s->hand.z *= 1.2f; }
+static void zero_hand(estimator_sample_t *s) { s->hand = (quat_t){0.0f, 0.0f, 0.0f, 0.0f}; }
+static void wrist_at_origin(estimator_sample_t *s) { s->wrist_m = (vec3_t){0.0f, 0.0f, 0.0f}; }
+static void zero_dt(estimator_sample_t *s) { s->dt_s = 0.0f; }
+static void negative_dt(estimator_sample_t *s) { s->dt_s = -1e-3f; }
+static void nan_dt(estimator_sample_t *s) { s->dt_s = NAN; }
+
+const sample_change_t rejected_sample_changes[REJECTED_SAMPLE_CHANGES] = {
+    nan_gyro, infinite_accel, nan_wrist, nan_hand, huge_accel, huge_rate,
+    long_hand, zero_hand, wrist_at_origin, zero_dt, negative_dt, nan_dt};

@@ -15,4 +15,11 @@ extern const vec3_t resting_bias;
  * dt 1 ms. */
 estimator_sample_t resting_sample(const float theta[7]);
 
+/* Changes that spoil a sample so that both builds must reject it: non-finite values, an
+ * acceleration beyond 20 g or a rate beyond 20 rad/s, a hand quaternion off unit length, a
+ * wrist at the origin, a dt that is zero, negative or not a number. */
+typedef void (*sample_change_t)(estimator_sample_t *s);
+#define REJECTED_SAMPLE_CHANGES 12
+extern const sample_change_t rejected_sample_changes[REJECTED_SAMPLE_CHANGES];
+
 #endif
