@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "ekf.h"
+#include "reference_filter.h"
 
 #define N EKF_STATE_SIZE
 #define DT 1e-3f
@@ -143,30 +144,6 @@ static void fd_jacobian(const ekf_t *ekf, step_fn step, const ekf_process_noise_
     }
 }
 
-/* out = F p F^T + diag(qd), in double. */
-static void sandwich(double f[N][N], double p[N][N], const double qd[N], double out[N][N])
-{
-    double fp[N][N];
-    for (int i = 0; i < N; i++) {
-        for (int j = 0; j < N; j++) {
-            double s = 0.0;
-            for (int k = 0; k < N; k++) {
-                s += f[i][k] * p[k][j];
-            }
-            fp[i][j] = s;
-        }
-    }
-    for (int i = 0; i < N; i++) {
-        for (int j = 0; j < N; j++) {
-            double s = 0.0;
-            for (int k = 0; k < N; k++) {
-                s += fp[i][k] * f[j][k];
-            }
-            out[i][j] = s + (i == j ? qd[i] : 0.0);
-        }
-    }
-}
-
 static void discrete_noise(const ekf_process_noise_t *noise, double rate_half_qd[N],
                            double attitude_half_qd[N])
 {
@@ -233,7 +210,7 @@ static void test_predict_covariance_is_fd_jacobian(void **state)
         /* Rate half. */
         double f_rate[N][N], expected[N][N];
         fd_jacobian(&ekf, rate_half, noise, f_rate);
-        sandwich(f_rate, p, qd_rate, expected);
+        reference_sandwich(f_rate, p, qd_rate, expected);
         ekf_t after_rate = ekf;
         ekf_predict_rate(&after_rate, noise, DT);
         assert_covariance_near(after_rate.p, expected, 3e-6, n);
@@ -247,7 +224,7 @@ static void test_predict_covariance_is_fd_jacobian(void **state)
             }
         }
         fd_jacobian(&after_rate, attitude_half, noise, f_attitude);
-        sandwich(f_attitude, p_mid, qd_attitude, expected);
+        reference_sandwich(f_attitude, p_mid, qd_attitude, expected);
         ekf_t after_both = after_rate;
         ekf_propagate_attitude(&after_both, DT);
         assert_covariance_near(after_both.p, expected, 3e-6, n);
@@ -256,8 +233,8 @@ static void test_predict_covariance_is_fd_jacobian(void **state)
         /* The whole prediction: F_att (F_rate P F_rate^T + Qd_rate) F_att^T + Qd_att, with
          * both Jacobians by differences from the original state's path. */
         double mid[N][N];
-        sandwich(f_rate, p, qd_rate, mid);
-        sandwich(f_attitude, mid, qd_attitude, expected);
+        reference_sandwich(f_rate, p, qd_rate, mid);
+        reference_sandwich(f_attitude, mid, qd_attitude, expected);
         ekf_t whole = ekf;
         predict(&whole, noise, DT);
         assert_covariance_near(whole.p, expected, 3e-6, n);
@@ -434,29 +411,6 @@ static void test_predict_long_horizon_decays_and_integrates(void **state)
     assert_near(ekf.p[0][0], 2.25f, 2.25f * 1e-4f);
 }
 
-/* Sequential scalar Kalman updates in double: z_i = h_i . x + v_i. */
-static void reference_update(double x[N], double p[N][N], const double h[N], double z,
-                             double variance)
-{
-    double ph[N], s = variance, innovation = z;
-    for (int i = 0; i < N; i++) {
-        ph[i] = 0.0;
-        for (int j = 0; j < N; j++) {
-            ph[i] += p[i][j] * h[j];
-        }
-        s += h[i] * ph[i];
-        innovation -= h[i] * x[i];
-    }
-    for (int i = 0; i < N; i++) {
-        x[i] += ph[i] * innovation / s;
-    }
-    for (int i = 0; i < N; i++) {
-        for (int j = 0; j < N; j++) {
-            p[i][j] -= ph[i] * ph[j] / s;
-        }
-    }
-}
-
 static void test_gyro_update_diagonal_touches_only_its_axis(void **state)
 {
     (void)state;
@@ -543,7 +497,8 @@ static void test_gyro_update_correlated_matches_kalman(void **state)
                 double h[N] = {0};
                 h[EKF_RATE + i] = 1.0;
                 h[EKF_BIAS + i] = 1.0;
-                reference_update(x, p, h, (double)z[i], (double)0.05f);
+                reference_update_row(x, p, h, (double)0.05f,
+                                     (double)z[i] - x[EKF_RATE + i] - x[EKF_BIAS + i]);
             }
         }
         for (int i = 0; i < N; i++) {
@@ -597,7 +552,7 @@ static void test_attitude_update_sign_alignment(void **state)
         for (int i = 0; i < 4; i++) {
             double h[N] = {0};
             h[EKF_QUAT + i] = 1.0;
-            reference_update(x, p, h, (double)z[i], (double)ATTITUDE_VAR);
+            reference_update_row(x, p, h, (double)ATTITUDE_VAR, (double)z[i] - x[EKF_QUAT + i]);
         }
         double norm = sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9]);
         for (int i = 0; i < N; i++) {

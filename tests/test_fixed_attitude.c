@@ -28,10 +28,6 @@
 /* ---- the double-precision twin of attitude_gauss_newton.c ---- */
 
 typedef struct {
-    double w, x, y, z;
-} dquat_t;
-
-typedef struct {
     double wg2, ww2, damping, tol_sq, g;
 } ref_solver_t;
 
@@ -40,31 +36,14 @@ typedef struct {
 } ref_measurement_t;
 
 typedef struct {
-    dquat_t q;
+    quat_d q;
     double cost;
     double information[3][3];
     uint32_t iterations;
     bool converged;
 } ref_fit_t;
 
-static dquat_t dq_normalise(dquat_t q)
-{
-    double n = sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z);
-    if (!(n > 0.0)) {
-        return (dquat_t){1.0, 0.0, 0.0, 0.0};
-    }
-    return (dquat_t){q.w / n, q.x / n, q.y / n, q.z / n};
-}
-
-static dquat_t dq_multiply(dquat_t p, dquat_t q)
-{
-    return (dquat_t){p.w * q.w - p.x * q.x - p.y * q.y - p.z * q.z,
-                     p.w * q.x + p.x * q.w + p.y * q.z - p.z * q.y,
-                     p.w * q.y - p.x * q.z + p.y * q.w + p.z * q.x,
-                     p.w * q.z + p.x * q.y - p.y * q.x + p.z * q.w};
-}
-
-static void dq_matrix(dquat_t q, double m[3][3])
+static void dq_matrix(quat_d q, double m[3][3])
 {
     m[0][0] = 1.0 - 2.0 * (q.y * q.y + q.z * q.z);
     m[0][1] = 2.0 * (q.x * q.y - q.w * q.z);
@@ -79,9 +58,9 @@ static void dq_matrix(dquat_t q, double m[3][3])
 
 /* The rotation angle between two attitudes, double cover folded: 2 atan2(|vec|, |w|) of
  * p* q, accurate near zero where acos is not. */
-static double dq_angle(dquat_t p, dquat_t q)
+static double dq_angle(quat_d p, quat_d q)
 {
-    dquat_t d = dq_multiply((dquat_t){p.w, -p.x, -p.y, -p.z}, q);
+    quat_d d = quat_d_multiply((quat_d){p.w, -p.x, -p.y, -p.z}, q);
     return 2.0 * atan2(sqrt(d.x * d.x + d.y * d.y + d.z * d.z), fabs(d.w));
 }
 
@@ -93,7 +72,7 @@ static void cross_d(const double a[3], const double b[3], double c[3])
 }
 
 /* g^, g - g^ and R^T w - w0' at a unit q. */
-static void ref_residuals(const ref_solver_t *s, const ref_measurement_t *m, dquat_t q,
+static void ref_residuals(const ref_solver_t *s, const ref_measurement_t *m, quat_d q,
                           double gh[3], double rg[3], double rw[3])
 {
     double r[3][3];
@@ -114,7 +93,7 @@ static double ref_cost_of(const ref_solver_t *s, const double rg[3], const doubl
 /* The cost at q taken as it is (the rotation matrix of a unit quaternion's formula, as the
  * fixed code's): a Q1.30 quaternion is unit only to ~1e-9, which alone moves the wrist
  * residual by ~1e-9 m and the cost by ~1e-6 at the minimum. */
-static double ref_cost(const ref_solver_t *s, const ref_measurement_t *m, dquat_t q)
+static double ref_cost(const ref_solver_t *s, const ref_measurement_t *m, quat_d q)
 {
     double gh[3], rg[3], rw[3];
     ref_residuals(s, m, q, gh, rg, rw);
@@ -150,9 +129,9 @@ static bool solve3_d(double a[3][3], const double b[3], double x[3])
 }
 
 static ref_fit_t ref_gauss_newton(const ref_solver_t *s, const ref_measurement_t *m,
-                                  dquat_t start, uint32_t max_iterations)
+                                  quat_d start, uint32_t max_iterations)
 {
-    ref_fit_t fit = {dq_normalise(start), 0.0, {{0.0}}, 0, false};
+    ref_fit_t fit = {quat_d_normalise(start), 0.0, {{0.0}}, 0, false};
     double gh[3], rg[3], rw[3];
     ref_residuals(s, m, fit.q, gh, rg, rw);
     while (fit.iterations < max_iterations) {
@@ -177,7 +156,7 @@ static ref_fit_t ref_gauss_newton(const ref_solver_t *s, const ref_measurement_t
                 fit.information[i][j] = a[i][j];
             }
         }
-        fit.q = dq_normalise(dq_multiply(fit.q, (dquat_t){1.0, -v[0], -v[1], -v[2]}));
+        fit.q = quat_d_normalise(quat_d_multiply(fit.q, (quat_d){1.0, -v[0], -v[1], -v[2]}));
         fit.iterations++;
         ref_residuals(s, m, fit.q, gh, rg, rw);
         if (v[0] * v[0] + v[1] * v[1] + v[2] * v[2] < s->tol_sq) {
@@ -189,7 +168,7 @@ static ref_fit_t ref_gauss_newton(const ref_solver_t *s, const ref_measurement_t
     return fit;
 }
 
-static const dquat_t REF_STARTS[12] = {
+static const quat_d REF_STARTS[12] = {
     {1, 0, 0, 0},         {0, 1, 0, 0},          {0, 0, 1, 0},          {0, 0, 0, 1},
     {.5, .5, .5, .5},     {.5, .5, .5, -.5},     {.5, .5, -.5, .5},     {.5, .5, -.5, -.5},
     {.5, -.5, .5, .5},    {.5, -.5, .5, -.5},    {.5, -.5, -.5, .5},    {.5, -.5, -.5, -.5},
@@ -210,24 +189,24 @@ static ref_fit_t ref_global_fit(const ref_solver_t *s, const ref_measurement_t *
 
 /* ---- conversions and cases ---- */
 
-static fx_quat_t fx_from_dq(dquat_t q)
+static fx_quat_t fx_from_dq(quat_d q)
 {
     return (fx_quat_t){fx_from_double(q.w, 30), fx_from_double(q.x, 30), fx_from_double(q.y, 30),
                        fx_from_double(q.z, 30)};
 }
 
-static dquat_t dq_from_fx(fx_quat_t q)
+static quat_d dq_from_fx(fx_quat_t q)
 {
-    return (dquat_t){fx_to_double(q.w, 30), fx_to_double(q.x, 30), fx_to_double(q.y, 30),
+    return (quat_d){fx_to_double(q.w, 30), fx_to_double(q.x, 30), fx_to_double(q.y, 30),
                      fx_to_double(q.z, 30)};
 }
 
-static dquat_t dq_from_f(quat_t q)
+static quat_d dq_from_f(quat_t q)
 {
-    return (dquat_t){(double)q.w, (double)q.x, (double)q.y, (double)q.z};
+    return (quat_d){(double)q.w, (double)q.x, (double)q.y, (double)q.z};
 }
 
-static quat_t f_from_dq(dquat_t q)
+static quat_t f_from_dq(quat_d q)
 {
     return (quat_t){(float)q.w, (float)q.x, (float)q.y, (float)q.z};
 }
@@ -246,11 +225,11 @@ static double gaussian(test_rng_t *rng)
 }
 
 /* q turned by angle about a uniformly random axis. */
-static dquat_t dq_offset(test_rng_t *rng, dquat_t q, double angle)
+static quat_d dq_offset(test_rng_t *rng, quat_d q, double angle)
 {
     vec3_t axis = test_random_unit_vec3(rng);
     double s = sin(0.5 * angle);
-    return dq_multiply(q, (dquat_t){cos(0.5 * angle), s * (double)axis.x, s * (double)axis.y,
+    return quat_d_multiply(q, (quat_d){cos(0.5 * angle), s * (double)axis.x, s * (double)axis.y,
                                     s * (double)axis.z});
 }
 
@@ -286,13 +265,13 @@ static solvers_t default_solvers(void)
 }
 
 typedef struct {
-    dquat_t truth;
+    quat_d truth;
     attitude_measurement_t fl;
     fx_attitude_measurement_t fx;
     ref_measurement_t ref; /* fx, dequantised */
 } case_t;
 
-static case_t case_from(dquat_t truth, const double g[3], const double w[3], const double u[3])
+static case_t case_from(quat_d truth, const double g[3], const double w[3], const double u[3])
 {
     case_t c;
     c.truth = truth;
@@ -318,7 +297,7 @@ static case_t case_from(dquat_t truth, const double g[3], const double w[3], con
 /* A random attitude and elbow sine, g = R^T g0 + noise, w = R w0' + noise. */
 static case_t random_case(test_rng_t *rng, double g0, double g_noise, double w_noise)
 {
-    dquat_t truth = dq_normalise(dq_from_f(test_random_quat(rng)));
+    quat_d truth = quat_d_normalise(dq_from_f(test_random_quat(rng)));
     double s = uniform_d(rng, -1.0, 1.0);
     double u[3] = {LF * sqrt(1.0 - s * s), 0.0, -LU - LF * s};
     double r[3][3], g[3], w[3];
@@ -481,7 +460,7 @@ static void test_one_step_against_float(void **state)
         for (int k = 0; k < n; k++) {
             case_t c = random_case(&rng, (double)s.fl.gravity_mps2, 0.05, 1e-4);
             bool near = k % 2 == 1;
-            dquat_t start;
+            quat_d start;
             if (!near) {
                 double angle = exp(uniform_d(&rng, log(0.01 * DEG), log(5.0 * DEG)));
                 start = dq_offset(&rng, c.truth, angle);
@@ -490,7 +469,7 @@ static void test_one_step_against_float(void **state)
                 start = dq_offset(&rng, minimum.q, exp(uniform_d(&rng, log(1e-6), log(1e-4))));
             }
             fx_quat_t start_fx = fx_from_dq(start);
-            dquat_t start_d = dq_from_fx(start_fx);
+            quat_d start_d = dq_from_fx(start_fx);
             fx_attitude_fit_t fx = fx_attitude_gauss_newton(&s.fx, &c.fx, start_fx, 1);
             attitude_fit_t fl = attitude_gauss_newton(&s.fl, &c.fl, f_from_dq(start_d), 1);
             ref_fit_t ref = ref_gauss_newton(&s.ref, &c.ref, start_d, 1);
@@ -498,7 +477,7 @@ static void test_one_step_against_float(void **state)
             assert_int_equal(fl.iterations, 1);
             check_fit_form(&fx);
 
-            dquat_t qx = dq_from_fx(fx.attitude), qf = dq_from_f(fl.attitude);
+            quat_d qx = dq_from_fx(fx.attitude), qf = dq_from_f(fl.attitude);
             double e_fx = dq_angle(qx, ref.q), e_fl = dq_angle(qf, ref.q);
             double step = dq_angle(start_d, ref.q);
             double cond = condition_number(ref.information);
@@ -607,7 +586,7 @@ static void test_global_fit_against_float(void **state)
         not_converged += fx.converged ? 0 : 1;
         fx_iterations = fx.iterations > fx_iterations ? fx.iterations : fx_iterations;
         fl_iterations = fl.iterations > fl_iterations ? fl.iterations : fl_iterations;
-        dquat_t qx = dq_from_fx(fx.attitude), qf = dq_from_f(fl.attitude);
+        quat_d qx = dq_from_fx(fx.attitude), qf = dq_from_f(fl.attitude);
         fx_truth = fmax(fx_truth, dq_angle(qx, c.truth));
         fl_truth = fmax(fl_truth, dq_angle(qf, c.truth));
         truth_vs_ref = fmax(truth_vs_ref, fabs(dq_angle(qx, c.truth) - dq_angle(ref.q, c.truth)));
@@ -655,7 +634,7 @@ static void test_cost(void **state)
     for (int k = 0; k < 5000; k++) {
         case_t c = random_case(&rng, (double)s.fl.gravity_mps2, 0.05, 1e-4);
         for (int where = 0; where < 2; where++) {
-            dquat_t q = where == 0 ? dq_normalise(dq_from_f(test_random_quat(&rng)))
+            quat_d q = where == 0 ? quat_d_normalise(dq_from_f(test_random_quat(&rng)))
                                    : ref_gauss_newton(&s.ref, &c.ref, c.truth, 30).q;
             fx_quat_t qx = fx_from_dq(q);
             double exact = ref_cost(&s.ref, &c.ref, dq_from_fx(qx));
@@ -678,7 +657,7 @@ static void test_cost(void **state)
     }
     /* A non-unit quaternion is normalised first. */
     case_t c = random_case(&rng, 9.81, 0.05, 1e-4);
-    fx_quat_t q = fx_from_dq(dq_normalise((dquat_t){0.2, 0.4, -0.6, 0.5}));
+    fx_quat_t q = fx_from_dq(quat_d_normalise((quat_d){0.2, 0.4, -0.6, 0.5}));
     fx_quat_t big = {q.w + q.w / 2, q.x + q.x / 2, q.y + q.y / 2, q.z + q.z / 2};
     double unit = fx_scaled_to_double(fx_attitude_cost(&s.fx, &c.fx, q));
     assert_true(fabs(fx_scaled_to_double(fx_attitude_cost(&s.fx, &c.fx, big)) - unit) < 1e-6 * unit);
@@ -701,14 +680,14 @@ static void test_degenerate_inputs(void **state)
     for (int k = 0; k < 200; k++) {
         /* Zero gravity and the wrist on the upper-arm axis (full extension): the rotation
          * about the axis is observed by nothing, only the damping holds it. */
-        dquat_t truth = dq_normalise(dq_from_f(test_random_quat(&rng)));
+        quat_d truth = quat_d_normalise(dq_from_f(test_random_quat(&rng)));
         double u[3] = {0.0, 0.0, -(LU + LF)}, g[3] = {0.0, 0.0, 0.0}, w[3], r[3][3];
         dq_matrix(truth, r);
         for (int i = 0; i < 3; i++) {
             w[i] = r[i][2] * u[2];
         }
         case_t c = case_from(truth, g, w, u);
-        dquat_t start = dq_offset(&rng, truth, uniform_d(&rng, 0.0, 60.0 * DEG));
+        quat_d start = dq_offset(&rng, truth, uniform_d(&rng, 0.0, 60.0 * DEG));
         fx_attitude_fit_t one = fx_attitude_gauss_newton(&s.fx, &c.fx, fx_from_dq(start), 1);
         fx_attitude_fit_t fit = fx_attitude_global_fit(&s.fx, &c.fx, 30);
         check_fit_form(&one);
@@ -729,7 +708,7 @@ static void test_degenerate_inputs(void **state)
 
     /* Everything zero: the gradient vanishes, the first step is zero, converged at start. */
     fx_attitude_measurement_t zero = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
-    fx_quat_t start = fx_from_dq(dq_normalise((dquat_t){0.3, -0.5, 0.1, 0.8}));
+    fx_quat_t start = fx_from_dq(quat_d_normalise((quat_d){0.3, -0.5, 0.1, 0.8}));
     fx_attitude_fit_t fit = fx_attitude_gauss_newton(&s.fx, &zero, start, 5);
     check_fit_form(&fit);
     assert_true(fit.converged);

@@ -18,6 +18,7 @@
 #include "ekf.h"
 #include "fixed_ekf.h"
 #include "fixed_math.h"
+#include "reference_filter.h"
 
 #define PI 3.14159265358979323846
 #define N EKF_STATE_SIZE
@@ -39,34 +40,9 @@ static void report(const char *what, double worst, double bound, const char *uni
 /* ---- Double-precision reference: ekf.c's algorithm, rows applied one at a time --------- */
 
 typedef struct {
-    double w, x, y, z;
-} quat_d;
-
-typedef struct {
     double x[N];
     double p[N][N];
 } ekf_d;
-
-static quat_d mul_d(quat_d p, quat_d q)
-{
-    return (quat_d){p.w * q.w - p.x * q.x - p.y * q.y - p.z * q.z,
-                    p.w * q.x + p.x * q.w + p.y * q.z - p.z * q.y,
-                    p.w * q.y - p.x * q.z + p.y * q.w + p.z * q.x,
-                    p.w * q.z + p.x * q.y - p.y * q.x + p.z * q.w};
-}
-
-static quat_d normalise_d(quat_d q)
-{
-    double n = sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z);
-    return (quat_d){q.w / n, q.x / n, q.y / n, q.z / n};
-}
-
-static quat_d from_rotation_vector_d(const double r[3])
-{
-    double angle = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
-    double s = angle > 0 ? sin(0.5 * angle) / angle : 0.5;
-    return (quat_d){cos(0.5 * angle), r[0] * s, r[1] * s, r[2] * s};
-}
 
 static quat_d quat_of_d(const ekf_d *e)
 {
@@ -94,15 +70,7 @@ static void predict_rate_d(ekf_d *e, double dt)
 {
     double a = exp(-dt / (double)NOISE.rate_time_constant_s);
     double sigma = (double)NOISE.rate_sigma_radps, walk = (double)NOISE.bias_walk_radps_rthz;
-    for (int i = 0; i < 3; i++) {
-        e->x[i] *= a;
-        for (int j = 0; j < N; j++) {
-            e->p[i][j] *= a;
-            e->p[j][i] *= a;
-        }
-        e->p[i][i] += sigma * sigma * (1 - a * a);
-        e->p[3 + i][3 + i] += walk * walk * dt;
-    }
+    reference_predict_rate(e->x, e->p, a, sigma * sigma * (1 - a * a), walk * walk * dt);
 }
 
 /* Dense F P F^T: independent of the block formulas both builds use. */
@@ -110,71 +78,14 @@ static void propagate_d(ekf_d *e, double dt)
 {
     quat_d q = quat_of_d(e);
     double rv[3] = {e->x[0] * dt, e->x[1] * dt, e->x[2] * dt};
-    quat_d dq = from_rotation_vector_d(rv);
-    double h = 0.5 * dt, f[N][N] = {{0}}, fp[N][N];
-    const double b[4][3] = {{-h * q.x, -h * q.y, -h * q.z}, {h * q.w, -h * q.z, h * q.y},
-                            {h * q.z, h * q.w, -h * q.x}, {-h * q.y, h * q.x, h * q.w}};
-    const double m[4][4] = {{dq.w, -dq.x, -dq.y, -dq.z}, {dq.x, dq.w, dq.z, -dq.y},
-                            {dq.y, -dq.z, dq.w, dq.x}, {dq.z, dq.y, -dq.x, dq.w}};
-    for (int i = 0; i < N; i++) {
-        f[i][i] = 1.0;
+    quat_d dq = quat_d_from_rotation_vector(rv);
+    double f[N][N], qd[N] = {0}, qwalk = (double)NOISE.quat_walk_rthz;
+    for (int i = 6; i < N; i++) {
+        qd[i] = qwalk * qwalk * dt;
     }
-    for (int r = 0; r < 4; r++) {
-        for (int k = 0; k < 3; k++) {
-            f[6 + r][k] = b[r][k];
-        }
-        for (int k = 0; k < 4; k++) {
-            f[6 + r][6 + k] = m[r][k];
-        }
-    }
-    for (int i = 0; i < N; i++) {
-        for (int j = 0; j < N; j++) {
-            double s = 0;
-            for (int k = 0; k < N; k++) {
-                s += f[i][k] * e->p[k][j];
-            }
-            fp[i][j] = s;
-        }
-    }
-    double qwalk = (double)NOISE.quat_walk_rthz;
-    for (int i = 0; i < N; i++) {
-        for (int j = 0; j < N; j++) {
-            double s = 0;
-            for (int k = 0; k < N; k++) {
-                s += fp[i][k] * f[j][k];
-            }
-            e->p[i][j] = s;
-        }
-        if (i >= 6) {
-            e->p[i][i] += qwalk * qwalk * dt;
-        }
-    }
-    set_quat_d(e, mul_d(q, dq));
-}
-
-static void update_row_d(ekf_d *e, const double h[N], double r, double innovation)
-{
-    double u[N], s = r;
-    for (int i = 0; i < N; i++) {
-        u[i] = 0;
-        for (int k = 0; k < N; k++) {
-            u[i] += e->p[i][k] * h[k];
-        }
-    }
-    for (int k = 0; k < N; k++) {
-        s += h[k] * u[k];
-    }
-    for (int i = 0; i < N; i++) {
-        e->x[i] += u[i] * innovation / s;
-        for (int j = 0; j < N; j++) {
-            e->p[i][j] -= u[i] * u[j] / s;
-        }
-    }
-    for (int i = 0; i < N; i++) {
-        for (int j = 0; j < i; j++) {
-            e->p[i][j] = e->p[j][i] = 0.5 * (e->p[i][j] + e->p[j][i]);
-        }
-    }
+    reference_attitude_transition(q, dq, dt, f);
+    reference_sandwich(f, e->p, qd, e->p);
+    set_quat_d(e, quat_d_multiply(q, dq));
 }
 
 static void update_gyro_d(ekf_d *e, const double gyro[3], double var, const bool use[3])
@@ -183,7 +94,7 @@ static void update_gyro_d(ekf_d *e, const double gyro[3], double var, const bool
         if (use[i]) {
             double h[N] = {0};
             h[i] = h[3 + i] = 1.0;
-            update_row_d(e, h, var, gyro[i] - e->x[i] - e->x[3 + i]);
+            reference_update_row(e->x, e->p, h, var, gyro[i] - e->x[i] - e->x[3 + i]);
         }
     }
 }
@@ -201,9 +112,9 @@ static void update_attitude_d(ekf_d *e, quat_d a, double var)
     for (int j = 0; j < 4; j++) {
         double h[N] = {0};
         h[6 + j] = 1.0;
-        update_row_d(e, h, var, z[j] - e->x[6 + j]);
+        reference_update_row(e->x, e->p, h, var, z[j] - e->x[6 + j]);
     }
-    set_quat_d(e, normalise_d(quat_of_d(e)));
+    set_quat_d(e, quat_d_normalise(quat_of_d(e)));
 }
 
 static void cholesky_d(const double a[3][3], double c[3][3])
@@ -244,9 +155,9 @@ static void update_information_d(ekf_d *e, quat_d a, const double info[3][3])
         for (int j = 0; j < 4; j++) {
             innovation += h[6 + j] * (z[j] - e->x[6 + j]);
         }
-        update_row_d(e, h, 1.0, innovation);
+        reference_update_row(e->x, e->p, h, 1.0, innovation);
     }
-    set_quat_d(e, normalise_d(quat_of_d(e)));
+    set_quat_d(e, quat_d_normalise(quat_of_d(e)));
 }
 
 /* ---- Conversions and measures ------------------------------------------------------- */
@@ -271,7 +182,7 @@ static quat_d from_float_quat(quat_t q)
  * keeps its precision for the 1e-8 rad differences measured here (acos would not). */
 static double angle_between(quat_d a, quat_d b)
 {
-    quat_d r = mul_d((quat_d){a.w, -a.x, -a.y, -a.z}, b);
+    quat_d r = quat_d_multiply((quat_d){a.w, -a.x, -a.y, -a.z}, b);
     return 2.0 * atan2(sqrt(r.x * r.x + r.y * r.y + r.z * r.z), fabs(r.w));
 }
 
@@ -416,7 +327,7 @@ static void next_sample(test_rng_t *rng, long k, double *t, quat_d *q_true, samp
     for (int i = 0; i < 3; i++) {
         rv[i] = rate[i] * s->dt;
     }
-    *q_true = normalise_d(mul_d(*q_true, from_rotation_vector_d(rv)));
+    *q_true = quat_d_normalise(quat_d_multiply(*q_true, quat_d_from_rotation_vector(rv)));
     *t += s->dt;
     int32_t gyro_fx[3];
     for (int i = 0; i < 3; i++) {
@@ -466,7 +377,7 @@ static void next_sample(test_rng_t *rng, long k, double *t, quat_d *q_true, samp
             v[i] = sum / c[i][i];
         }
     }
-    s->measured = normalise_d(mul_d(*q_true, (quat_d){1.0, v[0], v[1], v[2]}));
+    s->measured = quat_d_normalise(quat_d_multiply(*q_true, (quat_d){1.0, v[0], v[1], v[2]}));
     /* Both signs of the double cover reach the filters. */
     if (k % 3 == 0) {
         s->measured = (quat_d){-s->measured.w, -s->measured.x, -s->measured.y, -s->measured.z};
@@ -544,7 +455,7 @@ static void test_side_by_side(void **state)
     const fx_scaled_t fx_gyro_var = fx_scaled_from_double((double)gyro_var);
     const fx_scaled_t fx_attitude_var = fx_scaled_from_double((double)attitude_var);
 
-    quat_d q_true = normalise_d((quat_d){0.8, 0.2, -0.4, 0.4});
+    quat_d q_true = quat_d_normalise((quat_d){0.8, 0.2, -0.4, 0.4});
     static ekf_d ref, hybrid, one;
     ekf_t flt;
     fx_ekf_t fx;
@@ -782,7 +693,7 @@ static void test_refuses_non_positive_definite(void **state)
     test_rng_t rng = test_rng_seeded(7);
     fx_ekf_process_noise_t fx_noise;
     fx_ekf_process_noise_from_float(&fx_noise, &NOISE);
-    quat_d q_true = normalise_d((quat_d){0.3, -0.5, 0.7, 0.1});
+    quat_d q_true = quat_d_normalise((quat_d){0.3, -0.5, 0.7, 0.1});
     fx_ekf_t fx;
     fx_init_default(&fx, q_true);
     ekf_t flt;
@@ -804,7 +715,7 @@ static void test_refuses_non_positive_definite(void **state)
         {{1 << 29, 0, 0}, {0, -(1 << 10), 0}, {0, 0, 1 << 29}},
         {{1 << 29, 1 << 28, 0}, {1 << 28, 1 << 29, 0}, {0, 0, -1}},
     };
-    const fx_quat_t attitude = to_fx_quat(normalise_d(mul_d(q_true, (quat_d){1, 1e-3, 0, 0})));
+    const fx_quat_t attitude = to_fx_quat(quat_d_normalise(quat_d_multiply(q_true, (quat_d){1, 1e-3, 0, 0})));
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
         fx_ekf_t before = fx;
         assert_false(fx_ekf_update_attitude_information(&fx, attitude, bad[i], -4));

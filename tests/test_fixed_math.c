@@ -17,6 +17,7 @@
 #include "ekf.h"
 #include "fixed_cov.h"
 #include "fixed_math.h"
+#include "reference_filter.h"
 
 #define PI 3.14159265358979323846
 #define Q30 1073741824.0
@@ -223,10 +224,6 @@ static void test_exp_neg(void **state)
     report("exp(-x)", worst, 3e-9, "");
 }
 
-typedef struct {
-    double w, x, y, z;
-} quat_d;
-
 static fx_quat_t to_fx_quat(quat_d q)
 {
     return (fx_quat_t){fx_from_double(q.w, 30), fx_from_double(q.x, 30),
@@ -236,14 +233,6 @@ static fx_quat_t to_fx_quat(quat_d q)
 static quat_d from_fx_quat(fx_quat_t q)
 {
     return (quat_d){q.w * LSB30, q.x * LSB30, q.y * LSB30, q.z * LSB30};
-}
-
-static quat_d mul_d(quat_d p, quat_d q)
-{
-    return (quat_d){p.w * q.w - p.x * q.x - p.y * q.y - p.z * q.z,
-                    p.w * q.x + p.x * q.w + p.y * q.z - p.z * q.y,
-                    p.w * q.y - p.x * q.z + p.y * q.w + p.z * q.x,
-                    p.w * q.z + p.x * q.y - p.y * q.x + p.z * q.w};
 }
 
 static double quat_diff(quat_d a, quat_d b)
@@ -268,7 +257,7 @@ static void test_quaternion_algebra(void **state)
     for (int i = 0; i < 200000; i++) {
         fx_quat_t p = to_fx_quat(random_quat_d(&rng)), q = to_fx_quat(random_quat_d(&rng));
         quat_d pd = from_fx_quat(p), qd = from_fx_quat(q);
-        worst_mul = fmax(worst_mul, quat_diff(from_fx_quat(fx_quat_multiply(p, q)), mul_d(pd, qd)));
+        worst_mul = fmax(worst_mul, quat_diff(from_fx_quat(fx_quat_multiply(p, q)), quat_d_multiply(pd, qd)));
 
         /* Normalisation of anything from 1e-4 to 1.9 in norm (a drifted or a raw sum). */
         double scale = exp(uniform_d(&rng, log(1e-4), log(1.9)));
@@ -297,7 +286,7 @@ static void test_quaternion_algebra(void **state)
         fx_vec3_t fv = {fx_from_double(v[0], 27), fx_from_double(v[1], 27), fx_from_double(v[2], 27)};
         double vd[3] = {fv.x / 134217728.0, fv.y / 134217728.0, fv.z / 134217728.0};
         quat_d vq = {0.0, vd[0], vd[1], vd[2]};
-        quat_d rot = mul_d(mul_d(qd, vq), (quat_d){qd.w, -qd.x, -qd.y, -qd.z});
+        quat_d rot = quat_d_multiply(quat_d_multiply(qd, vq), (quat_d){qd.w, -qd.x, -qd.y, -qd.z});
         fx_vec3_t out = fx_quat_rotate(q, fv);
         double e = fmax(fmax(fabs(out.x / 134217728.0 - rot.x), fabs(out.y / 134217728.0 - rot.y)),
                         fabs(out.z / 134217728.0 - rot.z));
@@ -492,88 +481,14 @@ static void rate_at(double t, double rate[3])
     rate[2] = 1.2 * sin(2 * PI * 0.11 * t + 2.0);
 }
 
-static quat_d from_rotation_vector_d(const double r[3])
+static void propagate_d(cov_d *c, quat_d q, quat_d dq, double dt, double quat_var)
 {
-    double angle = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
-    double s = angle > 0 ? sin(0.5 * angle) / angle : 0.5;
-    return (quat_d){cos(0.5 * angle), r[0] * s, r[1] * s, r[2] * s};
-}
-
-static void predict_rate_d(cov_d *c, double a, double rate_var, double bias_var)
-{
-    for (int i = 0; i < 3; i++) {
-        for (int j = 0; j < N; j++) {
-            c->p[i][j] *= a;
-            c->p[j][i] *= a;
-        }
-        c->p[i][i] += rate_var;
-        c->p[3 + i][3 + i] += bias_var;
+    double f[N][N], qd[N] = {0};
+    for (int i = 6; i < N; i++) {
+        qd[i] = quat_var;
     }
-}
-
-static void propagate_d(cov_d *c, quat_d q, quat_d dq, double h, double quat_var)
-{
-    double f[N][N] = {{0}}, fp[N][N];
-    for (int i = 0; i < N; i++) {
-        f[i][i] = 1.0;
-    }
-    const double b[4][3] = {{-h * q.x, -h * q.y, -h * q.z}, {h * q.w, -h * q.z, h * q.y},
-                            {h * q.z, h * q.w, -h * q.x}, {-h * q.y, h * q.x, h * q.w}};
-    const double m[4][4] = {{dq.w, -dq.x, -dq.y, -dq.z}, {dq.x, dq.w, dq.z, -dq.y},
-                            {dq.y, -dq.z, dq.w, dq.x}, {dq.z, dq.y, -dq.x, dq.w}};
-    for (int r = 0; r < 4; r++) {
-        for (int k = 0; k < 3; k++) {
-            f[6 + r][k] = b[r][k];
-        }
-        for (int k = 0; k < 4; k++) {
-            f[6 + r][6 + k] = m[r][k];
-        }
-    }
-    for (int i = 0; i < N; i++) {
-        for (int j = 0; j < N; j++) {
-            double s = 0;
-            for (int k = 0; k < N; k++) {
-                s += f[i][k] * c->p[k][j];
-            }
-            fp[i][j] = s;
-        }
-    }
-    for (int i = 0; i < N; i++) {
-        for (int j = 0; j < N; j++) {
-            double s = 0;
-            for (int k = 0; k < N; k++) {
-                s += fp[i][k] * f[j][k];
-            }
-            c->p[i][j] = s;
-        }
-        if (i >= 6) {
-            c->p[i][i] += quat_var;
-        }
-    }
-    for (int i = 0; i < N; i++) {
-        for (int j = 0; j < i; j++) {
-            c->p[i][j] = c->p[j][i] = 0.5 * (c->p[i][j] + c->p[j][i]);
-        }
-    }
-}
-
-static void update_d(cov_d *c, const double h[N], double r)
-{
-    double u[N], s = r;
-    for (int i = 0; i < N; i++) {
-        u[i] = 0;
-        for (int k = 0; k < N; k++) {
-            u[i] += c->p[i][k] * h[k];
-        }
-    }
-    for (int k = 0; k < N; k++) {
-        s += h[k] * u[k];
-    }
-    for (int i = 0; i < N; i++) {
-        for (int j = 0; j < N; j++) {
-            c->p[i][j] -= u[i] * u[j] / s;
-        }
-    }
+    reference_attitude_transition(q, dq, dt, f);
+    reference_sandwich(f, c->p, qd, c->p);
 }
 
 /* Smallest pivot ratio of the LDL^T of the correlation matrix of p: > 0 means positive
@@ -648,7 +563,7 @@ static void run_covariance(long steps)
         double rate[3];
         rate_at(t, rate);
         double rv[3] = {rate[0] * DT, rate[1] * DT, rate[2] * DT};
-        quat_d dq = from_rotation_vector_d(rv);
+        quat_d dq = quat_d_from_rotation_vector(rv);
         fx_quat_t fq = to_fx_quat(q);
         fx_vec3_t frv = {fx_from_double(rv[0], 29), fx_from_double(rv[1], 29),
                          fx_from_double(rv[2], 29)};
@@ -656,7 +571,7 @@ static void run_covariance(long steps)
 
         /* predict_rate, three gyro rows, propagate, three attitude rows (estimator.c). */
         fx_cov_predict_rate(&fx, fx_decay, fx_rate_var, fx_bias_var);
-        predict_rate_d(&ref, decay, rate_var, bias_var);
+        reference_predict_rate(NULL, ref.p, decay, rate_var, bias_var);
         for (int k = 0; k < 3; k++) {
             ekf.x[EKF_RATE + k] = (float)rate[k];
             ekf.x[EKF_BIAS + k] = 0.0f;
@@ -676,14 +591,14 @@ static void run_covariance(long steps)
             fx_failures += !fx_cov_update(&fx, h, 0, fx_gyro_var, fx_one, dx);
             double hd[N] = {0};
             hd[k] = hd[3 + k] = 1.0;
-            update_d(&ref, hd, GYRO_VAR);
+            reference_update_row(NULL, ref.p, hd, GYRO_VAR, 0.0);
         }
         /* ekf_propagate_attitude moves the float state: set it back afterwards. */
         ekf.x[EKF_RATE] = (float)rate[0];
         ekf_propagate_attitude(&ekf, (float)DT);
         fx_cov_propagate(&fx, fq, fdq, fx_h, fx_quat_var);
-        propagate_d(&ref, q, dq, 0.5 * DT, quat_var);
-        q = mul_d(q, dq);
+        propagate_d(&ref, q, dq, DT, quat_var);
+        q = quat_d_multiply(q, dq);
         qn = sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z);
         q = (quat_d){q.w / qn, q.x / qn, q.y / qn, q.z / qn};
 
@@ -748,7 +663,7 @@ static void run_covariance(long steps)
                 h[6 + j] = fx_saturate(fx_round_shift(s, 30));
             }
             fx_failures += !fx_cov_update(&fx, h, c_exp, fx_one, fx_one, dx);
-            update_d(&ref, hd, 1.0);
+            reference_update_row(NULL, ref.p, hd, 1.0, 0.0);
         }
 
         bool check = step % 50 == 0 || step == steps - 1;

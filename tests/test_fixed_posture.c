@@ -30,10 +30,6 @@
 #define CONDITIONED 0.05
 #define Q30 1073741824.0
 
-typedef struct {
-    double w, x, y, z;
-} quat_d_t;
-
 static double angle_of(int32_t raw)
 {
     return fx_to_double(raw, FX_POSTURE_ANGLE_FRAC);
@@ -45,26 +41,18 @@ static fx_quat_t to_fixed(quat_t q)
                        fx_from_double((double)q.y, FX_UNIT_FRAC), fx_from_double((double)q.z, FX_UNIT_FRAC)};
 }
 
-static quat_d_t from_fixed(fx_quat_t q)
+static quat_d from_fixed(fx_quat_t q)
 {
-    return (quat_d_t){fx_to_double(q.w, FX_UNIT_FRAC), fx_to_double(q.x, FX_UNIT_FRAC),
+    return (quat_d){fx_to_double(q.w, FX_UNIT_FRAC), fx_to_double(q.x, FX_UNIT_FRAC),
                       fx_to_double(q.y, FX_UNIT_FRAC), fx_to_double(q.z, FX_UNIT_FRAC)};
 }
 
-static quat_d_t to_double(quat_t q)
+static quat_d to_double(quat_t q)
 {
-    return (quat_d_t){(double)q.w, (double)q.x, (double)q.y, (double)q.z};
+    return (quat_d){(double)q.w, (double)q.x, (double)q.y, (double)q.z};
 }
 
-static quat_d_t multiply_d(quat_d_t p, quat_d_t q)
-{
-    return (quat_d_t){p.w * q.w - p.x * q.x - p.y * q.y - p.z * q.z,
-                      p.w * q.x + p.x * q.w + p.y * q.z - p.z * q.y,
-                      p.w * q.y - p.x * q.z + p.y * q.w + p.z * q.x,
-                      p.w * q.z + p.x * q.y - p.y * q.x + p.z * q.w};
-}
-
-static double quat_difference(quat_d_t a, quat_d_t b)
+static double quat_difference(quat_d a, quat_d b)
 {
     return fmax(fmax(fabs(a.w - b.w), fabs(a.x - b.x)), fmax(fabs(a.y - b.y), fabs(a.z - b.z)));
 }
@@ -82,7 +70,7 @@ static double wrapped(double a, double b)
 }
 
 /* min(|sin(l2/2)|, |cos(l2/2)|) of a unit q: what l1 and l3 are divided by. */
-static double conditioning(quat_d_t q)
+static double conditioning(quat_d q)
 {
     return fmin(sqrt(q.x * q.x + q.y * q.y), sqrt(q.w * q.w + q.z * q.z));
 }
@@ -135,7 +123,7 @@ static double distance_d(const double a[3], const double b[3])
 
 /* *margin: how far apart the two branches' squared distances were (infinite when only one
  * was considered), so a test can tell a near tie, where rounding may pick either. */
-static bool zxz_d(quat_d_t q, const double previous[3], double angles[3], double *margin)
+static bool zxz_d(quat_d q, const double previous[3], double angles[3], double *margin)
 {
     double s = sqrt(q.x * q.x + q.y * q.y);
     double c = sqrt(q.w * q.w + q.z * q.z);
@@ -355,9 +343,9 @@ static void test_elbow_quat(void **state)
         float sine = elbow_sine_sample(&rng, n, count);
         fx_unit_t s = fx_from_double((double)sine, FX_UNIT_FRAC);
         double t = asin(fx_to_double(s, FX_UNIT_FRAC));
-        quat_d_t got = from_fixed(fx_arm_elbow_quat_from_sine(s));
-        quat_d_t exact = {cos(0.5 * t), 0.0, sin(0.5 * t), 0.0};
-        quat_d_t from_float = to_double(arm_elbow_quat_from_sine(sine));
+        quat_d got = from_fixed(fx_arm_elbow_quat_from_sine(s));
+        quat_d exact = {cos(0.5 * t), 0.0, sin(0.5 * t), 0.0};
+        quat_d from_float = to_double(arm_elbow_quat_from_sine(sine));
         assert_true(got.x == 0.0 && got.z == 0.0);
         worst_double = fmax(worst_double, quat_difference(got, exact));
         worst_float = fmax(worst_float, quat_difference(got, from_float));
@@ -454,7 +442,7 @@ static void test_zxz_default_branch(void **state)
             q = (quat_t){-q.w, -q.x, -q.y, -q.z};
         }
         fx_quat_t fq = to_fixed(q);
-        quat_d_t qd = from_fixed(fq);
+        quat_d qd = from_fixed(fq);
         int32_t got[3];
         float expected[3];
         double exact[3], margin;
@@ -508,7 +496,7 @@ static void track_step(const float truth[3], float previous_f[3], int32_t previo
 {
     quat_t q = zxz_to_quat(truth);
     fx_quat_t fq = to_fixed(q);
-    quat_d_t qd = to_double(q);
+    quat_d qd = to_double(q);
     float out_f[3];
     int32_t out_x[3];
     double out_d[3], margin;
@@ -757,11 +745,11 @@ static void test_turns_and_limit(void **state)
         }
         /* Same rotation: the angles modulo 2 pi per angle (a turn of l1 or l3 alone negates
          * the quaternion). */
-        quat_d_t got = to_double(zxz_to_quat((float[3]){(float)angle_of(out[0]), (float)angle_of(out[1]),
+        quat_d got = to_double(zxz_to_quat((float[3]){(float)angle_of(out[0]), (float)angle_of(out[1]),
                                                         (float)angle_of(out[2])}));
-        quat_d_t qd = to_double(q);
+        quat_d qd = to_double(q);
         double sign = got.w * qd.w + got.x * qd.x + got.y * qd.y + got.z * qd.z < 0.0 ? -1.0 : 1.0;
-        quat_d_t signed_got = {sign * got.w, sign * got.x, sign * got.y, sign * got.z};
+        quat_d signed_got = {sign * got.w, sign * got.x, sign * got.y, sign * got.z};
         assert_true(quat_difference(signed_got, qd) < 1e-5);
     }
 }
@@ -770,22 +758,22 @@ static void test_turns_and_limit(void **state)
  * The whole posture. */
 
 typedef struct {
-    quat_d_t qs, qe, qw;
+    quat_d qs, qe, qw;
     double theta[7];
 } posture_d_t;
 
 /* posture.c in double. */
-static void posture_d(posture_d_t *p, quat_d_t qs, double sine, quat_d_t hand,
+static void posture_d(posture_d_t *p, quat_d qs, double sine, quat_d hand,
                       const posture_d_t *previous, double *margin)
 {
     double cosine = sqrt((1.0 - sine) * (1.0 + sine));
     double half_cosine = sqrt(0.5 * (1.0 + cosine));
-    quat_d_t qe = {half_cosine, 0.0, 0.5 * sine / half_cosine, 0.0};
-    quat_d_t a = multiply_d(qs, qe);
-    quat_d_t qw = multiply_d((quat_d_t){a.w, -a.x, -a.y, -a.z}, hand);
+    quat_d qe = {half_cosine, 0.0, 0.5 * sine / half_cosine, 0.0};
+    quat_d a = quat_d_multiply(qs, qe);
+    quat_d qw = quat_d_multiply((quat_d){a.w, -a.x, -a.y, -a.z}, hand);
     if (previous != NULL &&
         qw.w * previous->qw.w + qw.x * previous->qw.x + qw.y * previous->qw.y + qw.z * previous->qw.z < 0.0) {
-        qw = (quat_d_t){-qw.w, -qw.x, -qw.y, -qw.z};
+        qw = (quat_d){-qw.w, -qw.x, -qw.y, -qw.z};
     }
     double m1, m2;
     double shoulder[3], wrist[3];
@@ -850,7 +838,7 @@ static void compare_posture(const fx_posture_t *x, const posture_t *f, const pos
     st->worst_qw_double = fmax(st->worst_qw_double, quat_difference(from_fixed(x->qw), d->qw));
     st->worst_qe_float = fmax(st->worst_qe_float, quat_difference(from_fixed(x->qe), to_double(f->qe)));
     /* The flags: the float build's, except within its rounding of the threshold. */
-    quat_d_t qs = d->qs, qw = d->qw;
+    quat_d qs = d->qs, qw = d->qw;
     double ms = 2.0 * sqrt((qs.x * qs.x + qs.y * qs.y) * (qs.w * qs.w + qs.z * qs.z));
     double mw = 2.0 * sqrt((qw.x * qw.x + qw.y * qw.y) * (qw.w * qw.w + qw.z * qw.z));
     if (fabs(ms - gimbal_sine) > 1e-6) {

@@ -56,6 +56,30 @@ double test_norm_d(vec3_t v)
     return sqrt(x * x + y * y + z * z);
 }
 
+quat_d quat_d_multiply(quat_d p, quat_d q)
+{
+    return (quat_d){p.w * q.w - p.x * q.x - p.y * q.y - p.z * q.z,
+                    p.w * q.x + p.x * q.w + p.y * q.z - p.z * q.y,
+                    p.w * q.y - p.x * q.z + p.y * q.w + p.z * q.x,
+                    p.w * q.z + p.x * q.y - p.y * q.x + p.z * q.w};
+}
+
+quat_d quat_d_normalise(quat_d q)
+{
+    double n = sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z);
+    if (!(n > 0.0)) {
+        return (quat_d){1.0, 0.0, 0.0, 0.0};
+    }
+    return (quat_d){q.w / n, q.x / n, q.y / n, q.z / n};
+}
+
+quat_d quat_d_from_rotation_vector(const double r[3])
+{
+    double angle = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+    double s = angle > 0 ? sin(0.5 * angle) / angle : 0.5;
+    return (quat_d){cos(0.5 * angle), r[0] * s, r[1] * s, r[2] * s};
+}
+
 quat_t test_random_quat(test_rng_t *rng)
 {
     /* Shoemake's method: uniform on SO(3). */

@@ -35,6 +35,17 @@ void test_fit_information_d(const double g[3], const double w0[3], double info[3
 /* |v| evaluated in double. */
 double test_norm_d(vec3_t v);
 
+/* Quaternions in double, for the tests' reference computations. */
+typedef struct {
+    double w, x, y, z;
+} quat_d;
+
+quat_d quat_d_multiply(quat_d p, quat_d q);
+/* q / |q|; the identity for a zero (or NaN) quaternion. */
+quat_d quat_d_normalise(quat_d q);
+/* [cos(|r|/2), sin(|r|/2) r/|r|]. */
+quat_d quat_d_from_rotation_vector(const double r[3]);
+
 void assert_near_impl(float actual, float expected, float tolerance, const char *what,
                       const char *file, int line);
 /* |q - r| or |q + r| within tolerance per component (double cover). */
