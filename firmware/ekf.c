@@ -371,6 +371,17 @@ bool ekf_update_attitude_information(ekf_t *ekf, quat_t attitude, float informat
     return quaternion_update(ekf, (const float(*)[4])h, z, identity, 3);
 }
 
+bool ekf_state_usable(const ekf_t *ekf)
+{
+    for (int i = 0; i < EKF_STATE_SIZE; i++) {
+        if (!isfinite(ekf->x[i])) {
+            return false;
+        }
+    }
+    float norm = quat_norm(ekf_attitude(ekf));
+    return norm >= 0.5f && norm <= 1.5f;
+}
+
 quat_t ekf_attitude(const ekf_t *ekf)
 {
     const float *q = &ekf->x[EKF_QUAT];

@@ -12,6 +12,12 @@
 #define ESTIMATOR_PROFILE_STAGE(stage) ((void)0)
 #endif
 
+estimator_error_t estimator_validate(const estimator_config_t *config,
+                                     estimator_config_fault_t *fault)
+{
+    return estimator_config_check(config, fault);
+}
+
 estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_t *config)
 {
     if (estimator == NULL) {
@@ -64,6 +70,8 @@ void estimator_reset(estimator_t *estimator)
         estimator->gyro_was_in_range[i] = true;
     }
     estimator->pending_dt_s = 0.0f;
+    estimator->last_wrist_m = (vec3_t){0.0f, 0.0f, 0.0f};
+    estimator->wrist_age_s = 0.0f;
     estimator->gate_remaining_s = 0.0f;
     estimator->time_since_start_s = 0.0f;
     estimator->started = false;
@@ -74,7 +82,9 @@ static bool vec3_finite(vec3_t v)
     return isfinite(v.x) && isfinite(v.y) && isfinite(v.z);
 }
 
-static bool sample_acceptable(const estimator_t *estimator, const estimator_sample_t *s)
+/* dt is the time since the previous accepted sample (the sample's own and any rejected
+ * since), checked once the estimator has started: before, there is no previous sample. */
+static bool sample_acceptable(const estimator_t *estimator, const estimator_sample_t *s, float dt)
 {
     const estimator_config_t *c = &estimator->config;
     if (!vec3_finite(s->gyro_radps) || !vec3_finite(s->accel_a_mps2) ||
@@ -82,14 +92,24 @@ static bool sample_acceptable(const estimator_t *estimator, const estimator_samp
         !isfinite(s->hand.x) || !isfinite(s->hand.y) || !isfinite(s->hand.z)) {
         return false;
     }
-    if (estimator->started && !(s->dt_s > 0.0f && isfinite(s->dt_s))) {
+    if (estimator->started && !(s->dt_s > 0.0f && isfinite(s->dt_s) && dt >= ESTIMATOR_MIN_DT_S)) {
+        return false;
+    }
+    float wrist_distance = vec3_norm(s->wrist_m);
+    if (!(wrist_distance >= c->min_wrist_distance_m &&
+          wrist_distance <= c->upper_arm_m + c->forearm_m + c->wrist_reach_margin_m)) {
+        return false;
+    }
+    /* A gap long enough to restart has no previous wrist to compare with. */
+    if (estimator->started && dt <= c->max_gap_s &&
+        vec3_norm(vec3_sub(s->wrist_m, estimator->last_wrist_m)) >
+            c->max_wrist_speed_mps * (estimator->wrist_age_s + dt) + ESTIMATOR_WRIST_SLACK_M) {
         return false;
     }
     return vec3_norm(s->accel_a_mps2) <= c->max_accel_mps2 &&
            vec3_norm(s->accel_b_mps2) <= c->max_accel_mps2 &&
            vec3_norm(s->gyro_radps) <= c->max_rate_radps &&
-           fabsf(quat_norm(s->hand) - 1.0f) <= c->hand_norm_tolerance &&
-           vec3_norm(s->wrist_m) >= c->min_wrist_distance_m;
+           fabsf(quat_norm(s->hand) - 1.0f) <= c->hand_norm_tolerance;
 }
 
 static bool exceeds(vec3_t v, float limit)
@@ -119,8 +139,10 @@ static uint32_t reject(estimator_t *estimator, const estimator_sample_t *sample,
     if (estimator->started && sample->dt_s > 0.0f && isfinite(sample->dt_s)) {
         estimator->pending_dt_s += sample->dt_s;
     }
-    uint32_t kept =
-        estimator->last_flags & (ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_TRACKING);
+    /* Before the first fit the estimator is initialising, whatever it is given. */
+    uint32_t kept = estimator->started ? estimator->last_flags & (ESTIMATOR_FLAG_INITIALISING |
+                                                                  ESTIMATOR_FLAG_TRACKING)
+                                       : ESTIMATOR_FLAG_INITIALISING;
     return publish(estimator, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
 }
 
@@ -128,13 +150,21 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
                           estimator_output_t *output)
 {
     const estimator_config_t *c = &estimator->config;
-    if (!sample_acceptable(estimator, sample)) {
+    float dt = sample->dt_s + estimator->pending_dt_s;
+    if (!sample_acceptable(estimator, sample, dt)) {
         return reject(estimator, sample, output);
     }
     uint32_t flags = sample->sensor_flags &
                      (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED);
-    float dt = sample->dt_s + estimator->pending_dt_s;
     estimator->pending_dt_s = 0.0f;
+    /* A stale pose repeats an old wrist: the next fresh one is judged against the last
+     * fresh one, over all the time since. */
+    if (sample->sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
+        estimator->wrist_age_s += dt;
+    } else {
+        estimator->last_wrist_m = sample->wrist_m;
+        estimator->wrist_age_s = 0.0f;
+    }
     if (estimator->started && dt > c->max_gap_s) {
         estimator_reset(estimator);
         flags |= ESTIMATOR_FLAG_RESTARTED;
@@ -194,21 +224,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     }
     ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_INPUT);
 
-    if (!estimator->started) {
-        if (gated) {
-            /* No attitude to start from: wait for a sample the gate lets through. */
-            return publish(estimator,
-                           flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY, output);
-        }
-        attitude_fit_t fit =
-            attitude_global_fit(&estimator->solver, &measurement, c->gn_initial_iterations);
-        ekf_init(&estimator->ekf, fit.attitude, c->initial_rate_var, c->initial_bias_var,
-                 c->initial_quat_var);
-        estimator->started = true;
-        estimator->time_since_start_s = 0.0f;
-        posture_compute(&estimator->posture, fit.attitude, elbow_sine, hand, NULL,
-                        estimator->gimbal_sine);
-    } else {
+    if (estimator->started) {
         ekf_predict_rate(&estimator->ekf, &estimator->process_noise, dt);
         ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_PREDICT);
         ekf_update_gyro(&estimator->ekf, gyro, estimator->gyro_variance, gyro_usable);
@@ -231,12 +247,34 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
             }
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_UPDATE);
         }
-        estimator->time_since_start_s += dt;
-        posture_compute(&estimator->posture, ekf_attitude(&estimator->ekf), elbow_sine, hand,
-                        &estimator->posture, estimator->gimbal_sine);
-        ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_POSTURE);
+        if (ekf_state_usable(&estimator->ekf)) {
+            estimator->time_since_start_s += dt;
+            posture_compute(&estimator->posture, ekf_attitude(&estimator->ekf), elbow_sine,
+                            hand, &estimator->posture, estimator->gimbal_sine);
+            ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_POSTURE);
+        } else {
+            /* No input that passed the checks should get here; if one does, start again
+             * from this sample's own fit rather than publish a state that is not a pose. */
+            estimator->started = false;
+            flags = (flags & ~(uint32_t)ESTIMATOR_FLAG_GYRO_ONLY) | ESTIMATOR_FLAG_RESTARTED;
+        }
     }
 
+    if (!estimator->started) {
+        if (gated) {
+            /* No attitude to start from: wait for a sample the gate lets through. */
+            return publish(estimator,
+                           flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY, output);
+        }
+        attitude_fit_t fit =
+            attitude_global_fit(&estimator->solver, &measurement, c->gn_initial_iterations);
+        ekf_init(&estimator->ekf, fit.attitude, c->initial_rate_var, c->initial_bias_var,
+                 c->initial_quat_var);
+        estimator->started = true;
+        estimator->time_since_start_s = 0.0f;
+        posture_compute(&estimator->posture, fit.attitude, elbow_sine, hand, NULL,
+                        estimator->gimbal_sine);
+    }
     flags |= estimator->time_since_start_s < c->settle_time_s ? ESTIMATOR_FLAG_INITIALISING
                                                                : ESTIMATOR_FLAG_TRACKING;
     if (estimator->posture.gimbal_shoulder) {

@@ -47,12 +47,18 @@ typedef struct {
     uint32_t last_flags;          /* of the last good sample */
     bool gyro_was_in_range[3];    /* the previous good sample's gyro axes */
     float pending_dt_s;           /* time of rejected samples, carried to the next good one */
+    vec3_t last_wrist_m;          /* of the last accepted fresh pose, for the speed bound */
+    float wrist_age_s;            /* time since it, over accepted stale poses */
     float gate_remaining_s;
     float time_since_start_s;
     bool started;
 } estimator_t;
 #endif
 
+/* The rules this build's arithmetic sets for a configuration (estimator_config_check, and in
+ * the fixed-point build its formats' limits); fault (may be NULL) gets the first broken. */
+estimator_error_t estimator_validate(const estimator_config_t *config,
+                                     estimator_config_fault_t *fault);
 /* Validates the configuration and resets the state; on error the state is left unusable. */
 estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_t *config);
 /* Restart from the next sample, keeping the configuration. */

@@ -61,11 +61,27 @@ typedef struct {
     float max_rate_radps;
     float hand_norm_tolerance;    /* | |q| - 1 | above this rejects the sample */
     float min_wrist_distance_m;
+    /* A wrist no arm reaches, or a move no wrist makes, is a corrupt pose: such a sample is
+     * rejected, never fitted. Farther than upper_arm_m + forearm_m + wrist_reach_margin_m
+     * from the shoulder, or moved by more than max_wrist_speed_mps * dt +
+     * ESTIMATOR_WRIST_SLACK_M since the previous accepted sample. */
+    float wrist_reach_margin_m;
+    float max_wrist_speed_mps;
     float max_gap_s;              /* a longer gap between samples restarts the estimator */
 
     float settle_time_s;          /* INITIALISING for this long after the first fit */
     float gimbal_flag_rad;        /* theta2 or theta6 within this of 0 or pi is flagged */
 } estimator_config_t;
+
+/* Samples closer together than this are rejected (their time is carried to the next): at
+ * 10 kHz, ten times the board's rate, and what keeps the sensor filters' inversion
+ * well-conditioned (estimator_types.c). */
+#define ESTIMATOR_MIN_DT_S 1e-4f
+/* Plausible human segment lengths, for upper_arm_m and forearm_m. */
+#define ESTIMATOR_MIN_SEGMENT_M 0.1f
+#define ESTIMATOR_MAX_SEGMENT_M 0.6f
+/* The robot's wrist noise many times over, on top of the speed bound of a wrist move. */
+#define ESTIMATOR_WRIST_SLACK_M 1e-3f
 
 typedef enum {
     ESTIMATOR_OK = 0,
@@ -136,8 +152,19 @@ typedef struct {
     uint32_t flags;
 } estimator_output_t;
 
+/* The first rule a configuration breaks: which member, and the rule in words. */
+typedef struct {
+    estimator_error_t error;
+    const char *field;            /* the estimator_config_t member; NULL when OK */
+    const char *rule;             /* e.g. "must be within [0.1, 0.6] m" */
+} estimator_config_fault_t;
+
 void estimator_config_default(estimator_config_t *config);
-/* Checks every field (finite, positive where it must be, d_A != d_B, ...). */
+/* Checks every field (finite, in range, d_A != d_B, ...); fault (may be NULL) gets the first
+ * rule broken. The rules of both arithmetics; estimator_validate (estimator.h) adds those of
+ * the build's. */
+estimator_error_t estimator_config_check(const estimator_config_t *config,
+                                         estimator_config_fault_t *fault);
 estimator_error_t estimator_config_validate(const estimator_config_t *config);
 const char *estimator_error_string(estimator_error_t error);
 

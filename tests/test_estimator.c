@@ -78,6 +78,17 @@ static void negative_holdoff(estimator_config_t *c) { c->gate_holdoff_s = -1.0f;
 static void negative_corner(estimator_config_t *c) { c->accel_filter_hz = -1.0f; }
 static void zero_norm_tolerance(estimator_config_t *c) { c->hand_norm_tolerance = 0.0f; }
 static void zero_gap(estimator_config_t *c) { c->max_gap_s = 0.0f; }
+/* 0x10 m, as a command line once let through: 16 m is no upper arm. */
+static void sixteen_metre_upper_arm(estimator_config_t *c) { c->upper_arm_m = 16.0f; }
+static void child_sized_forearm(estimator_config_t *c) { c->forearm_m = 0.05f; }
+static void lunar_gravity(estimator_config_t *c) { c->gravity_mps2 = 1.62f; }
+/* Its inversion's gain 1 / (1 - exp(-2 pi f dt)) is infinite in float. */
+static void vanishing_corner(estimator_config_t *c) { c->accel_filter_hz = 1e-30f; }
+static void sub_hertz_corner(estimator_config_t *c) { c->gyro_filter_hz = 0.5f; }
+static void corner_beyond_10khz(estimator_config_t *c) { c->gyro_filter_hz = 2e4f; }
+static void negative_reach_margin(estimator_config_t *c) { c->wrist_reach_margin_m = -0.01f; }
+static void zero_wrist_speed(estimator_config_t *c) { c->max_wrist_speed_mps = 0.0f; }
+static void gap_below_shortest_sample(estimator_config_t *c) { c->max_gap_s = 5e-5f; }
 
 static void test_config_errors(void **state)
 {
@@ -101,6 +112,15 @@ static void test_config_errors(void **state)
         {negative_corner, ESTIMATOR_ERROR_FILTER},
         {zero_norm_tolerance, ESTIMATOR_ERROR_LIMITS},
         {zero_gap, ESTIMATOR_ERROR_LIMITS},
+        {sixteen_metre_upper_arm, ESTIMATOR_ERROR_GEOMETRY},
+        {child_sized_forearm, ESTIMATOR_ERROR_GEOMETRY},
+        {lunar_gravity, ESTIMATOR_ERROR_GEOMETRY},
+        {vanishing_corner, ESTIMATOR_ERROR_FILTER},
+        {sub_hertz_corner, ESTIMATOR_ERROR_FILTER},
+        {corner_beyond_10khz, ESTIMATOR_ERROR_FILTER},
+        {negative_reach_margin, ESTIMATOR_ERROR_LIMITS},
+        {zero_wrist_speed, ESTIMATOR_ERROR_LIMITS},
+        {gap_below_shortest_sample, ESTIMATOR_ERROR_LIMITS},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         estimator_config_t config;
@@ -109,7 +129,43 @@ static void test_config_errors(void **state)
         estimator_t est;
         assert_int_equal(estimator_init(&est, &config), cases[i].expected);
         assert_string_not_equal(estimator_error_string(cases[i].expected), "unknown error");
+        /* Every refusal names the member and the rule it breaks. */
+        estimator_config_fault_t fault;
+        assert_int_equal(estimator_validate(&config, &fault), cases[i].expected);
+        assert_int_equal(fault.error, cases[i].expected);
+        assert_non_null(fault.field);
+        assert_non_null(fault.rule);
     }
+}
+
+static void test_config_fault_names_the_first_broken_rule(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    estimator_config_fault_t fault;
+    assert_int_equal(estimator_validate(&config, &fault), ESTIMATOR_OK);
+    assert_null(fault.field);
+    config.upper_arm_m = 16.0f;
+    config.gyro_filter_hz = 1e-30f;
+    assert_int_equal(estimator_config_check(&config, &fault), ESTIMATOR_ERROR_GEOMETRY);
+    assert_string_equal(fault.field, "upper_arm_m");
+    assert_string_equal(fault.rule, "must be within [0.1, 0.6] m");
+    config.upper_arm_m = 0.6f;
+    assert_int_equal(estimator_config_check(&config, &fault), ESTIMATOR_ERROR_FILTER);
+    assert_string_equal(fault.field, "gyro_filter_hz");
+    config.gyro_filter_hz = 0.0f;
+    config.max_rate_radps = NAN;
+    assert_int_equal(estimator_config_check(&config, &fault), ESTIMATOR_ERROR_NOT_FINITE);
+    assert_string_equal(fault.field, "max_rate_radps");
+    assert_int_equal(estimator_config_check(NULL, &fault), ESTIMATOR_ERROR_NULL);
+    /* The bounds themselves are accepted. */
+    estimator_config_default(&config);
+    config.upper_arm_m = 0.6f;
+    config.forearm_m = 0.1f;
+    config.accel_filter_hz = 1.0f;
+    config.gyro_filter_hz = 1e4f;
+    assert_int_equal(estimator_config_check(&config, NULL), ESTIMATOR_OK);
 }
 
 static void test_converges_at_rest(void **state)
@@ -203,9 +259,58 @@ static void test_rejected_before_start(void **state)
     estimator_sample_t bad = resting_sample(resting_theta);
     bad.hand.z = NAN;
     estimator_output_t out;
-    assert_int_equal(estimator_update(&est, &bad, &out), ESTIMATOR_FLAG_INPUT_REJECTED);
+    /* The state is said even before the first fit: initialising. */
+    assert_int_equal(estimator_update(&est, &bad, &out),
+                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_INPUT_REJECTED);
     assert_output_finite(&out);
     assert_false(est.started);
+    bad = resting_sample(resting_theta);
+    bad.wrist_m.x = 4.5e18f;
+    assert_int_equal(estimator_update(&est, &bad, &out),
+                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_INPUT_REJECTED);
+    assert_output_finite(&out);
+    assert_false(est.started);
+}
+
+/* A wrist the robot really moved (a re-strap, a stale pose caught up) is refused only until
+ * the time since the last accepted sample allows the move at max_wrist_speed_mps. */
+static void test_wrist_move_is_accepted_once_time_allows_it(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t moved = resting_sample(resting_theta);
+    float reach = vec3_norm(moved.wrist_m);
+    moved.wrist_m = vec3_scale(moved.wrist_m, (reach - 0.1f) / reach);
+    estimator_output_t out;
+    /* 10 m/s * 9 ms + 1 mm < 0.1 m <= 10 m/s * 10 ms + 1 mm. */
+    for (int i = 1; i <= 9; i++) {
+        assert_int_equal(estimator_update(est, &moved, &out),
+                         ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
+    }
+    uint32_t flags = estimator_update(est, &moved, &out);
+    assert_false(flags & ESTIMATOR_FLAG_INPUT_REJECTED);
+    assert_near(est->ekf.cached_dt_s, 10e-3f, 1e-8f);
+    assert_output_finite(&out);
+}
+
+/* The last line of defence behind the input checks: a filter state that is not a pose
+ * (here forced) restarts from the sample's own fit instead of reaching the output. */
+static void test_unusable_filter_state_restarts(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    estimator_output_t out;
+    est->ekf.x[EKF_QUAT + 1] = NAN;
+    uint32_t flags = estimator_update(est, &sample, &out);
+    assert_int_equal(flags, ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_RESTARTED);
+    assert_true(est->started);
+    assert_output_finite(&out);
+    assert_near(quat_norm(out.qs), 1.0f, 1e-6f);
+    est->ekf.x[EKF_BIAS + 2] = INFINITY;
+    flags = estimator_update(est, &sample, &out);
+    assert_int_equal(flags, ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_RESTARTED);
+    for (int i = 0; i < 7; i++) {
+        assert_near(out.theta_rad[i], resting_theta[i], 1e-4f);
+    }
 }
 
 static void test_gap_restarts(void **state)
@@ -296,6 +401,23 @@ static void test_stale_pose_is_gyro_only(void **state)
     assert_output_finite(&out);
 }
 
+/* The robot resumes after a stale stretch with the arm elsewhere: the fresh pose is judged
+ * against the last fresh one over all the time since, and accepted at once. */
+static void test_fresh_pose_after_stale_stretch(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t stale = resting_sample(resting_theta);
+    stale.sensor_flags = ESTIMATOR_INPUT_POSE_STALE;
+    estimator_output_t out;
+    for (int i = 0; i < 300; i++) {
+        assert_false(estimator_update(est, &stale, &out) & ESTIMATOR_FLAG_INPUT_REJECTED);
+    }
+    estimator_sample_t fresh = resting_sample(resting_theta);
+    float reach = vec3_norm(fresh.wrist_m);
+    fresh.wrist_m = vec3_scale(fresh.wrist_m, (reach - 0.2f) / reach); /* 0.2 m in 0.3 s */
+    assert_false(estimator_update(est, &fresh, &out) & ESTIMATOR_FLAG_INPUT_REJECTED);
+}
+
 static void test_stale_pose_does_not_start(void **state)
 {
     (void)state;
@@ -382,9 +504,17 @@ static void test_wrist_out_of_reach_is_clipped(void **state)
 {
     estimator_t *est = *state;
     estimator_sample_t sample = resting_sample(resting_theta);
-    sample.wrist_m = vec3_scale(sample.wrist_m, 0.6f / vec3_norm(sample.wrist_m));
     estimator_output_t out;
-    uint32_t flags = estimator_update(est, &sample, &out);
+    uint32_t flags = 0;
+    /* Stretched to 0.6 m, beyond the 0.57 m arm but within the margin, at 5 m/s. */
+    float reach = vec3_norm(sample.wrist_m);
+    vec3_t direction = vec3_scale(sample.wrist_m, 1.0f / reach);
+    for (float r = reach; r < 0.6f;) {
+        r = fminf(r + 5e-3f, 0.6f);
+        sample.wrist_m = vec3_scale(direction, r);
+        flags = estimator_update(est, &sample, &out);
+        assert_false(flags & ESTIMATOR_FLAG_INPUT_REJECTED);
+    }
     assert_true(flags & ESTIMATOR_FLAG_WRIST_OUT_OF_REACH);
     assert_near(out.theta_rad[3], 1.57079633f, 1e-6f);
     assert_output_finite(&out);
@@ -498,6 +628,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_default_config_is_valid),
         cmocka_unit_test(test_config_errors),
+        cmocka_unit_test(test_config_fault_names_the_first_broken_rule),
         cmocka_unit_test_setup_teardown(test_converges_at_rest, setup_tracking, teardown),
         cmocka_unit_test(test_isotropic_attitude_noise_converges_at_rest),
         cmocka_unit_test_setup_teardown(test_rejected_inputs_leave_state_untouched,
@@ -505,12 +636,18 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_rejected_time_is_carried_over, setup_tracking,
                                         teardown),
         cmocka_unit_test(test_rejected_before_start),
+        cmocka_unit_test_setup_teardown(test_wrist_move_is_accepted_once_time_allows_it,
+                                        setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_unusable_filter_state_restarts, setup_tracking,
+                                        teardown),
         cmocka_unit_test_setup_teardown(test_gap_restarts, setup_tracking, teardown),
         cmocka_unit_test_setup_teardown(test_saturation_gate_and_holdoff, setup_tracking,
                                         teardown),
         cmocka_unit_test(test_gate_can_be_disabled),
         cmocka_unit_test(test_first_sample_waits_for_the_gate),
         cmocka_unit_test_setup_teardown(test_stale_pose_is_gyro_only, setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_fresh_pose_after_stale_stretch, setup_tracking,
+                                        teardown),
         cmocka_unit_test(test_stale_pose_does_not_start),
         cmocka_unit_test_setup_teardown(test_saturated_gyro_axis_is_not_used, setup_tracking,
                                         teardown),

@@ -81,6 +81,7 @@ static void long_holdoff(estimator_config_t *c) { c->gate_holdoff_s = 2.5f; }
 static void long_gap(estimator_config_t *c) { c->max_gap_s = 3.0f; }
 static void accel_limit_beyond_format(estimator_config_t *c) { c->max_accel_mps2 = 300.0f; }
 static void rate_limit_beyond_format(estimator_config_t *c) { c->max_rate_radps = 40.0f; }
+static void vanishing_corner(estimator_config_t *c) { c->accel_filter_hz = 1e-30f; }
 
 static void test_config_errors(void **state)
 {
@@ -97,6 +98,7 @@ static void test_config_errors(void **state)
         {long_gap, ESTIMATOR_ERROR_LIMITS},
         {accel_limit_beyond_format, ESTIMATOR_ERROR_LIMITS},
         {rate_limit_beyond_format, ESTIMATOR_ERROR_LIMITS},
+        {vanishing_corner, ESTIMATOR_ERROR_FILTER},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         estimator_config_t config;
@@ -104,7 +106,20 @@ static void test_config_errors(void **state)
         cases[i].change(&config);
         fx_estimator_t est;
         assert_int_equal(fx_estimator_init(&est, &config), cases[i].expected);
+        estimator_config_fault_t fault;
+        assert_int_equal(fx_estimator_config_check(&config, &fault), cases[i].expected);
+        assert_non_null(fault.field);
+        assert_non_null(fault.rule);
     }
+    /* The formats' own rules are named as such. */
+    estimator_config_t config;
+    estimator_config_default(&config);
+    long_holdoff(&config);
+    estimator_config_fault_t fault;
+    assert_int_equal(estimator_config_check(&config, &fault), ESTIMATOR_OK);
+    assert_int_equal(fx_estimator_config_check(&config, &fault), ESTIMATOR_ERROR_GATE);
+    assert_string_equal(fault.field, "gate_holdoff_s");
+    assert_string_equal(fault.rule, "must be below 2 s (fixed point)");
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -219,8 +234,30 @@ static void test_rejected_before_start(void **state)
     estimator_sample_t bad = resting_sample(resting_theta);
     bad.hand.z = NAN;
     estimator_output_t out;
-    assert_int_equal(step(&est, &bad, &out), ESTIMATOR_FLAG_INPUT_REJECTED);
+    assert_int_equal(step(&est, &bad, &out),
+                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_INPUT_REJECTED);
     assert_false(est.started);
+    bad = resting_sample(resting_theta);
+    bad.wrist_m = vec3_scale(bad.wrist_m, 0.7f / vec3_norm(bad.wrist_m));
+    assert_int_equal(step(&est, &bad, &out),
+                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_INPUT_REJECTED);
+    assert_false(est.started);
+}
+
+static void test_wrist_move_is_accepted_once_time_allows_it(void **state)
+{
+    fx_estimator_t *est = *state;
+    estimator_sample_t moved = resting_sample(resting_theta);
+    float reach = vec3_norm(moved.wrist_m);
+    moved.wrist_m = vec3_scale(moved.wrist_m, (reach - 0.1f) / reach);
+    estimator_output_t out;
+    for (int i = 1; i <= 9; i++) {
+        assert_int_equal(step(est, &moved, &out),
+                         ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
+    }
+    uint32_t flags = step(est, &moved, &out);
+    assert_false(flags & ESTIMATOR_FLAG_INPUT_REJECTED);
+    assert_int_equal(est->ekf.cached_dt, 10 * 1073742); /* round(1e-3f * 2^30) each */
 }
 
 static void test_gap_restarts(void **state)
@@ -291,6 +328,22 @@ static void test_stale_pose_is_gyro_only(void **state)
     assert_true(fabs(theta_of(est, 0) - before) < 1e-4);
 }
 
+/* The robot resumes after a stale stretch with the arm elsewhere: accepted at once. */
+static void test_fresh_pose_after_stale_stretch(void **state)
+{
+    fx_estimator_t *est = *state;
+    estimator_sample_t stale = resting_sample(resting_theta);
+    stale.sensor_flags = ESTIMATOR_INPUT_POSE_STALE;
+    estimator_output_t out;
+    for (int i = 0; i < 300; i++) {
+        assert_false(step(est, &stale, &out) & ESTIMATOR_FLAG_INPUT_REJECTED);
+    }
+    estimator_sample_t fresh = resting_sample(resting_theta);
+    float reach = vec3_norm(fresh.wrist_m);
+    fresh.wrist_m = vec3_scale(fresh.wrist_m, (reach - 0.2f) / reach); /* 0.2 m in 0.3 s */
+    assert_false(step(est, &fresh, &out) & ESTIMATOR_FLAG_INPUT_REJECTED);
+}
+
 static void test_saturated_gyro_axis_is_not_used(void **state)
 {
     fx_estimator_t *est = *state;
@@ -308,9 +361,16 @@ static void test_wrist_out_of_reach_is_clipped(void **state)
 {
     fx_estimator_t *est = *state;
     estimator_sample_t sample = resting_sample(resting_theta);
-    sample.wrist_m = vec3_scale(sample.wrist_m, 0.6f / vec3_norm(sample.wrist_m));
     estimator_output_t out;
-    uint32_t flags = step(est, &sample, &out);
+    uint32_t flags = 0;
+    float reach = vec3_norm(sample.wrist_m);
+    vec3_t direction = vec3_scale(sample.wrist_m, 1.0f / reach);
+    for (float r = reach; r < 0.6f;) {
+        r = fminf(r + 5e-3f, 0.6f);
+        sample.wrist_m = vec3_scale(direction, r);
+        flags = step(est, &sample, &out);
+        assert_false(flags & ESTIMATOR_FLAG_INPUT_REJECTED);
+    }
     assert_true(flags & ESTIMATOR_FLAG_WRIST_OUT_OF_REACH);
     assert_near(out.theta_rad[3], 1.57079633f, 1e-6f);
 }
@@ -456,11 +516,15 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_rejected_time_is_carried_over, setup_tracking,
                                         teardown),
         cmocka_unit_test(test_rejected_before_start),
+        cmocka_unit_test_setup_teardown(test_wrist_move_is_accepted_once_time_allows_it,
+                                        setup_tracking, teardown),
         cmocka_unit_test_setup_teardown(test_gap_restarts, setup_tracking, teardown),
         cmocka_unit_test_setup_teardown(test_saturation_gate_and_holdoff, setup_tracking,
                                         teardown),
         cmocka_unit_test(test_first_sample_waits_for_the_gate),
         cmocka_unit_test_setup_teardown(test_stale_pose_is_gyro_only, setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_fresh_pose_after_stale_stretch, setup_tracking,
+                                        teardown),
         cmocka_unit_test_setup_teardown(test_saturated_gyro_axis_is_not_used, setup_tracking,
                                         teardown),
         cmocka_unit_test_setup_teardown(test_wrist_out_of_reach_is_clipped, setup_tracking,

@@ -18,6 +18,12 @@ estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_
     return fx_estimator_init(&estimator->fixed, config);
 }
 
+estimator_error_t estimator_validate(const estimator_config_t *config,
+                                     estimator_config_fault_t *fault)
+{
+    return fx_estimator_config_check(config, fault);
+}
+
 void estimator_reset(estimator_t *estimator)
 {
     fx_estimator_reset(&estimator->fixed);

@@ -277,3 +277,17 @@ bool fx_ekf_update_attitude_information(fx_ekf_t *ekf, fx_quat_t attitude,
     ekf->q = fx_quat_normalise(ekf->q);
     return applied;
 }
+
+bool fx_ekf_attitude_in_range(const fx_ekf_t *ekf)
+{
+    const int32_t q[4] = {ekf->q.w, ekf->q.x, ekf->q.y, ekf->q.z};
+    uint64_t norm_sq = 0; /* Q58: each square shifted by 2, four cannot overflow */
+    for (int i = 0; i < 4; i++) {
+        if (q[i] == INT32_MIN || q[i] == INT32_MAX) {
+            return false;
+        }
+        norm_sq += (uint64_t)((int64_t)q[i] * q[i]) >> 2;
+    }
+    const uint64_t one = (uint64_t)1 << 58;
+    return norm_sq >= one / 2 && norm_sq <= one + one / 2;
+}

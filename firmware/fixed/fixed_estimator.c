@@ -50,24 +50,55 @@ static void filter_inverse_init(fx_filter_inverse_t *filter, float corner_hz)
     filter->primed = false;
 }
 
-/* Limits of the Q formats that the float configuration's own checks do not imply. */
-static estimator_error_t check_formats(const estimator_config_t *c)
+/* Limits of the Q formats that the common rules do not imply (their lengths and gravity
+ * are well inside the formats already). */
+static void check_formats(const estimator_config_t *c, estimator_config_fault_t *fault)
 {
-    float span = c->accel_b_m - c->accel_a_m;
-    if (!below(c->upper_arm_m, 4.0f) || !below(c->forearm_m, 4.0f) ||
-        !below(c->accel_b_m / span, 16.0f) || !below(c->accel_a_m / span, 16.0f) ||
-        !below(c->gravity_mps2, 64.0f)) {
-        return ESTIMATOR_ERROR_GEOMETRY;
+    const struct {
+        bool holds;
+        estimator_error_t error;
+        const char *field;
+        const char *rule;
+    } rules[] = {
+        {below(c->accel_b_m / (c->accel_b_m - c->accel_a_m), 16.0f), ESTIMATOR_ERROR_GEOMETRY,
+         "accel_b_m", "must be at least 1/16 of the farther accelerometer's distance from "
+                      "accel_a_m (fixed point)"},
+        {below(c->accel_a_m / (c->accel_b_m - c->accel_a_m), 16.0f), ESTIMATOR_ERROR_GEOMETRY,
+         "accel_a_m", "must be at least 1/16 of the farther accelerometer's distance from "
+                      "accel_b_m (fixed point)"},
+        {below(c->gate_holdoff_s, 2.0f), ESTIMATOR_ERROR_GATE, "gate_holdoff_s",
+         "must be below 2 s (fixed point)"},
+        {below(c->gravity_gate_mps2, 64.0f), ESTIMATOR_ERROR_GATE, "gravity_gate_mps2",
+         "must be below 64 m/s^2 (fixed point)"},
+        {below(c->max_gap_s, 2.0f), ESTIMATOR_ERROR_LIMITS, "max_gap_s",
+         "must be below 2 s (fixed point)"},
+        {below(c->max_accel_mps2, 256.0f), ESTIMATOR_ERROR_LIMITS, "max_accel_mps2",
+         "must be below 256 m/s^2 (fixed point)"},
+        {below(c->max_rate_radps, 32.0f), ESTIMATOR_ERROR_LIMITS, "max_rate_radps",
+         "must be below 32 rad/s (fixed point)"},
+        {below(c->min_wrist_distance_m, 8.0f), ESTIMATOR_ERROR_LIMITS, "min_wrist_distance_m",
+         "must be below 8 m (fixed point)"},
+        {below(c->settle_time_s, 1e6f), ESTIMATOR_ERROR_LIMITS, "settle_time_s",
+         "must be below 1e6 s (fixed point)"},
+    };
+    for (size_t i = 0; i < sizeof rules / sizeof rules[0]; i++) {
+        if (!rules[i].holds) {
+            *fault = (estimator_config_fault_t){
+                .error = rules[i].error, .field = rules[i].field, .rule = rules[i].rule};
+            return;
+        }
     }
-    if (!below(c->gate_holdoff_s, 2.0f) || !below(c->gravity_gate_mps2, 64.0f)) {
-        return ESTIMATOR_ERROR_GATE;
+}
+
+estimator_error_t fx_estimator_config_check(const estimator_config_t *config,
+                                            estimator_config_fault_t *fault)
+{
+    estimator_config_fault_t local;
+    estimator_config_fault_t *f = fault != NULL ? fault : &local;
+    if (estimator_config_check(config, f) == ESTIMATOR_OK) {
+        check_formats(config, f);
     }
-    if (!below(c->max_gap_s, 2.0f) || !below(c->max_accel_mps2, 256.0f) ||
-        !below(c->max_rate_radps, 32.0f) || !below(c->min_wrist_distance_m, 8.0f) ||
-        !below(c->settle_time_s, 1e6f)) {
-        return ESTIMATOR_ERROR_LIMITS;
-    }
-    return ESTIMATOR_OK;
+    return f->error;
 }
 
 estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_config_t *config)
@@ -76,10 +107,7 @@ estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_c
         return ESTIMATOR_ERROR_NULL;
     }
     estimator->started = false;
-    estimator_error_t error = estimator_config_validate(config);
-    if (error == ESTIMATOR_OK) {
-        error = check_formats(config);
-    }
+    estimator_error_t error = fx_estimator_config_check(config, NULL);
     if (error != ESTIMATOR_OK) {
         return error;
     }
@@ -121,6 +149,11 @@ estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_c
     estimator->max_accel_sq = square_of(c->max_accel_mps2, FX_ACCEL_FRAC);
     estimator->max_rate_sq = square_of(c->max_rate_radps, FX_RATE_FRAC);
     estimator->min_wrist_sq = square_of(c->min_wrist_distance_m, FX_LENGTH_FRAC);
+    estimator->max_wrist_sq =
+        square_of(c->upper_arm_m + c->forearm_m + c->wrist_reach_margin_m, FX_LENGTH_FRAC);
+    estimator->max_wrist_speed = q_of(c->max_wrist_speed_mps, 16);
+    estimator->wrist_slack = q_of(ESTIMATOR_WRIST_SLACK_M, FX_LENGTH_FRAC);
+    estimator->min_dt = q_of(ESTIMATOR_MIN_DT_S, FX_TIME_FRAC);
     /* |q|^2 in Q58 (each square shifted by 2 so that four of them cannot overflow). */
     float shortest = 1.0f - c->hand_norm_tolerance, longest = 1.0f + c->hand_norm_tolerance;
     estimator->hand_norm_sq_low = (uint64_t)fx_from_double((double)(shortest * shortest), 29) << 29;
@@ -160,6 +193,8 @@ void fx_estimator_reset(fx_estimator_t *estimator)
         estimator->gyro_was_in_range[i] = true;
     }
     estimator->pending_dt = 0;
+    estimator->last_wrist = (fx_vec3_t){0, 0, 0};
+    estimator->wrist_age = 0;
     estimator->gate_remaining = 0;
     estimator->time_since_start = 0;
     estimator->started = false;
@@ -204,18 +239,44 @@ static bool exceeds(fx_vec3_t v, int32_t limit)
            magnitude_at_least(v.z, limit);
 }
 
-static bool sample_acceptable(const fx_estimator_t *e, const fx_estimator_sample_t *s)
+/* A wrist that passed the reach check is within 1.7 m of the shoulder: two of them are
+ * less than 2^29 apart in Q4.27, and the squared distance fits a uint64 with room. */
+static bool wrist_move_possible(const fx_estimator_t *e, fx_vec3_t wrist, fx_time_t elapsed)
+{
+    int64_t dx = (int64_t)wrist.x - e->last_wrist.x;
+    int64_t dy = (int64_t)wrist.y - e->last_wrist.y;
+    int64_t dz = (int64_t)wrist.z - e->last_wrist.z;
+    uint64_t moved_sq = (uint64_t)(dx * dx) + (uint64_t)(dy * dy) + (uint64_t)(dz * dz);
+    /* Q16 * Q30 >> 19 = Q27; 4 m is beyond any move between two reachable wrists. */
+    int64_t allowed = ((e->max_wrist_speed * elapsed) >> 19) + e->wrist_slack;
+    if (allowed >= ((int64_t)4 << FX_LENGTH_FRAC)) {
+        return true;
+    }
+    return moved_sq <= (uint64_t)(allowed * allowed);
+}
+
+/* dt: the time since the previous accepted sample, used once started. */
+static bool sample_acceptable(const fx_estimator_t *e, const fx_estimator_sample_t *s,
+                              fx_time_t dt)
 {
     if (s->sensor_flags & FX_ESTIMATOR_INPUT_UNREPRESENTABLE) {
         return false;
     }
-    if (e->started && !(s->dt > 0)) {
+    if (e->started && !(s->dt > 0 && dt >= e->min_dt)) {
+        return false;
+    }
+    uint64_t wrist = norm_sq(s->wrist);
+    if (wrist < e->min_wrist_sq || wrist > e->max_wrist_sq) {
+        return false;
+    }
+    if (e->started && dt <= e->max_gap &&
+        !wrist_move_possible(e, s->wrist, add_time(e->wrist_age, dt))) {
         return false;
     }
     uint64_t hand = quat_norm_sq_q58(s->hand);
     return norm_sq(s->accel_a) <= e->max_accel_sq && norm_sq(s->accel_b) <= e->max_accel_sq &&
            norm_sq(s->gyro) <= e->max_rate_sq && hand >= e->hand_norm_sq_low &&
-           hand <= e->hand_norm_sq_high && norm_sq(s->wrist) >= e->min_wrist_sq;
+           hand <= e->hand_norm_sq_high;
 }
 
 /* The discrete coefficients for a new sample period: exp and one 64-bit division, only when
@@ -310,20 +371,28 @@ static uint32_t reject(fx_estimator_t *e, const fx_estimator_sample_t *sample,
     if (e->started && sample->dt > 0) {
         e->pending_dt = add_time(e->pending_dt, sample->dt);
     }
-    uint32_t kept = e->last_flags & (ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_TRACKING);
+    uint32_t kept = e->started ? e->last_flags & (ESTIMATOR_FLAG_INITIALISING |
+                                                  ESTIMATOR_FLAG_TRACKING)
+                               : ESTIMATOR_FLAG_INITIALISING;
     return publish(e, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
 }
 
 uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sample,
                              fx_estimator_output_t *output)
 {
-    if (!sample_acceptable(e, sample)) {
+    fx_time_t dt = e->started ? add_time(sample->dt, e->pending_dt) : sample->dt;
+    if (!sample_acceptable(e, sample, dt)) {
         return reject(e, sample, output);
     }
     uint32_t flags = sample->sensor_flags &
                      (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED);
-    fx_time_t dt = e->started ? add_time(sample->dt, e->pending_dt) : sample->dt;
     e->pending_dt = 0;
+    if (sample->sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
+        e->wrist_age = add_time(e->wrist_age, dt > 0 ? dt : 0);
+    } else {
+        e->last_wrist = sample->wrist;
+        e->wrist_age = 0;
+    }
     if (e->started && dt > e->max_gap) {
         fx_estimator_reset(e);
         flags |= ESTIMATOR_FLAG_RESTARTED;
@@ -389,19 +458,7 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
     }
     ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_INPUT);
 
-    if (!e->started) {
-        if (gated) {
-            return publish(e, flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY,
-                           output);
-        }
-        fx_attitude_fit_t fit =
-            fx_attitude_global_fit(&e->solver, &measurement, e->gn_initial_iterations);
-        fx_ekf_init(&e->ekf, fit.attitude, e->initial_rate_var, e->initial_bias_var,
-                    e->initial_quat_var);
-        e->started = true;
-        e->time_since_start = 0;
-        fx_posture_compute(&e->posture, fit.attitude, elbow_sine, hand, NULL, e->gimbal_sine);
-    } else {
+    if (e->started) {
         fx_ekf_predict_rate(&e->ekf, &e->process_noise, dt);
         ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_PREDICT);
         fx_ekf_update_gyro(&e->ekf, gyro, e->gyro_variance, gyro_usable);
@@ -423,11 +480,32 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
             }
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_UPDATE);
         }
-        e->time_since_start += dt;
-        fx_posture_compute(&e->posture, e->ekf.q, elbow_sine, hand, &e->posture, e->gimbal_sine);
-        ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_POSTURE);
+        if (fx_ekf_attitude_in_range(&e->ekf)) {
+            e->time_since_start += dt;
+            fx_posture_compute(&e->posture, e->ekf.q, elbow_sine, hand, &e->posture,
+                               e->gimbal_sine);
+            ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_POSTURE);
+        } else {
+            /* A quaternion state near its format's rails would overflow the next step's
+             * arithmetic: start again from this sample's own fit, and say so. */
+            e->started = false;
+            flags = (flags & ~(uint32_t)ESTIMATOR_FLAG_GYRO_ONLY) | ESTIMATOR_FLAG_RESTARTED;
+        }
     }
 
+    if (!e->started) {
+        if (gated) {
+            return publish(e, flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY,
+                           output);
+        }
+        fx_attitude_fit_t fit =
+            fx_attitude_global_fit(&e->solver, &measurement, e->gn_initial_iterations);
+        fx_ekf_init(&e->ekf, fit.attitude, e->initial_rate_var, e->initial_bias_var,
+                    e->initial_quat_var);
+        e->started = true;
+        e->time_since_start = 0;
+        fx_posture_compute(&e->posture, fit.attitude, elbow_sine, hand, NULL, e->gimbal_sine);
+    }
     flags |= e->time_since_start < e->settle_time ? ESTIMATOR_FLAG_INITIALISING
                                                   : ESTIMATOR_FLAG_TRACKING;
     if (e->posture.gimbal_shoulder) {

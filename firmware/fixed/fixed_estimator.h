@@ -71,6 +71,10 @@ typedef struct {
     uint64_t max_accel_sq;              /* Q16.46 */
     uint64_t max_rate_sq;               /* Q10.52 */
     uint64_t min_wrist_sq;              /* Q8.54 */
+    uint64_t max_wrist_sq;              /* (upper_arm_m + forearm_m + reach margin)^2 */
+    int64_t max_wrist_speed;            /* Q16 m/s */
+    int64_t wrist_slack;                /* Q27 m */
+    fx_time_t min_dt;
     uint64_t hand_norm_sq_low;          /* Q2.60 / 4, the accepted band of |q|^2 */
     uint64_t hand_norm_sq_high;
     fx_time_t max_gap;
@@ -92,14 +96,18 @@ typedef struct {
     uint32_t last_flags;
     bool gyro_was_in_range[3];
     fx_time_t pending_dt;
+    fx_vec3_t last_wrist;               /* of the last accepted fresh pose */
+    fx_time_t wrist_age;                /* time since it, over accepted stale poses */
     fx_time_t gate_remaining;
     int64_t time_since_start;           /* Q33.30 s */
     bool started;
 } fx_estimator_t;
 
-/* Validates the configuration (estimator_config_validate, then the Q formats' limits: lengths
- * below 4 m, eq 5 weights below 16, max_gap_s and gate_holdoff_s below 2 s, max_accel_mps2
- * below 256, max_rate_radps below 32) and resets the state. */
+/* estimator_config_check, then the Q formats' limits: eq 5 weights below 16, max_gap_s and
+ * gate_holdoff_s below 2 s, max_accel_mps2 below 256, max_rate_radps below 32. */
+estimator_error_t fx_estimator_config_check(const estimator_config_t *config,
+                                            estimator_config_fault_t *fault);
+/* Validates the configuration (fx_estimator_config_check) and resets the state. */
 estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_config_t *config);
 void fx_estimator_reset(fx_estimator_t *estimator);
 uint32_t fx_estimator_update(fx_estimator_t *estimator, const fx_estimator_sample_t *sample,

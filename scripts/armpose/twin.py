@@ -14,6 +14,10 @@ from . import quat as Q
 
 G = 9.81
 DEG = np.pi / 180.0
+# estimator_types.h: the shortest sample interval accepted, and the wrist noise allowed on
+# top of the wrist's speed bound.
+MIN_DT_S = np.float32(1e-4)
+WRIST_SLACK_M = 1e-3
 
 FLAG_INITIALISING = 1 << 0
 FLAG_TRACKING = 1 << 1
@@ -75,6 +79,8 @@ class Config:
     max_rate_radps: float = 20.0
     hand_norm_tolerance: float = 0.05
     min_wrist_distance_m: float = 0.01
+    wrist_reach_margin_m: float = 0.05
+    max_wrist_speed_mps: float = 10.0
     max_gap_s: float = 0.1
     settle_time_s: float = 1.0
     gimbal_flag_rad: float = 1.0 * DEG
@@ -286,21 +292,30 @@ class Estimator:
                          theta=np.zeros(7), bias=np.zeros(3), flags=0)
         self.gyro_was_in_range = np.ones(3, dtype=bool)
         self.pending_dt = 0.0
+        self.last_wrist = np.zeros(3)
         self.gate_remaining = 0.0
         self.time_since_start = 0.0
 
     def _acceptable(self, dt, gyro, acc_a, acc_b, wrist, hand):
+        """dt: since the last accepted sample (its own plus any rejected since)."""
         cfg = self.cfg
         values = np.r_[gyro, acc_a, acc_b, wrist, hand]
         if not np.all(np.isfinite(values)):
             return False
-        if self.ekf is not None and not (np.isfinite(dt) and dt > 0):
+        started = self.ekf is not None
+        if started and not (np.isfinite(dt) and dt >= MIN_DT_S):
+            return False
+        reach = np.linalg.norm(wrist)
+        if not cfg.min_wrist_distance_m <= reach <= \
+                cfg.upper_arm_m + cfg.forearm_m + cfg.wrist_reach_margin_m:
+            return False
+        if started and dt <= cfg.max_gap_s and np.linalg.norm(wrist - self.last_wrist) > \
+                cfg.max_wrist_speed_mps * dt + WRIST_SLACK_M:
             return False
         return (np.linalg.norm(acc_a) <= cfg.max_accel_mps2
                 and np.linalg.norm(acc_b) <= cfg.max_accel_mps2
                 and np.linalg.norm(gyro) <= cfg.max_rate_radps
-                and abs(np.linalg.norm(hand) - 1.0) <= cfg.hand_norm_tolerance
-                and np.linalg.norm(wrist) >= cfg.min_wrist_distance_m)
+                and abs(np.linalg.norm(hand) - 1.0) <= cfg.hand_norm_tolerance)
 
     def _output(self, flags):
         out = dict(self.last)
@@ -311,14 +326,17 @@ class Estimator:
         cfg = self.cfg
         gyro, acc_a, acc_b = (np.asarray(v, dtype=float) for v in (gyro, acc_a, acc_b))
         wrist, hand = np.asarray(wrist, dtype=float), np.asarray(hand, dtype=float)
-        if not self._acceptable(dt, gyro, acc_a, acc_b, wrist, hand):
+        if not self._acceptable(dt + self.pending_dt, gyro, acc_a, acc_b, wrist, hand):
             if self.ekf is not None and np.isfinite(dt) and dt > 0:
                 self.pending_dt += dt
-            kept = self.last['flags'] & (FLAG_INITIALISING | FLAG_TRACKING)
+            kept = (self.last['flags'] & (FLAG_INITIALISING | FLAG_TRACKING)
+                    if self.ekf is not None else FLAG_INITIALISING)
             return self._output(kept | FLAG_INPUT_REJECTED)
         flags = sensor_flags & (FLAG_ACCEL_SATURATED | FLAG_GYRO_SATURATED)
         dt = dt + self.pending_dt
         self.pending_dt = 0.0
+        # The twin has no stale poses (INPUT_POSE_STALE): its wrist is never older.
+        self.last_wrist = wrist
         if self.ekf is not None and dt > cfg.max_gap_s:
             self.reset()
             flags |= FLAG_RESTARTED

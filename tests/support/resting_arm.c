@@ -35,7 +35,16 @@ static void wrist_at_origin(estimator_sample_t *s) { s->wrist_m = (vec3_t){0.0f,
 static void zero_dt(estimator_sample_t *s) { s->dt_s = 0.0f; }
 static void negative_dt(estimator_sample_t *s) { s->dt_s = -1e-3f; }
 static void nan_dt(estimator_sample_t *s) { s->dt_s = NAN; }
+/* Positive but below ESTIMATOR_MIN_DT_S: the filter inversion's gain would run away. */
+static void tiny_dt(estimator_sample_t *s) { s->dt_s = 1e-10f; }
+static void short_dt(estimator_sample_t *s) { s->dt_s = 1e-7f; }
+/* 0.7 m from the shoulder: 0.13 m beyond the 0.57 m arm, past the 0.05 m margin. */
+static void wrist_out_of_reach(estimator_sample_t *s) { s->wrist_m = vec3_scale(s->wrist_m, 0.7f / vec3_norm(s->wrist_m)); }
+static void wrist_far_away(estimator_sample_t *s) { s->wrist_m.x = 4.5e18f; }
+/* Within reach, but 3 cm in 1 ms: 30 m/s, beyond the 10 m/s bound. */
+static void wrist_jump(estimator_sample_t *s) { s->wrist_m.z += 0.03f; }
 
 const sample_change_t rejected_sample_changes[REJECTED_SAMPLE_CHANGES] = {
     nan_gyro, infinite_accel, nan_wrist, nan_hand, huge_accel, huge_rate,
-    long_hand, zero_hand, wrist_at_origin, zero_dt, negative_dt, nan_dt};
+    long_hand, zero_hand, wrist_at_origin, zero_dt, negative_dt, nan_dt,
+    tiny_dt, short_dt, wrist_out_of_reach, wrist_far_away, wrist_jump};

@@ -17,9 +17,10 @@ estimator_sample_t resting_sample(const float theta[7]);
 
 /* Changes that spoil a sample so that both builds must reject it: non-finite values, an
  * acceleration beyond 20 g or a rate beyond 20 rad/s, a hand quaternion off unit length, a
- * wrist at the origin, a dt that is zero, negative or not a number. */
+ * wrist at the origin, out of reach, far away or jumping, a dt that is zero, negative, not
+ * a number or shorter than ESTIMATOR_MIN_DT_S. */
 typedef void (*sample_change_t)(estimator_sample_t *s);
-#define REJECTED_SAMPLE_CHANGES 12
+#define REJECTED_SAMPLE_CHANGES 17
 extern const sample_change_t rejected_sample_changes[REJECTED_SAMPLE_CHANGES];
 
 #endif
