@@ -371,6 +371,11 @@ bool ekf_update_attitude_information(ekf_t *ekf, quat_t attitude, float informat
     return quaternion_update(ekf, (const float(*)[4])h, z, identity, 3);
 }
 
+void ekf_normalise_attitude(ekf_t *ekf)
+{
+    set_attitude(ekf, quat_normalise(ekf_attitude(ekf)));
+}
+
 bool ekf_state_usable(const ekf_t *ekf)
 {
     for (int i = 0; i < EKF_STATE_SIZE; i++) {

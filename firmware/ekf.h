@@ -74,6 +74,8 @@ void ekf_update_attitude(ekf_t *ekf, quat_t attitude, float variance);
 bool ekf_update_attitude_information(ekf_t *ekf, quat_t attitude, float information[3][3]);
 
 quat_t ekf_attitude(const ekf_t *ekf);
+/* For a step without an attitude update (which renormalises). */
+void ekf_normalise_attitude(ekf_t *ekf);
 /* Whether every state is finite and the quaternion near unit length. */
 bool ekf_state_usable(const ekf_t *ekf);
 vec3_t ekf_rate(const ekf_t *ekf);

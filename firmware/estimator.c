@@ -248,6 +248,12 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_UPDATE);
         }
         if (ekf_state_usable(&estimator->ekf)) {
+            /* The gyro update moves the quaternion through its covariance with the rate,
+             * off unit length by as much as a large innovation makes it; the attitude
+             * update renormalises, and without one this step must. */
+            if (flags & ESTIMATOR_FLAG_GYRO_ONLY) {
+                ekf_normalise_attitude(&estimator->ekf);
+            }
             estimator->time_since_start_s += dt;
             posture_compute(&estimator->posture, ekf_attitude(&estimator->ekf), elbow_sine,
                             hand, &estimator->posture, estimator->gimbal_sine);

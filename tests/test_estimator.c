@@ -324,6 +324,22 @@ static void test_gap_restarts(void **state)
     assert_output_finite(&out);
 }
 
+/* A rate step with the gate closed: the gyro update moves the quaternion through its
+ * covariance with the rate, and no attitude update follows to renormalise it. */
+static void test_gyro_only_steps_stay_unit(void **state)
+{
+    estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.sensor_flags = ESTIMATOR_FLAG_ACCEL_SATURATED;
+    estimator_output_t out;
+    for (int i = 0; i < 20; i++) {
+        sample.gyro_radps.x = i % 2 == 0 ? 2.0f : -2.0f;
+        uint32_t flags = estimator_update(est, &sample, &out);
+        assert_true(flags & ESTIMATOR_FLAG_GYRO_ONLY);
+        assert_near(quat_norm(out.qs), 1.0f, 1e-6f);
+    }
+}
+
 static void test_saturation_gate_and_holdoff(void **state)
 {
     estimator_t *est = *state;
@@ -641,6 +657,8 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_unusable_filter_state_restarts, setup_tracking,
                                         teardown),
         cmocka_unit_test_setup_teardown(test_gap_restarts, setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_gyro_only_steps_stay_unit, setup_tracking,
+                                        teardown),
         cmocka_unit_test_setup_teardown(test_saturation_gate_and_holdoff, setup_tracking,
                                         teardown),
         cmocka_unit_test(test_gate_can_be_disabled),

@@ -274,6 +274,22 @@ static void test_gap_restarts(void **state)
                      ESTIMATOR_FLAG_RESTARTED | ESTIMATOR_FLAG_INITIALISING);
 }
 
+/* A rate step with the gate closed: the gyro update moves the quaternion through its
+ * covariance with the rate, and no attitude update follows to renormalise it. */
+static void test_gyro_only_steps_stay_unit(void **state)
+{
+    fx_estimator_t *est = *state;
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.sensor_flags = ESTIMATOR_FLAG_ACCEL_SATURATED;
+    estimator_output_t out;
+    for (int i = 0; i < 20; i++) {
+        sample.gyro_radps.x = i % 2 == 0 ? 2.0f : -2.0f;
+        uint32_t flags = step(est, &sample, &out);
+        assert_true(flags & ESTIMATOR_FLAG_GYRO_ONLY);
+        assert_near(quat_norm(out.qs), 1.0f, 2e-6f);
+    }
+}
+
 static void test_saturation_gate_and_holdoff(void **state)
 {
     fx_estimator_t *est = *state;
@@ -519,6 +535,8 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_wrist_move_is_accepted_once_time_allows_it,
                                         setup_tracking, teardown),
         cmocka_unit_test_setup_teardown(test_gap_restarts, setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_gyro_only_steps_stay_unit, setup_tracking,
+                                        teardown),
         cmocka_unit_test_setup_teardown(test_saturation_gate_and_holdoff, setup_tracking,
                                         teardown),
         cmocka_unit_test(test_first_sample_waits_for_the_gate),

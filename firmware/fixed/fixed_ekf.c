@@ -278,6 +278,11 @@ bool fx_ekf_update_attitude_information(fx_ekf_t *ekf, fx_quat_t attitude,
     return applied;
 }
 
+void fx_ekf_normalise_attitude(fx_ekf_t *ekf)
+{
+    ekf->q = fx_quat_normalise(ekf->q);
+}
+
 bool fx_ekf_attitude_in_range(const fx_ekf_t *ekf)
 {
     const int32_t q[4] = {ekf->q.w, ekf->q.x, ekf->q.y, ekf->q.z};

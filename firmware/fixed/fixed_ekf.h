@@ -54,6 +54,8 @@ void fx_ekf_update_attitude(fx_ekf_t *ekf, fx_quat_t attitude, fx_scaled_t varia
 bool fx_ekf_update_attitude_information(fx_ekf_t *ekf, fx_quat_t attitude,
                                         const int32_t information[3][3], int information_exp);
 
+/* For a step without an attitude update (which renormalises). */
+void fx_ekf_normalise_attitude(fx_ekf_t *ekf);
 /* Whether the quaternion state is clear of its format's rails (no component at +-2) and
  * near unit length: what the next step's arithmetic needs. */
 bool fx_ekf_attitude_in_range(const fx_ekf_t *ekf);

@@ -466,6 +466,9 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
         fx_ekf_propagate_attitude(&e->ekf, dt);
         ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_PREDICT);
         if (gated) {
+            /* The gyro update moves the quaternion off unit length (its covariance with
+             * the rate); the attitude update renormalises, and without one this must. */
+            fx_ekf_normalise_attitude(&e->ekf);
             flags |= ESTIMATOR_FLAG_GYRO_ONLY;
         } else {
             fx_attitude_fit_t fit =

@@ -394,6 +394,9 @@ class Estimator:
                     self.ekf.update_attitude(attitude)
                 elif not self.ekf.update_attitude_information(attitude, information):
                     flags |= FLAG_GYRO_ONLY     # a degenerate fit carries no information
+            if flags & FLAG_GYRO_ONLY:
+                # The gyro update moved the quaternion; no attitude update renormalised it.
+                self.ekf.x[6:] = Q.normalise(self.ekf.x[6:])
             self.time_since_start += dt
             qs = self.ekf.x[6:].copy()
             previous = self.previous
