@@ -1,10 +1,24 @@
 """Compare an estimated posture file with the truth columns of a simulated session.
 
     python -m armpose.evaluate --session S.csv --posture P.csv [--settle 2.0] [--plots DIR]
-                               [--json OUT.json]
+                               [--json OUT.json] [--calibration CAL.json]
+    python -m armpose.evaluate --session S.csv --calibration CAL.json
 
 Errors are computed after the settle window (t >= t0 + settle) unless said otherwise; a
 non-finite estimate makes the metrics it enters non-finite rather than being skipped.
+
+Joint angles are compared on the truth's zxz branch: per sample, an estimated
+(theta1, theta2, theta3) or its twin (theta1 + pi, -theta2, theta3 + pi), whichever is closer
+to the truth (the same rotation; likewise theta5-7). Where the true theta2 (theta6) is within
+GIMBAL_ZONE_DEG of 0 or pi, theta1 and theta3 alone are ill-conditioned: the report then adds
+the error of their defined combination there (theta1 + theta3 near 0, theta1 - theta3 near
+pi) and theta1, theta3 scored elsewhere.
+
+Model mismatch (flag bit 11): when the session has a slip or the posture raises the bit, the
+report adds when it was first raised at or after the slip's start and how often it was raised
+before it (false alarms, from the first sample). --calibration scores a calibration file
+against the session's true patient (simulate.truth_parameters): lengths and positions in mm,
+the mount as a rotation angle in degrees, the gyro bias in rad/s.
 """
 import argparse
 import json
@@ -17,10 +31,16 @@ import numpy as np
 from . import kinematics
 from . import quat as Q
 from . import session
+from . import simulate
 
 BIAS_SETTLED_RAD_S = 2e-3
 JOINTS = [f'theta{i}' for i in range(1, 8)]
 AXES = ('x', 'y', 'z')
+# theta2 = 5 deg amplifies an attitude error into theta1 and theta3 by 1 / sin(5 deg) = 11.5.
+GIMBAL_ZONE_DEG = 5.0
+MODEL_MISMATCH_BIT = 11
+CALIBRATION_LENGTHS = ('upper_arm_m', 'forearm_m')
+CALIBRATION_POSITIONS = ('shoulder_m', 'accel_a_m', 'accel_b_m')
 
 
 def _stack(columns, prefix, suffixes):
@@ -86,6 +106,159 @@ def bias_noise_floor(session_cols, settle_s=2.0):
     return float(np.sqrt(np.mean(np.sum(running[settled] ** 2, axis=1))))
 
 
+def align_branches(theta, true_theta):
+    """theta (..., 7) with each zxz triple (1-3, 5-7) on the truth's branch, per sample.
+
+    (l1, l2, l3) and (l1 + pi, -l2, l3 + pi) are one rotation; the twin is taken only where
+    it is strictly closer to the truth (sum of squared wrapped differences), so an estimate
+    on the truth's branch is returned bit for bit.
+    """
+    theta = np.array(theta, dtype=float)
+    aligned = theta.copy()
+    for first in (0, 4):
+        part = slice(first, first + 3)
+        own, truth = theta[..., part], np.asarray(true_theta, dtype=float)[..., part]
+        twin = own + np.array([np.pi, 0.0, np.pi])
+        twin[..., 1] = -own[..., 1]
+        with np.errstate(invalid='ignore'):
+            closer = (np.sum(wrap_angle(twin - truth) ** 2, axis=-1)
+                      < np.sum(wrap_angle(own - truth) ** 2, axis=-1))
+        aligned[..., part] = np.where(closer[..., None], twin, own)
+    return aligned
+
+
+def gimbal_metrics(theta, true_theta, settled):
+    """Scores near the zxz singularities, or {} when the truth never comes near them.
+
+    Per triple (shoulder 1-3, wrist 5-7) whose true middle angle has |sin| below
+    sin(GIMBAL_ZONE_DEG) in an evaluated sample: the sample count, the rms (deg) of the
+    defined combination's error there (first + third angle with the middle one near 0,
+    first - third near pi) and the rms of the first and third angles outside the zone.
+    theta must be branch-aligned (align_branches).
+    """
+    metrics = {}
+    limit = np.sin(np.deg2rad(GIMBAL_ZONE_DEG))
+    for name, first in (('shoulder', 0), ('wrist', 4)):
+        middle = true_theta[:, first + 1]
+        zone = settled & (np.abs(np.sin(middle)) < limit)
+        if not np.any(zone):
+            continue
+        near_pi = np.cos(middle) < 0.0
+        sign = np.where(near_pi, -1.0, 1.0)
+        combined = (wrap_angle((theta[:, first] + sign * theta[:, first + 2])
+                               - (true_theta[:, first] + sign * true_theta[:, first + 2])))
+        outside = settled & ~zone
+        metrics[f'{name}_gimbal_samples'] = int(np.sum(zone))
+        metrics[f'{name}_gimbal_combined_rms_deg'] = float(_rms(np.rad2deg(combined[zone])))
+        for joint in (first, first + 2):
+            error = np.rad2deg(wrap_angle(theta[outside, joint] - true_theta[outside, joint]))
+            metrics.setdefault('joint_rms_deg_outside_gimbal', {})[JOINTS[joint]] = (
+                float(_rms(error)) if error.size else float('nan'))
+    if metrics:
+        metrics['gimbal_zone_deg'] = GIMBAL_ZONE_DEG
+    return metrics
+
+
+def _episodes(raised):
+    """Number of separate runs of True."""
+    raised = np.asarray(raised, dtype=bool)
+    if raised.size == 0:
+        return 0
+    return int(raised[0]) + int(np.sum(raised[1:] & ~raised[:-1]))
+
+
+def mismatch_timing(t, flags, slip):
+    """When flag bit 11 (model mismatch) was raised, relative to a slip (None: no slip).
+
+    Over the whole run, settle window included: raised_samples, raised_episodes,
+    first_raised_s (NaN if never). With a slip also slip_t_s, slip_end_s,
+    first_raised_after_slip_s and delay_s (from the slip's start; NaN if never raised after
+    it) and false_alarm_samples / false_alarm_episodes (raised before the slip started).
+    Without a slip every raised sample is a false alarm.
+    """
+    t = np.asarray(t, dtype=float)
+    raised = ((np.asarray(flags, dtype=np.int64) >> MODEL_MISMATCH_BIT) & 1).astype(bool)
+    result = {'raised_samples': int(np.sum(raised)), 'raised_episodes': _episodes(raised),
+              'first_raised_s': float(t[np.argmax(raised)]) if np.any(raised) else float('nan')}
+    if slip is None:
+        result['false_alarm_samples'] = result['raised_samples']
+        result['false_alarm_episodes'] = result['raised_episodes']
+        return result
+    before = t < slip['t_s']
+    after = raised & ~before
+    first = float(t[np.argmax(after)]) if np.any(after) else float('nan')
+    result.update({'slip_t_s': float(slip['t_s']),
+                   'slip_end_s': float(slip['t_s'] + slip['duration_s']),
+                   'first_raised_after_slip_s': first,
+                   'delay_s': first - float(slip['t_s']),
+                   'false_alarm_samples': int(np.sum(raised & before)),
+                   'false_alarm_episodes': _episodes(raised & before)})
+    return result
+
+
+def _calibration_vector(calibration, key, size, source):
+    try:
+        values = np.array(calibration[key], dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f'{source}: {key}: expected {size} numbers, got '
+                         f'{calibration[key]!r}') from None
+    if values.size != size:
+        raise ValueError(f'{source}: {key}: expected {size} numbers, got {values.size}')
+    return values
+
+
+def calibration_errors(calibration, truth, source='calibration'):
+    """Errors of a calibration (the calibration file's dict) against truth_parameters().
+
+    Keys the file holds are scored, others left out: upper_arm_mm, forearm_mm (estimate -
+    truth, signed); shoulder_mm, accel_a_mm, accel_b_mm (norm of the error vector) with
+    *_components_mm; mount_deg (rotation angle between the two, either sign of the
+    quaternion); gyro_bias_rad_s (norm) with gyro_bias_components_rad_s. With a slip, the
+    mount and points are also scored against their values after it (*_after_slip).
+    """
+    errors = {}
+    for key in CALIBRATION_LENGTHS:
+        if key in calibration:
+            value = _calibration_vector(calibration, key, 1, source)[0]
+            errors[key[:-2] + '_mm'] = 1e3 * float(value - truth[key])
+    slip = truth.get('slip')
+    for key in CALIBRATION_POSITIONS:
+        if key in calibration:
+            value = _calibration_vector(calibration, key, 3, source)
+            difference = 1e3 * (value - truth[key])
+            errors[key[:-2] + '_mm'] = float(np.linalg.norm(difference))
+            errors[key[:-2] + '_components_mm'] = difference.tolist()
+            if slip is not None and key != 'shoulder_m':
+                errors[key[:-2] + '_mm_after_slip'] = float(
+                    1e3 * np.linalg.norm(value - slip[key + '_after']))
+    if 'mount' in calibration:
+        mount = _calibration_vector(calibration, 'mount', 4, source)
+        norm = np.linalg.norm(mount)
+        if not norm > 0.0:
+            raise ValueError(f'{source}: mount: a zero quaternion')
+        errors['mount_deg'] = float(np.rad2deg(Q.angle_between(mount / norm, truth['mount'])))
+        if slip is not None:
+            errors['mount_deg_after_slip'] = float(
+                np.rad2deg(Q.angle_between(mount / norm, slip['mount_after'])))
+    if 'gyro_bias_radps' in calibration and truth.get('gyro_bias_radps') is not None:
+        difference = (_calibration_vector(calibration, 'gyro_bias_radps', 3, source)
+                      - truth['gyro_bias_radps'])
+        errors['gyro_bias_rad_s'] = float(np.linalg.norm(difference))
+        errors['gyro_bias_components_rad_s'] = difference.tolist()
+    return errors
+
+
+def session_truth(session_cols):
+    """truth_parameters of a session (None without the simulator's comment lines), with the
+    gyro bias taken from the true_bias columns when they are there."""
+    truth = simulate.truth_parameters(getattr(session_cols, 'comments', ()))
+    if truth is not None and all(f'true_bias_{a}' in session_cols for a in AXES) \
+            and len(session_cols['true_bias_x']):
+        truth['gyro_bias_radps'] = np.array([float(session_cols[f'true_bias_{a}'][0])
+                                             for a in AXES])
+    return truth
+
+
 def evaluate(session_cols, posture_cols, settle_s=2.0):
     """Metrics of posture_cols (posture file columns) against session_cols (with truth).
 
@@ -95,7 +268,10 @@ def evaluate(session_cols, posture_cols, settle_s=2.0):
     bias_error_rms_components_rad_s (pooled over the components), bias_settle_time_s (max-axis
     error below BIAS_SETTLED_RAD_S from then on, over the whole run), qs_highpass_noise (see
     highpass_noise), flag_counts {bit: count} and flag_fractions over the whole run,
-    nonfinite_count (all posture values) and nonfinite_by_column.
+    nonfinite_count (all posture values) and nonfinite_by_column. Joint errors are
+    branch-aligned (align_branches); gimbal_metrics' keys join when the truth comes near a
+    zxz singularity, model_mismatch (mismatch_timing) when the session has a slip or the
+    posture raises flag bit 11.
     """
     t = np.asarray(session_cols['t'], dtype=float)
     t_est = np.asarray(posture_cols['t'], dtype=float)
@@ -114,7 +290,7 @@ def evaluate(session_cols, posture_cols, settle_s=2.0):
     truth = {'qs': _stack(session_cols, 'true_qs', '0123'), 'qe': true_qe, 'qw': true_qw}
     true_bias = _stack(session_cols, 'true_bias_', AXES)
 
-    theta = _stack(posture_cols, 'theta', '1234567')
+    theta = align_branches(_stack(posture_cols, 'theta', '1234567'), true_theta)
     joint_error = np.rad2deg(wrap_angle(theta - true_theta))[settled]
     metrics = {
         'samples': int(len(t)),
@@ -165,6 +341,12 @@ def evaluate(session_cols, posture_cols, settle_s=2.0):
             nonfinite[name] = count
     metrics['nonfinite_by_column'] = nonfinite
     metrics['nonfinite_count'] = int(sum(nonfinite.values()))
+
+    metrics.update(gimbal_metrics(theta, true_theta, settled))
+    truth_parameters = session_truth(session_cols)
+    slip = truth_parameters['slip'] if truth_parameters is not None else None
+    if slip is not None or MODEL_MISMATCH_BIT in counts:
+        metrics['model_mismatch'] = mismatch_timing(t, flags, slip)
     return metrics
 
 
@@ -197,6 +379,59 @@ def format_report(metrics):
     for bit, count in sorted(metrics['flag_counts'].items()):
         lines.append(f"  flag bit {bit:<2}               {count:7d}  "
                      f"({100.0 * metrics['flag_fractions'][bit]:.2f} %)")
+    for name, middle, first, third in (('shoulder', 'theta2', 'theta1', 'theta3'),
+                                       ('wrist', 'theta6', 'theta5', 'theta7')):
+        if f'{name}_gimbal_samples' in metrics:
+            outside = metrics['joint_rms_deg_outside_gimbal']
+            lines.append(f"{middle} within {metrics['gimbal_zone_deg']:g} deg of 0 or pi: "
+                         f"{metrics[name + '_gimbal_samples']} samples, {first} +- {third} "
+                         f"rms {metrics[name + '_gimbal_combined_rms_deg']:.4f} deg there; "
+                         f"{first} / {third} rms elsewhere {outside[first]:.4f} / "
+                         f"{outside[third]:.4f} deg")
+    if 'model_mismatch' in metrics:
+        lines.append(format_mismatch(metrics['model_mismatch']))
+    if 'calibration' in metrics:
+        lines.append(format_calibration(metrics['calibration']))
+    return '\n'.join(lines)
+
+
+def format_mismatch(timing):
+    """One line on flag bit 11's timing (mismatch_timing)."""
+    text = (f"model mismatch (bit {MODEL_MISMATCH_BIT}): raised in {timing['raised_samples']} "
+            f"samples, {timing['raised_episodes']} episodes")
+    if 'slip_t_s' not in timing:
+        first = timing['first_raised_s']
+        return (text + (f', first at {first:.3f} s' if math.isfinite(first) else '')
+                + '; no slip in the session: all false alarms')
+    first = timing['first_raised_after_slip_s']
+    raised = (f"first at {first:.3f} s, {timing['delay_s']:+.3f} s after the slip's start"
+              if math.isfinite(first) else 'never raised after it')
+    return (text + f"; slip {timing['slip_t_s']:.3f}-{timing['slip_end_s']:.3f} s: {raised}; "
+            f"false alarms before it {timing['false_alarm_samples']} samples, "
+            f"{timing['false_alarm_episodes']} episodes")
+
+
+def format_calibration(errors):
+    """The calibration errors (calibration_errors), one line per parameter."""
+    lines = ['', 'calibration error']
+    for key in ('upper_arm', 'forearm'):
+        if f'{key}_mm' in errors:
+            lines.append(f"  {key + '_m':<16} {errors[key + '_mm']:+9.3f} mm")
+    for key in ('shoulder', 'accel_a', 'accel_b'):
+        if f'{key}_mm' in errors:
+            parts = ', '.join(f'{v:+.3f}' for v in errors[key + '_components_mm'])
+            line = f"  {key + '_m':<16} {errors[key + '_mm']:9.3f} mm ({parts})"
+            if f'{key}_mm_after_slip' in errors:
+                line += f"; after the slip {errors[key + '_mm_after_slip']:.3f} mm"
+            lines.append(line)
+    if 'mount_deg' in errors:
+        line = f"  {'mount':<16} {errors['mount_deg']:9.4f} deg"
+        if 'mount_deg_after_slip' in errors:
+            line += f"; after the slip {errors['mount_deg_after_slip']:.4f} deg"
+        lines.append(line)
+    if 'gyro_bias_rad_s' in errors:
+        parts = ', '.join(f'{v:+.3g}' for v in errors['gyro_bias_components_rad_s'])
+        lines.append(f"  {'gyro_bias_radps':<16} {errors['gyro_bias_rad_s']:9.3g} rad/s ({parts})")
     return '\n'.join(lines)
 
 
@@ -249,7 +484,7 @@ def plot(session_cols, posture_cols, directory, settle_s=2.0):
     save(figure, 'joints.png')
 
     figure, axes = plt.subplots(7, 1, figsize=(9, 13), sharex=True)
-    error = np.rad2deg(wrap_angle(theta - true_theta))
+    error = np.rad2deg(wrap_angle(align_branches(theta, true_theta) - true_theta))
     for i, axis in enumerate(axes):
         axis.plot(t, error[:, i], 'C3', lw=0.8)
         axis.axvline(settle, color='0.6', lw=0.8, ls=':')
@@ -291,15 +526,46 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog='python -m armpose.evaluate', description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--session', required=True, help='simulated session CSV (with truth)')
-    parser.add_argument('--posture', required=True, help='estimated posture CSV')
+    parser.add_argument('--posture', help='estimated posture CSV (optional with --calibration)')
     parser.add_argument('--settle', type=float, default=2.0, help='seconds ignored at start')
     parser.add_argument('--plots', help='directory for PNG figures')
     parser.add_argument('--json', help='write the metrics here')
+    parser.add_argument('--calibration', metavar='CAL.json',
+                        help='score this calibration against the session\'s true patient')
     args = parser.parse_args(argv)
-    session_cols = session.read_session(args.session,
-                                        required=['t'] + session.TRUTH_COLUMNS)
+    if args.posture is None and args.calibration is None:
+        parser.error('--posture is required (or --calibration alone)')
+    if args.posture is None and args.plots:
+        parser.error('--plots needs --posture')
+    session_cols = session.read_session(
+        args.session, required=['t'] + (session.TRUTH_COLUMNS if args.posture else []))
+    calibration = None
+    if args.calibration:
+        truth = session_truth(session_cols)
+        if truth is None:
+            parser.error(f'{args.session}: no simulator comment lines, so no true patient '
+                         'to score a calibration against')
+        with open(args.calibration, 'r', encoding='utf-8') as handle:
+            try:
+                content = json.load(handle)
+            except json.JSONDecodeError as error:
+                parser.error(f'{args.calibration}: not JSON ({error})')
+        if not isinstance(content, dict):
+            parser.error(f'{args.calibration}: expected a JSON object')
+        try:
+            calibration = calibration_errors(content, truth, args.calibration)
+        except ValueError as error:
+            parser.error(str(error))
+    if args.posture is None:
+        metrics = {'calibration': calibration}
+        print(format_calibration(calibration).lstrip('\n'))
+        if args.json:
+            write_json(args.json, metrics)
+        return 0
     posture_cols = session.read_posture(args.posture)
     metrics = evaluate(session_cols, posture_cols, args.settle)
+    if calibration is not None:
+        metrics['calibration'] = calibration
     print(format_report(metrics))
     if args.json:
         write_json(args.json, metrics)

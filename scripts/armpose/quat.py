@@ -100,3 +100,15 @@ def right_matrix(q):
                      [q1, q0, q3, -q2],
                      [q2, -q3, q0, q1],
                      [q3, q2, -q1, q0]])
+
+
+def log_rotation(q):
+    """Rotation vector (axis * angle, angle in [0, pi]) of a unit quaternion; inverse of
+    exp_rotation on either sign of the double cover."""
+    q = np.asarray(q, dtype=float)
+    q = np.where(q[..., :1] < 0.0, -q, q)
+    sine = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(sine, q[..., :1])
+    # angle / sin(angle / 2) -> 2 as the angle -> 0.
+    scale = np.where(sine > 1e-12, angle / np.where(sine > 1e-12, sine, 1.0), 2.0)
+    return scale * q[..., 1:]

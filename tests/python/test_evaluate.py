@@ -142,3 +142,197 @@ def test_cli_table_json_and_plots(tmp_path, truth):
     for name in ('joints.png', 'joint_errors.png', 'bias.png', 'quaternions.png'):
         image = (tmp_path / 'plots' / name).read_bytes()
         assert image[:8] == b'\x89PNG\r\n\x1a\n' and len(image) > 10000, name
+
+
+# --- zxz branches, model mismatch, calibration --------------------------------------------
+
+REFERENCE_COMMIT = 'c55fd8dd934fa699a3531906118ad2a220bcb296'
+
+
+def run_evaluate(pythonpath, *arguments):
+    return subprocess.run([sys.executable, '-m', 'armpose.evaluate', *map(str, arguments)],
+                          check=True, env=dict(os.environ, PYTHONPATH=str(pythonpath)),
+                          capture_output=True, text=True).stdout
+
+
+def test_the_report_is_the_reference_commits_for_todays_inputs(tmp_path, truth):
+    """Inputs without the new information (no slip, no bit 11, no calibration, truth far
+    from the zxz singularities) give the reference commit's report, character for character."""
+    old = tmp_path / 'old' / 'armpose'
+    old.mkdir(parents=True)
+    root = os.path.join(SCRIPTS, '..')
+    for name in ('__init__', 'evaluate', 'kinematics', 'quat', 'session'):
+        shown = subprocess.run(['git', '-C', root, 'show',
+                                f'{REFERENCE_COMMIT}:scripts/armpose/{name}.py'],
+                               capture_output=True)
+        if shown.returncode != 0:
+            pytest.skip(f'reference commit not available: {shown.stderr.decode().strip()}')
+        (old / f'{name}.py').write_bytes(shown.stdout)
+    session_path, posture_path = tmp_path / 's.csv', tmp_path / 'p.csv'
+    session.write_session(session_path, truth, truth.comments)
+    posture = perfect_posture(truth)
+    posture['theta3'] = posture['theta3'] + np.deg2rad(0.1)
+    posture['flags'][100:200] |= 1 << 4
+    session.write_posture(posture_path, posture)
+    arguments = ('--session', session_path, '--posture', posture_path)
+    assert (run_evaluate(os.path.abspath(SCRIPTS), *arguments)
+            == run_evaluate(tmp_path / 'old', *arguments))
+
+
+def test_joints_are_scored_on_the_truths_branch(truth):
+    """(t1 + pi, -t2, t3 + pi) is the rotation (t1, t2, t3): an estimate on the other branch
+    (here from t = 3 s, as a filter settling on it would) scores like one on the truth's."""
+    posture = perfect_posture(truth)
+    later = posture['t'] >= 3.0
+    for first, middle, third in ((1, 2, 3), (5, 6, 7)):
+        posture[f'theta{first}'][later] += np.pi
+        posture[f'theta{middle}'][later] *= -1
+        posture[f'theta{third}'][later] += 3 * np.pi        # any turn of 2 pi as well
+    posture['theta3'] = posture['theta3'] + np.deg2rad(0.2)
+    metrics = E.evaluate(truth, posture)
+    for joint in E.JOINTS:
+        expected = 0.2 if joint == 'theta3' else 0.0
+        assert metrics['joint_rms_deg'][joint] == pytest.approx(expected, abs=1e-9), joint
+    # Scored joint by joint without the branch, theta1 would be 180 deg off.
+    raw = E.wrap_angle(posture['theta1'] - truth['true_theta1'])[later]
+    assert np.min(np.abs(np.rad2deg(raw))) > 179.0
+    assert 'gimbal_zone_deg' not in metrics and 'model_mismatch' not in metrics
+
+
+@pytest.fixture(scope='module')
+def hanging():
+    """The arm hangs (theta2 = 3 deg) until 3 s, rises, then reaches as in `slow`."""
+    return S.simulate('slow', 6.0, 2, rest_start_s=3.0)
+
+
+def test_near_theta2_zero_the_defined_sum_is_scored(hanging):
+    posture = perfect_posture(hanging)
+    t = posture['t']
+    zone = np.abs(np.sin(hanging['true_theta2'])) < np.sin(np.deg2rad(E.GIMBAL_ZONE_DEG))
+    assert np.all(zone[t <= 3.0]) and not np.all(zone)
+    # Where only theta1 + theta3 is well defined, move 0.7 deg from theta1 to theta3 (what a
+    # held theta1 does) and add 0.05 deg to their sum; outside, theta1 alone is 0.02 deg off.
+    posture['theta1'] = posture['theta1'] + np.where(zone, np.deg2rad(0.7), np.deg2rad(0.02))
+    posture['theta3'] = posture['theta3'] + np.where(zone, np.deg2rad(-0.65), 0.0)
+    metrics = E.evaluate(hanging, posture)
+    settled = t >= 2.0
+    assert metrics['shoulder_gimbal_samples'] == int(np.sum(zone & settled))
+    assert metrics['shoulder_gimbal_combined_rms_deg'] == pytest.approx(0.05, abs=1e-9)
+    assert metrics['joint_rms_deg_outside_gimbal']['theta1'] == pytest.approx(0.02, abs=1e-9)
+    assert metrics['joint_rms_deg_outside_gimbal']['theta3'] == pytest.approx(0.0, abs=1e-9)
+    assert 'wrist_gimbal_samples' not in metrics
+    line = [x for x in E.format_report(metrics).splitlines() if x.startswith('theta2 within')]
+    assert line == [f"theta2 within 5 deg of 0 or pi: {metrics['shoulder_gimbal_samples']} "
+                    'samples, theta1 +- theta3 rms 0.0500 deg there; theta1 / theta3 rms '
+                    'elsewhere 0.0200 / 0.0000 deg']
+
+
+@pytest.fixture(scope='module')
+def slipped():
+    return S.simulate('fast', 4.0, 2, slip_time=2.5, slip_rotation=(0.0, 0.0, 8.0),
+                      **S.patient(3))
+
+
+def test_model_mismatch_timing_against_the_slip(slipped):
+    posture = perfect_posture(slipped)
+    flag = 1 << E.MODEL_MISMATCH_BIT
+    posture['flags'][1000:1010] |= flag           # false alarms at 1.000 and 1.500 s
+    posture['flags'][1500:1505] |= flag
+    posture['flags'][2560:] |= flag               # 60 ms after the slip's start
+    metrics = E.evaluate(slipped, posture)
+    timing = metrics['model_mismatch']
+    assert timing['slip_t_s'] == 2.5 and timing['slip_end_s'] == pytest.approx(2.7)
+    assert timing['first_raised_s'] == 1.0
+    assert timing['first_raised_after_slip_s'] == 2.56
+    assert timing['delay_s'] == pytest.approx(0.06, abs=1e-12)
+    assert timing['false_alarm_samples'] == 15 and timing['false_alarm_episodes'] == 2
+    assert timing['raised_samples'] == 15 + 1441 and timing['raised_episodes'] == 3
+    assert E.format_report(metrics).splitlines()[-1] == (
+        'model mismatch (bit 11): raised in 1456 samples, 3 episodes; slip 2.500-2.700 s: '
+        "first at 2.560 s, +0.060 s after the slip's start; false alarms before it 15 "
+        'samples, 2 episodes')
+    silent = E.evaluate(slipped, perfect_posture(slipped))['model_mismatch']
+    assert np.isnan(silent['first_raised_after_slip_s']) and silent['raised_samples'] == 0
+    assert 'never raised after it' in E.format_mismatch(silent)
+
+
+def test_model_mismatch_without_a_slip_is_all_false_alarms(truth):
+    posture = perfect_posture(truth)
+    posture['flags'][700:720] |= 1 << E.MODEL_MISMATCH_BIT
+    timing = E.evaluate(truth, posture)['model_mismatch']
+    assert timing == {'raised_samples': 20, 'raised_episodes': 1, 'first_raised_s': 0.7,
+                      'false_alarm_samples': 20, 'false_alarm_episodes': 1}
+    assert E.format_mismatch(timing) == ('model mismatch (bit 11): raised in 20 samples, '
+                                         '1 episodes, first at 0.700 s; no slip in the '
+                                         'session: all false alarms')
+
+
+def test_calibration_errors_in_mm_and_degrees(tmp_path, slipped):
+    session_path = tmp_path / 's.csv'
+    session.write_session(session_path, slipped, slipped.comments)
+    read = session.read_session(session_path)
+    truth = S.truth_parameters(read.comments)
+    patient = S.patient(3)
+    calibration = {
+        'upper_arm_m': patient['upper_arm'] + 0.002, 'forearm_m': patient['forearm'] - 0.0005,
+        'shoulder_m': list(np.array(patient['shoulder']) + [0.001, -0.002, 0.002]),
+        'mount': list(Q.multiply(patient['mount'], Q.exp_rotation([0.0, 0.0, np.deg2rad(0.5)]))
+                      * -1.0),                     # the other sign of the same rotation
+        'accel_a_m': list(np.array(patient['accel_a_pos']) + [0.0, 0.004, 0.0]),
+        'accel_b_m': list(patient['accel_b_pos']),
+        # The file's bias, as the evaluation reads it (9 digits).
+        'gyro_bias_radps': list(vectors_of(read, 'true_bias_')[0] + [0.0, 3e-4, -4e-4]),
+        'quality': 'good', 'samples_used': 5000,
+    }
+    errors = E.calibration_errors(calibration, E.session_truth(read))
+    assert errors['upper_arm_mm'] == pytest.approx(2.0, abs=1e-9)
+    assert errors['forearm_mm'] == pytest.approx(-0.5, abs=1e-9)
+    assert errors['shoulder_mm'] == pytest.approx(3.0, abs=1e-9)
+    np.testing.assert_allclose(errors['shoulder_components_mm'], [1.0, -2.0, 2.0], atol=1e-9)
+    assert errors['mount_deg'] == pytest.approx(0.5, abs=1e-6)
+    assert errors['mount_deg_after_slip'] == pytest.approx(
+        np.rad2deg(Q.angle_between(calibration['mount'], truth['slip']['mount_after'])))
+    assert errors['mount_deg_after_slip'] > 7.0
+    assert errors['accel_a_mm'] == pytest.approx(4.0, abs=1e-9)
+    assert errors['accel_b_mm'] == 0.0 and errors['accel_b_mm_after_slip'] > 1.0
+    assert errors['gyro_bias_rad_s'] == pytest.approx(5e-4, abs=1e-12)
+
+    calibration_path = tmp_path / 'cal.json'
+    calibration_path.write_text(json.dumps(calibration))
+    alone = run_evaluate(os.path.abspath(SCRIPTS), '--session', session_path, '--calibration',
+                         calibration_path, '--json', tmp_path / 'm.json')
+    lines = alone.splitlines()
+    assert lines[0] == 'calibration error'
+    assert lines[1] == '  upper_arm_m         +2.000 mm'
+    assert lines[3] == '  shoulder_m           3.000 mm (+1.000, -2.000, +2.000)'
+    assert lines[6].startswith('  mount               0.5000 deg; after the slip ')
+    written = json.loads((tmp_path / 'm.json').read_text())
+    assert written['calibration']['accel_a_mm'] == pytest.approx(4.0, abs=1e-9)
+    # With a posture the report is the usual one, then the new lines.
+    posture_path = tmp_path / 'p.csv'
+    session.write_posture(posture_path, perfect_posture(slipped))
+    both = run_evaluate(os.path.abspath(SCRIPTS), '--session', session_path, '--posture',
+                        posture_path, '--calibration', calibration_path).splitlines()
+    assert both[0].startswith('samples 4001, evaluated after 2 s: 2001')
+    assert len(lines) == 8
+    assert both[-10].startswith('model mismatch (bit 11): raised in 0 samples')
+    assert both[-9] == '' and both[-8:] == lines
+
+
+def vectors_of(columns, prefix):
+    return np.stack([columns[prefix + a] for a in 'xyz'], axis=-1)
+
+
+def test_bad_calibration_files_are_refused(tmp_path, truth):
+    session_path = tmp_path / 's.csv'
+    session.write_session(session_path, truth, truth.comments)
+    env = dict(os.environ, PYTHONPATH=os.path.abspath(SCRIPTS))
+    for content, message in [('{"mount": [1, 0, 0]}', 'mount: expected 4 numbers, got 3'),
+                             ('{"shoulder_m": "left"}', 'shoulder_m: expected 3 numbers'),
+                             ('[1, 2]', 'expected a JSON object'), ('{', 'not JSON')]:
+        path = tmp_path / 'cal.json'
+        path.write_text(content)
+        result = subprocess.run([sys.executable, '-m', 'armpose.evaluate', '--session',
+                                 str(session_path), '--calibration', str(path)], env=env,
+                                capture_output=True, text=True)
+        assert result.returncode == 2 and message in result.stderr, (content, result.stderr)

@@ -473,3 +473,399 @@ def test_adc_noise_dithers_the_quantisation_away():
     for name in ACCEL_NAMES:
         difference = quantised[name] - exact[name]
         assert abs(np.mean(difference[lo:hi])) < 2e-4, name      # 0.017 LSB
+
+
+# --- a real patient's mounting ------------------------------------------------------------
+
+# The last commit before the patient model: its simulator wrote the bytes every default
+# run must still write.
+REFERENCE_COMMIT = 'c55fd8dd934fa699a3531906118ad2a220bcb296'
+# SHA-256 of session files that simulator wrote (write_session of simulate(...)), so the
+# check holds without the repository's history too.
+REFERENCE_DIGESTS = [
+    (('fast', 0.3, 3), {}, 'd4d0e2133f18d0b8112e2ddfb3e5fe806ab03f092e21ac9cedb551876b20f663'),
+    (('fast', 0.3, 3), dict(shoulder=(0.0, 0.0, 0.0), mount=(1.0, 0.0, 0.0, 0.0),
+                            accel_a_pos=(0.0, 0.0, -0.1), accel_b_pos=(0.0, 0.0, -0.22),
+                            shoulder_motion_m=0.0, rest_start_s=0.0),
+     'd4d0e2133f18d0b8112e2ddfb3e5fe806ab03f092e21ac9cedb551876b20f663'),
+    (('wall', 0.4, 1), dict(ideal=True, handle_offset=(0.9, 0.1, 0.0, 0.0), oversample=2),
+     'a5d13bf3e86eedfc0eb7c1a4f5c11093d479743ba3ee925799bad4f45e97876b'),
+    (('static', 0.2, 2), dict(upper_arm=0.32, forearm=0.25, accel_a=0.08, accel_b=0.2),
+     '95b3ce180e9a8bad3a4aa7c818826fb7444aac7b035665905c70fd5c828ce1b6'),
+    (('slow', 0.3, 5), dict(noise=False, quantise=False),
+     '73223540a6cfeac0f0469722ce7cada4c9466378cfb165ac8a6602ca838041b1'),
+]
+# A patient with every new parameter away from its default.
+MOUNTED = dict(shoulder=(0.02, 0.05, -0.01), mount=tuple(Q.exp_rotation(np.deg2rad([5, -8, 12]))),
+               accel_a_pos=(0.03, 0.01, -0.1), accel_b_pos=(0.04, -0.02, -0.22),
+               slip_time=1.3, slip_rotation=(3.0, -4.0, 10.0), shoulder_motion_m=0.02)
+
+
+def second_derivative(f, t, h):
+    """Fourth-order central second difference of f (array function of time)."""
+    return (-f(t + 2 * h) + 16 * f(t + h) - 30 * f(t) + 16 * f(t - h) - f(t - 2 * h)) / (12 * h * h)
+
+
+def first_derivative(f, t, h):
+    return (-f(t + 2 * h) + 8 * f(t + h) - 8 * f(t - h) + f(t - 2 * h)) / (12 * h)
+
+
+def away_from(t, instants, margin):
+    """Samples farther than margin from every instant (jerk steps spoil differences there)."""
+    return np.min(np.abs(t[:, None] - np.asarray(instants)[None, :]), axis=1) > margin
+
+
+def jerk_steps(trajectory):
+    return [s.t0 for s in trajectory.segments] + [s.t_end for s in trajectory.segments]
+
+
+@pytest.mark.parametrize('digest_case', range(len(REFERENCE_DIGESTS)))
+def test_default_mounting_writes_the_bytes_it_always_wrote(tmp_path, digest_case):
+    import hashlib
+    args, kwargs, digest = REFERENCE_DIGESTS[digest_case]
+    columns = S.simulate(*args, **kwargs)
+    path = tmp_path / 's.csv'
+    session.write_session(path, columns, columns.comments)
+    # A mismatch with test_defaults_match_the_reference_commit passing means numpy or libm
+    # changed the last bits, not the simulator.
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == digest
+
+
+def test_defaults_match_the_reference_commit(tmp_path):
+    """The command line of the reference commit's simulator and of today's write the same
+    file, with the new options absent or at their defaults."""
+    old = tmp_path / 'old' / 'armpose'
+    old.mkdir(parents=True)
+    root = os.path.join(SCRIPTS, '..')
+    for name in ('__init__', 'simulate', 'kinematics', 'quat', 'session'):
+        shown = subprocess.run(['git', '-C', root, 'show',
+                                f'{REFERENCE_COMMIT}:scripts/armpose/{name}.py'],
+                               capture_output=True)
+        if shown.returncode != 0:
+            pytest.skip(f'reference commit not available: {shown.stderr.decode().strip()}')
+        (old / f'{name}.py').write_bytes(shown.stdout)
+    common = ['--scenario', 'fast', '--duration', '2', '--seed', '3', '--accel-a', '0.09']
+    runs = {'old': (tmp_path / 'old', []),
+            'new': (os.path.abspath(SCRIPTS), []),
+            'new_explicit': (os.path.abspath(SCRIPTS),
+                             ['--shoulder', '0,0,0', '--mount', '1,0,0,0', '--accel-b-pos',
+                              '0,0,-0.22', '--shoulder-motion', '0', '--rest-start', '0'])}
+    written = {}
+    for name, (path, extra) in runs.items():
+        output = tmp_path / f'{name}.csv'
+        subprocess.run([sys.executable, '-m', 'armpose.simulate', *common, *extra,
+                        '--output', str(output)], check=True, capture_output=True,
+                       env=dict(os.environ, PYTHONPATH=str(path)))
+        written[name] = output.read_bytes()
+    assert written['new'] == written['old']
+    assert written['new_explicit'] == written['old']
+
+
+def test_body_rate_derivative_matches_finite_differences():
+    trajectory = S.build_trajectory('fast', 6.0, 9)
+    t = np.arange(0.0, 6.0, 1e-3)
+    h = 1e-4
+    theta, rate, acceleration = trajectory.evaluate(t)
+
+    def omega(times):
+        return S.body_rate(*trajectory.evaluate(times)[:2])
+
+    analytic = S.body_rate_derivative(theta, rate, acceleration)
+    keep = away_from(t, jerk_steps(trajectory), 2.5 * h)
+    # h^4 truncation and 18 eps |omega| / (12 h) rounding are both below 1e-10 rad/s^2; a
+    # missing product term would leave ~|rate|^2 ~ 1 rad/s^2.
+    assert np.max(np.abs(first_derivative(omega, t, h) - analytic)[keep]) < 1e-7
+    assert np.max(np.abs(analytic)) > 5.0
+
+
+def test_off_axis_point_acceleration_matches_finite_differences():
+    """R^T d2/dt2 (R p) = alpha x p + omega x (omega x p) for a point fixed on the arm."""
+    trajectory = S.build_trajectory('fast', 4.0, 5)
+    t = np.arange(0.0, 4.0, 1e-3)
+    h = 1e-3
+    p = np.array([0.035, -0.02, -0.15])
+    theta, rate, acceleration = trajectory.evaluate(t)
+    qs = kinematics.zxz_to_quat(theta[:, :3])
+    omega = S.body_rate(theta, rate)
+    alpha = S.body_rate_derivative(theta, rate, acceleration)
+
+    def position(times):
+        return Q.rotate(kinematics.zxz_to_quat(trajectory.evaluate(times)[0][:, :3]), p)
+
+    finite = Q.rotate_inverse(qs, second_derivative(position, t, h))
+    analytic = S.relative_point_acceleration(omega, alpha, p)
+    keep = away_from(t, jerk_steps(trajectory), 2.5 * h)
+    # Fourth-order differences at h = 1 ms: truncation ~h^4 |x^(6)| / 90 and rounding
+    # ~64 eps |x| / (12 h^2) ~ 2e-10 m/s^2; dropping the tangential or the centripetal term
+    # of the 2.4 cm off-axis part would leave > 0.05 m/s^2.
+    assert np.max(np.abs(finite - analytic)[keep]) < 1e-7
+    off_axis = np.array([p[0], p[1], 0.0])
+    assert np.max(np.linalg.norm(np.cross(alpha, off_axis), axis=-1)) > 0.2
+    # On the axis the general formula and eq 4's closed form are the same force.
+    on_axis = S.point_specific_force(qs, omega, alpha, [0.0, 0.0, -0.22])
+    closed = S.specific_force(qs, S.humeral_axis_acceleration(theta, rate, acceleration), 0.22)
+    np.testing.assert_allclose(on_axis, closed, rtol=0, atol=1e-12)
+
+
+def test_readings_are_the_board_moving_with_the_arm():
+    """Every new parameter at once (shoulder offset and motion, turned board, off-axis points,
+    a slip): the noise-free readings are what the board's attitude q_b = Q_s * mount(t) and
+    its points' robot-frame positions c(t) + R(Q_s) p(t) imply, by finite differences."""
+    duration = 3.0
+    columns = S.simulate('fast', duration, 4, ideal=True, **MOUNTED)
+    mounting = S.check_mounting(duration, **MOUNTED)
+    trajectory = S.session_trajectory('fast', duration, 4)
+    t = columns['t']
+
+    def attitude(times):
+        theta = trajectory.evaluate(times)[0]
+        return Q.multiply(kinematics.zxz_to_quat(theta[:, :3]), mounting.mount_at(times))
+
+    def point(index):
+        def position(times):
+            theta, rate, acceleration = trajectory.evaluate(times)
+            centre = mounting.shoulder + S.shoulder_motion(theta, rate, acceleration,
+                                                           mounting.motion)[0]
+            p = mounting.slip.point(times, mounting.points[index])[0]
+            return centre + Q.rotate(kinematics.zxz_to_quat(theta[:, :3]), p)
+        return position
+
+    h = 1e-3
+    slip_end = MOUNTED['slip_time'] + S.SLIP_DURATION_S
+    keep = away_from(t, jerk_steps(trajectory) + [MOUNTED['slip_time'], slip_end], 2.5 * h)
+    q_b = attitude(t)
+    rate = 2.0 * Q.multiply(Q.conjugate(q_b), first_derivative(attitude, t, h))[:, 1:]
+    # Same error budget as the point test (observed 1.3e-8 rad/s and 1e-8 m/s^2); a reading
+    # in arm instead of board axes, or a slip without its own rate, is off by > 0.1.
+    np.testing.assert_array_less(np.abs(vectors(columns, 'gyro_') - rate)[keep], 1e-7)
+    for index, name in enumerate('ab'):
+        acceleration = second_derivative(point(index), t, h)
+        acceleration[:, 2] += G
+        force = Q.rotate_inverse(q_b, acceleration)
+        np.testing.assert_array_less(np.abs(vectors(columns, f'acc_{name}_') - force)[keep],
+                                     1e-7)
+    # The slip is a real motion of the board: its own rate reaches 1.9 rad/s.
+    slipping = (t > MOUNTED['slip_time']) & (t < slip_end)
+    own = np.linalg.norm(vectors(columns, 'gyro_')[slipping] - S.body_rate(
+        *trajectory.evaluate(t[slipping])[:2]) @ np.eye(3), axis=-1)
+    assert np.max(own) > 1.0
+
+
+def test_ninety_degree_mounts_permute_the_readings():
+    """R(mount) = Rz(90): v_board = Rz^T v_arm = (y, -x, z); Rx(90): (x, z, -y). The bias
+    stays the chip's own, in board axes."""
+    plain = S.simulate('fast', 1.0, 4, ideal=True)
+    half = np.sqrt(0.5)
+    for mount, order, sign in [((half, 0.0, 0.0, half), (1, 0, 2), (1, -1, 1)),
+                               ((half, half, 0.0, 0.0), (0, 2, 1), (1, 1, -1))]:
+        turned = S.simulate('fast', 1.0, 4, ideal=True, mount=mount)
+        for prefix in ('gyro_', 'acc_a_', 'acc_b_', 'true_gyro_', 'true_acc_a_'):
+            expected = vectors(plain, prefix)[:, order] * np.array(sign)
+            # sqrt(0.5) is not exact: R(mount)'s zeros and ones are off by up to 2.2e-16,
+            # on readings below 17 m/s^2 (three terms): < 2e-14 (observed 1.2e-14).
+            np.testing.assert_allclose(vectors(turned, prefix), expected, rtol=0, atol=2e-14,
+                                       err_msg=prefix)
+        assert np.max(np.abs(vectors(plain, 'gyro_'))) > 1.0     # not a trivial signal
+        for name in ('wrist_x', 'hand_q0', 'true_qs1', 'true_theta2'):
+            np.testing.assert_array_equal(turned[name], plain[name])
+    biased = S.simulate('slow', 0.5, 4, ideal=True, bias=True, mount=(half, 0.0, 0.0, half))
+    np.testing.assert_allclose(vectors(biased, 'gyro_') - vectors(biased, 'true_gyro_'),
+                               vectors(biased, 'true_bias_'), rtol=0, atol=1e-15)
+
+
+def test_shoulder_offset_moves_the_wrist_and_nothing_else():
+    plain = S.simulate('slow', 1.0, 6, ideal=True)
+    offset = np.array([0.02, 0.05, -0.01])
+    moved = S.simulate('slow', 1.0, 6, ideal=True, shoulder=offset)
+    for prefix in ('wrist_', 'true_wrist_'):
+        np.testing.assert_allclose(vectors(moved, prefix) - vectors(plain, prefix),
+                                   np.broadcast_to(offset, (1001, 3)), rtol=0, atol=1e-16)
+    for name in S.GYRO_CHANNELS + ACCEL_NAMES + ['hand_q0', 'hand_q3', 'true_qs2']:
+        np.testing.assert_array_equal(moved[name], plain[name], err_msg=name)
+
+
+def test_shoulder_motion_follows_the_elevation():
+    amplitude = 0.03
+    columns = S.simulate('slow', 4.0, 2, ideal=True, shoulder=(0.01, 0.0, 0.0),
+                         shoulder_motion_m=amplitude)
+    theta = np.stack([columns[f'true_theta{i}'] for i in range(1, 8)], axis=-1)
+    expected = (np.array([0.01, 0.0, 0.0])
+                + amplitude * (1.0 - np.cos(theta[:, 1]))[:, None] * S.SHOULDER_MOTION_DIRECTION)
+    centre = vectors(columns, 'true_shoulder_')
+    np.testing.assert_allclose(centre, expected, rtol=0, atol=1e-16)
+    _, _, _, _, _, wrist = kinematics.forward(theta, S.UPPER_ARM_M, S.FOREARM_M)
+    np.testing.assert_allclose(vectors(columns, 'wrist_'), centre + wrist, rtol=0, atol=1e-16)
+    # Up and medial (-y), centimetres over the slow scenario's elevations.
+    lift = centre - centre[0]
+    assert np.ptp(lift[:, 2]) > 0.005 and np.all(np.sign(lift[:, 1]) == -np.sign(lift[:, 2]))
+    assert S.SHOULDER_MOTION_DIRECTION[2] > 0 > S.SHOULDER_MOTION_DIRECTION[1]
+
+
+def test_slip_turns_the_board_once_and_the_truth_says_so(tmp_path):
+    duration, when = 3.0, 1.3
+    geometry = {k: v for k, v in MOUNTED.items() if not k.startswith('slip')}
+    slipped = S.simulate('fast', duration, 4, ideal=True, **geometry, slip_time=when,
+                         slip_rotation=MOUNTED['slip_rotation'])
+    before = S.simulate('fast', duration, 4, ideal=True, **geometry)
+    mounting = S.check_mounting(duration, **MOUNTED)
+    mount_after, points_after = mounting.after_slip()
+    after = S.simulate('fast', duration, 4, ideal=True,
+                       **dict(geometry, mount=mount_after, accel_a_pos=points_after[0],
+                              accel_b_pos=points_after[1]))
+    t = slipped['t']
+    names = S.GYRO_CHANNELS + ACCEL_NAMES
+    for name in names:
+        np.testing.assert_allclose(slipped[name][t <= when], before[name][t <= when],
+                                   rtol=0, atol=1e-15, err_msg=name)
+        done = t >= when + S.SLIP_DURATION_S
+        np.testing.assert_allclose(slipped[name][done], after[name][done], rtol=0, atol=1e-12,
+                                   err_msg=name)
+        assert np.max(np.abs(after[name] - before[name])[done]) > 0.01, name
+    # After the slip the mount is exp(r) * mount, and the board stayed rigid: its points keep
+    # their board coordinates about the pivot.
+    turn = Q.exp_rotation(np.deg2rad(MOUNTED['slip_rotation']))
+    np.testing.assert_allclose(mount_after, Q.multiply(turn, mounting.mount), atol=1e-15)
+    mount_t = vectors(slipped, 'true_mount_q', '0123')
+    np.testing.assert_allclose(mount_t[-1], mount_after, rtol=0, atol=1e-16)
+    np.testing.assert_array_equal(mount_t[0], mounting.mount)
+    times = np.linspace(when - 0.05, when + 0.25, 61)
+    for p in mounting.points:
+        lever = mounting.slip.point(times, p)[0] - mounting.slip.pivot
+        board = Q.rotate_inverse(mounting.mount_at(times), lever)
+        np.testing.assert_allclose(board, np.broadcast_to(board[0], board.shape), atol=1e-16)
+    path = tmp_path / 'slip.csv'
+    session.write_session(path, slipped, slipped.comments)
+    slip = S.truth_parameters(session.read_session(path).comments)['slip']
+    assert slip['t_s'] == when and slip['duration_s'] == S.SLIP_DURATION_S
+    np.testing.assert_array_equal(slip['mount_after'], mount_after)
+    np.testing.assert_array_equal(slip['accel_b_m_after'], points_after[1])
+    np.testing.assert_allclose(slip['rotation_deg'], MOUNTED['slip_rotation'], rtol=1e-15)
+
+
+def test_truth_comments_round_trip(tmp_path):
+    patient = S.patient(11)
+    kwargs = dict(patient, shoulder_motion_m=0.015, slip_time=0.8,
+                  slip_rotation=tuple(Q.exp_rotation(np.deg2rad([0.0, 2.0, 6.0]))),
+                  rest_start_s=0.5)
+    columns = S.simulate('slow', 1.5, 3, **kwargs)
+    path = tmp_path / 'p.csv'
+    session.write_session(path, columns, columns.comments)
+    truth = S.truth_parameters(session.read_session(path).comments)
+    mounting = S.check_mounting(1.5, patient['upper_arm'], **{
+        k: v for k, v in kwargs.items() if k not in ('upper_arm', 'forearm', 'rest_start_s')})
+    assert truth['upper_arm_m'] == patient['upper_arm']
+    assert truth['forearm_m'] == patient['forearm']
+    np.testing.assert_array_equal(truth['shoulder_m'], patient['shoulder'])
+    np.testing.assert_array_equal(truth['mount'], mounting.mount)
+    np.testing.assert_allclose(truth['mount'], patient['mount'], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(truth['accel_a_m'], patient['accel_a_pos'])
+    np.testing.assert_array_equal(truth['accel_b_m'], patient['accel_b_pos'])
+    assert truth['shoulder_motion_m'] == 0.015 and truth['rest_start_s'] == 0.5
+    np.testing.assert_allclose(truth['slip']['rotation_deg'], [0.0, 2.0, 6.0], rtol=0,
+                               atol=1e-12)
+    np.testing.assert_allclose(truth['gyro_bias_radps'], vectors(columns, 'true_bias_')[0],
+                               rtol=5e-9)
+    # The reference mounting adds no line and reads back as the reference board.
+    plain = S.simulate('slow', 0.1, 3)
+    assert not [c for c in plain.comments if c.split(':')[0] in ('truth', 'slip', 'trajectory')]
+    assert len(plain.comments) == 9
+    reference = S.truth_parameters(plain.comments)
+    np.testing.assert_array_equal(reference['shoulder_m'], [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(reference['mount'], [1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(reference['accel_a_m'], [0.0, 0.0, -S.ACCEL_A_M])
+    np.testing.assert_array_equal(reference['accel_b_m'], [0.0, 0.0, -S.ACCEL_B_M])
+    assert reference['slip'] is None and reference['rest_start_s'] == 0.0
+    assert S.truth_parameters(['something else']) is None
+
+
+def test_patient_draws_stay_in_the_human_ranges():
+    for seed in range(300):
+        p = S.patient(seed)
+        assert 0.22 <= p['upper_arm'] <= 0.38 and 0.20 <= p['forearm'] <= 0.33
+        assert np.linalg.norm(p['shoulder']) <= 0.10
+        assert np.rad2deg(Q.angle_between(p['mount'], [1.0, 0.0, 0.0, 0.0])) <= 15.0
+        a, b = np.array(p['accel_a_pos']), np.array(p['accel_b_pos'])
+        for point in (a, b):
+            assert 0.02 <= np.hypot(point[0], point[1]) <= 0.06
+        assert a[2] - b[2] == pytest.approx(0.12, abs=1e-15)
+        assert -a[2] >= 0.05 and -b[2] <= p['upper_arm'] - 0.02
+        S.check_mounting(1.0, p['upper_arm'], shoulder=p['shoulder'], mount=p['mount'],
+                         accel_a_pos=a, accel_b_pos=b)
+    assert S.patient(4) == S.patient(4) and S.patient(4) != S.patient(5)
+    columns = S.simulate('fast', 0.2, 1, **S.patient(4))
+    assert np.all(np.isfinite(vectors(columns, 'acc_b_')))
+
+
+def test_rest_start_hangs_then_rises_into_the_scenario():
+    rest, duration = 2.5, 8.0
+    plain = S.session_trajectory('fast', duration, 6)
+    rested = S.session_trajectory('fast', duration, 6, rest_start_s=rest)
+    rise = rested.segments[0]
+    t = np.arange(-0.05, duration, 1e-3)
+    theta, rate, _ = rested.evaluate(t)
+    hanging = t <= rest
+    np.testing.assert_array_equal(theta[hanging, 1], np.deg2rad(S.REST_ELEVATION_DEG))
+    assert np.all(rate[hanging] == 0.0)
+    np.testing.assert_array_equal(theta[:, [0, 2, 3, 4, 5, 6]][t <= rise.t_end],
+                                  np.broadcast_to(plain.start[[0, 2, 3, 4, 5, 6]],
+                                                  (np.sum(t <= rise.t_end), 6)))
+    peak = np.max(np.linalg.norm(S.body_rate(theta, rate)[t <= rise.t_end], axis=-1))
+    assert 0.9 < peak <= S.REST_RISE_MAX_RATE
+    later = t[t >= rise.t_end]
+    np.testing.assert_allclose(rested.evaluate(later)[0],
+                               plain.evaluate(later - rise.t_end)[0], rtol=0, atol=1e-12)
+    columns = S.simulate('fast', duration, 6, ideal=True, rest_start_s=rest)
+    at_rest = columns['t'] <= rest
+    assert np.ptp(vectors(columns, 'acc_a_')[at_rest], axis=0).max() == 0.0
+    fields = session.comment_fields(columns.comments, 'trajectory')
+    assert float(fields['rest_start_s']) == rest and float(fields['rise_end_s']) == rise.t_end
+
+
+@pytest.mark.parametrize('options, message', [
+    (['--mount', '1,0,0,0.1'], '--mount: norm 1.00498756 is not 1'),
+    (['--mount', '1,0,0'], 'expected Q0,Q1,Q2,Q3 (4 numbers)'),
+    (['--shoulder', 'nan,0,0'], '--shoulder: every value must be finite'),
+    (['--shoulder', '2,0,0'], "--shoulder: 2 m from the robot's origin, more than 1 m"),
+    (['--accel-a-pos', '0,0,-0.4'], 'farther than the upper arm (0.3 m)'),
+    (['--accel-b-pos', '0,0.02,0.05'], 'is not below the shoulder centre'),
+    (['--accel-b-pos', '0.15,0,-0.2'], 'off the humeral axis, more than 0.1 m'),
+    (['--accel-a', '0.1', '--accel-a-pos', '0,0,-0.1'], 'not allowed with argument --accel-a'),
+    (['--slip-time', '1'], '--slip-time and --slip-deg go together'),
+    (['--slip-deg', '0,0,5'], '--slip-time and --slip-deg go together'),
+    (['--slip-time', '1.9', '--slip-deg', '0,0,5'], 'does not lie inside the 2 s session'),
+    (['--slip-time', '1', '--slip-deg', '0,95,0'], 'a 95 deg slip is beyond 90 deg'),
+    (['--slip-time', 'nan', '--slip-deg', '0,5,0'], '--slip-time: must be finite'),
+    (['--shoulder-motion', '0.2'], '--shoulder-motion: 0.2 m is outside 0-0.05 m'),
+    (['--shoulder-motion', '-0.01'], 'is outside 0-0.05 m'),
+    (['--rest-start', 'nan'], '--rest-start: must be a finite number'),
+])
+def test_implausible_patients_are_refused(tmp_path, capsys, options, message):
+    output = tmp_path / 'never.csv'
+    with pytest.raises(SystemExit) as stop:
+        S.main(['--scenario', 'fast', '--duration', '2', '--output', str(output), *options])
+    assert stop.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not output.exists()
+
+
+def test_refusals_as_a_process_and_as_a_function(tmp_path):
+    env = dict(os.environ, PYTHONPATH=os.path.abspath(SCRIPTS))
+    result = subprocess.run([sys.executable, '-m', 'armpose.simulate', '--scenario', 'fast',
+                             '--duration', '1', '--output', str(tmp_path / 'x.csv'),
+                             '--mount', '0.5,0.5,0.5,0.6'], env=env, capture_output=True,
+                            text=True)
+    assert result.returncode == 2 and '--mount: norm' in result.stderr
+    with pytest.raises(ValueError, match='accel_b_pos: 0.35 m from the shoulder centre'):
+        S.simulate('fast', 1.0, 1, accel_b_pos=(0.0, 0.0, -0.35))
+    with pytest.raises(ValueError, match='accel_a and accel_a_pos both give point A'):
+        S.simulate('fast', 1.0, 1, accel_a=0.1, accel_a_pos=(0.0, 0.0, -0.1))
+    with pytest.raises(ValueError, match='slip_rotation: quaternion norm'):
+        S.simulate('fast', 1.0, 1, slip_time=0.2, slip_rotation=(1.0, 0.1, 0.0, 0.0))
+    with pytest.raises(ValueError, match='rest_start_s'):
+        S.simulate('fast', 1.0, 1, rest_start_s=-1.0)
+    # A negative first component is a value, not an option.
+    S.main(['--scenario', 'static', '--duration', '0.01', '--output', str(tmp_path / 'ok.csv'),
+            '--shoulder', '-0.03,0.02,0', '--accel-a-pos', '-0.02,0,-0.1'])
+    truth = S.truth_parameters(session.read_session(tmp_path / 'ok.csv').comments)
+    np.testing.assert_array_equal(truth['shoulder_m'], [-0.03, 0.02, 0.0])
+    np.testing.assert_array_equal(truth['accel_a_m'], [-0.02, 0.0, -0.1])
