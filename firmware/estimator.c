@@ -29,6 +29,9 @@ estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_
         return error;
     }
     estimator->config = *config;
+    /* Within 1e-3 of unit by the rules; exactly unit, as a rotation must be (the identity
+     * stays the identity bit for bit). */
+    estimator->config.mount = quat_normalise(config->mount);
     (void)two_point_gravity_init(&estimator->gravity, config->accel_a_m, config->accel_b_m);
     estimator->solver = (attitude_solver_t){
         .gravity_weight = 1.0f / config->gn_gravity_sigma_mps2,
@@ -44,6 +47,7 @@ estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_
         .quat_walk_rthz = config->quat_walk_rthz,
     };
     estimator->gimbal_sine = sinf(config->gimbal_flag_rad);
+    estimator->mount_inverse = quat_conjugate(estimator->config.mount);
     estimator->accel_saturation_mps2 = config->saturation_fraction * config->accel_range_mps2;
     estimator->gyro_saturation_radps = config->saturation_fraction * config->gyro_range_radps;
     estimator->gyro_variance = config->gyro_sigma_radps * config->gyro_sigma_radps;
@@ -95,7 +99,7 @@ static bool sample_acceptable(const estimator_t *estimator, const estimator_samp
     if (estimator->started && !(s->dt_s > 0.0f && isfinite(s->dt_s) && dt >= ESTIMATOR_MIN_DT_S)) {
         return false;
     }
-    float wrist_distance = vec3_norm(s->wrist_m);
+    float wrist_distance = vec3_norm(vec3_sub(s->wrist_m, c->shoulder_m));
     if (!(wrist_distance >= c->min_wrist_distance_m &&
           wrist_distance <= c->upper_arm_m + c->forearm_m + c->wrist_reach_margin_m)) {
         return false;
@@ -197,14 +201,20 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     vec3_t gyro = sensor_filter_inverse_apply(&estimator->gyro_filter, sample->gyro_radps, dt);
 
     bool out_of_reach;
-    float elbow_sine = arm_elbow_sine(sample->wrist_m, c->upper_arm_m, c->forearm_m, &out_of_reach);
+    /* The robot reports the wrist in its own frame; the arm's geometry is about the
+     * shoulder centre. */
+    vec3_t wrist = vec3_sub(sample->wrist_m, c->shoulder_m);
+    float elbow_sine = arm_elbow_sine(wrist, c->upper_arm_m, c->forearm_m, &out_of_reach);
     if (out_of_reach) {
         flags |= ESTIMATOR_FLAG_WRIST_OUT_OF_REACH;
     }
     attitude_measurement_t measurement = {
         .gravity = two_point_gravity(&estimator->gravity, accel_a, accel_b),
-        .wrist = sample->wrist_m,
-        .wrist_upper_arm = arm_wrist_in_upper_arm(elbow_sine, c->upper_arm_m, c->forearm_m),
+        .wrist = wrist,
+        /* The filter and the fit work in the board's axes, where the gyros measure and
+         * their biases live: the wrist model turns with the mounting, not the readings. */
+        .wrist_upper_arm = quat_rotate_inverse(
+            c->mount, arm_wrist_in_upper_arm(elbow_sine, c->upper_arm_m, c->forearm_m)),
     };
     quat_t hand = quat_multiply(quat_normalise(sample->hand), c->handle_offset);
 
@@ -255,7 +265,9 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
                 ekf_normalise_attitude(&estimator->ekf);
             }
             estimator->time_since_start_s += dt;
-            posture_compute(&estimator->posture, ekf_attitude(&estimator->ekf), elbow_sine,
+            posture_compute(&estimator->posture,
+                            quat_multiply(ekf_attitude(&estimator->ekf), estimator->mount_inverse),
+                            elbow_sine,
                             hand, &estimator->posture, estimator->gimbal_sine);
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_POSTURE);
         } else {
@@ -278,7 +290,8 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
                  c->initial_quat_var);
         estimator->started = true;
         estimator->time_since_start_s = 0.0f;
-        posture_compute(&estimator->posture, fit.attitude, elbow_sine, hand, NULL,
+        posture_compute(&estimator->posture, quat_multiply(fit.attitude, estimator->mount_inverse),
+                        elbow_sine, hand, NULL,
                         estimator->gimbal_sine);
     }
     flags |= estimator->time_since_start_s < c->settle_time_s ? ESTIMATOR_FLAG_INITIALISING

@@ -34,6 +34,7 @@ typedef struct {
     attitude_solver_t solver;
     ekf_process_noise_t process_noise;
     float gimbal_sine;
+    quat_t mount_inverse;         /* upper arm to board: Q_s = Q_board * mount_inverse */
     float accel_saturation_mps2;  /* saturation_fraction of each range */
     float gyro_saturation_radps;
     float gyro_variance;

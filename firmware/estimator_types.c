@@ -15,6 +15,8 @@ void estimator_config_default(estimator_config_t *config)
         .accel_b_m = 0.22f,
         .gravity_mps2 = STANDARD_GRAVITY,
         .handle_offset = QUAT_IDENTITY,
+        .shoulder_m = {0.0f, 0.0f, 0.0f},
+        .mount = QUAT_IDENTITY,
 
         .rate_time_constant_s = 0.5f,
         .rate_sigma_radps = 1.5f,
@@ -81,7 +83,9 @@ static void check_finite(const estimator_config_t *c, estimator_config_fault_t *
         FINITE_FIELD(upper_arm_m), FINITE_FIELD(forearm_m), FINITE_FIELD(accel_a_m),
         FINITE_FIELD(accel_b_m), FINITE_FIELD(gravity_mps2), FINITE_FIELD(handle_offset.w),
         FINITE_FIELD(handle_offset.x), FINITE_FIELD(handle_offset.y),
-        FINITE_FIELD(handle_offset.z), FINITE_FIELD(rate_time_constant_s),
+        FINITE_FIELD(handle_offset.z), FINITE_FIELD(shoulder_m.x), FINITE_FIELD(shoulder_m.y),
+        FINITE_FIELD(shoulder_m.z), FINITE_FIELD(mount.w), FINITE_FIELD(mount.x),
+        FINITE_FIELD(mount.y), FINITE_FIELD(mount.z), FINITE_FIELD(rate_time_constant_s),
         FINITE_FIELD(rate_sigma_radps), FINITE_FIELD(bias_walk_radps_rthz),
         FINITE_FIELD(quat_walk_rthz), FINITE_FIELD(gyro_sigma_radps),
         FINITE_FIELD(attitude_sigma), FINITE_FIELD(initial_rate_var),
@@ -128,6 +132,11 @@ static void check_geometry(const estimator_config_t *c, estimator_config_fault_t
            rule(within(c->gravity_mps2, 9.7f, 9.9f), e, "gravity_mps2",
                 "must be within [9.7, 9.9] m/s^2 (the Earth's)", fault) &&
            rule(fabsf(quat_norm(c->handle_offset) - 1.0f) <= 1e-3f, e, "handle_offset",
+                "must be a unit quaternion (norm within 1e-3 of 1)", fault) &&
+           /* A patient sits at the robot, not across the room. */
+           rule(vec3_norm(c->shoulder_m) <= ESTIMATOR_MAX_SHOULDER_M, e, "shoulder_m",
+                "must be within 1 m of the robot's origin", fault) &&
+           rule(fabsf(quat_norm(c->mount) - 1.0f) <= 1e-3f, e, "mount",
                 "must be a unit quaternion (norm within 1e-3 of 1)", fault));
 }
 

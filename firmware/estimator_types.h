@@ -18,6 +18,12 @@ typedef struct {
     float gravity_mps2;
     /* Robot handle frame to hand frame: Q_H = hand_sample * handle_offset. */
     quat_t handle_offset;
+    /* The patient in the robot's frame and the board on the patient. shoulder_m: the
+     * shoulder centre in the robot base frame (the wrist arrives in that frame). mount: the
+     * board frame to the upper-arm frame, v_arm = R(mount) v_board; the sensors' readings
+     * are in board axes. Defaults: the origin and the identity, the paper's assumptions. */
+    vec3_t shoulder_m;
+    quat_t mount;
 
     /* Kalman filter (section 2.6, DESIGN.md section 4). */
     float rate_time_constant_s;   /* tau of the Gauss-Markov rate model */
@@ -80,6 +86,8 @@ typedef struct {
 /* Plausible human segment lengths, for upper_arm_m and forearm_m. */
 #define ESTIMATOR_MIN_SEGMENT_M 0.1f
 #define ESTIMATOR_MAX_SEGMENT_M 0.6f
+/* How far from the robot's origin the shoulder centre may be. */
+#define ESTIMATOR_MAX_SHOULDER_M 1.0f
 /* The robot's wrist noise many times over, on top of the speed bound of a wrist move. */
 #define ESTIMATOR_WRIST_SLACK_M 1e-3f
 
@@ -135,10 +143,10 @@ enum {
 
 typedef struct {
     float dt_s;                   /* time since the previous sample; ignored on the first */
-    vec3_t gyro_radps;            /* body rates */
-    vec3_t accel_a_mps2;          /* specific force at point A, upper-arm axes */
+    vec3_t gyro_radps;            /* body rates, board axes */
+    vec3_t accel_a_mps2;          /* specific force at point A, board axes */
     vec3_t accel_b_mps2;
-    vec3_t wrist_m;               /* wrist position, base frame */
+    vec3_t wrist_m;               /* wrist position, robot base frame */
     quat_t hand;                  /* robot handle orientation, base frame */
     uint32_t sensor_flags;        /* ESTIMATOR_FLAG_*_SATURATED, ESTIMATOR_INPUT_* from a front end */
 } estimator_sample_t;
@@ -148,7 +156,7 @@ typedef struct {
     quat_t qe;                    /* forearm in upper arm, eq 40 */
     quat_t qw;                    /* hand in forearm, eq 41 */
     float theta_rad[7];
-    vec3_t gyro_bias_radps;
+    vec3_t gyro_bias_radps;       /* board axes */
     uint32_t flags;
 } estimator_output_t;
 

@@ -187,6 +187,30 @@ static void test_converges_at_rest(void **state)
 }
 
 /* The paper's eq 39 form: the fit's quaternion with one sigma on every component. */
+/* A board turned on the arm and a shoulder away from the robot's origin, both set: the
+ * same posture as the ideal mounting, the bias in the board's axes. */
+static void test_mounted_board_converges_at_rest(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    config.mount = resting_mount;
+    config.shoulder_m = resting_shoulder;
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample_mounted(resting_theta, resting_mount,
+                                                       resting_shoulder);
+    estimator_output_t out;
+    for (int i = 0; i < 3500; i++) {
+        estimator_update(&est, &sample, &out);
+    }
+    assert_int_equal(out.flags, ESTIMATOR_FLAG_TRACKING);
+    for (int i = 0; i < 7; i++) {
+        assert_near(out.theta_rad[i], resting_theta[i], 2e-5f);
+    }
+    assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
+}
+
 static void test_isotropic_attitude_noise_converges_at_rest(void **state)
 {
     (void)state;
@@ -646,6 +670,7 @@ int main(void)
         cmocka_unit_test(test_config_errors),
         cmocka_unit_test(test_config_fault_names_the_first_broken_rule),
         cmocka_unit_test_setup_teardown(test_converges_at_rest, setup_tracking, teardown),
+        cmocka_unit_test(test_mounted_board_converges_at_rest),
         cmocka_unit_test(test_isotropic_attitude_noise_converges_at_rest),
         cmocka_unit_test_setup_teardown(test_rejected_inputs_leave_state_untouched,
                                         setup_tracking, teardown),

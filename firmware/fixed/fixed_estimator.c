@@ -138,6 +138,14 @@ estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_c
     estimator->handle_offset = fx_quat_normalise(
         (fx_quat_t){q_of(c->handle_offset.w, FX_UNIT_FRAC), q_of(c->handle_offset.x, FX_UNIT_FRAC),
                     q_of(c->handle_offset.y, FX_UNIT_FRAC), q_of(c->handle_offset.z, FX_UNIT_FRAC)});
+    estimator->shoulder = (fx_vec3_t){q_of(c->shoulder_m.x, FX_LENGTH_FRAC),
+                                      q_of(c->shoulder_m.y, FX_LENGTH_FRAC),
+                                      q_of(c->shoulder_m.z, FX_LENGTH_FRAC)};
+    estimator->mount = fx_quat_normalise(
+        (fx_quat_t){q_of(c->mount.w, FX_UNIT_FRAC), q_of(c->mount.x, FX_UNIT_FRAC),
+                    q_of(c->mount.y, FX_UNIT_FRAC), q_of(c->mount.z, FX_UNIT_FRAC)});
+    estimator->mount_is_identity = estimator->mount.w == FX_ONE_UNIT && estimator->mount.x == 0 &&
+                                   estimator->mount.y == 0 && estimator->mount.z == 0;
     estimator->handle_offset_is_identity =
         estimator->handle_offset.w == FX_ONE_UNIT && estimator->handle_offset.x == 0 &&
         estimator->handle_offset.y == 0 && estimator->handle_offset.z == 0;
@@ -257,7 +265,7 @@ static bool wrist_move_possible(const fx_estimator_t *e, fx_vec3_t wrist, fx_tim
 
 /* dt: the time since the previous accepted sample, used once started. */
 static bool sample_acceptable(const fx_estimator_t *e, const fx_estimator_sample_t *s,
-                              fx_time_t dt)
+                              fx_vec3_t wrist_from_shoulder, fx_time_t dt)
 {
     if (s->sensor_flags & FX_ESTIMATOR_INPUT_UNREPRESENTABLE) {
         return false;
@@ -265,12 +273,12 @@ static bool sample_acceptable(const fx_estimator_t *e, const fx_estimator_sample
     if (e->started && !(s->dt > 0 && dt >= e->min_dt)) {
         return false;
     }
-    uint64_t wrist = norm_sq(s->wrist);
+    uint64_t wrist = norm_sq(wrist_from_shoulder);
     if (wrist < e->min_wrist_sq || wrist > e->max_wrist_sq) {
         return false;
     }
     if (e->started && dt <= e->max_gap &&
-        !wrist_move_possible(e, s->wrist, add_time(e->wrist_age, dt))) {
+        !wrist_move_possible(e, wrist_from_shoulder, add_time(e->wrist_age, dt))) {
         return false;
     }
     uint64_t hand = quat_norm_sq_q58(s->hand);
@@ -377,11 +385,23 @@ static uint32_t reject(fx_estimator_t *e, const fx_estimator_sample_t *sample,
     return publish(e, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
 }
 
+/* Q_s from the board's attitude: Q_board * mount^-1 (the identity's product is exact, and
+ * skipped). */
+static fx_quat_t upper_arm_attitude(const fx_estimator_t *e, fx_quat_t board)
+{
+    return e->mount_is_identity ? board : fx_quat_multiply(board, fx_quat_conjugate(e->mount));
+}
+
 uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sample,
                              fx_estimator_output_t *output)
 {
     fx_time_t dt = e->started ? add_time(sample->dt, e->pending_dt) : sample->dt;
-    if (!sample_acceptable(e, sample, dt)) {
+    /* The robot reports the wrist in its own frame; the arm's geometry is about the
+     * shoulder centre (a difference beyond the format saturates, and is out of reach). */
+    const fx_vec3_t wrist = {fx_sub(sample->wrist.x, e->shoulder.x),
+                             fx_sub(sample->wrist.y, e->shoulder.y),
+                             fx_sub(sample->wrist.z, e->shoulder.z)};
+    if (!sample_acceptable(e, sample, wrist, dt)) {
         return reject(e, sample, output);
     }
     uint32_t flags = sample->sensor_flags &
@@ -390,7 +410,7 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
     if (sample->sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
         e->wrist_age = add_time(e->wrist_age, dt > 0 ? dt : 0);
     } else {
-        e->last_wrist = sample->wrist;
+        e->last_wrist = wrist;
         e->wrist_age = 0;
     }
     if (e->started && dt > e->max_gap) {
@@ -424,15 +444,20 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
     fx_vec3_t gyro = filter_inverse_apply(&e->gyro_filter, sample->gyro, dt);
 
     bool out_of_reach;
-    fx_unit_t elbow_sine = fx_arm_elbow_sine(&e->arm, sample->wrist, &out_of_reach);
+    fx_unit_t elbow_sine = fx_arm_elbow_sine(&e->arm, wrist, &out_of_reach);
     if (out_of_reach) {
         flags |= ESTIMATOR_FLAG_WRIST_OUT_OF_REACH;
     }
     fx_attitude_measurement_t measurement = {
         .gravity = gravity_from_two_points(e, accel_a, accel_b),
-        .wrist = sample->wrist,
+        .wrist = wrist,
         .wrist_upper_arm = fx_arm_wrist_in_upper_arm(&e->arm, elbow_sine),
     };
+    /* The filter and the fit work in the board's axes (as the float build's). */
+    if (!e->mount_is_identity) {
+        measurement.wrist_upper_arm =
+            fx_quat_rotate_inverse(e->mount, measurement.wrist_upper_arm);
+    }
     fx_quat_t hand = fx_quat_normalise(sample->hand);
     /* The product with an identity offset is exact: skipped, the result is the same. */
     if (!e->handle_offset_is_identity) {
@@ -485,7 +510,8 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
         }
         if (fx_ekf_attitude_in_range(&e->ekf)) {
             e->time_since_start += dt;
-            fx_posture_compute(&e->posture, e->ekf.q, elbow_sine, hand, &e->posture,
+            fx_posture_compute(&e->posture, upper_arm_attitude(e, e->ekf.q), elbow_sine, hand,
+                               &e->posture,
                                e->gimbal_sine);
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_POSTURE);
         } else {
@@ -507,7 +533,8 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
                     e->initial_quat_var);
         e->started = true;
         e->time_since_start = 0;
-        fx_posture_compute(&e->posture, fit.attitude, elbow_sine, hand, NULL, e->gimbal_sine);
+        fx_posture_compute(&e->posture, upper_arm_attitude(e, fit.attitude), elbow_sine, hand,
+                           NULL, e->gimbal_sine);
     }
     flags |= e->time_since_start < e->settle_time ? ESTIMATOR_FLAG_INITIALISING
                                                   : ESTIMATOR_FLAG_TRACKING;

@@ -51,6 +51,10 @@ class Config:
     accel_b_m: float = 0.22
     gravity_mps2: float = G
     handle_offset: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+    # The shoulder centre in the robot frame, and the board on the arm (v_arm = R(mount)
+    # v_board): the readings are in board axes, the filter and the fit work there.
+    shoulder_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    mount: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     rate_time_constant_s: float = 0.5
     rate_sigma_radps: float = 1.5
     bias_walk_radps_rthz: float = 1e-5
@@ -305,7 +309,7 @@ class Estimator:
         started = self.ekf is not None
         if started and not (np.isfinite(dt) and dt >= MIN_DT_S):
             return False
-        reach = np.linalg.norm(wrist)
+        reach = np.linalg.norm(wrist - cfg.shoulder_m)
         if not cfg.min_wrist_distance_m <= reach <= \
                 cfg.upper_arm_m + cfg.forearm_m + cfg.wrist_reach_margin_m:
             return False
@@ -357,11 +361,12 @@ class Estimator:
         acc_b = self.filters[1].apply(acc_b, dt)
         gyro = self.filters[2].apply(gyro, dt)
 
+        wrist = wrist - cfg.shoulder_m
         sine, out_of_reach = elbow_sine(wrist, cfg)
         if out_of_reach:
             flags |= FLAG_WRIST_OUT_OF_REACH
         gravity = two_point_gravity(acc_a, acc_b, cfg.accel_a_m, cfg.accel_b_m)
-        w_upper = wrist_in_upper_arm(sine, cfg)
+        w_upper = Q.rotate_inverse(cfg.mount, wrist_in_upper_arm(sine, cfg))
         y = np.r_[gravity, wrist]
         hand_q = Q.multiply(Q.normalise(hand), cfg.handle_offset)
 
@@ -376,8 +381,9 @@ class Estimator:
         if self.ekf is None:
             if gated:
                 return self._output(flags | FLAG_INITIALISING | FLAG_GYRO_ONLY)
-            qs = self.solver.global_fit(y, w_upper)
-            self.ekf = Ekf(cfg, qs)
+            q_board = self.solver.global_fit(y, w_upper)
+            self.ekf = Ekf(cfg, q_board)
+            qs = Q.multiply(q_board, Q.conjugate(cfg.mount))
             self.time_since_start = 0.0
             previous = None
         else:
@@ -398,7 +404,7 @@ class Estimator:
                 # The gyro update moved the quaternion; no attitude update renormalised it.
                 self.ekf.x[6:] = Q.normalise(self.ekf.x[6:])
             self.time_since_start += dt
-            qs = self.ekf.x[6:].copy()
+            qs = Q.multiply(self.ekf.x[6:], Q.conjugate(cfg.mount))
             previous = self.previous
         qe, qw, theta, gimbal_s, gimbal_w = posture(qs, sine, hand_q, previous, self.gimbal_sine)
         self.previous = (qw, theta)

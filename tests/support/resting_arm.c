@@ -23,6 +23,20 @@ estimator_sample_t resting_sample(const float theta[7])
     };
 }
 
+estimator_sample_t resting_sample_mounted(const float theta[7], quat_t mount, vec3_t shoulder_m)
+{
+    estimator_sample_t s = resting_sample(theta);
+    s.accel_a_mps2 = quat_rotate_inverse(mount, s.accel_a_mps2);
+    s.accel_b_mps2 = quat_rotate_inverse(mount, s.accel_b_mps2);
+    s.wrist_m = vec3_add(s.wrist_m, shoulder_m);
+    return s;
+}
+
+/* 15 deg about the humerus (z), then 8 deg about x and 3 deg about y: a band strapped by
+ * hand. */
+const quat_t resting_mount = {0.9884525f, 0.0657275f, 0.0349917f, 0.1319740f};
+const vec3_t resting_shoulder = {0.05f, -0.03f, 0.08f};
+
 static void nan_gyro(estimator_sample_t *s) { s->gyro_radps.y = NAN; }
 static void infinite_accel(estimator_sample_t *s) { s->accel_b_mps2.z = INFINITY; }
 static void nan_wrist(estimator_sample_t *s) { s->wrist_m.x = NAN; }

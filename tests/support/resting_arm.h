@@ -15,6 +15,13 @@ extern const vec3_t resting_bias;
  * dt 1 ms. */
 estimator_sample_t resting_sample(const float theta[7]);
 
+/* The same arm with the board turned on it by mount (the readings in board axes; the gyro
+ * bias is the sensor's, in board axes too) and the shoulder centre at shoulder_m in the
+ * robot frame. resting_mount and resting_shoulder are a plausible pair. */
+estimator_sample_t resting_sample_mounted(const float theta[7], quat_t mount, vec3_t shoulder_m);
+extern const quat_t resting_mount;
+extern const vec3_t resting_shoulder;
+
 /* Changes that spoil a sample so that both builds must reject it: non-finite values, an
  * acceleration beyond 20 g or a rate beyond 20 rad/s, a hand quaternion off unit length, a
  * wrist at the origin, out of reach, far away or jumping, a dt that is zero, negative, not
