@@ -4,9 +4,11 @@
  * whole application loop on the host HAL (host_sim/hal/host_hal.h), its CAN bus a pair of
  * candump logs or a SocketCAN interface. Run with --help for the options, formats and exit
  * codes. */
-#define _POSIX_C_SOURCE 200809L
+/* realpath is XSI. */
+#define _XOPEN_SOURCE 700
 
 #include <errno.h>
+#include <fcntl.h>
 #include <float.h>
 #include <math.h>
 #include <signal.h>
@@ -23,8 +25,11 @@
 #include "app_settings.h"
 #include "estimator.h"
 #include "hal/host_hal.h"
+#include "hal_storage.h"
 #include "posture_writer.h"
 #include "session_reader.h"
+#include "sim_config.h"
+#include "sim_text.h"
 
 #define PROGRAM "armpose-sim"
 
@@ -54,7 +59,30 @@ typedef struct {
     uint32_t pace_timeout_ms;
     uint32_t start_timeout_ms;
     host_geometry_t geometry;     /* which geometry options were given */
+    sim_options_given_t given;    /* which configuration options were given */
 } options_t;
+
+/* ---------------------------------------------------------------------------------------
+ * Untrusted text in messages (sim_text.h): paths, option values. A few buffers in turn,
+ * for the messages that show more than one. */
+
+static const char *escaped(const char *text, size_t length, size_t size)
+{
+    static char buffers[4][SIM_TEXT_PATH];
+    static unsigned next;
+    char *out = buffers[next++ % 4u];
+    return sim_text_escape(out, size < SIM_TEXT_PATH ? size : SIM_TEXT_PATH, text, length);
+}
+
+static const char *path_text(const char *path)
+{
+    return escaped(path, strlen(path), SIM_TEXT_PATH);
+}
+
+static const char *item_text(const char *text)
+{
+    return escaped(text, strlen(text), SIM_TEXT_SHORT);
+}
 
 /* ---------------------------------------------------------------------------------------
  * Temporary output: a path the signal handler can unlink, so an interrupted run leaves no
@@ -101,24 +129,29 @@ static void print_help(FILE *out)
 {
     estimator_config_t d;
     estimator_config_default(&d);
+    /* In pieces: C99 only promises string literals of 4095 characters. */
+    fputs("usage: " PROGRAM " --input SESSION.csv --output POSTURE.csv [--adc] [options]\n"
+          "       " PROGRAM " --adc-replay SESSION.csv --can-in ROBOT.log --can-out OUT.log\n"
+          "                   [--storage DIR] [options]\n"
+          "       " PROGRAM " --adc-replay SESSION.csv --can IFACE [--storage DIR]\n"
+          "                   [options]\n"
+          "\n"
+          "Replays a recorded or simulated session through the arm posture estimator\n"
+          "(one estimator update per row) and writes one posture row per session row.\n"
+          "With --adc the board application runs instead, on the raw ADC columns.\n"
+          "\n"
+          "Options (a value may also be given as --option=VALUE):\n"
+          "  --input PATH             session CSV to read; '-' reads standard input\n"
+          "  --output PATH            posture CSV to write; '-' writes standard output.\n"
+          "                           A file is written to PATH.tmp.XXXXXX beside it and\n"
+          "                           renamed to PATH only on success; on any error it is\n"
+          "                           removed and PATH is left as it was (through a\n"
+          "                           symbolic link: the file it names). A device or FIFO\n"
+          "                           (/dev/null, a pipe) is written directly, as is '-':\n"
+          "                           a failed run may leave partial output there. An\n"
+          "                           output that is the input file is refused.\n",
+          out);
     fprintf(out,
-            "usage: " PROGRAM " --input SESSION.csv --output POSTURE.csv [--adc] [options]\n"
-            "       " PROGRAM " --adc-replay SESSION.csv --can-in ROBOT.log --can-out OUT.log\n"
-            "                   [--storage DIR] [options]\n"
-            "       " PROGRAM " --adc-replay SESSION.csv --can IFACE [--storage DIR]\n"
-            "                   [options]\n"
-            "\n"
-            "Replays a recorded or simulated session through the arm posture estimator\n"
-            "(one estimator update per row) and writes one posture row per session row.\n"
-            "With --adc the board application runs instead, on the raw ADC columns.\n"
-            "\n"
-            "Options (a value may also be given as --option=VALUE):\n"
-            "  --input PATH             session CSV to read; '-' reads standard input\n"
-            "  --output PATH            posture CSV to write; '-' writes standard output.\n"
-            "                           A file is written to PATH.tmp.XXXXXX beside it and\n"
-            "                           renamed to PATH only on success; on any error it is\n"
-            "                           removed and PATH is left as it was. With '-' a\n"
-            "                           failed run may leave partial output behind.\n"
             "  --upper-arm M            upper arm length l_u (default %g m)\n"
             "  --forearm M              forearm length l_f (default %g m)\n"
             "  --accel-a M              distance of accelerometer A from the shoulder\n"
@@ -169,7 +202,6 @@ static void print_help(FILE *out)
             (double)d.accel_b_m, (double)d.accel_filter_hz, (double)d.gyro_filter_hz,
             (double)d.handle_offset.w, (double)d.handle_offset.x, (double)d.handle_offset.y,
             (double)d.handle_offset.z);
-    /* A second piece: C99 only promises string literals of 4095 characters. */
     fputs("ADC mode (--adc): each row is one ADC frame of the reference board. Required\n"
           "columns: t (s, strictly increasing, 0 <= t < 2^53 us), wrist_x wrist_y\n"
           "wrist_z, hand_q0..hand_q3 and the 14 count sums, in ADC scan order:\n"
@@ -190,8 +222,12 @@ static void print_help(FILE *out)
           "At the end a summary (samples, rejected, gyro-only, restarts; with --adc also\n"
           "the application's final state, faults and counters) goes to standard error.\n"
           "\n"
+          "A NUL byte in any input file is an error of its line. File names, option values\n"
+          "and text from the files are printed with control characters escaped (\\xHH).\n"
+          "\n"
           "Exit status: 0 success; 1 data or I/O error (the message names FILE:LINE and\n"
-          "the column); 2 usage or configuration error.\n"
+          "the column), a write error on any output, standard output and error included;\n"
+          "2 usage or configuration error (the option, its value and the rule it breaks).\n"
           "\n",
           out);
     fputs("Board modes (--adc-replay PATH): the board's application loop\n"
@@ -207,8 +243,9 @@ static void print_help(FILE *out)
           "                           does; it must be a file (it is read twice)\n"
           "  --can-out PATH           log mode: the frames the board sends, as a candump -L\n"
           "                           log at the virtual time, with the input's first\n"
-          "                           interface name (vcan0 if it has no frame); written and\n"
-          "                           renamed like --output ('-': standard output)\n"
+          "                           interface name (vcan0 if it has no frame; escaped);\n"
+          "                           written like --output ('-': standard output); an\n"
+          "                           input file or a --storage slot is refused\n"
           "  --can IFACE              live mode: a SocketCAN raw socket on IFACE (vcan0,\n"
           "                           can0...), receive filters as the board's, error\n"
           "                           frames on, non-blocking transmit\n"
@@ -413,9 +450,6 @@ static int check_board_options(const options_t *options, const bool seen[OPT_COU
     if (log && strcmp(options->can_in, "-") == 0) {
         return usage_error("--can-in: a file, not standard input (the log is read twice)");
     }
-    if (log && strcmp(options->can_in, options->can_out) == 0) {
-        return usage_error("--can-in and --can-out name the same file");
-    }
     if (!live && (seen[OPT_PACE_TIMEOUT] || seen[OPT_START_TIMEOUT])) {
         return usage_error("%s applies to the live mode (--can) only",
                            option_table[seen[OPT_PACE_TIMEOUT] ? OPT_PACE_TIMEOUT
@@ -446,7 +480,8 @@ static int parse_options(int argc, char **argv, options_t *options)
             arg = "--help";
         }
         if (strncmp(arg, "--", 2) != 0 || arg[2] == '\0') {
-            return usage_error("unexpected argument '%s' (options start with --)", arg);
+            return usage_error("unexpected argument '%s' (options start with --)",
+                               item_text(arg));
         }
         name_length = strcspn(arg, "=");
         for (id = 0; id < OPT_COUNT; id++) {
@@ -456,7 +491,8 @@ static int parse_options(int argc, char **argv, options_t *options)
             }
         }
         if (id == OPT_COUNT) {
-            return usage_error("unknown option '%.*s'", (int)name_length, arg);
+            return usage_error("unknown option '%s'",
+                               escaped(arg, name_length, SIM_TEXT_SHORT));
         }
         if (seen[id]) {
             return usage_error("%s given more than once", option_table[id].name);
@@ -493,7 +529,7 @@ static int parse_options(int argc, char **argv, options_t *options)
         case OPT_ACCEL_B:
             if (!parse_floats(value, numbers, 1)) {
                 return usage_error("%s: not a finite number: '%s'", option_table[id].name,
-                                   value);
+                                   item_text(value));
             }
             if (id == OPT_UPPER_ARM) {
                 options->config.upper_arm_m = numbers[0];
@@ -516,7 +552,7 @@ static int parse_options(int argc, char **argv, options_t *options)
         case OPT_SENSOR_FILTER:
             if (!parse_floats(value, numbers, 2)) {
                 return usage_error("%s: expected two finite numbers ACC,GYRO, got '%s'",
-                                   option_table[id].name, value);
+                                   option_table[id].name, item_text(value));
             }
             options->config.accel_filter_hz = numbers[0];
             options->config.gyro_filter_hz = numbers[1];
@@ -524,7 +560,7 @@ static int parse_options(int argc, char **argv, options_t *options)
         case OPT_HANDLE_OFFSET:
             if (!parse_floats(value, numbers, 4)) {
                 return usage_error("%s: expected four finite numbers Q0,Q1,Q2,Q3, got '%s'",
-                                   option_table[id].name, value);
+                                   option_table[id].name, item_text(value));
             }
             options->config.handle_offset =
                 (quat_t){numbers[0], numbers[1], numbers[2], numbers[3]};
@@ -557,7 +593,7 @@ static int parse_options(int argc, char **argv, options_t *options)
         case OPT_CAN:
             if (value[0] == '\0' || strlen(value) >= HOST_CAN_IFACE_MAX) {
                 return usage_error("--can: an interface name has 1 to %u characters, got '%s'",
-                                   HOST_CAN_IFACE_MAX - 1u, value);
+                                   HOST_CAN_IFACE_MAX - 1u, item_text(value));
             }
             options->can_iface = value;
             break;
@@ -567,7 +603,7 @@ static int parse_options(int argc, char **argv, options_t *options)
                                                   : &options->start_timeout_ms;
             if (!parse_milliseconds(value, ms)) {
                 return usage_error("%s: expected whole milliseconds 1..%u, got '%s'",
-                                   option_table[id].name, MAX_TIMEOUT_MS, value);
+                                   option_table[id].name, MAX_TIMEOUT_MS, item_text(value));
             }
             break;
         }
@@ -581,6 +617,15 @@ static int parse_options(int argc, char **argv, options_t *options)
             break;
         }
     }
+    options->given = (sim_options_given_t){
+        .upper_arm = seen[OPT_UPPER_ARM],
+        .forearm = seen[OPT_FOREARM],
+        .accel_a = seen[OPT_ACCEL_A],
+        .accel_b = seen[OPT_ACCEL_B],
+        .handle_offset = seen[OPT_HANDLE_OFFSET],
+        .sensor_filter = seen[OPT_SENSOR_FILTER],
+        .no_gate = seen[OPT_NO_GATE],
+    };
     if (options->help) {
         return EXIT_SUCCESS_CODE;
     }
@@ -661,6 +706,197 @@ static FILE *open_temp_output(const char *path)
     return file;
 }
 
+/* ---------------------------------------------------------------------------------------
+ * Outputs. A regular file, or a new one, is written to a temporary file beside it and
+ * renamed into place only on success, so that a failed run leaves the old file as it was.
+ * Anything else that exists (a device such as /dev/null, a FIFO, a terminal) is written
+ * directly, as is standard output ('-'): a rename would replace the device node or the
+ * FIFO by a regular file, and as root that is /dev/null gone for every program. A
+ * symbolic link is followed: to a regular file, that file is replaced and the link kept
+ * (/dev/stdout redirected to a file is such a link, in /dev); to anything else, it is
+ * written directly. */
+
+typedef enum {
+    OUTPUT_STDOUT = 0,
+    OUTPUT_DIRECT,
+    OUTPUT_REPLACE
+} output_kind_t;
+
+typedef struct {
+    const char *path;             /* as given */
+    char *target;                 /* OUTPUT_REPLACE through a symbolic link: the file */
+    output_kind_t kind;
+    FILE *file;
+} output_t;
+
+static const char *output_name(const output_t *out)
+{
+    return out->kind == OUTPUT_STDOUT ? "<stdout>" : path_text(out->path);
+}
+
+/* How to write the path: OUTPUT_REPLACE (with *target set for a link to a regular file) or
+ * OUTPUT_DIRECT; false with errno set for a path that cannot be an output. */
+static bool output_kind_of(const char *path, output_kind_t *kind, char **target)
+{
+    struct stat link;
+    struct stat info;
+    *target = NULL;
+    *kind = OUTPUT_REPLACE;
+    /* Absent, a regular file, or a link to nothing: a new regular file takes its place. */
+    if (lstat(path, &link) != 0 || S_ISREG(link.st_mode) || stat(path, &info) != 0) {
+        return true;
+    }
+    if (S_ISDIR(info.st_mode)) {
+        errno = EISDIR;
+        return false;
+    }
+    if (S_ISREG(info.st_mode)) {
+        *target = realpath(path, NULL);
+        if (*target != NULL) {
+            return true;
+        }
+    }
+    *kind = OUTPUT_DIRECT;
+    return true;
+}
+
+/* The path opened for writing as it is. No O_CREAT: a path that vanished since it was
+ * looked at is not recreated here. A regular file reached this way (a link that could not
+ * be resolved) is truncated, as the shell's > would. */
+static FILE *open_direct(const char *path)
+{
+    struct stat info;
+    FILE *file;
+    int fd = open(path, O_WRONLY | O_NOCTTY);
+    if (fd < 0) {
+        return NULL;
+    }
+    if (fstat(fd, &info) != 0 || (S_ISREG(info.st_mode) && ftruncate(fd, 0) != 0) ||
+        (file = fdopen(fd, "wb")) == NULL) {
+        int saved = errno;
+        (void)close(fd);
+        errno = saved;
+        return NULL;
+    }
+    return file;
+}
+
+/* Opens the output: true, or false with the message printed. */
+static bool output_open(output_t *out, const char *path)
+{
+    out->path = path;
+    out->target = NULL;
+    out->file = NULL;
+    if (strcmp(path, "-") == 0) {
+        out->kind = OUTPUT_STDOUT;
+        out->file = stdout;
+        return true;
+    }
+    if (!output_kind_of(path, &out->kind, &out->target)) {
+        fprintf(stderr, PROGRAM ": %s: %s\n", path_text(path), strerror(errno));
+        return false;
+    }
+    if (out->kind == OUTPUT_DIRECT) {
+        out->file = open_direct(path);
+        if (out->file == NULL) {
+            fprintf(stderr, PROGRAM ": %s: %s\n", path_text(path), strerror(errno));
+            return false;
+        }
+        return true;
+    }
+    arm_signal_handlers();
+    out->file = open_temp_output(out->target != NULL ? out->target : path);
+    if (out->file == NULL) {
+        fprintf(stderr, PROGRAM ": cannot create a temporary file beside %s: %s\n",
+                path_text(out->target != NULL ? out->target : path), strerror(errno));
+        free(out->target);
+        out->target = NULL;
+        return false;
+    }
+    return true;
+}
+
+/* Completes the output: flushed and closed, a replacement renamed into place only when
+ * everything succeeded (and removed otherwise). write_errno: the errno of a write that
+ * failed earlier, when the writer kept it (0: take what the flush says). Returns the final
+ * status; a write error not yet reported is reported here. */
+static int output_close(output_t *out, int status, int write_errno)
+{
+    bool failed;
+    int error_number = write_errno;
+    if (out->file == NULL) {
+        return status;
+    }
+    if (out->kind == OUTPUT_STDOUT) {
+        errno = 0;
+        failed = fflush(stdout) != 0;
+        failed = ferror(stdout) != 0 || failed;
+    } else {
+        failed = ferror(out->file) != 0;
+        errno = 0;
+        /* fclose reports what the last fflush could not: delayed write errors, disk full
+         * on network file systems. Only then is the output complete. */
+        if (fclose(out->file) != 0) {
+            failed = true;
+        }
+    }
+    out->file = NULL;
+    if (error_number == 0) {
+        error_number = errno != 0 ? errno : EIO;
+    }
+    if (failed && status == EXIT_SUCCESS_CODE) {
+        fprintf(stderr, PROGRAM ": %s: write error: %s\n", output_name(out),
+                strerror(error_number));
+        status = EXIT_DATA_ERROR;
+    }
+    if (out->kind == OUTPUT_REPLACE) {
+        const char *final = out->target != NULL ? out->target : out->path;
+        if (status == EXIT_SUCCESS_CODE) {
+            if (rename(temp_path, final) != 0) {
+                fprintf(stderr, PROGRAM ": cannot rename %s to %s: %s\n", path_text(temp_path),
+                        path_text(final), strerror(errno));
+                status = EXIT_DATA_ERROR;
+            } else {
+                temp_exists = 0;
+            }
+        }
+        if (status != EXIT_SUCCESS_CODE) {
+            remove_temp();
+        }
+        free(out->target);
+        out->target = NULL;
+    }
+    return status;
+}
+
+/* Whether the output `path` ('-': standard output) is, as it is now, the same file as the
+ * open input fd: by device and inode, so that another name, a hard link or a symbolic link
+ * is found too. A terminal or /dev/null may well be both, and a socket (inetd) is: those
+ * are not overwritten by writing. */
+static bool output_is_input(const char *path, int fd)
+{
+    struct stat output;
+    struct stat input;
+    bool exists = strcmp(path, "-") == 0 ? fstat(STDOUT_FILENO, &output) == 0
+                                         : stat(path, &output) == 0;
+    return exists && fd >= 0 && fstat(fd, &input) == 0 && output.st_dev == input.st_dev &&
+           output.st_ino == input.st_ino && !S_ISCHR(output.st_mode) &&
+           !S_ISSOCK(output.st_mode);
+}
+
+/* EXIT_SUCCESS_CODE, or the usage error reported: writing the output would destroy an
+ * input before (or while) it is read. */
+static int refuse_output_on_input(const char *output_option, const char *output_path,
+                                  const char *input_option, const char *input_path, int fd)
+{
+    if (!output_is_input(output_path, fd)) {
+        return EXIT_SUCCESS_CODE;
+    }
+    return usage_error("%s %s is the same file as %s %s: it would be overwritten",
+                       output_option, path_text(output_path), input_option,
+                       path_text(input_path));
+}
+
 typedef struct {
     unsigned long samples;
     unsigned long rejected;
@@ -691,6 +927,8 @@ static int start_application(const options_t *options, app_replay_t *app)
 {
     app_settings_t settings;
     app_settings_error_t error;
+    estimator_config_t config;
+    char fault[SIM_CONFIG_FAULT_MAX];
 
     app_settings_default(&settings);
     settings.upper_arm_m = options->config.upper_arm_m;
@@ -698,14 +936,14 @@ static int start_application(const options_t *options, app_replay_t *app)
     settings.accel_a_m = options->config.accel_a_m;
     settings.accel_b_m = options->config.accel_b_m;
     settings.handle_offset = options->config.handle_offset;
-    error = app_settings_validate(&settings);
-    if (error == APP_SETTINGS_ERROR_GEOMETRY) {
-        /* The estimator's own words say which rule the geometry breaks. */
-        estimator_config_t config;
-        app_settings_apply(&settings, &config, NULL);
-        return usage_error("invalid configuration: %s (%s)", app_settings_error_string(error),
-                           estimator_error_string(estimator_config_validate(&config)));
+    /* The configuration the application's estimator will be given, checked by this build's
+     * rules first: they name the option and the rule, and they include the fixed-point
+     * build's limits, which the settings' own check does not know. */
+    app_settings_apply(&settings, &config, NULL);
+    if (sim_config_fault(&config, &options->given, fault) != NULL) {
+        return usage_error("invalid configuration: %s", fault);
     }
+    error = app_settings_validate(&settings);
     if (error != APP_SETTINGS_OK) {
         return usage_error("invalid configuration: %s", app_settings_error_string(error));
     }
@@ -792,13 +1030,29 @@ static void arm_stop_handlers(void)
     }
 }
 
-/* The CAN side of a board mode: the socket, or the input log and the output file. */
+/* The CAN side of a board mode: the socket, or the input log and the output. */
 typedef struct {
     host_can_socket_t *socket;
     host_can_log_t *log;
-    FILE *out;
-    bool to_stdout;
+    output_t out;
 } board_bus_t;
+
+/* EXIT_SUCCESS_CODE, or the usage error reported: --can-out is the robot's log, or one of
+ * the storage's slot files (the session was compared before it was read). */
+static int refuse_can_out_on_inputs(const options_t *options, const host_can_log_t *log)
+{
+    int status = refuse_output_on_input("--can-out", options->can_out, "--can-in",
+                                        options->can_in, host_can_log_input_fd(log));
+    for (uint32_t slot = 0; slot < HAL_STORAGE_SLOTS && status == EXIT_SUCCESS_CODE; slot++) {
+        if (output_is_input(options->can_out, host_storage_fd(slot))) {
+            status = usage_error("--can-out %s is the same file as --storage %s (its "
+                                 "slot%u.bin): it would be overwritten",
+                                 path_text(options->can_out), path_text(options->storage),
+                                 (unsigned)slot);
+        }
+    }
+    return status;
+}
 
 static int open_bus(const options_t *options, board_bus_t *bus)
 {
@@ -820,54 +1074,25 @@ static int open_bus(const options_t *options, board_bus_t *bus)
         fprintf(stderr, PROGRAM ": %s\n", error);
         return EXIT_DATA_ERROR;
     }
-    /* Created only once both inputs have been read this far. */
-    bus->to_stdout = strcmp(options->can_out, "-") == 0;
-    if (bus->to_stdout) {
-        bus->out = stdout;
-    } else {
-        arm_signal_handlers();
-        bus->out = open_temp_output(options->can_out);
-        if (bus->out == NULL) {
-            fprintf(stderr, PROGRAM ": cannot create a temporary file beside %s: %s\n",
-                    options->can_out, strerror(errno));
-            return EXIT_DATA_ERROR;
-        }
+    int status = refuse_can_out_on_inputs(options, bus->log);
+    if (status != EXIT_SUCCESS_CODE) {
+        return status;
     }
-    host_can_log_set_output(bus->log, bus->out);
+    /* Created only once both inputs have been read this far. */
+    if (!output_open(&bus->out, options->can_out)) {
+        return EXIT_DATA_ERROR;
+    }
+    host_can_log_set_output(bus->log, bus->out.file);
     host_can_select(&host_can_log_backend, bus->log);
     host_can_set_reporting(host_can_log_interface(bus->log), options->quiet);
     return EXIT_SUCCESS_CODE;
 }
 
-/* Completes the output log (renamed into place only when everything succeeded) and closes
- * the bus. Returns the final status. */
-static int close_bus(const options_t *options, board_bus_t *bus, int status)
+/* Completes the output log and closes the bus. Returns the final status. */
+static int close_bus(board_bus_t *bus, int status)
 {
-    if (bus->out != NULL && bus->to_stdout) {
-        if (fflush(stdout) != 0 && status == EXIT_SUCCESS_CODE) {
-            fprintf(stderr, PROGRAM ": <stdout>: write error: %s\n", strerror(errno));
-            status = EXIT_DATA_ERROR;
-        }
-    } else if (bus->out != NULL) {
-        bool failed = ferror(bus->out) != 0;
-        if ((fclose(bus->out) != 0 || failed) && status == EXIT_SUCCESS_CODE) {
-            fprintf(stderr, PROGRAM ": %s: write error: %s\n", options->can_out,
-                    failed ? "a write failed" : strerror(errno));
-            status = EXIT_DATA_ERROR;
-        }
-        if (status == EXIT_SUCCESS_CODE) {
-            if (rename(temp_path, options->can_out) != 0) {
-                fprintf(stderr, PROGRAM ": cannot rename %s to %s: %s\n", temp_path,
-                        options->can_out, strerror(errno));
-                status = EXIT_DATA_ERROR;
-            } else {
-                temp_exists = 0;
-            }
-        }
-        if (status != EXIT_SUCCESS_CODE) {
-            remove_temp();
-        }
-    }
+    status = output_close(&bus->out, status,
+                          bus->log != NULL ? host_can_log_write_error(bus->log) : 0);
     host_can_log_close(bus->log);
     host_can_socket_close(bus->socket);
     return status;
@@ -877,14 +1102,23 @@ static int run_board(const options_t *options)
 {
     session_reader_t reader;
     char error[HOST_ERROR_MAX];
-    board_bus_t bus = {NULL, NULL, NULL, false};
+    board_bus_t bus = {NULL, NULL, {NULL, NULL, OUTPUT_STDOUT, NULL}};
     bool live = options->can_iface != NULL;
     int status = EXIT_SUCCESS_CODE;
 
     FILE *in = fopen(options->adc_replay, "rb");
     if (in == NULL) {
-        fprintf(stderr, PROGRAM ": %s: %s\n", options->adc_replay, strerror(errno));
+        fprintf(stderr, PROGRAM ": %s: %s\n", path_text(options->adc_replay),
+                strerror(errno));
         return EXIT_DATA_ERROR;
+    }
+    if (!live) {
+        status = refuse_output_on_input("--can-out", options->can_out, "--adc-replay",
+                                        options->adc_replay, fileno(in));
+        if (status != EXIT_SUCCESS_CODE) {
+            (void)fclose(in);
+            return status;
+        }
     }
     host_pacing_t pacing = {live ? HOST_PACE_LIVE : HOST_PACE_LOG, options->pace_timeout_ms,
                             options->start_timeout_ms};
@@ -913,16 +1147,36 @@ static int run_board(const options_t *options)
         };
         status = host_app_run(&config);
     }
-    status = close_bus(options, &bus, status);
+    status = close_bus(&bus, status);
     host_storage_close();
     session_reader_close(&reader);
     (void)fclose(in);
     return status;
 }
 
-int main(int argc, char **argv)
+/* The help on standard output: what could not be written is an error too, or a truncated
+ * help (or none at all, > /dev/full) would look like success. */
+static int print_help_checked(void)
 {
-    options_t options;
+    int error_number;
+    errno = 0;
+    print_help(stdout);
+    /* The write that failed set errno; a later flush with nothing left to write may not. */
+    error_number = ferror(stdout) ? errno : 0;
+    if (fflush(stdout) != 0 && error_number == 0) {
+        error_number = errno;
+    }
+    if (ferror(stdout)) {
+        fprintf(stderr, PROGRAM ": <stdout>: write error: %s\n",
+                strerror(error_number != 0 ? error_number : EIO));
+        return EXIT_DATA_ERROR;
+    }
+    return EXIT_SUCCESS_CODE;
+}
+
+/* The session modes (--input, with or without --adc). */
+static int run_replay(const options_t *options)
+{
     static estimator_t estimator; /* large; no need for it on the stack */
     static app_replay_t app;
     session_reader_t reader;
@@ -930,107 +1184,74 @@ int main(int argc, char **argv)
     estimator_error_t init_error;
     counts_t counts = {0, 0, 0, 0};
     FILE *in = NULL;
-    FILE *out = NULL;
-    bool to_stdout;
+    output_t out = {NULL, NULL, OUTPUT_STDOUT, NULL};
     const char *input_name;
     double started;
-    int status;
+    int status = EXIT_SUCCESS_CODE;
+    char fault[SIM_CONFIG_FAULT_MAX];
 
-    status = parse_options(argc, argv, &options);
-    if (status != EXIT_SUCCESS_CODE) {
-        return status;
-    }
-    if (options.help) {
-        print_help(stdout);
-        return fflush(stdout) == 0 ? EXIT_SUCCESS_CODE : EXIT_DATA_ERROR;
-    }
-    if (options.adc_replay != NULL) {
-        return run_board(&options);
-    }
-    if (options.adc) {
-        status = start_application(&options, &app);
+    if (options->adc) {
+        status = start_application(options, &app);
         if (status != EXIT_SUCCESS_CODE) {
             return status;
         }
     } else {
-        init_error = estimator_init(&estimator, &options.config);
+        if (sim_config_fault(&options->config, &options->given, fault) != NULL) {
+            return usage_error("invalid configuration: %s", fault);
+        }
+        init_error = estimator_init(&estimator, &options->config);
         if (init_error != ESTIMATOR_OK) {
             return usage_error("invalid configuration: %s", estimator_error_string(init_error));
         }
     }
 
     started = now_s();
-    to_stdout = strcmp(options.output, "-") == 0;
-    input_name = strcmp(options.input, "-") == 0 ? "<stdin>" : options.input;
-    in = strcmp(options.input, "-") == 0 ? stdin : fopen(options.input, "rb");
+    input_name = strcmp(options->input, "-") == 0 ? "<stdin>" : options->input;
+    in = strcmp(options->input, "-") == 0 ? stdin : fopen(options->input, "rb");
     if (in == NULL) {
-        fprintf(stderr, PROGRAM ": %s: %s\n", options.input, strerror(errno));
+        fprintf(stderr, PROGRAM ": %s: %s\n", path_text(options->input), strerror(errno));
         return EXIT_DATA_ERROR;
     }
+    /* Before anything is read: a posture file given as the input would otherwise fail for
+     * its columns and hide that the session is about to be overwritten. */
+    status = refuse_output_on_input("--output", options->output, "--input", options->input,
+                                    fileno(in));
     /* The header is read before the output is created: a wrong file fails without touching
      * the output directory. */
-    if (session_reader_open_mode(&reader, in, input_name,
-                                 options.adc ? SESSION_MODE_ADC : SESSION_MODE_SI) != SESSION_OK) {
+    session_mode_t mode = options->adc ? SESSION_MODE_ADC : SESSION_MODE_SI;
+    if (status == EXIT_SUCCESS_CODE &&
+        session_reader_open_mode(&reader, in, input_name, mode) != SESSION_OK) {
         fprintf(stderr, PROGRAM ": %s\n", session_reader_error(&reader)->message);
         session_reader_close(&reader);
+        status = EXIT_DATA_ERROR;
+    }
+    if (status != EXIT_SUCCESS_CODE) {
         if (in != stdin) {
             (void)fclose(in);
         }
-        return EXIT_DATA_ERROR;
+        return status;
     }
 
-    if (to_stdout) {
-        out = stdout;
-    } else {
-        arm_signal_handlers();
-        out = open_temp_output(options.output);
-        if (out == NULL) {
-            fprintf(stderr, PROGRAM ": cannot create a temporary file beside %s: %s\n",
-                    options.output, strerror(errno));
-            status = EXIT_DATA_ERROR;
-        }
-    }
-    if (status == EXIT_SUCCESS_CODE && !posture_writer_open(&writer, out)) {
-        fprintf(stderr, PROGRAM ": %s: %s\n", options.output, strerror(writer.error_number));
+    if (!output_open(&out, options->output)) {
+        status = EXIT_DATA_ERROR;
+    } else if (!posture_writer_open(&writer, out.file)) {
+        fprintf(stderr, PROGRAM ": %s: %s\n", output_name(&out), strerror(writer.error_number));
         posture_writer_close(&writer);
         status = EXIT_DATA_ERROR;
-    } else if (status == EXIT_SUCCESS_CODE) {
-        const char *output_name = to_stdout ? "<stdout>" : options.output;
-        status = options.adc ? replay_adc(&reader, &app, &writer, output_name)
-                             : replay(&reader, &estimator, &writer, output_name, &counts);
+    } else {
+        char name[SIM_TEXT_PATH];
+        (void)snprintf(name, sizeof name, "%s", output_name(&out));
+        status = options->adc ? replay_adc(&reader, &app, &writer, name)
+                              : replay(&reader, &estimator, &writer, name, &counts);
         posture_writer_close(&writer);
     }
     session_reader_close(&reader);
     if (in != stdin) {
         (void)fclose(in);
     }
-
-    if (to_stdout) {
-        if (status == EXIT_SUCCESS_CODE && fflush(stdout) != 0) {
-            fprintf(stderr, PROGRAM ": <stdout>: write error: %s\n", strerror(errno));
-            status = EXIT_DATA_ERROR;
-        }
-    } else if (out != NULL) {
-        /* fclose reports what the last fflush could not: delayed write errors, disk full on
-         * network file systems. Only then is the output complete. */
-        if (fclose(out) != 0 && status == EXIT_SUCCESS_CODE) {
-            fprintf(stderr, PROGRAM ": %s: write error: %s\n", options.output,
-                    strerror(errno));
-            status = EXIT_DATA_ERROR;
-        }
-        if (status == EXIT_SUCCESS_CODE) {
-            if (rename(temp_path, options.output) != 0) {
-                fprintf(stderr, PROGRAM ": cannot rename %s to %s: %s\n", temp_path,
-                        options.output, strerror(errno));
-                status = EXIT_DATA_ERROR;
-            } else {
-                temp_exists = 0;
-            }
-        }
-        if (status != EXIT_SUCCESS_CODE) {
-            remove_temp();
-        }
-    }
+    /* The writer reported its own write errors; those of the final flush and close are
+     * reported here. */
+    status = output_close(&out, status, 0);
 
     if (status == EXIT_SUCCESS_CODE) {
         double elapsed = now_s() - started;
@@ -1039,7 +1260,7 @@ int main(int argc, char **argv)
             fprintf(stderr, PROGRAM ": warning: %lu non-finite output values written as nan\n",
                     writer.nonfinite_values);
         }
-        if (!options.quiet && options.adc) {
+        if (!options->quiet && options->adc) {
             /* The same text as the emulated target's (hal/replay/app_replay.c), timing
              * aside: tests/python/test_target.py compares them. */
             char line[APP_REPLAY_SUMMARY_MAX];
@@ -1048,7 +1269,7 @@ int main(int argc, char **argv)
                     elapsed > 0.0 ? (double)app.rows / elapsed : 0.0);
             (void)app_replay_summary_app(&app, line);
             fprintf(stderr, PROGRAM ": %s\n", line);
-        } else if (!options.quiet) {
+        } else if (!options->quiet) {
             fprintf(stderr,
                     PROGRAM ": %lu samples, %lu rejected, %lu gyro-only, %lu restarts"
                             " (%.2f s, %.0f samples/s)\n",
@@ -1060,5 +1281,27 @@ int main(int argc, char **argv)
     /* The sanitized fixed-point build: tests/python/test_fixed_build.py reads this. */
     fprintf(stderr, "fixed-point saturations: %lu\n", (unsigned long)fx_saturations);
 #endif
+    return status;
+}
+
+int main(int argc, char **argv)
+{
+    options_t options;
+    int status = parse_options(argc, argv, &options);
+    if (status == EXIT_SUCCESS_CODE) {
+        if (options.help) {
+            status = print_help_checked();
+        } else if (options.adc_replay != NULL) {
+            status = run_board(&options);
+        } else {
+            status = run_replay(&options);
+        }
+    }
+    /* Whatever went to standard output was reported where it was written. Standard error
+     * cannot report its own failure, but a summary or message that was not written must
+     * not end in success either. */
+    if (status == EXIT_SUCCESS_CODE && (fflush(stderr) != 0 || ferror(stderr))) {
+        status = EXIT_DATA_ERROR;
+    }
     return status;
 }

@@ -11,6 +11,8 @@
 
 #include "number_text.h"
 #include "replay_frame.h"
+#include "sim_input.h"
+#include "sim_text.h"
 
 #include <errno.h>
 #include <float.h>
@@ -150,6 +152,15 @@ static void format_shortest(char *out, size_t out_size, double value)
 /* ---------------------------------------------------------------------------------------
  * Lines */
 
+/* A NUL is never text: left alone it would end a C string, or a strtod, early and so hide
+ * the rest of its line. */
+static session_status_t nul_error(session_reader_t *reader, unsigned long line,
+                                  const char *line_start, const char *nul)
+{
+    return fail(reader, line, 0, "NUL byte (byte %lu of the line): not a text file",
+                (unsigned long)(nul - line_start) + 1);
+}
+
 /* Next line without its ending, in place in the buffer (valid until the next call). */
 static session_status_t read_line(session_reader_t *reader, char **line, size_t *length)
 {
@@ -159,10 +170,19 @@ static session_status_t read_line(session_reader_t *reader, char **line, size_t 
         char *newline = memchr(begin, '\n', available);
         size_t n;
 
+        if (newline == NULL && reader->eof && available > 0 && reader->stream) {
+            return fail(reader, reader->line + 1, 0,
+                        "the input ended inside this line (cut short?): the last line of a "
+                        "pipe or FIFO must end with a newline");
+        }
         if (newline != NULL || (reader->eof && available > 0)) {
             size_t line_length = newline != NULL ? (size_t)(newline - begin) : available;
+            const char *nul = reader->nul_read ? memchr(begin, '\0', line_length) : NULL;
             reader->start += newline != NULL ? line_length + 1 : line_length;
             reader->line++;
+            if (nul != NULL) {
+                return nul_error(reader, reader->line, begin, nul);
+            }
             if (line_length > 0 && begin[line_length - 1] == '\r') {
                 line_length--;    /* CRLF */
             }
@@ -179,6 +199,11 @@ static session_status_t read_line(session_reader_t *reader, char **line, size_t 
         }
         /* +1 for a CR that may still precede the newline. */
         if (available > SESSION_MAX_LINE + 1) {
+            /* Binary data has no line ends either: its NUL says better what it is. */
+            const char *nul = reader->nul_read ? memchr(begin, '\0', available) : NULL;
+            if (nul != NULL) {
+                return nul_error(reader, reader->line + 1, begin, nul);
+            }
             return fail(reader, reader->line + 1, 0, "line longer than %u bytes",
                         SESSION_MAX_LINE);
         }
@@ -187,8 +212,16 @@ static session_status_t read_line(session_reader_t *reader, char **line, size_t 
             reader->start = 0;
             reader->end = available;
         }
+        /* fread returns less than asked only at the end of the input or on an error: a pipe
+         * or FIFO that delivers a line in pieces is read on until its line end or its end.
+         * The end is a read that returns nothing, never a short one. */
         n = fread(reader->buffer + reader->end, 1, reader->capacity - reader->end,
                   reader->file);
+        /* One pass over what was read, while it is in the cache, so that the lines need
+         * the search only in a file that has a NUL at all. */
+        if (n > 0 && !reader->nul_read && memchr(reader->buffer + reader->end, '\0', n)) {
+            reader->nul_read = true;
+        }
         reader->end += n;
         if (n == 0) {
             if (ferror(reader->file)) {
@@ -386,12 +419,14 @@ session_status_t session_reader_open_mode(session_reader_t *reader, FILE *file,
     session_status_t status;
 
     memset(reader, 0, sizeof *reader);
-    (void)snprintf(reader->name, sizeof reader->name, "%s", name != NULL ? name : "session");
+    (void)sim_text_escape_string(reader->name, sizeof reader->name,
+                                 name != NULL ? name : "session");
     reader->file = file;
     reader->mode = mode;
     if (file == NULL) {
         return fail(reader, 0, 0, "no file");
     }
+    reader->stream = sim_input_is_stream(file);
     reader->capacity = BUFFER_BYTES;
     reader->buffer = malloc(reader->capacity);
     if (reader->buffer == NULL) {

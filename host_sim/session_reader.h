@@ -36,6 +36,9 @@
  *   session.csv:2: column 't': ADC mode needs 0 <= t < 2^53 us, got -0.001
  * In the SI mode the adc_* columns are ignored columns, as before.
  *
+ * A NUL byte anywhere is an error of its line, found before the line's length is: a text
+ * file has none, and /dev/zero or a binary file ends at its first.
+ *
  * Every error names the file and line, and the column when one field is at fault:
  *   session.csv:57: column 'gyro_y': not a number: "abc"
  * Once an error is reported the reader stays in the error state. */
@@ -117,6 +120,8 @@ typedef struct {
     size_t start;
     size_t end;
     bool eof;
+    bool nul_read;                /* some byte read so far was a NUL */
+    bool stream;                  /* a pipe or FIFO: its last line needs its newline */
     bool failed;
     unsigned long line;           /* lines consumed so far */
     unsigned long pending_blank_line; /* first blank line after the header, if any */
@@ -132,7 +137,8 @@ typedef struct {
     session_error_t error;
 } session_reader_t;
 
-/* Reads comments and the header. `name` is used in messages (copied, truncated to fit).
+/* Reads comments and the header. `name` is used in messages (copied escaped, as
+ * sim_text.h does it, and cut to fit).
  * On SESSION_ERROR the error is set; session_reader_close must be called in every case. */
 session_status_t session_reader_open(session_reader_t *reader, FILE *file, const char *name);
 /* The same, in the given mode (session_reader_open is SESSION_MODE_SI). */

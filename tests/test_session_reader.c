@@ -388,6 +388,75 @@ static void test_error_empty_file(void **state)
                  "session.csv: no header row (only comments or blank lines)", 0, 0);
 }
 
+/* A text of `length` bytes that must fail, at open or at some row, with this error. */
+static void expect_bytes_error(const char *text, size_t length, const char *name,
+                               const char *message, unsigned long line)
+{
+    fixture_t f;
+    unsigned long rows = 0;
+    session_status_t status;
+    f.file = file_with(text, length);
+    status = session_reader_open(&f.reader, f.file, name);
+    if (status == SESSION_OK) {
+        status = drain(&f, &rows);
+    }
+    assert_int_equal(status, SESSION_ERROR);
+    assert_string_equal(session_reader_error(&f.reader)->message, message);
+    assert_int_equal(session_reader_error(&f.reader)->line, line);
+    assert_int_equal(session_reader_error(&f.reader)->column, 0);
+    done(&f);
+}
+
+static void test_error_nul_byte(void **state)
+{
+    /* A NUL anywhere ends the file with its line, whatever the line would have been. */
+    static const char comment[] = "#\0 a comment\n" HEADER "\n" ROW_AT("0") "\n";
+    static const char header[] = "t,gy\0ro_x\n" ROW_AT("0") "\n";
+    static const char row[] = HEADER "\n" ROW_AT("0") "\n" ROW_AT("0.0\0") "\n";
+    static const char last[] = HEADER "\n" ROW_AT("0") "\n0.001\0";
+    static const char tail[] = HEADER ",note\n" ROW_AT("0") ",a\0b\n";
+    static const char blank[] = HEADER "\n" ROW_AT("0") "\n\0\n";
+    (void)state;
+    expect_bytes_error(comment, sizeof comment - 1, "s.csv",
+                       "s.csv:1: NUL byte (byte 2 of the line): not a text file", 1);
+    expect_bytes_error(header, sizeof header - 1, "s.csv",
+                       "s.csv:1: NUL byte (byte 5 of the line): not a text file", 1);
+    expect_bytes_error(row, sizeof row - 1, "s.csv",
+                       "s.csv:3: NUL byte (byte 4 of the line): not a text file", 3);
+    expect_bytes_error(last, sizeof last - 1, "s.csv",
+                       "s.csv:3: NUL byte (byte 6 of the line): not a text file", 3);
+    expect_bytes_error(tail, sizeof tail - 1, "s.csv",
+                       "s.csv:2: NUL byte (byte 60 of the line): not a text file", 2);
+    expect_bytes_error(blank, sizeof blank - 1, "s.csv",
+                       "s.csv:3: NUL byte (byte 1 of the line): not a text file", 3);
+    /* Nothing but NUL bytes, more than a line may hold (as /dev/zero gives them): the
+     * first one is the error, not the line's length. */
+    {
+        size_t n = 4u * SESSION_MAX_LINE;
+        char *zeros = calloc(n, 1);
+        assert_non_null(zeros);
+        expect_bytes_error(zeros, n, "zeros",
+                           "zeros:1: NUL byte (byte 1 of the line): not a text file", 1);
+        /* After a good line, a NUL beyond the longest line's length. */
+        memset(zeros, 'x', n);
+        zeros[0] = '#';
+        zeros[1] = '\n';
+        zeros[2u * SESSION_MAX_LINE] = '\0';
+        expect_bytes_error(zeros, n, "zeros",
+                           "zeros:2: NUL byte (byte 131071 of the line): not a text file", 2);
+        free(zeros);
+    }
+}
+
+static void test_error_names_are_escaped(void **state)
+{
+    /* The file's name goes into every message: a control character in it must not reach a
+     * terminal as itself. */
+    (void)state;
+    expect_bytes_error("", 0, "a\x1b[31mb\\.csv",
+                       "a\\x1b[31mb\\\\.csv: empty file: no header row", 0);
+}
+
 static void test_error_missing_columns(void **state)
 {
     (void)state;
@@ -765,6 +834,8 @@ int main(void)
         cmocka_unit_test(test_rows_across_buffer_refills),
         cmocka_unit_test(test_longest_line),
         cmocka_unit_test(test_error_empty_file),
+        cmocka_unit_test(test_error_nul_byte),
+        cmocka_unit_test(test_error_names_are_escaped),
         cmocka_unit_test(test_error_missing_columns),
         cmocka_unit_test(test_error_bad_header_names),
         cmocka_unit_test(test_error_too_many_columns),

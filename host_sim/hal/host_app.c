@@ -7,6 +7,8 @@
 #include "app_replay.h"
 #include "hal_board.h"
 #include "host_hal.h"
+#include "sim_config.h"
+#include "sim_text.h"
 
 /* After the last row, how long a live bus may keep the transmit queue from draining. */
 #define DRAIN_TIMEOUT_US 1000000u
@@ -64,15 +66,23 @@ static int apply_geometry(const host_geometry_t *g)
     if (memcmp(&settings, &loop.app.settings, sizeof settings) == 0) {
         return 0;
     }
-    app_settings_error_t error = app_settings_validate(&settings);
-    if (error == APP_SETTINGS_ERROR_GEOMETRY) {
-        estimator_config_t config;
-        app_settings_apply(&settings, &config, NULL);
-        fprintf(stderr, "armpose-sim: invalid configuration: %s (%s)\n",
-                app_settings_error_string(error),
-                estimator_error_string(estimator_config_validate(&config)));
+    /* This build's rules on the estimator's configuration first, as armpose_sim.c checks
+     * the ADC mode's: in the command line's words, and with the fixed-point limits. */
+    const sim_options_given_t given = {
+        .upper_arm = g->upper_arm_given,
+        .forearm = g->forearm_given,
+        .accel_a = g->accel_a_given,
+        .accel_b = g->accel_b_given,
+        .handle_offset = g->handle_offset_given,
+    };
+    estimator_config_t config;
+    char fault[SIM_CONFIG_FAULT_MAX];
+    app_settings_apply(&settings, &config, NULL);
+    if (sim_config_fault(&config, &given, fault) != NULL) {
+        fprintf(stderr, "armpose-sim: invalid configuration: %s\n", fault);
         return 2;
     }
+    app_settings_error_t error = app_settings_validate(&settings);
     if (error != APP_SETTINGS_OK) {
         fprintf(stderr, "armpose-sim: invalid configuration: %s\n",
                 app_settings_error_string(error));
@@ -163,7 +173,9 @@ int host_app_run(const host_app_config_t *config)
     }
     host_sampling_watch_poses(&loop.app.counters.poses_received);
     if (config->live) {
-        fprintf(stderr, "armpose-sim: ready on %s\n", config->interface);
+        char shown[HOST_CAN_IFACE_TEXT_MAX];
+        fprintf(stderr, "armpose-sim: ready on %s\n",
+                sim_text_escape_string(shown, sizeof shown, config->interface));
     }
 
     uint32_t rows = 0;

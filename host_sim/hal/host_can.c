@@ -8,6 +8,7 @@
 #include "hal_can.h"
 #include "hal_time.h"
 #include "host_hal.h"
+#include "sim_text.h"
 
 /* linux/can/error.h, repeated so that the log backend needs no Linux header: the values
  * are the kernel's ABI. */
@@ -31,7 +32,7 @@ static bool started;
 static bool tx_blocked;
 static host_can_counts_t counts;
 static hal_can_status_t status;
-static char report_name[HOST_CAN_IFACE_MAX] = "can";
+static char report_name[HOST_CAN_IFACE_TEXT_MAX] = "can";
 static bool report_quiet;
 
 void host_can_select(const host_can_backend_t *selected, void *context)
@@ -70,7 +71,7 @@ hal_can_status_t *host_can_status(void)
 
 void host_can_set_reporting(const char *name, bool quiet)
 {
-    (void)snprintf(report_name, sizeof report_name, "%s", name);
+    (void)sim_text_escape_string(report_name, sizeof report_name, name);
     report_quiet = quiet;
 }
 

@@ -2,7 +2,8 @@
  * the virtual clock reaches their aligned times (host_hal.h); transmitted frames are
  * written as a candump -L log at the virtual time. The input is read one line ahead, so a
  * long log costs no memory; the alignment needs one look ahead to its first hand pose frame,
- * after which the file is rewound. */
+ * after which the file is rewound. The log is untrusted text: a NUL byte is an error of its
+ * line, and its interface name is written out escaped (sim_text.h). */
 #define _POSIX_C_SOURCE 200809L
 
 #include <errno.h>
@@ -14,8 +15,11 @@
 #include "hal_time.h"
 #include "host_hal.h"
 #include "number_text.h"
+#include "sim_text.h"
 
-#define LINE_MAX_BYTES 512u       /* a CAN FD frame of 64 bytes is about 160 */
+/* A CAN FD frame of 64 bytes is about 160; a line has at most LINE_MAX_BYTES - 2 bytes
+ * before its line end. */
+#define LINE_MAX_BYTES 512u
 #define ERROR_FLAG 0x20000000u    /* CAN_ERR_FLAG as candump prints it in an 8-digit id */
 #define EXTENDED_MAX 0x1fffffffu
 #define POSE_WRIST_ID 0x100u
@@ -41,7 +45,9 @@ struct host_can_log {
     char in_name[256];
     unsigned long line;
     FILE *out;
+    int out_errno;                /* of the first failed write, 0 if none */
     char out_iface[HOST_CAN_IFACE_MAX];
+    char out_iface_text[HOST_CAN_IFACE_TEXT_MAX]; /* escaped, as it is written */
     int64_t offset_us;            /* aligned time = log time + offset */
     bool have_next;
     entry_t next;
@@ -209,20 +215,52 @@ static void fail(host_can_log_t *log, const char *format_prefix, const char *why
     }
 }
 
+/* One line into text, terminated, its line end dropped: true, or false at the end of the
+ * log or on an error (log->failed). Byte by byte rather than fgets: fgets cannot tell a
+ * NUL from the end of what it read, so a NUL would cut a line short unseen and leave the
+ * rest of it to be read as a line of its own. */
+static bool read_text_line(host_can_log_t *log, char text[LINE_MAX_BYTES])
+{
+    size_t length = 0;
+    int c;
+    while ((c = getc(log->in)) != EOF && c != '\n') {
+        if (c == '\0') {
+            char why[64];
+            log->line++;
+            (void)snprintf(why, sizeof why, "NUL byte (byte %lu of the line): not a text file",
+                           (unsigned long)length + 1u);
+            fail(log, "", why);
+            return false;
+        }
+        if (length == LINE_MAX_BYTES - 2u) {
+            log->line++;
+            fail(log, "", "line too long for a candump -L log");
+            return false;
+        }
+        text[length++] = (char)c;
+    }
+    if (c == EOF) {
+        if (ferror(log->in)) {
+            fail(log, "read error: ", strerror(errno));
+            return false;
+        }
+        if (length == 0) {
+            return false;
+        }
+    }
+    log->line++;
+    while (length > 0 && text[length - 1u] == '\r') {
+        length--;
+    }
+    text[length] = '\0';
+    return true;
+}
+
 /* The next frame line into *e: true, or false at the end or on an error (log->failed). */
 static bool read_entry(host_can_log_t *log, entry_t *e)
 {
     char text[LINE_MAX_BYTES];
-    while (!log->failed && fgets(text, sizeof text, log->in) != NULL) {
-        log->line++;
-        size_t length = strlen(text);
-        if (length == sizeof text - 1u && text[length - 1u] != '\n' && !feof(log->in)) {
-            fail(log, "", "line too long for a candump -L log");
-            return false;
-        }
-        while (length > 0 && (text[length - 1u] == '\n' || text[length - 1u] == '\r')) {
-            text[--length] = '\0';
-        }
+    while (!log->failed && read_text_line(log, text)) {
         /* As canplayer: a line not starting with '(' is a comment. */
         if (text[0] != '(') {
             continue;
@@ -239,9 +277,6 @@ static bool read_entry(host_can_log_t *log, entry_t *e)
         log->have_previous = true;
         log->previous_log_us = e->log_us;
         return true;
-    }
-    if (!log->failed && ferror(log->in)) {
-        fail(log, "read error: ", strerror(errno));
     }
     return false;
 }
@@ -260,11 +295,11 @@ host_can_log_t *host_can_log_open(const char *input_path, uint64_t first_time_us
         (void)snprintf(error, HOST_ERROR_MAX, "out of memory");
         return NULL;
     }
-    (void)snprintf(log->in_name, sizeof log->in_name, "%s", input_path);
+    (void)sim_text_escape_string(log->in_name, sizeof log->in_name, input_path);
     (void)snprintf(log->out_iface, sizeof log->out_iface, "vcan0");
     log->in = fopen(input_path, "r");
     if (log->in == NULL) {
-        (void)snprintf(error, HOST_ERROR_MAX, "%s: %s", input_path, strerror(errno));
+        (void)snprintf(error, HOST_ERROR_MAX, "%s: %s", log->in_name, strerror(errno));
         free(log);
         return NULL;
     }
@@ -289,13 +324,15 @@ host_can_log_t *host_can_log_open(const char *input_path, uint64_t first_time_us
     }
     if (fseek(log->in, 0L, SEEK_SET) != 0) {
         (void)snprintf(error, HOST_ERROR_MAX, "%s: cannot read it twice (%s): a file, not a "
-                       "pipe, please", input_path, strerror(errno));
+                       "pipe, please", log->in_name, strerror(errno));
         host_can_log_close(log);
         return NULL;
     }
     log->line = 0;
     log->have_previous = false;
     log->offset_us = (int64_t)first_time_us - reference;
+    (void)sim_text_escape_string(log->out_iface_text, sizeof log->out_iface_text,
+                                 log->out_iface);
     return log;
 }
 
@@ -325,13 +362,23 @@ const char *host_can_log_interface(const host_can_log_t *log)
     return log->out_iface;
 }
 
+int host_can_log_input_fd(const host_can_log_t *log)
+{
+    return fileno(log->in);
+}
+
+int host_can_log_write_error(const host_can_log_t *log)
+{
+    return log->out_errno;
+}
+
 size_t host_can_log_format(char *line, uint64_t time_us, const char *iface,
                            const hal_can_frame_t *frame)
 {
     static const char hex[] = "0123456789ABCDEF";
     int n = snprintf(line, HOST_CAN_LOG_LINE_MAX,
-                     "(%" PRIu64 ".%06" PRIu64 ") %.15s %03" PRIX32 "#", time_us / 1000000u,
-                     time_us % 1000000u, iface, frame->id);
+                     "(%" PRIu64 ".%06" PRIu64 ") %.*s %03" PRIX32 "#", time_us / 1000000u,
+                     time_us % 1000000u, (int)(HOST_CAN_IFACE_TEXT_MAX - 1u), iface, frame->id);
     size_t used = n < 0 ? 0u : (size_t)n;
     for (uint8_t i = 0; i < frame->dlc && i < HAL_CAN_MAX_DLC &&
                         used + 3u <= HOST_CAN_LOG_LINE_MAX; i++) {
@@ -396,10 +443,17 @@ static hal_status_t log_transmit(void *context, const hal_can_frame_t *frame)
         return HAL_ERROR_HARDWARE;
     }
     char line[HOST_CAN_LOG_LINE_MAX + 1u];
-    size_t length = host_can_log_format(line, hal_time_us(), log->out_iface, frame);
+    size_t length = host_can_log_format(line, hal_time_us(), log->out_iface_text, frame);
     line[length++] = '\n';
-    /* A write error stays in the stream's error flag, which the caller checks at the end. */
-    return fwrite(line, 1, length, log->out) == length ? HAL_OK : HAL_ERROR_HARDWARE;
+    /* The stream's error flag keeps that a write failed, for the caller's check at the end;
+     * errno says why, and is kept here for its message. */
+    if (fwrite(line, 1, length, log->out) != length) {
+        if (log->out_errno == 0) {
+            log->out_errno = errno != 0 ? errno : EIO;
+        }
+        return HAL_ERROR_HARDWARE;
+    }
+    return HAL_OK;
 }
 
 const host_can_backend_t host_can_log_backend = {

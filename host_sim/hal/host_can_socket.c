@@ -23,12 +23,14 @@
 #include <linux/can/raw.h>
 
 #include "host_hal.h"
+#include "sim_text.h"
 
 #define RECEIVE_BUFFER_BYTES (8 * 1024 * 1024)
 
 struct host_can_socket {
     int fd;
     char iface[HOST_CAN_IFACE_MAX];
+    char iface_text[HOST_CAN_IFACE_TEXT_MAX];  /* escaped, for messages */
     bool tx_error_reported;
     bool rx_error_reported;
     uint32_t socket_drops;        /* SO_RXQ_OVFL's running count, as last seen */
@@ -46,8 +48,10 @@ host_can_socket_t *host_can_socket_open(const char *iface, host_socket_result_t 
                                         char error[HOST_ERROR_MAX])
 {
     if (strlen(iface) == 0 || strlen(iface) >= HOST_CAN_IFACE_MAX) {
+        char shown[SIM_TEXT_SHORT];
         (void)snprintf(error, HOST_ERROR_MAX, "CAN interface name '%s' is not 1 to %u "
-                       "characters", iface, HOST_CAN_IFACE_MAX - 1u);
+                       "characters", sim_text_escape_string(shown, sizeof shown, iface),
+                       HOST_CAN_IFACE_MAX - 1u);
         *result = HOST_SOCKET_ERROR;
         return NULL;
     }
@@ -58,6 +62,7 @@ host_can_socket_t *host_can_socket_open(const char *iface, host_socket_result_t 
         return NULL;
     }
     (void)snprintf(s->iface, sizeof s->iface, "%s", iface);
+    (void)sim_text_escape_string(s->iface_text, sizeof s->iface_text, iface);
     s->fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
     if (s->fd < 0) {
         int e = errno;
@@ -76,10 +81,12 @@ host_can_socket_t *host_can_socket_open(const char *iface, host_socket_result_t 
     if (ioctl(s->fd, SIOCGIFINDEX, &ifr) != 0) {
         int e = errno;
         if (e == ENODEV) {
-            (void)snprintf(error, HOST_ERROR_MAX, "CAN interface '%s' not found", iface);
+            (void)snprintf(error, HOST_ERROR_MAX, "CAN interface '%s' not found",
+                           s->iface_text);
             return socket_error(s, HOST_SOCKET_NO_INTERFACE, result);
         }
-        (void)snprintf(error, HOST_ERROR_MAX, "CAN interface '%s': %s", iface, strerror(e));
+        (void)snprintf(error, HOST_ERROR_MAX, "CAN interface '%s': %s", s->iface_text,
+                       strerror(e));
         return socket_error(s, HOST_SOCKET_ERROR, result);
     }
     int index = ifr.ifr_ifindex;
@@ -90,16 +97,18 @@ host_can_socket_t *host_can_socket_open(const char *iface, host_socket_result_t 
     if (bind(s->fd, (struct sockaddr *)&address, sizeof address) != 0) {
         int e = errno;
         if (e == ENODEV) {
-            (void)snprintf(error, HOST_ERROR_MAX, "'%s' is not a CAN interface", iface);
+            (void)snprintf(error, HOST_ERROR_MAX, "'%s' is not a CAN interface",
+                           s->iface_text);
             return socket_error(s, HOST_SOCKET_NOT_CAN, result);
         }
-        (void)snprintf(error, HOST_ERROR_MAX, "cannot bind to CAN interface '%s': %s", iface,
+        (void)snprintf(error, HOST_ERROR_MAX, "cannot bind to CAN interface '%s': %s",
+                       s->iface_text,
                        strerror(e));
         return socket_error(s, HOST_SOCKET_ERROR, result);
     }
     if (ioctl(s->fd, SIOCGIFFLAGS, &ifr) == 0 && (ifr.ifr_flags & IFF_UP) == 0) {
         (void)snprintf(error, HOST_ERROR_MAX, "CAN interface '%s' is down (ip link set %s up)",
-                       iface, iface);
+                       s->iface_text, s->iface_text);
         return socket_error(s, HOST_SOCKET_DOWN, result);
     }
     int flags = fcntl(s->fd, F_GETFL);
@@ -148,8 +157,8 @@ static hal_status_t socket_start(void *context, const hal_can_filter_t *filters,
     if (setsockopt(s->fd, SOL_CAN_RAW, CAN_RAW_FILTER, raw,
                    (socklen_t)(count * sizeof raw[0])) != 0 ||
         setsockopt(s->fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &errors, sizeof errors) != 0) {
-        fprintf(stderr, "armpose-sim: CAN %s: cannot set the receive filters: %s\n", s->iface,
-                strerror(errno));
+        fprintf(stderr, "armpose-sim: CAN %s: cannot set the receive filters: %s\n",
+                s->iface_text, strerror(errno));
         return HAL_ERROR_HARDWARE;
     }
     return HAL_OK;
@@ -164,7 +173,7 @@ static void count_socket_drops(host_can_socket_t *s, struct msghdr *message)
             hal_can_status_t *status = host_can_status();
             if (drops != s->socket_drops) {
                 fprintf(stderr, "armpose-sim: CAN %s: %u frames dropped by the socket (its "
-                        "receive buffer was full)\n", s->iface,
+                        "receive buffer was full)\n", s->iface_text,
                         (unsigned)(drops - s->socket_drops));
             }
             status->rx_overruns += drops - s->socket_drops;
@@ -194,7 +203,7 @@ static bool socket_receive(void *context, hal_can_frame_t *frame)
             if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR &&
                 !s->rx_error_reported) {
                 s->rx_error_reported = true;
-                fprintf(stderr, "armpose-sim: CAN %s: receive: %s\n", s->iface,
+                fprintf(stderr, "armpose-sim: CAN %s: receive: %s\n", s->iface_text,
                         strerror(errno));
             }
             return false;
@@ -236,7 +245,7 @@ static hal_status_t socket_transmit(void *context, const hal_can_frame_t *frame)
     }
     if (!s->tx_error_reported) {
         s->tx_error_reported = true;
-        fprintf(stderr, "armpose-sim: CAN %s: transmit: %s\n", s->iface,
+        fprintf(stderr, "armpose-sim: CAN %s: transmit: %s\n", s->iface_text,
                 n < 0 ? strerror(errno) : "short write");
     }
     return HAL_ERROR_HARDWARE;

@@ -134,7 +134,8 @@ host_can_counts_t *host_can_counts(void);
 hal_can_status_t *host_can_status(void);
 /* Whether a frame passes the filters given to hal_can_start. */
 bool host_can_accepts(uint32_t id);
-/* Bus state changes from error frames go to stderr unless quiet; `name` is the interface. */
+/* Bus state changes from error frames go to stderr unless quiet; `name` is the interface,
+ * as read or given (it is printed escaped). */
 void host_can_set_reporting(const char *name, bool quiet);
 /* A SocketCAN error frame (can_id without CAN_ERR_FLAG, its 8 data bytes) into the status:
  * bus-off, restarted, controller error-passive / active, receive overflow, error counters.
@@ -145,11 +146,14 @@ void host_can_error_frame(uint32_t error_class, const uint8_t data[8]);
  * candump -L log files (host_can_log.c) */
 
 #define HOST_CAN_IFACE_MAX 16u    /* IFNAMSIZ, terminator included */
+/* An interface name escaped for printing (sim_text.h): 4 characters a byte at most. */
+#define HOST_CAN_IFACE_TEXT_MAX (4u * (HOST_CAN_IFACE_MAX - 1u) + 1u)
 
 typedef struct host_can_log host_can_log_t;
 
 /* Opens the input log, read ahead to its first hand pose frame for the alignment (the
- * lines up to it are checked) and rewound: it must be a file. NULL with *error filled. */
+ * lines up to it are checked) and rewound: it must be a file. NULL with *error filled.
+ * A NUL byte in a line is an error of that line, "FILE:LINE: NUL byte ...". */
 host_can_log_t *host_can_log_open(const char *input_path, uint64_t first_time_us,
                                   char error[HOST_ERROR_MAX]);
 /* Where transmitted frames go (not owned, not closed). */
@@ -159,13 +163,19 @@ extern const host_can_backend_t host_can_log_backend;
 /* A malformed or unreadable input line: true and the message "FILE:LINE: ...". Output
  * write errors stay in the output stream's error flag. */
 bool host_can_log_failed(const host_can_log_t *log, const char **message);
-/* The interface name the output is written with: the input's first one, else vcan0. */
+/* The interface name the output is written with: the input's first one, else vcan0, as
+ * read (the output has it escaped, sim_text.h). */
 const char *host_can_log_interface(const host_can_log_t *log);
+/* The input's descriptor, to tell whether an output is the same file. */
+int host_can_log_input_fd(const host_can_log_t *log);
+/* errno of the first failed write to the output, 0 if none failed. */
+int host_can_log_write_error(const host_can_log_t *log);
 
 /* One line of a candump -L log: "(SEC.USEC) IFACE ID#DATA". Exposed for the output side
  * and for tests; formats into `line` (at least HOST_CAN_LOG_LINE_MAX bytes) without
- * newline and returns its length. */
-#define HOST_CAN_LOG_LINE_MAX 64u
+ * newline and returns its length. iface is printed as given, up to
+ * HOST_CAN_IFACE_TEXT_MAX - 1 characters: the caller escapes it. */
+#define HOST_CAN_LOG_LINE_MAX 128u
 size_t host_can_log_format(char *line, uint64_t time_us, const char *iface,
                            const hal_can_frame_t *frame);
 
@@ -199,6 +209,8 @@ extern const host_can_backend_t host_can_socket_backend;
  * (one level). False with *error filled. */
 bool host_storage_open(const char *directory, char error[HOST_ERROR_MAX]);
 void host_storage_close(void);
+/* A slot file's descriptor, to tell whether an output is the same file; -1 in RAM. */
+int host_storage_fd(uint32_t slot);
 
 /* ---------------------------------------------------------------------------------------
  * Watchdog (host_watchdog.c) */

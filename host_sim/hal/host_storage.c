@@ -13,6 +13,7 @@
 
 #include "hal_storage.h"
 #include "host_hal.h"
+#include "sim_text.h"
 
 static struct {
     bool files;
@@ -26,8 +27,11 @@ static void report(uint32_t slot, const char *what)
 {
     if (!st.reported) {
         st.reported = true;
-        fprintf(stderr, "armpose-sim: storage %s: %s: %s\n", st.path[slot], what,
-                strerror(errno));
+        char shown[SIM_TEXT_PATH];
+        int saved = errno;
+        fprintf(stderr, "armpose-sim: storage %s: %s: %s\n",
+                sim_text_escape_string(shown, sizeof shown, st.path[slot]), what,
+                strerror(saved));
     }
 }
 
@@ -61,6 +65,7 @@ static bool fill_erased(int fd)
 
 bool host_storage_open(const char *directory, char error[HOST_ERROR_MAX])
 {
+    char shown[SIM_TEXT_PATH];
     host_storage_close();
     memset(st.ram, 0xff, sizeof st.ram);
     st.files = directory != NULL;
@@ -69,20 +74,26 @@ bool host_storage_open(const char *directory, char error[HOST_ERROR_MAX])
         return true;
     }
     if (mkdir(directory, 0777) != 0 && errno != EEXIST) {
-        (void)snprintf(error, HOST_ERROR_MAX, "--storage %s: %s", directory, strerror(errno));
+        int saved = errno;
+        (void)snprintf(error, HOST_ERROR_MAX, "--storage %s: %s",
+                       sim_text_escape_string(shown, sizeof shown, directory), strerror(saved));
         return false;
     }
     for (uint32_t slot = 0; slot < HAL_STORAGE_SLOTS; slot++) {
         int n = snprintf(st.path[slot], sizeof st.path[slot], "%s/slot%u.bin", directory,
                          (unsigned)slot);
         if (n < 0 || (size_t)n >= sizeof st.path[slot]) {
-            (void)snprintf(error, HOST_ERROR_MAX, "--storage %s: path too long", directory);
+            (void)snprintf(error, HOST_ERROR_MAX, "--storage %s: path too long",
+                           sim_text_escape_string(shown, sizeof shown, directory));
             return false;
         }
         int fd = open(st.path[slot], O_RDWR | O_CREAT, 0666);
         struct stat info;
         if (fd < 0 || fstat(fd, &info) != 0) {
-            (void)snprintf(error, HOST_ERROR_MAX, "%s: %s", st.path[slot], strerror(errno));
+            int saved = errno;
+            (void)snprintf(error, HOST_ERROR_MAX, "%s: %s",
+                           sim_text_escape_string(shown, sizeof shown, st.path[slot]),
+                           strerror(saved));
             if (fd >= 0) {
                 (void)close(fd);
             }
@@ -92,19 +103,28 @@ bool host_storage_open(const char *directory, char error[HOST_ERROR_MAX])
         st.fd[slot] = fd;
         if (info.st_size == 0) {
             if (!fill_erased(fd)) {
-                (void)snprintf(error, HOST_ERROR_MAX, "%s: %s", st.path[slot], strerror(errno));
+                int saved = errno;
+                (void)snprintf(error, HOST_ERROR_MAX, "%s: %s",
+                               sim_text_escape_string(shown, sizeof shown, st.path[slot]),
+                               strerror(saved));
                 host_storage_close();
                 return false;
             }
         } else if (info.st_size != (off_t)HOST_STORAGE_SLOT_SIZE) {
             (void)snprintf(error, HOST_ERROR_MAX, "%s: %lld bytes, a storage slot has %u: not "
-                           "a slot file of armpose-sim", st.path[slot], (long long)info.st_size,
-                           HOST_STORAGE_SLOT_SIZE);
+                           "a slot file of armpose-sim",
+                           sim_text_escape_string(shown, sizeof shown, st.path[slot]),
+                           (long long)info.st_size, HOST_STORAGE_SLOT_SIZE);
             host_storage_close();
             return false;
         }
     }
     return true;
+}
+
+int host_storage_fd(uint32_t slot)
+{
+    return st.files && slot < HAL_STORAGE_SLOTS ? st.fd[slot] : -1;
 }
 
 void host_storage_close(void)

@@ -486,7 +486,6 @@ def test_help_documents_the_board_modes():
     (['--can-in', 'R', '--can-out', 'O', '--input', 'S'], '--input cannot be used with'),
     (['--can-in', 'R', '--can-out', 'O', '--adc'], '--adc cannot be used with --adc-replay'),
     (['--can-in', 'R', '--can-out', 'O', '--no-gate'], 'the application always runs'),
-    (['--can-in', 'R', '--can-out', 'R'], '--can-in and --can-out name the same file'),
     (['--can-in', '-', '--can-out', 'O'], 'a file, not standard input'),
     (['--can', 'a-sixteen-chars!'], '--can: an interface name has 1 to 15 characters'),
     (['--can', 'vcan0', '--pace-timeout', '0'], 'expected whole milliseconds'),
@@ -507,11 +506,19 @@ def test_board_options_need_adc_replay(option):
     assert f'{option} needs --adc-replay SESSION.csv' in result.stderr
 
 
-def test_invalid_geometry_is_a_usage_error(work):
-    result, out = run_board(work, work['frames'], 'geometry', '--upper-arm', '-0.3',
-                            check=False)
+@pytest.mark.parametrize('options, rule', [
+    (['--upper-arm', '-0.3'], '--upper-arm -0.3: upper_arm_m must be within [0.1, 0.6] m'),
+    (['--upper-arm', '0x10'], '--upper-arm 16: upper_arm_m must be within [0.1, 0.6] m'),
+    (['--upper-arm', '0.2'],
+     '--accel-b (not given, 0.22): accel_b_m must be within [0, upper_arm_m]'),
+    (['--handle-offset', '0,0,0,0'],
+     '--handle-offset 0,0,0,0: handle_offset must be a unit quaternion '
+     '(norm within 1e-3 of 1)'),
+])
+def test_invalid_geometry_is_a_usage_error(work, options, rule):
+    result, out = run_board(work, work['frames'], 'geometry', *options, check=False)
     assert result.returncode == 2
-    assert 'invalid configuration' in result.stderr
+    assert result.stderr == f'armpose-sim: invalid configuration: {rule}\n'
     assert out is None
 
 

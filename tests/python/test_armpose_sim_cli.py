@@ -279,11 +279,6 @@ def test_output_directory_missing(tmp_path):
     (['--adc=1'], '--adc takes no value'),
     (['--quiet', '--quiet'], '--quiet given more than once'),
     (['stray'], "unexpected argument 'stray'"),
-    (['--accel-a', '0.5'], 'invalid configuration: invalid geometry'),
-    (['--accel-a', '0.1', '--accel-b', '0.1'], 'invalid configuration: invalid geometry'),
-    (['--upper-arm', '-0.3'], 'invalid configuration: invalid geometry'),
-    (['--handle-offset', '2,0,0,0'], 'invalid configuration: invalid geometry'),
-    (['--sensor-filter-hz', '-1,40'], 'invalid configuration'),
 ])
 def test_bad_options(tmp_path, args, message):
     session = write(tmp_path / 'session.csv', session_text(['0']))
@@ -294,6 +289,64 @@ def test_bad_options(tmp_path, args, message):
     assert "Try 'armpose-sim --help'" in result.stderr
     assert not output.exists()
     assert leftovers(tmp_path, ['session.csv']) == []
+
+
+# The option as the user gave it (its value as parsed), the estimator_config_t member and
+# the rule it breaks; an option not given says so, with the value used.
+BAD_CONFIGURATIONS = [
+    (['--upper-arm', '0x10'], '--upper-arm 16: upper_arm_m must be within [0.1, 0.6] m'),
+    (['--upper-arm', '-0.3'], '--upper-arm -0.3: upper_arm_m must be within [0.1, 0.6] m'),
+    (['--forearm', '0.6000001'],
+     '--forearm 0.6000001: forearm_m must be within [0.1, 0.6] m'),
+    (['--accel-a', '0.5'], '--accel-a 0.5: accel_a_m must be within [0, upper_arm_m]'),
+    (['--accel-a', '0.1', '--accel-b', '0.1'],
+     '--accel-b 0.1: accel_b_m must be at least 1 mm from accel_a_m'),
+    (['--upper-arm', '0.15'],
+     '--accel-b (not given, 0.22): accel_b_m must be within [0, upper_arm_m]'),
+    (['--handle-offset', '2,0,0,0'],
+     '--handle-offset 2,0,0,0: handle_offset must be a unit quaternion '
+     '(norm within 1e-3 of 1)'),
+]
+SI_BAD_CONFIGURATIONS = [
+    (['--sensor-filter-hz', '-1,40'], '--sensor-filter-hz -1,40: accel_filter_hz must be 0 '
+                                      '(no filter) or within [1, 10000] Hz'),
+    (['--sensor-filter-hz', '50,0.5'], '--sensor-filter-hz 50,0.5: gyro_filter_hz must be 0 '
+                                       '(no filter) or within [1, 10000] Hz'),
+]
+
+
+# --sensor-filter-hz is refused with --adc (test_adc_bad_options): the SI mode only.
+@pytest.mark.parametrize('mode, args, rule',
+                         [([], a, r) for a, r in BAD_CONFIGURATIONS + SI_BAD_CONFIGURATIONS]
+                         + [(['--adc'], a, r) for a, r in BAD_CONFIGURATIONS])
+def test_bad_configuration_names_the_option_and_the_rule(tmp_path, mode, args, rule):
+    session = write(tmp_path / 'session.csv',
+                    adc_session_text(['0']) if mode else session_text(['0']))
+    output = tmp_path / 'posture.csv'
+    result = run(*mode, '--input', session, '--output', str(output), *args)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr == (f'armpose-sim: invalid configuration: {rule}\n'
+                             "Try 'armpose-sim --help'.\n")
+    assert leftovers(tmp_path, ['session.csv']) == []
+
+
+def test_fixed_point_build_names_its_own_limits(tmp_path):
+    """The fixed-point build adds the limits of its formats to the common rules: accelerometers
+    0.2 and 0.21 m from the shoulder are fine in float, beyond the Q format in fixed point."""
+    fixed = os.path.abspath(os.environ.get('ARMPOSE_SIM_FIXED')
+                            or os.path.join(REPO, 'build', 'host-fixed-san', 'armpose-sim'))
+    if not os.access(fixed, os.X_OK):
+        pytest.fail(f'{fixed} not built: run `make ARITH=fixed {os.path.relpath(fixed, REPO)}` '
+                    '(or set ARMPOSE_SIM_FIXED)')
+    session = write(tmp_path / 'session.csv', session_text(['0']))
+    args = ['--input', session, '--output', str(tmp_path / 'p.csv'), '--quiet',
+            '--accel-a', '0.2', '--accel-b', '0.21']
+    assert run(*args).returncode == 0
+    result = subprocess.run([fixed, *args], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.startswith('armpose-sim: invalid configuration: --accel-b 0.21: '
+                                    'accel_b_m must be at least 1/16 of ')
+    assert result.stderr.splitlines()[0].endswith('(fixed point)')
 
 
 @pytest.mark.parametrize('args, message', [
@@ -545,11 +598,6 @@ def test_si_mode_ignores_bad_adc_values(tmp_path):
 @pytest.mark.parametrize('args, message', [
     (['--no-gate'], '--no-gate cannot be used with --adc'),
     (['--sensor-filter-hz', '0,0'], '--sensor-filter-hz cannot be used with --adc'),
-    (['--accel-a', '0.5'], 'invalid configuration: arm geometry refused by the estimator '
-                           '(invalid geometry'),
-    (['--forearm', '-1'], 'invalid configuration: arm geometry refused by the estimator'),
-    (['--accel-a', '0.1', '--accel-b', '0.1'], 'invalid configuration: arm geometry refused'),
-    (['--handle-offset', '2,0,0,0'], 'invalid configuration: arm geometry refused'),
     (['--adc'], '--adc given more than once'),
 ])
 def test_adc_bad_options(tmp_path, args, message):

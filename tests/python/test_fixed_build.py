@@ -128,8 +128,8 @@ def test_fixed_ten_minute_session(armpose_sim, fixed_sim, tmp_path):
 
 
 @pytest.mark.parametrize('options, message', [
-    (['--upper-arm', '5'], 'lengths below 4 m'),
     (['--accel-a', '0.2', '--accel-b', '0.205'], '1/16 of the farther'),
+    (['--accel-a', '0.1', '--accel-b', '0.105'], 'accel_b_m must be at least 1/16'),
 ])
 def test_fixed_refuses_what_its_formats_cannot_hold(fixed_sim, tmp_path, options, message):
     """A configuration the float build takes but the Q formats cannot: a clear error, no
