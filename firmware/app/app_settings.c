@@ -4,6 +4,7 @@
 #include <stddef.h>
 
 #include "can_bus_budget.h"
+#include "estimator.h"
 
 /* Every field 4 bytes, no padding: see app_settings.h. */
 typedef char app_settings_all_words[(sizeof(app_settings_t) % 4u == 0u &&
@@ -63,7 +64,9 @@ app_settings_error_t app_settings_validate(const app_settings_t *settings)
     estimator_config_t estimator;
     sensor_frontend_config_t frontend;
     app_settings_apply(settings, &estimator, &frontend);
-    if (estimator_config_validate(&estimator) != ESTIMATOR_OK) {
+    /* The build's own rules: the fixed-point one refuses more, and settings it would accept
+     * here only to fail at the estimator's start would be stored and reported as good. */
+    if (estimator_validate(&estimator, NULL) != ESTIMATOR_OK) {
         return APP_SETTINGS_ERROR_GEOMETRY;
     }
     if (sensor_frontend_config_validate(&frontend) != SENSOR_FRONTEND_OK) {
