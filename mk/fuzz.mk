@@ -1,16 +1,20 @@
-# Fuzzing (tests/fuzz/): libFuzzer targets for what the board takes from the bus.
+# Fuzzing (tests/fuzz/): libFuzzer targets for what the board takes from the bus, the host
+# simulator's input files and the estimator in both arithmetics.
 #
-#   make fuzz                 build both targets with clang (libFuzzer + ASan + UBSan) into
+#   make fuzz                 build every target with clang (libFuzzer + ASan + UBSan) into
 #                             $(FUZZ)/ and run each for FUZZ_SECONDS (default 60), one after
-#                             the other (make -j2 fuzz: both at once)
-#   make fuzz-can-receiver    one target only (also fuzz-app-loop)
+#                             the other (make -j2 fuzz: two at once)
+#   make fuzz-can-receiver    one target only (also fuzz-app-loop, fuzz-session-reader,
+#                             fuzz-candump-log, fuzz-estimator-float, fuzz-estimator-fixed)
 #   make fuzz-build           build only
 #   make fuzz-merge           refresh the committed corpus: the seeds (tests/fuzz/make_seeds.py)
 #                             plus the fewest finds that reach edges the seeds miss
+#   FUZZ_ARGS=...             more libFuzzer options for a run (e.g. -fork=1
+#                             -ignore_crashes=1 to collect several crashes in one run)
 #   $(FUZZ_REPLAY)            the same targets built by $(CC) with the host sanitizers and
 #                             tests/fuzz/fuzz_file_driver.c: they replay files or directories
-#                             (tests/python/test_fuzz_corpus.py runs the committed corpus;
-#                             built by make test)
+#                             (tests/python/test_fuzz_corpus.py runs the committed corpus and
+#                             tests/fuzz/crashes/; built by make test)
 #
 # Corpora: the seeds in tests/fuzz/corpus/<target>/ (committed, small) are read; what a run
 # finds goes to $(FUZZ)/corpus/<target>/, libFuzzer's first corpus directory. Crashes and
@@ -19,13 +23,15 @@
 # clang and libFuzzer come from scripts/apt-packages.txt (clang, libclang-rt-14-dev):
 # `make deps` runs before the first clang compile.
 #
-# Included from the Makefile; uses its BUILD, SAN, CPPFLAGS, CFLAGS, SANITIZE, LDLIBS,
-# FIRMWARE_SRC, host_objs and link_inputs, and its deps target.
+# Included from the Makefile after mk/host_static.mk; uses its BUILD, SAN, CPPFLAGS, CFLAGS,
+# SANITIZE, LDLIBS, FIRMWARE_SRC, REPLAY_SRC, HOST_SIM_SRC, HOST_HAL_SRC, host_objs and
+# link_inputs, and its deps target.
 
 FUZZ          := $(BUILD)/fuzz$(ARITH_SUFFIX)
 FUZZ_CC       ?= clang
 FUZZ_SECONDS  ?= 60
-FUZZ_TARGETS  := can_receiver app_loop
+FUZZ_TARGETS  := can_receiver app_loop session_reader candump_log estimator_float \
+                 estimator_fixed
 FUZZ_SANITIZE := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 # The cantools-generated codec converts float to double in its unsigned encoders
 # (cantools_unsigned_from_double(roundf(value))), which clang's -Wdouble-promotion reports
@@ -35,10 +41,27 @@ FUZZ_RELAX    := -Wno-double-promotion
 # What the app loop target links besides the firmware: the HAL fakes and the ADC encoder.
 FUZZ_SUPPORT  := tests/fakes/fake_hal_board.c tests/fakes/fake_hal_storage.c \
                  tests/support/adc_encode.c
+# Per target, besides tests/fuzz/fuzz_<target>.c and the firmware archive:
+#   FUZZ_LINK_<t>   the harness's helpers (no coverage in the merge build)
+#   FUZZ_TESTED_<t> code under test that no archive of the replay build holds
+#   FUZZ_HOST_<t>   the clang build's archive of the host simulator's code, when needed
+FUZZ_ESTIMATOR_LINK := tests/fuzz/fuzz_estimator_input.c tests/support/resting_arm.c
+# The file mode's CAN side of armpose-sim: the log reader and what it runs on.
+FUZZ_HOST_CAN := host_sim/hal/host_can_log.c host_sim/hal/host_can.c \
+                 host_sim/hal/host_sampling.c host_sim/hal/host_clock.c \
+                 host_sim/hal/host_watchdog.c
+FUZZ_LINK_app_loop          := $(FUZZ_SUPPORT)
+FUZZ_LINK_estimator_float   := $(FUZZ_ESTIMATOR_LINK)
+FUZZ_LINK_estimator_fixed   := $(FUZZ_ESTIMATOR_LINK)
+FUZZ_TESTED_candump_log     := $(FUZZ_HOST_CAN)
+FUZZ_HOST_session_reader    := $(FUZZ)/libarmpose-host.a
+FUZZ_HOST_candump_log       := $(FUZZ)/libarmpose-host.a
 
-fuzz_bin      = $(FUZZ)/fuzz-$(subst _,-,$(1))
+fuzz_name     = $(subst _,-,$(1))
+fuzz_bin      = $(FUZZ)/fuzz-$(call fuzz_name,$(1))
 FUZZ_BINS     := $(foreach t,$(FUZZ_TARGETS),$(call fuzz_bin,$(t)))
-FUZZ_REPLAY   := $(SAN)/fuzz-can-receiver-replay $(SAN)/fuzz-app-loop-replay
+FUZZ_REPLAY   := $(foreach t,$(FUZZ_TARGETS),$(SAN)/fuzz-$(call fuzz_name,$(t))-replay)
+FUZZ_ARGS     ?=
 
 .PHONY: fuzz fuzz-build fuzz-merge $(foreach t,$(FUZZ_TARGETS),fuzz-$(subst _,-,$(t)) \
         fuzz-merge-$(subst _,-,$(t)))
@@ -66,13 +89,18 @@ $(FUZZ)/libarmpose.a: $(call host_objs,$(FUZZ),$(FIRMWARE_SRC))
 	@rm -f $@
 	$(AR) rcs $@ $^
 
-$(call fuzz_bin,can_receiver): $(call host_objs,$(FUZZ),tests/fuzz/fuzz_can_receiver.c) \
-                               $(FUZZ)/libarmpose.a
-	$(FUZZ_CC) $(CFLAGS) $(FUZZ_SANITIZE) -fsanitize=fuzzer $(link_inputs) -o $@ $(LDLIBS)
+# The host simulator's code (session reader, replay parsers, the HAL backends), for the
+# targets of its input files; linked before the firmware archive it calls into.
+$(FUZZ)/libarmpose-host.a: $(call host_objs,$(FUZZ),$(HOST_SIM_SRC) $(REPLAY_SRC) $(HOST_HAL_SRC))
+	@rm -f $@
+	$(AR) rcs $@ $^
 
-$(call fuzz_bin,app_loop): $(call host_objs,$(FUZZ),tests/fuzz/fuzz_app_loop.c $(FUZZ_SUPPORT)) \
-                           $(FUZZ)/libarmpose.a
-	$(FUZZ_CC) $(CFLAGS) $(FUZZ_SANITIZE) -fsanitize=fuzzer $(link_inputs) -o $@ $(LDLIBS)
+define fuzz_binary
+$(call fuzz_bin,$(1)): $(call host_objs,$(FUZZ),tests/fuzz/fuzz_$(1).c $(FUZZ_LINK_$(1)) \
+                         $(FUZZ_TESTED_$(1))) $(FUZZ_HOST_$(1)) $(FUZZ)/libarmpose.a
+	$$(FUZZ_CC) $$(CFLAGS) $$(FUZZ_SANITIZE) -fsanitize=fuzzer $$(link_inputs) -o $$@ $$(LDLIBS)
+endef
+$(foreach t,$(FUZZ_TARGETS),$(eval $(call fuzz_binary,$(t))))
 
 # One run: new finds into $(FUZZ)/corpus/<target>/, the seeds read as a second corpus.
 # The log is kept; the summary is the executions, the last coverage line and any crash.
@@ -83,7 +111,7 @@ fuzz-$(subst _,-,$(1)): $(call fuzz_bin,$(1))
 	@echo "fuzz $(1): $(FUZZ_SECONDS) s, log in $(FUZZ)/$(1).log"
 	@status=0; \
 	UBSAN_OPTIONS=print_stacktrace=1 $(call fuzz_bin,$(1)) -max_total_time=$(FUZZ_SECONDS) \
-	    -timeout=25 -print_final_stats=1 -artifact_prefix=$(FUZZ)/crashes/$(1)/ \
+	    -timeout=25 -print_final_stats=1 -artifact_prefix=$(FUZZ)/crashes/$(1)/ $(FUZZ_ARGS) \
 	    $(FUZZ)/corpus/$(1) tests/fuzz/corpus/$(1) >$(FUZZ)/$(1).log 2>&1 || status=$$$$?; \
 	echo "fuzz $(1): $$$$(grep -Eo 'stat::number_of_executed_units: [0-9]+' $(FUZZ)/$(1).log \
 	    | grep -Eo '[0-9]+$$$$' || echo '?') executions, \
@@ -109,8 +137,16 @@ $(FUZZ)/nocov/%.o: %.c $(FUZZ_FLAGS_STAMP) | deps
 	$(FUZZ_CC) $(CPPFLAGS) -Itests/support -Itests/fakes $(CFLAGS) \
 	    $(if $(filter $(FUZZ_RELAXED),$<),$(FUZZ_RELAX)) $(FUZZ_SANITIZE) -c $< -o $@
 
-$(FUZZ)/merge-can-receiver: $(FUZZ)/nocov/tests/fuzz/fuzz_can_receiver.o $(FUZZ)/libarmpose.a
-	$(FUZZ_CC) $(CFLAGS) $(FUZZ_SANITIZE) -fsanitize=fuzzer $(link_inputs) -o $@ $(LDLIBS)
+# Every target but the app loop's: the harness and its helpers without coverage, the code
+# under test with it.
+define fuzz_merge_binary
+$(FUZZ)/merge-$(call fuzz_name,$(1)): $(patsubst %.c,$(FUZZ)/nocov/%.o,tests/fuzz/fuzz_$(1).c \
+                                        $(FUZZ_LINK_$(1))) \
+                                      $(call host_objs,$(FUZZ),$(FUZZ_TESTED_$(1))) \
+                                      $(FUZZ_HOST_$(1)) $(FUZZ)/libarmpose.a
+	$$(FUZZ_CC) $$(CFLAGS) $$(FUZZ_SANITIZE) -fsanitize=fuzzer $$(link_inputs) -o $$@ $$(LDLIBS)
+endef
+$(foreach t,$(filter-out app_loop,$(FUZZ_TARGETS)),$(eval $(call fuzz_merge_binary,$(t))))
 
 $(FUZZ)/merge-app-loop: $(patsubst %.c,$(FUZZ)/nocov/%.o,tests/fuzz/fuzz_app_loop.c $(FUZZ_SUPPORT) \
                             $(filter-out $(FUZZ_MERGE_COVERED),$(FIRMWARE_SRC))) \
@@ -131,10 +167,10 @@ endef
 $(foreach t,$(FUZZ_TARGETS),$(eval $(call fuzz_merge,$(t))))
 
 # The replay builds: the host sanitized objects and archive, the file driver for a main.
-$(SAN)/fuzz-can-receiver-replay: $(call host_objs,$(SAN),tests/fuzz/fuzz_can_receiver.c \
-                                 tests/fuzz/fuzz_file_driver.c) $(SAN)/libarmpose.a
-	$(CC) $(CFLAGS) $(SANITIZE) $(link_inputs) -o $@ $(LDLIBS)
-
-$(SAN)/fuzz-app-loop-replay: $(call host_objs,$(SAN),tests/fuzz/fuzz_app_loop.c \
-                             tests/fuzz/fuzz_file_driver.c $(FUZZ_SUPPORT)) $(SAN)/libarmpose.a
-	$(CC) $(CFLAGS) $(SANITIZE) $(link_inputs) -o $@ $(LDLIBS)
+define fuzz_replay
+$(SAN)/fuzz-$(call fuzz_name,$(1))-replay: $(call host_objs,$(SAN),tests/fuzz/fuzz_$(1).c \
+                                             tests/fuzz/fuzz_file_driver.c $(FUZZ_LINK_$(1)) \
+                                             $(FUZZ_TESTED_$(1))) $(SAN)/libarmpose.a
+	$$(CC) $$(CFLAGS) $$(SANITIZE) $$(link_inputs) -o $$@ $$(LDLIBS)
+endef
+$(foreach t,$(FUZZ_TARGETS),$(eval $(call fuzz_replay,$(t))))

@@ -479,7 +479,9 @@ static void row_times_m(const fx_cov_t *cov, const row_t *row, int64_t u[N])
              * + 2^29) / 2^30) is a + round(b / 2^d), the same value in 32-bit operations. */
             for (int i = 0; i < N; i++) {
                 const int32_t b = cov->m[i][k_small];
-                const int32_t small = d == 0 ? b : ((b >> (d - 1)) + 1) >> 1;
+                /* round(b / 2^d) as (b >> d) + the bit below: the same value as
+                 * ((b >> (d - 1)) + 1) >> 1 without its overflow at b = INT32_MAX. */
+                const int32_t small = d == 0 ? b : (b >> d) + ((b >> (d - 1)) & 1);
                 u[i] = (int64_t)cov->m[i][k_big] + small;
             }
         } else {

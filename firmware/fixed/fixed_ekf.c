@@ -157,6 +157,11 @@ void fx_ekf_update_gyro(fx_ekf_t *ekf, fx_vec3_t gyro, fx_scaled_t variance,
     if (fx_cov_update_rows(&ekf->cov, rows, (const int32_t(*)[N])h, h_exp, noise, innovation,
                            STATE_FRAC, dx) > 0) {
         apply_correction(ekf, dx);
+        /* The correction reaches the quaternion through its covariance with the rate,
+         * which long steps with an axis left out make large: renormalised here, the next
+         * products of its components (the attitude update's L(Q*), the propagation's) see
+         * a unit quaternion, never one at the format's rails. */
+        ekf->q = fx_quat_normalise(ekf->q);
     }
 }
 

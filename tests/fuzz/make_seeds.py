@@ -1,16 +1,20 @@
 #!/usr/bin/env python3
 """Writes the hand-made seeds of tests/fuzz/corpus/<target>/ (files named seed-*).
 
-The encodings are the targets' own (see the comment at the top of each fuzz_*.c); the
-targets seal frames themselves, so no CRC is computed here. Files found by the fuzzer and
+The encodings are the targets' own (see the comment at the top of each fuzz_*.c and of
+fuzz_estimator_input.h); the CAN targets seal frames themselves, so no CRC is computed for
+them. The session and candump seeds start from the first rows of tests/golden/ (a simulated
+session), written as the simulator and the robot write them. Files found by the fuzzer and
 kept after a `-merge=1` sit beside these under their SHA-1 names and are not touched.
 
     python3 tests/fuzz/make_seeds.py            # rewrite the seed-* files
 """
+import csv
 import pathlib
 import struct
 
 CORPUS = pathlib.Path(__file__).resolve().parent / 'corpus'
+GOLDEN = pathlib.Path(__file__).resolve().parents[1] / 'golden'
 
 # ---------------------------------------------------------------------------------------
 # can_receiver: a header byte, then [selector][detail][dlc][8 data bytes] per frame.
@@ -216,8 +220,282 @@ def app_loop_seeds():
     return seeds
 
 
+# ---------------------------------------------------------------------------------------
+# estimator_float, estimator_fixed (the same bytes): a header byte, then records
+# [control][flags][repeat]?[raw flags: 4]?[raw dt: 4]? [target][how][argument]?...
+(E_DT_ZERO, E_DT_TINY, E_DT_SUBNORMAL, E_DT_NEGATIVE, E_DT_NAN, E_DT_INF, E_DT_MINUS_INF,
+ E_DT_1MS) = range(8)
+(E_DT_JITTER, E_DT_BELOW_GAP, E_DT_BEYOND_GAP, E_DT_50US, E_DT_100US, E_DT_HUGE,
+ E_DT_RAW) = range(9, 16)
+E_SETTLE_SHORT = 0x08
+(E_F_ACCEL_SAT, E_F_GYRO_SAT, E_F_GX, E_F_GY, E_F_GZ, E_F_STALE, E_F_FX,
+ E_F_RAW) = (1 << i for i in range(8))
+# targets: 0..15 single values, 16 hand scaled, 17 wrist scaled, 18 accelerometers scaled,
+# 19 gyro scaled; E_STAY keeps the change for the following records
+E_GYRO_X, E_ACC_A_X, E_ACC_B_X, E_WRIST_X, E_HAND_W = 0, 3, 6, 9, 12
+E_HAND, E_WRIST, E_ACCEL, E_GYRO = 16, 17, 18, 19
+E_STAY = 0x80
+(E_NAN, E_INF, E_MINUS_INF, E_SUBNORMAL, E_MINUS_SUBNORMAL, E_ZERO, E_MINUS_ZERO, E_HUGE,
+ E_FLT_MAX, E_TINY) = range(10)
+E_RAW, E_PLUS_1E4, E_PLUS_1E2, E_PLUS_1, E_POW2, E_SMALL_INT = range(10, 16)
+
+
+def e_change(target, how, argument=None, stay=False):
+    data = bytes([target | (E_STAY if stay else 0), how])
+    if (how & 0x0f) == E_RAW:
+        data += struct.pack('<I', argument)
+    elif (how & 0x0f) in (E_PLUS_1E4, E_PLUS_1E2, E_PLUS_1):
+        data += bytes([(argument + 128) & 0xff])
+    return data
+
+
+def e_power(exponent):
+    """The how byte of a factor 2^exponent, -8..7."""
+    return E_POW2 | ((exponent + 8) << 4)
+
+
+def e_record(dt=E_DT_1MS, flags=0, times=1, raw_flags=None, raw_dt=None, changes=()):
+    control = dt | (len(changes) << 4) | (0x80 if times > 1 else 0)
+    assert len(changes) <= 7 and 1 <= times <= 256
+    data = bytes([control, flags | (E_F_RAW if raw_flags is not None else 0)])
+    if times > 1:
+        data += bytes([times - 1])
+    if raw_flags is not None:
+        data += struct.pack('<I', raw_flags)
+    if dt == E_DT_RAW:
+        data += struct.pack('<f', raw_dt)
+    return data + b''.join(changes)
+
+
+def estimator_seeds():
+    seeds = {}
+    seeds['rest'] = bytes([0]) + e_record(times=200)
+    seeds['rest-tracking'] = bytes([E_SETTLE_SHORT]) + e_record(times=100)
+    # A second of 99 ms steps, then a gap that restarts, then 1 ms steps.
+    seeds['gaps'] = bytes([0]) + e_record(E_DT_BELOW_GAP, times=12) + e_record(E_DT_BEYOND_GAP) + \
+        e_record(times=30) + e_record(E_DT_HUGE) + e_record(times=5)
+    seeds['rejected-first'] = bytes([0]) + e_record(changes=[e_change(E_GYRO_X + 1, E_NAN)]) + \
+        e_record(E_DT_ZERO, changes=[e_change(E_HAND, E_ZERO)]) + e_record(E_DT_NAN, times=3) + \
+        e_record(times=20)
+    seeds['dt-classes'] = bytes([E_SETTLE_SHORT]) + e_record(times=30) + b''.join(
+        e_record(dt) + e_record(times=3) for dt in range(15)) + \
+        e_record(E_DT_RAW, raw_dt=1e-7) + e_record(E_DT_RAW, raw_dt=-0.0) + \
+        e_record(E_DT_JITTER, times=50)
+    values = []
+    for target in range(16):
+        how = (E_NAN, E_INF, E_MINUS_INF, E_SUBNORMAL, E_HUGE, E_FLT_MAX | 0x10, E_TINY,
+               E_MINUS_ZERO)[target % 8]
+        values.append(e_record(changes=[e_change(target, how)]) + e_record(times=2))
+    seeds['values'] = bytes([E_SETTLE_SHORT]) + e_record(times=30) + b''.join(values)
+    seeds['hand-norms'] = bytes([E_SETTLE_SHORT]) + e_record(times=30) + b''.join(
+        e_record(changes=[e_change(E_HAND, e_power(e))]) for e in range(-8, 8)) + b''.join(
+        e_record(changes=[e_change(E_HAND, E_PLUS_1E4, k)])
+        for k in (-127, -60, -5, 5, 60, 127)) + \
+        e_record(changes=[e_change(E_HAND_W, E_SMALL_INT | (7 << 4)),
+                          e_change(E_HAND_W + 1, E_ZERO)])
+    seeds['input-flags'] = bytes([E_SETTLE_SHORT]) + e_record(times=30) + b''.join(
+        e_record(flags=1 << bit, times=4) + e_record(times=2) for bit in range(7)) + \
+        e_record(raw_flags=0xffffffff, times=3) + e_record(raw_flags=0x0000f800) + \
+        e_record(times=5)
+    # The gyro axes unusable for a long time while tracking, every combination.
+    seeds['gyro-unusable'] = bytes([E_SETTLE_SHORT]) + e_record(times=30) + b''.join(
+        e_record(flags=mask << 2, times=256) for mask in (7, 1, 2, 4, 3, 6)) + e_record(times=50)
+    seeds['wrist-moves'] = bytes([E_SETTLE_SHORT]) + e_record(times=30) + b''.join([
+        e_record(changes=[e_change(E_WRIST, E_PLUS_1E2, 5, stay=True)], times=20),
+        e_record(changes=[e_change(E_WRIST, E_PLUS_1E2, 40, stay=True)], times=20),
+        e_record(changes=[e_change(E_WRIST, E_PLUS_1E2, -90, stay=True)], times=20),
+        e_record(changes=[e_change(E_WRIST, e_power(-7))], times=3),
+        e_record(changes=[e_change(E_WRIST_X, E_HUGE)], times=3),
+        e_record(changes=[e_change(E_WRIST, E_PLUS_1, 100)], times=3),
+        e_record(times=20)])
+    seeds['shock'] = bytes([E_SETTLE_SHORT]) + e_record(times=30) + b''.join([
+        e_record(changes=[e_change(E_ACCEL, e_power(1))], times=10),
+        e_record(changes=[e_change(E_ACCEL, E_PLUS_1, 25)], times=10),
+        e_record(flags=E_F_ACCEL_SAT, times=10),
+        e_record(changes=[e_change(E_GYRO, E_PLUS_1, 100)], times=10),
+        e_record(changes=[e_change(E_GYRO_X, E_SMALL_INT | (15 << 4)),
+                          e_change(E_GYRO_X + 2, E_PLUS_1, 3)], times=10),
+        e_record(flags=E_F_GYRO_SAT | E_F_GX, times=10), e_record(times=60)])
+    seeds['stale-pose'] = bytes([0]) + e_record(flags=E_F_STALE, times=10) + e_record(times=5) + \
+        e_record(flags=E_F_STALE, times=100) + e_record(times=10)
+    # The board turned on the arm, the shoulder away from the robot's origin.
+    seeds['mounted'] = bytes([0x80 | E_SETTLE_SHORT]) + e_record(E_DT_JITTER, times=60) + \
+        e_record(flags=E_F_STALE, times=20) + e_record(E_DT_BELOW_GAP, times=11) + \
+        e_record(changes=[e_change(E_WRIST, E_PLUS_1E2, 50, stay=True)], times=30)
+    for variant in range(8):
+        header = variant | ((variant % 4) << 4) | (E_SETTLE_SHORT if variant % 2 else 0)
+        seeds[f'variant-{variant}'] = bytes([header]) + e_record(E_DT_JITTER, times=60) + \
+            e_record(E_DT_BEYOND_GAP) + \
+            e_record(changes=[e_change(E_ACC_A_X, E_PLUS_1E2, 30)], times=20) + \
+            e_record(E_DT_BELOW_GAP, times=11)
+    return seeds
+
+
+# ---------------------------------------------------------------------------------------
+# session_reader: a mode byte (bit 0: ADC), then the file.
+
+def golden_rows(name, count):
+    with open(GOLDEN / name, newline='') as f:
+        lines = [line for line in f if not line.startswith('#')]
+    rows = list(csv.reader(lines))
+    return rows[0], rows[1:1 + count]
+
+
+def session_reader_seeds():
+    seeds = {}
+    header, rows = golden_rows('fast.csv', 6)
+    si = ','.join(header) + '\n' + ''.join(','.join(r) + '\n' for r in rows)
+    seeds['golden-si'] = b'\x00' + si.encode()
+    adc_header, adc_rows = golden_rows('frontend.csv', 6)
+    adc_cols = [i for i, name in enumerate(adc_header) if name.startswith('adc_')]
+    pose_cols = [header.index(n) for n in ('wrist_x', 'wrist_y', 'wrist_z', 'hand_q0',
+                                           'hand_q1', 'hand_q2', 'hand_q3')]
+    t_col = adc_header.index('t')
+    names = ['t'] + [header[i] for i in pose_cols] + [adc_header[i] for i in adc_cols] + \
+        ['gyro_x']
+    lines = [','.join(names)]
+    for pose, adc in zip(rows, adc_rows):
+        lines.append(','.join([adc[t_col]] + [pose[i] for i in pose_cols] +
+                              [adc[i] for i in adc_cols] + ['not read']))
+    seeds['golden-adc'] = b'\x01' + ('\n'.join(lines) + '\n').encode()
+    # The layout's freedoms: a byte order mark, comments, blanks, CRLF, columns in another
+    # order, a last line without its newline.
+    short = ['t'] + header[1:17]
+    shuffled = short[::-1]
+    body = ['\t' + ' , '.join(shuffled)] + [
+        ', '.join(reversed(r[:17])) for r in rows[:3]] + [','.join(reversed(rows[3][:17]))]
+    seeds['layout'] = b'\x00' + ('\ufeff# armpose session\r\n  # comment\r\n\r\n' +
+                                 '\r\n'.join(body)).encode()
+    numbers = ['nan', 'inf', '-Infinity', '0x1.8p-3', '1e400', '-1e-400', '4.9e-324',
+               'NAN(123)', '+.5', '5.', '-0', '1e39']
+    value_rows = []
+    for k, text in enumerate(numbers):
+        r = rows[0][:17]
+        r[0] = f'{k * 0.001:.6f}'
+        r[1 + k % 16] = text
+        value_rows.append(','.join(r))
+    seeds['values'] = b'\x00' + (','.join(short) + '\n' + '\n'.join(value_rows) +
+                                 '\n\n\n').encode()
+    head = ','.join(short) + '\n'
+    good = ','.join(rows[0][:17]) + '\n'
+    later = ','.join(rows[1][:17]) + '\n'
+    errors = {
+        'duplicate': ','.join(short + ['gyro_y']) + '\n' + good,
+        'missing': ','.join(short[:-2]) + '\n',
+        'empty-name': ','.join(short) + ',,x\n',
+        'quoted': ','.join(short) + ',"x"\n',
+        'blank-inside': head + good + '\n' + later,
+        'comment-inside': head + good + '# late\n' + later,
+        't-backwards': head + later + good,
+        't-nan': head + 'nan' + good[good.index(','):],
+        'bad-value': head + good.replace(rows[0][5], '1.2.3', 1),
+        'fields': head + good[:-1] + ',7\n' + later.rsplit(',', 3)[0] + '\n',
+        'binary': head + good[:40] + '\x1b[31m\xff\x00,' + good[40:],
+    }
+    for name, text in errors.items():
+        seeds[f'error-{name}'] = b'\x00' + text.encode('latin-1')
+    adc_text = '\n'.join(lines[:3]) + '\n'
+    first = lines[1].split(',')
+    seeds['error-adc-count'] = b'\x01' + (adc_text + ','.join(
+        first[:9] + ['-3'] + first[10:]).replace(first[0], '0.56', 1) + '\n').encode()
+    seeds['error-adc-time'] = b'\x01' + (lines[0] + '\n' + ','.join(
+        ['-0.001'] + first[1:]) + '\n').encode()
+    return seeds
+
+
+# ---------------------------------------------------------------------------------------
+# candump_log: [filters | rows - 1 << 2][period], then the log (candump -L).
+
+def crc8_j1850(can_id, data):
+    crc = 0xff
+    for byte in bytes([can_id >> 8, can_id & 0xff]) + bytes(data[:7]):
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1d) & 0xff if crc & 0x80 else (crc << 1) & 0xff
+    return crc ^ 0xff
+
+
+def sealed(can_id, payload, counter):
+    data = bytearray(payload[:6]) + bytes([counter & 0x0f, 0])
+    data[7] = crc8_j1850(can_id, data)
+    return bytes(data)
+
+
+def log_line(time_us, can_id, data, iface='vcan0'):
+    stamp = f'({time_us // 1000000}.{time_us % 1000000:06d})'
+    return f'{stamp} {iface} {can_id:03X}#{data.hex().upper()}'
+
+
+def robot_log(rows, start_us=1700000000000000):
+    lines = []
+    for k, row in enumerate(rows):
+        t = start_us + k * 1000
+        wrist = [round(float(v) / 5e-5) for v in row[10:13]]
+        q = [float(v) for v in row[13:17]]
+        if q[0] < 0:
+            q = [-v for v in q]
+        quat = [round(v * 32767) for v in q[1:]]
+        lines.append(log_line(t, 0x100, sealed(0x100, struct.pack('<hhh', *wrist), k)))
+        lines.append(log_line(t + 20, 0x101, sealed(0x101, struct.pack('<hhh', *quat), k)))
+    return lines
+
+
+def candump_log_seeds():
+    seeds = {}
+    _, rows = golden_rows('fast.csv', 20)
+    robot = robot_log(rows)
+    board = 0 | (19 << 2)
+    seeds['robot'] = bytes([board, 0]) + ('\n'.join(robot) + '\n').encode()
+    request = log_line(1700000000004500, 0x080, sealed(0x080, bytes([0, 1, 0, 0, 0, 0]), 1))
+    mixed = robot[:4] + [
+        '# a comment line, as canplayer skips it',
+        request + ' T',
+        '(1700000000002100) vcan0 20000004#0004000000000000',   # error frame: controller
+        '(1700000000002200) vcan0 20000040#0000000000000000',   # bus-off
+        '(1700000000002300) vcan0 20000100#0000000000000000',   # restarted
+        '(1700000000002400) vcan0 12345678#DEADBEEF',           # extended
+        '(1700000000002500) vcan0 123#R',
+        '(1700000000002600) vcan0 123#R8',
+        '(1700000000002700) vcan0 123##1AABBCCDD',              # CAN FD
+        '(1700000000002800) can1 0FF#11.22.33.44 R',
+        '(1700000000002900) vcan0 101#aabbccddeeff0011\r',
+    ] + robot[6:]
+    seeds['mixed'] = bytes([board, 0]) + ('\n'.join(mixed) + '\n').encode()
+    seeds['accept-all'] = bytes([1 | (7 << 2), 1]) + ('\n'.join(
+        log_line(1000 + 50 * k, (0x7ff * k) // 15, bytes(range(k % 9))) for k in range(16)) +
+        '\n').encode()
+    seeds['one-filter'] = bytes([2 | (3 << 2), 0x20]) + ('\n'.join(
+        log_line(2000000 + 1000 * k, 0x100 + k, bytes([k] * 8)) for k in range(12))).encode()
+    seeds['slow-rows'] = bytes([0 | (9 << 2), 2]) + ('\n'.join(robot[::3]) + '\n').encode()
+    errors = {
+        'backwards': [robot[2], robot[0]],
+        'odd-hex': [robot[0], '(1700000000000500) vcan0 100#ABC'],
+        'nine-bytes': [robot[0], '(1700000000000500) vcan0 100#001122334455667788'],
+        'id-digits': ['(1700000000000500) vcan0 10#00'],
+        'id-range': ['(1700000000000500) vcan0 800#00'],
+        'micro-digits': ['(1700000000.00050) vcan0 100#00'],
+        'no-iface': ['(1700000000.000500)  100#00'],
+        'trailing': [robot[0] + ' X'],
+        'fd-error': ['(1700000000.000500) vcan0 20000004##100'],
+        'long-line': [robot[0], '(1700000000.000600) vcan0 100#' + '00' * 300],
+        'seconds': ['(1234567890123.000000) vcan0 100#00'],
+    }
+    for name, lines in errors.items():
+        seeds[f'error-{name}'] = bytes([board, 0]) + ('\n'.join(lines) + '\n').encode()
+    # A NUL byte, then a frame exactly where a 511-byte read of the line ends: a reader
+    # that stops at the NUL would see a comment, then the frame as a line of its own.
+    smuggled = '#\0' + 'x' * 509 + '(1700000000.000100) vcan0 101#1122334455667788'
+    seeds['error-nul-smuggle'] = bytes([board, 0]) + (
+        smuggled + '\n' + robot[2] + '\n').encode()
+    return seeds
+
+
 def main():
-    for target, seeds in (('can_receiver', receiver_seeds()), ('app_loop', app_loop_seeds())):
+    estimator = estimator_seeds()
+    for target, seeds in (('can_receiver', receiver_seeds()), ('app_loop', app_loop_seeds()),
+                          ('session_reader', session_reader_seeds()),
+                          ('candump_log', candump_log_seeds()),
+                          ('estimator_float', estimator), ('estimator_fixed', estimator)):
         directory = CORPUS / target
         directory.mkdir(parents=True, exist_ok=True)
         for old in directory.glob('seed-*'):
