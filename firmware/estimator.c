@@ -3,6 +3,7 @@
 #include <math.h>
 #include <stddef.h>
 
+#include "angular_acceleration.h"
 #include "arm_kinematics.h"
 
 /* Build-time profiling hook, called at the end of each stretch of a step with the stage it
@@ -33,6 +34,13 @@ estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_
      * stays the identity bit for bit). */
     estimator->config.mount = quat_normalise(config->mount);
     (void)two_point_gravity_init(&estimator->gravity, config->accel_a_m, config->accel_b_m);
+    /* The readings, and so the compensation, are in the board's axes. */
+    estimator->lever_board_m = quat_rotate_inverse(estimator->config.mount,
+                                                   estimator->gravity.lever_m);
+    estimator->lever_compensated = estimator->gravity.lever_m.x != 0.0f ||
+                                   estimator->gravity.lever_m.y != 0.0f;
+    angular_acceleration_init(&estimator->angular_acceleration,
+                              config->angular_accel_bandwidth_hz);
     estimator->solver = (attitude_solver_t){
         .gravity_weight = 1.0f / config->gn_gravity_sigma_mps2,
         .wrist_weight = 1.0f / config->gn_wrist_sigma_m,
@@ -64,6 +72,7 @@ void estimator_reset(estimator_t *estimator)
     sensor_filter_inverse_reset(&estimator->accel_a_filter);
     sensor_filter_inverse_reset(&estimator->accel_b_filter);
     sensor_filter_inverse_reset(&estimator->gyro_filter);
+    angular_acceleration_reset(&estimator->angular_acceleration);
     estimator->posture = (posture_t){
         .qs = QUAT_IDENTITY,
         .qe = QUAT_IDENTITY,
@@ -216,6 +225,17 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
         .wrist_upper_arm = quat_rotate_inverse(
             c->mount, arm_wrist_in_upper_arm(elbow_sine, c->upper_arm_m, c->forearm_m)),
     };
+    if (estimator->lever_compensated) {
+        /* Points off the humeral axis: their common offset feels the arm's rotation. The
+         * rate is the gyro less the filter's bias (none yet before the first fit). */
+        vec3_t bias = estimator->started ? ekf_bias(&estimator->ekf) : (vec3_t){0.0f, 0.0f, 0.0f};
+        angular_acceleration_t *motion = &estimator->angular_acceleration;
+        angular_acceleration_update(motion, vec3_sub(gyro, bias), gyro_usable, dt);
+        measurement.gravity = vec3_sub(
+            measurement.gravity,
+            two_point_lever_acceleration(estimator->lever_board_m, motion->rate_radps,
+                                         motion->acceleration_radps2));
+    }
     quat_t hand = quat_multiply(quat_normalise(sample->hand), c->handle_offset);
 
     bool gate_condition = (flags & ESTIMATOR_FLAG_ACCEL_SATURATED) != 0 ||

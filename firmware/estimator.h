@@ -21,6 +21,7 @@ typedef struct {
     fx_estimator_t fixed;
 } estimator_t;
 #else
+#include "angular_acceleration.h"
 #include "attitude_gauss_newton.h"
 #include "ekf.h"
 #include "posture.h"
@@ -35,6 +36,8 @@ typedef struct {
     ekf_process_noise_t process_noise;
     float gimbal_sine;
     quat_t mount_inverse;         /* upper arm to board: Q_s = Q_board * mount_inverse */
+    vec3_t lever_board_m;         /* the points' offset from the axis, board axes */
+    bool lever_compensated;       /* off the axis at all */
     float accel_saturation_mps2;  /* saturation_fraction of each range */
     float gyro_saturation_radps;
     float gyro_variance;
@@ -44,6 +47,7 @@ typedef struct {
     sensor_filter_inverse_t accel_a_filter;
     sensor_filter_inverse_t accel_b_filter;
     sensor_filter_inverse_t gyro_filter;
+    angular_acceleration_t angular_acceleration;
     posture_t posture;            /* of the last good sample: the output while rejecting */
     uint32_t last_flags;          /* of the last good sample */
     bool gyro_was_in_range[3];    /* the previous good sample's gyro axes */

@@ -11,8 +11,8 @@ void estimator_config_default(estimator_config_t *config)
     *config = (estimator_config_t){
         .upper_arm_m = 0.30f,
         .forearm_m = 0.27f,
-        .accel_a_m = 0.10f,
-        .accel_b_m = 0.22f,
+        .accel_a_m = {0.0f, 0.0f, -0.10f},
+        .accel_b_m = {0.0f, 0.0f, -0.22f},
         .gravity_mps2 = STANDARD_GRAVITY,
         .handle_offset = QUAT_IDENTITY,
         .shoulder_m = {0.0f, 0.0f, 0.0f},
@@ -48,6 +48,7 @@ void estimator_config_default(estimator_config_t *config)
 
         .accel_filter_hz = 50.0f,
         .gyro_filter_hz = 40.0f,
+        .angular_accel_bandwidth_hz = 50.0f,
 
         .max_accel_mps2 = 20.0f * STANDARD_GRAVITY,
         .max_rate_radps = 20.0f,
@@ -80,8 +81,9 @@ static void check_finite(const estimator_config_t *c, estimator_config_fault_t *
         const char *name;
         const float *value;
     } fields[] = {
-        FINITE_FIELD(upper_arm_m), FINITE_FIELD(forearm_m), FINITE_FIELD(accel_a_m),
-        FINITE_FIELD(accel_b_m), FINITE_FIELD(gravity_mps2), FINITE_FIELD(handle_offset.w),
+        FINITE_FIELD(upper_arm_m), FINITE_FIELD(forearm_m), FINITE_FIELD(accel_a_m.x),
+        FINITE_FIELD(accel_a_m.y), FINITE_FIELD(accel_a_m.z), FINITE_FIELD(accel_b_m.x),
+        FINITE_FIELD(accel_b_m.y), FINITE_FIELD(accel_b_m.z), FINITE_FIELD(gravity_mps2), FINITE_FIELD(handle_offset.w),
         FINITE_FIELD(handle_offset.x), FINITE_FIELD(handle_offset.y),
         FINITE_FIELD(handle_offset.z), FINITE_FIELD(shoulder_m.x), FINITE_FIELD(shoulder_m.y),
         FINITE_FIELD(shoulder_m.z), FINITE_FIELD(mount.w), FINITE_FIELD(mount.x),
@@ -95,7 +97,8 @@ static void check_finite(const estimator_config_t *c, estimator_config_fault_t *
         FINITE_FIELD(accel_range_mps2), FINITE_FIELD(gyro_range_radps),
         FINITE_FIELD(saturation_fraction), FINITE_FIELD(gravity_gate_mps2),
         FINITE_FIELD(gate_holdoff_s), FINITE_FIELD(accel_filter_hz),
-        FINITE_FIELD(gyro_filter_hz), FINITE_FIELD(max_accel_mps2),
+        FINITE_FIELD(gyro_filter_hz), FINITE_FIELD(angular_accel_bandwidth_hz),
+        FINITE_FIELD(max_accel_mps2),
         FINITE_FIELD(max_rate_radps), FINITE_FIELD(hand_norm_tolerance),
         FINITE_FIELD(min_wrist_distance_m), FINITE_FIELD(wrist_reach_margin_m),
         FINITE_FIELD(max_wrist_speed_mps), FINITE_FIELD(max_gap_s),
@@ -114,6 +117,11 @@ static bool within(float value, float low, float high)
     return value >= low && value <= high;
 }
 
+static float radial_offset(vec3_t p)
+{
+    return sqrtf(p.x * p.x + p.y * p.y);
+}
+
 static void check_geometry(const estimator_config_t *c, estimator_config_fault_t *fault)
 {
     const estimator_error_t e = ESTIMATOR_ERROR_GEOMETRY;
@@ -123,12 +131,18 @@ static void check_geometry(const estimator_config_t *c, estimator_config_fault_t
                 "upper_arm_m", "must be within [0.1, 0.6] m", fault) &&
            rule(within(c->forearm_m, ESTIMATOR_MIN_SEGMENT_M, ESTIMATOR_MAX_SEGMENT_M), e,
                 "forearm_m", "must be within [0.1, 0.6] m", fault) &&
-           rule(within(c->accel_a_m, 0.0f, c->upper_arm_m), e, "accel_a_m",
-                "must be within [0, upper_arm_m]", fault) &&
-           rule(within(c->accel_b_m, 0.0f, c->upper_arm_m), e, "accel_b_m",
-                "must be within [0, upper_arm_m]", fault) &&
-           rule(fabsf(c->accel_b_m - c->accel_a_m) >= 1e-3f, e, "accel_b_m",
-                "must be at least 1 mm from accel_a_m", fault) &&
+           rule(within(-c->accel_a_m.z, 0.0f, c->upper_arm_m), e, "accel_a_m",
+                "must lie between the shoulder and the elbow (z within [-upper_arm_m, 0])",
+                fault) &&
+           rule(within(-c->accel_b_m.z, 0.0f, c->upper_arm_m), e, "accel_b_m",
+                "must lie between the shoulder and the elbow (z within [-upper_arm_m, 0])",
+                fault) &&
+           rule(radial_offset(c->accel_a_m) <= ESTIMATOR_MAX_RADIAL_OFFSET_M, e, "accel_a_m",
+                "must be within 0.15 m of the humeral axis", fault) &&
+           rule(radial_offset(c->accel_b_m) <= ESTIMATOR_MAX_RADIAL_OFFSET_M, e, "accel_b_m",
+                "must be within 0.15 m of the humeral axis", fault) &&
+           rule(fabsf(c->accel_b_m.z - c->accel_a_m.z) >= 1e-3f, e, "accel_b_m",
+                "must be at least 1 mm from accel_a_m along the humeral axis", fault) &&
            rule(within(c->gravity_mps2, 9.7f, 9.9f), e, "gravity_mps2",
                 "must be within [9.7, 9.9] m/s^2 (the Earth's)", fault) &&
            rule(fabsf(quat_norm(c->handle_offset) - 1.0f) <= 1e-3f, e, "handle_offset",
@@ -204,6 +218,8 @@ static void check_limits(const estimator_config_t *c, estimator_config_fault_t *
                 fault) &&
            rule(within(c->wrist_reach_margin_m, 0.0f, 0.5f), e, "wrist_reach_margin_m",
                 "must be within [0, 0.5] m", fault) &&
+           rule(within(c->angular_accel_bandwidth_hz, 1.0f, 200.0f), e,
+                "angular_accel_bandwidth_hz", "must be within [1, 200] Hz", fault) &&
            rule(within(c->max_wrist_speed_mps, 0.1f, 100.0f), e, "max_wrist_speed_mps",
                 "must be within [0.1, 100] m/s", fault) &&
            rule(c->max_gap_s > ESTIMATOR_MIN_DT_S, e, "max_gap_s",

@@ -10,11 +10,15 @@
 #include "quaternion.h"
 
 typedef struct {
-    /* Geometry (m): segment lengths and accelerometer distances from the shoulder centre. */
+    /* Geometry (m): segment lengths, and the accelerometer points' positions in the
+     * upper-arm frame (origin the shoulder centre, z along the humerus towards the
+     * shoulder: a point d down the axis is (0, 0, -d)). Off the axis, the points feel the
+     * arm's centripetal and tangential acceleration that the two-point combination does not
+     * cancel: it is compensated from the gyros (angular_acceleration.h). */
     float upper_arm_m;
     float forearm_m;
-    float accel_a_m;
-    float accel_b_m;
+    vec3_t accel_a_m;
+    vec3_t accel_b_m;
     float gravity_mps2;
     /* Robot handle frame to hand frame: Q_H = hand_sample * handle_offset. */
     quat_t handle_offset;
@@ -58,6 +62,9 @@ typedef struct {
     float gravity_gate_mps2;
     float gate_holdoff_s;
 
+    /* Bandwidth of the angular acceleration estimate behind the lever-arm compensation. */
+    float angular_accel_bandwidth_hz;
+
     /* First-order output filters of the sensors, inverted before fusion; 0 disables. */
     float accel_filter_hz;
     float gyro_filter_hz;
@@ -88,6 +95,8 @@ typedef struct {
 #define ESTIMATOR_MAX_SEGMENT_M 0.6f
 /* How far from the robot's origin the shoulder centre may be. */
 #define ESTIMATOR_MAX_SHOULDER_M 1.0f
+/* How far off the humeral axis an accelerometer point may be: a band on a large arm. */
+#define ESTIMATOR_MAX_RADIAL_OFFSET_M 0.15f
 /* The robot's wrist noise many times over, on top of the speed bound of a wrist move. */
 #define ESTIMATOR_WRIST_SLACK_M 1e-3f
 

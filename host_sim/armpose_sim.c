@@ -155,8 +155,17 @@ static void print_help(FILE *out)
             "  --upper-arm M            upper arm length l_u (default %g m)\n"
             "  --forearm M              forearm length l_f (default %g m)\n"
             "  --accel-a M              distance of accelerometer A from the shoulder\n"
-            "                           centre (default %g m)\n"
+            "                           centre down the humeral axis (default %g m)\n"
             "  --accel-b M              distance of accelerometer B (default %g m)\n"
+            "  --accel-a-pos X,Y,Z      position of A in the upper-arm frame (m; z along the\n"
+            "                           humerus towards the shoulder: --accel-a D is 0,0,-D);\n"
+            "                           off the axis, the lever arm is compensated from the\n"
+            "                           gyros. Excludes --accel-a; --accel-b-pos likewise\n"
+            "  --shoulder X,Y,Z         shoulder centre in the robot base frame (default 0,0,0\n"
+            "                           m): the wrist arrives in that frame\n"
+            "  --mount Q0,Q1,Q2,Q3      board frame to upper-arm frame, unit quaternion,\n"
+            "                           scalar first, v_arm = R(mount) v_board (default\n"
+            "                           1,0,0,0); the sensors' columns are in board axes\n"
             "  --sensor-filter-hz ACC,GYRO\n"
             "                           corner frequencies of the sensors' first-order output\n"
             "                           filters, inverted before fusion (default %g,%g Hz);\n"
@@ -198,8 +207,8 @@ static void print_help(FILE *out)
             "  128 accelerometer saturated, 256 gyro saturated, 512 restarted after a gap,\n"
             "  1024 robot pose stale (gyro-only; the application's modes only).\n"
             "\n",
-            (double)d.upper_arm_m, (double)d.forearm_m, (double)d.accel_a_m,
-            (double)d.accel_b_m, (double)d.accel_filter_hz, (double)d.gyro_filter_hz,
+            (double)d.upper_arm_m, (double)d.forearm_m, (double)-d.accel_a_m.z,
+            (double)-d.accel_b_m.z, (double)d.accel_filter_hz, (double)d.gyro_filter_hz,
             (double)d.handle_offset.w, (double)d.handle_offset.x, (double)d.handle_offset.y,
             (double)d.handle_offset.z);
     fputs("ADC mode (--adc): each row is one ADC frame of the reference board. Required\n"
@@ -368,6 +377,10 @@ typedef enum {
     OPT_FOREARM,
     OPT_ACCEL_A,
     OPT_ACCEL_B,
+    OPT_ACCEL_A_POS,
+    OPT_ACCEL_B_POS,
+    OPT_SHOULDER,
+    OPT_MOUNT,
     OPT_SENSOR_FILTER,
     OPT_NO_GATE,
     OPT_HANDLE_OFFSET,
@@ -395,6 +408,10 @@ static const struct {
     [OPT_FOREARM] = {"--forearm", true, "M"},
     [OPT_ACCEL_A] = {"--accel-a", true, "M"},
     [OPT_ACCEL_B] = {"--accel-b", true, "M"},
+    [OPT_ACCEL_A_POS] = {"--accel-a-pos", true, "X,Y,Z"},
+    [OPT_ACCEL_B_POS] = {"--accel-b-pos", true, "X,Y,Z"},
+    [OPT_SHOULDER] = {"--shoulder", true, "X,Y,Z"},
+    [OPT_MOUNT] = {"--mount", true, "Q0,Q1,Q2,Q3"},
     [OPT_SENSOR_FILTER] = {"--sensor-filter-hz", true, "ACC,GYRO"},
     [OPT_NO_GATE] = {"--no-gate", false, NULL},
     [OPT_HANDLE_OFFSET] = {"--handle-offset", true, "Q0,Q1,Q2,Q3"},
@@ -540,14 +557,33 @@ static int parse_options(int argc, char **argv, options_t *options)
                 options->geometry.forearm_given = true;
                 options->geometry.forearm_m = numbers[0];
             } else if (id == OPT_ACCEL_A) {
-                options->config.accel_a_m = numbers[0];
+                options->config.accel_a_m = (vec3_t){0.0f, 0.0f, -numbers[0]};
                 options->geometry.accel_a_given = true;
                 options->geometry.accel_a_m = numbers[0];
             } else {
-                options->config.accel_b_m = numbers[0];
+                options->config.accel_b_m = (vec3_t){0.0f, 0.0f, -numbers[0]};
                 options->geometry.accel_b_given = true;
                 options->geometry.accel_b_m = numbers[0];
             }
+            break;
+        case OPT_ACCEL_A_POS:
+        case OPT_ACCEL_B_POS:
+        case OPT_SHOULDER:
+            if (!parse_floats(value, numbers, 3)) {
+                return usage_error("%s: expected three finite numbers X,Y,Z, got '%s'",
+                                   option_table[id].name, item_text(value));
+            }
+            *(id == OPT_ACCEL_A_POS   ? &options->config.accel_a_m
+              : id == OPT_ACCEL_B_POS ? &options->config.accel_b_m
+                                      : &options->config.shoulder_m) =
+                (vec3_t){numbers[0], numbers[1], numbers[2]};
+            break;
+        case OPT_MOUNT:
+            if (!parse_floats(value, numbers, 4)) {
+                return usage_error("%s: expected four finite numbers Q0,Q1,Q2,Q3, got '%s'",
+                                   option_table[id].name, item_text(value));
+            }
+            options->config.mount = (quat_t){numbers[0], numbers[1], numbers[2], numbers[3]};
             break;
         case OPT_SENSOR_FILTER:
             if (!parse_floats(value, numbers, 2)) {
@@ -622,12 +658,34 @@ static int parse_options(int argc, char **argv, options_t *options)
         .forearm = seen[OPT_FOREARM],
         .accel_a = seen[OPT_ACCEL_A],
         .accel_b = seen[OPT_ACCEL_B],
+        .accel_a_pos = seen[OPT_ACCEL_A_POS],
+        .accel_b_pos = seen[OPT_ACCEL_B_POS],
+        .shoulder = seen[OPT_SHOULDER],
+        .mount = seen[OPT_MOUNT],
         .handle_offset = seen[OPT_HANDLE_OFFSET],
         .sensor_filter = seen[OPT_SENSOR_FILTER],
         .no_gate = seen[OPT_NO_GATE],
     };
     if (options->help) {
         return EXIT_SUCCESS_CODE;
+    }
+    if ((seen[OPT_ACCEL_A] && seen[OPT_ACCEL_A_POS]) || (seen[OPT_ACCEL_B] && seen[OPT_ACCEL_B_POS])) {
+        return usage_error("%s and %s exclude each other: a distance down the axis, or a "
+                           "position", seen[OPT_ACCEL_A_POS] ? "--accel-a" : "--accel-b",
+                           seen[OPT_ACCEL_A_POS] ? "--accel-a-pos" : "--accel-b-pos");
+    }
+    /* The board's settings do not carry these yet: silently ignoring one would replay
+     * something other than what was asked for. */
+    if (options->adc_replay != NULL || options->adc) {
+        static const option_id_t not_in_settings[] = {OPT_ACCEL_A_POS, OPT_ACCEL_B_POS,
+                                                      OPT_SHOULDER, OPT_MOUNT};
+        for (i = 0; i < (int)(sizeof not_in_settings / sizeof not_in_settings[0]); i++) {
+            if (seen[not_in_settings[i]]) {
+                return usage_error("%s cannot be used with %s: the board's settings have no "
+                                   "field for it yet", option_table[not_in_settings[i]].name,
+                                   options->adc ? "--adc" : "--adc-replay");
+            }
+        }
     }
     if (options->adc_replay != NULL) {
         return check_board_options(options, seen);
@@ -933,8 +991,8 @@ static int start_application(const options_t *options, app_replay_t *app)
     app_settings_default(&settings);
     settings.upper_arm_m = options->config.upper_arm_m;
     settings.forearm_m = options->config.forearm_m;
-    settings.accel_a_m = options->config.accel_a_m;
-    settings.accel_b_m = options->config.accel_b_m;
+    settings.accel_a_m = -options->config.accel_a_m.z;
+    settings.accel_b_m = -options->config.accel_b_m.z;
     settings.handle_offset = options->config.handle_offset;
     /* The configuration the application's estimator will be given, checked by this build's
      * rules first: they name the option and the rule, and they include the fixed-point

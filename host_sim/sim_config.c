@@ -12,6 +12,10 @@ typedef enum {
     SETTER_FOREARM,
     SETTER_ACCEL_A,
     SETTER_ACCEL_B,
+    SETTER_ACCEL_A_POS,
+    SETTER_ACCEL_B_POS,
+    SETTER_SHOULDER,
+    SETTER_MOUNT,
     SETTER_HANDLE_OFFSET,
     SETTER_SENSOR_FILTER,
     SETTER_NO_GATE
@@ -27,6 +31,7 @@ static setter_t setter_of(const char *field)
     } table[] = {
         {"upper_arm_m", SETTER_UPPER_ARM},         {"forearm_m", SETTER_FOREARM},
         {"accel_a_m", SETTER_ACCEL_A},             {"accel_b_m", SETTER_ACCEL_B},
+        {"shoulder_m", SETTER_SHOULDER},           {"mount", SETTER_MOUNT},
         {"handle_offset", SETTER_HANDLE_OFFSET},   {"accel_filter_hz", SETTER_SENSOR_FILTER},
         {"gyro_filter_hz", SETTER_SENSOR_FILTER},  {"gate_enabled", SETTER_NO_GATE},
     };
@@ -76,8 +81,27 @@ static void format_values(char *out, size_t size, setter_t setter, const estimat
     switch (setter) {
     case SETTER_UPPER_ARM: values[0] = c->upper_arm_m; break;
     case SETTER_FOREARM: values[0] = c->forearm_m; break;
-    case SETTER_ACCEL_A: values[0] = c->accel_a_m; break;
-    case SETTER_ACCEL_B: values[0] = c->accel_b_m; break;
+    case SETTER_ACCEL_A: values[0] = -c->accel_a_m.z; break;
+    case SETTER_ACCEL_B: values[0] = -c->accel_b_m.z; break;
+    case SETTER_ACCEL_A_POS:
+    case SETTER_ACCEL_B_POS:
+    case SETTER_SHOULDER: {
+        const vec3_t *v = setter == SETTER_ACCEL_A_POS   ? &c->accel_a_m
+                          : setter == SETTER_ACCEL_B_POS ? &c->accel_b_m
+                                                         : &c->shoulder_m;
+        values[0] = v->x;
+        values[1] = v->y;
+        values[2] = v->z;
+        count = 3;
+        break;
+    }
+    case SETTER_MOUNT:
+        values[0] = c->mount.w;
+        values[1] = c->mount.x;
+        values[2] = c->mount.y;
+        values[3] = c->mount.z;
+        count = 4;
+        break;
     case SETTER_HANDLE_OFFSET:
         values[0] = c->handle_offset.w;
         values[1] = c->handle_offset.x;
@@ -117,6 +141,10 @@ const char *sim_config_fault(const estimator_config_t *config, const sim_options
         [SETTER_FOREARM] = "--forearm",
         [SETTER_ACCEL_A] = "--accel-a",
         [SETTER_ACCEL_B] = "--accel-b",
+        [SETTER_ACCEL_A_POS] = "--accel-a-pos",
+        [SETTER_ACCEL_B_POS] = "--accel-b-pos",
+        [SETTER_SHOULDER] = "--shoulder",
+        [SETTER_MOUNT] = "--mount",
         [SETTER_HANDLE_OFFSET] = "--handle-offset",
         [SETTER_SENSOR_FILTER] = "--sensor-filter-hz",
         [SETTER_NO_GATE] = "--no-gate",
@@ -132,6 +160,12 @@ const char *sim_config_fault(const estimator_config_t *config, const sim_options
     }
     rule = fault.rule != NULL ? fault.rule : estimator_error_string(fault.error);
     setter = setter_of(fault.field);
+    /* A point's position was given whole, or as a distance down the axis. */
+    if (setter == SETTER_ACCEL_A && given->accel_a_pos) {
+        setter = SETTER_ACCEL_A_POS;
+    } else if (setter == SETTER_ACCEL_B && given->accel_b_pos) {
+        setter = SETTER_ACCEL_B_POS;
+    }
     if (setter == SETTER_NONE || config == NULL) {
         (void)snprintf(out, SIM_CONFIG_FAULT_MAX, "%s%s%s",
                        fault.field != NULL ? fault.field : "", fault.field != NULL ? " " : "",
@@ -143,6 +177,10 @@ const char *sim_config_fault(const estimator_config_t *config, const sim_options
     case SETTER_FOREARM: was_given = given->forearm; break;
     case SETTER_ACCEL_A: was_given = given->accel_a; break;
     case SETTER_ACCEL_B: was_given = given->accel_b; break;
+    case SETTER_ACCEL_A_POS: was_given = given->accel_a_pos; break;
+    case SETTER_ACCEL_B_POS: was_given = given->accel_b_pos; break;
+    case SETTER_SHOULDER: was_given = given->shoulder; break;
+    case SETTER_MOUNT: was_given = given->mount; break;
     case SETTER_HANDLE_OFFSET: was_given = given->handle_offset; break;
     case SETTER_SENSOR_FILTER: was_given = given->sensor_filter; break;
     case SETTER_NO_GATE: was_given = given->no_gate; break;

@@ -3,7 +3,7 @@
  * breaks, from estimator_validate (estimator.h: this build's rules, the fixed-point
  * build's format limits included):
  *   --upper-arm 16: upper_arm_m must be within [0.1, 0.6] m
- *   --accel-b (not given, 0.22): accel_b_m must be within [0, upper_arm_m]
+ *   --accel-b (not given, 0.22): accel_b_m must lie between the shoulder and the elbow
  *   gravity_mps2 must be within [9.7, 9.9] m/s^2 (the Earth's)     (a member no option sets)
  * "not given" names the option that would set the member when the user did not give it:
  * the value is then the default, or in the board modes the board's setting. */
@@ -21,6 +21,10 @@ typedef struct {
     bool forearm;
     bool accel_a;
     bool accel_b;
+    bool accel_a_pos;
+    bool accel_b_pos;
+    bool shoulder;
+    bool mount;
     bool handle_offset;
     bool sensor_filter;
     bool no_gate;

@@ -30,7 +30,8 @@ static void test_defaults_are_the_reference_board(void **state)
     app_settings_apply(&s, &estimator, &frontend);
     assert_int_equal(estimator_config_validate(&estimator), ESTIMATOR_OK);
     assert_int_equal(sensor_frontend_config_validate(&frontend), SENSOR_FRONTEND_OK);
-    assert_true(estimator.upper_arm_m == s.upper_arm_m && estimator.accel_b_m == s.accel_b_m);
+    assert_true(estimator.upper_arm_m == s.upper_arm_m && estimator.accel_b_m.z == -s.accel_b_m &&
+                estimator.accel_b_m.x == 0.0f && estimator.accel_b_m.y == 0.0f);
     assert_memory_equal(&frontend.gyro, &s.gyro, sizeof s.gyro);
 }
 

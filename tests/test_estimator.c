@@ -66,9 +66,12 @@ typedef void (*config_change_t)(estimator_config_t *c);
 static void zero_upper_arm(estimator_config_t *c) { c->upper_arm_m = 0.0f; }
 static void negative_forearm(estimator_config_t *c) { c->forearm_m = -0.27f; }
 static void coincident_accelerometers(estimator_config_t *c) { c->accel_b_m = c->accel_a_m; }
-static void accelerometer_past_elbow(estimator_config_t *c) { c->accel_b_m = 0.35f; }
+static void accelerometer_past_elbow(estimator_config_t *c) { c->accel_b_m.z = -0.35f; }
+static void accelerometer_above_shoulder(estimator_config_t *c) { c->accel_a_m.z = 0.01f; }
+static void accelerometer_far_off_axis(estimator_config_t *c) { c->accel_a_m.x = 0.16f; }
+static void bandwidth_beyond_200hz(estimator_config_t *c) { c->angular_accel_bandwidth_hz = 300.0f; }
 static void non_unit_offset(estimator_config_t *c) { c->handle_offset.w = 2.0f; }
-static void nan_length(estimator_config_t *c) { c->accel_a_m = NAN; }
+static void nan_length(estimator_config_t *c) { c->accel_a_m.y = NAN; }
 static void infinite_sigma(estimator_config_t *c) { c->gyro_sigma_radps = INFINITY; }
 static void zero_gyro_sigma(estimator_config_t *c) { c->gyro_sigma_radps = 0.0f; }
 static void zero_iterations(estimator_config_t *c) { c->gn_iterations = 0; }
@@ -101,6 +104,9 @@ static void test_config_errors(void **state)
         {negative_forearm, ESTIMATOR_ERROR_GEOMETRY},
         {coincident_accelerometers, ESTIMATOR_ERROR_GEOMETRY},
         {accelerometer_past_elbow, ESTIMATOR_ERROR_GEOMETRY},
+        {accelerometer_above_shoulder, ESTIMATOR_ERROR_GEOMETRY},
+        {accelerometer_far_off_axis, ESTIMATOR_ERROR_GEOMETRY},
+        {bandwidth_beyond_200hz, ESTIMATOR_ERROR_LIMITS},
         {non_unit_offset, ESTIMATOR_ERROR_GEOMETRY},
         {nan_length, ESTIMATOR_ERROR_NOT_FINITE},
         {infinite_sigma, ESTIMATOR_ERROR_NOT_FINITE},

@@ -73,10 +73,12 @@ static void test_default_config_is_accepted(void **state)
 typedef void (*config_change_t)(estimator_config_t *c);
 /* The float build's own checks come first. */
 static void zero_upper_arm(estimator_config_t *c) { c->upper_arm_m = 0.0f; }
-static void nan_length(estimator_config_t *c) { c->accel_a_m = NAN; }
+static void nan_length(estimator_config_t *c) { c->accel_a_m.z = NAN; }
 /* Then the Q formats' limits. */
 static void long_upper_arm(estimator_config_t *c) { c->upper_arm_m = 5.0f; }
-static void close_accelerometers(estimator_config_t *c) { c->accel_b_m = c->accel_a_m + 0.005f; }
+static void close_accelerometers(estimator_config_t *c) { c->accel_b_m.z = c->accel_a_m.z - 0.005f; }
+/* On the board's radius: the float build compensates it, this one cannot. */
+static void off_axis_accelerometer(estimator_config_t *c) { c->accel_b_m.y = 0.04f; }
 static void long_holdoff(estimator_config_t *c) { c->gate_holdoff_s = 2.5f; }
 static void long_gap(estimator_config_t *c) { c->max_gap_s = 3.0f; }
 static void accel_limit_beyond_format(estimator_config_t *c) { c->max_accel_mps2 = 300.0f; }
@@ -94,6 +96,7 @@ static void test_config_errors(void **state)
         {nan_length, ESTIMATOR_ERROR_NOT_FINITE},
         {long_upper_arm, ESTIMATOR_ERROR_GEOMETRY},
         {close_accelerometers, ESTIMATOR_ERROR_GEOMETRY},
+        {off_axis_accelerometer, ESTIMATOR_ERROR_GEOMETRY},
         {long_holdoff, ESTIMATOR_ERROR_GATE},
         {long_gap, ESTIMATOR_ERROR_LIMITS},
         {accel_limit_beyond_format, ESTIMATOR_ERROR_LIMITS},

@@ -19,8 +19,8 @@ void app_settings_default(app_settings_t *settings)
     *settings = (app_settings_t){
         .upper_arm_m = estimator.upper_arm_m,
         .forearm_m = estimator.forearm_m,
-        .accel_a_m = estimator.accel_a_m,
-        .accel_b_m = estimator.accel_b_m,
+        .accel_a_m = -estimator.accel_a_m.z,
+        .accel_b_m = -estimator.accel_b_m.z,
         .handle_offset = estimator.handle_offset,
         .accel_a = frontend.accel_a,
         .accel_b = frontend.accel_b,
@@ -39,8 +39,9 @@ void app_settings_apply(const app_settings_t *settings, estimator_config_t *esti
         estimator_config_default(estimator);
         estimator->upper_arm_m = settings->upper_arm_m;
         estimator->forearm_m = settings->forearm_m;
-        estimator->accel_a_m = settings->accel_a_m;
-        estimator->accel_b_m = settings->accel_b_m;
+        /* The stored distances down the humeral axis, the points on it. */
+        estimator->accel_a_m = (vec3_t){0.0f, 0.0f, -settings->accel_a_m};
+        estimator->accel_b_m = (vec3_t){0.0f, 0.0f, -settings->accel_b_m};
         estimator->handle_offset = settings->handle_offset;
     }
     if (frontend != NULL) {

@@ -60,12 +60,21 @@ static void check_formats(const estimator_config_t *c, estimator_config_fault_t 
         const char *field;
         const char *rule;
     } rules[] = {
-        {below(c->accel_b_m / (c->accel_b_m - c->accel_a_m), 16.0f), ESTIMATOR_ERROR_GEOMETRY,
-         "accel_b_m", "must be at least 1/16 of the farther accelerometer's distance from "
-                      "accel_a_m (fixed point)"},
-        {below(c->accel_a_m / (c->accel_b_m - c->accel_a_m), 16.0f), ESTIMATOR_ERROR_GEOMETRY,
-         "accel_a_m", "must be at least 1/16 of the farther accelerometer's distance from "
-                      "accel_b_m (fixed point)"},
+        {below(c->accel_b_m.z / (c->accel_b_m.z - c->accel_a_m.z), 16.0f),
+         ESTIMATOR_ERROR_GEOMETRY, "accel_b_m",
+         "must be at least 1/16 of the farther accelerometer's distance from accel_a_m "
+         "(fixed point)"},
+        {below(c->accel_a_m.z / (c->accel_b_m.z - c->accel_a_m.z), 16.0f),
+         ESTIMATOR_ERROR_GEOMETRY, "accel_a_m",
+         "must be at least 1/16 of the farther accelerometer's distance from accel_b_m "
+         "(fixed point)"},
+        /* Off the axis the points need the float build's lever-arm compensation. */
+        {c->accel_a_m.x == 0.0f && c->accel_a_m.y == 0.0f, ESTIMATOR_ERROR_GEOMETRY,
+         "accel_a_m", "must be on the humeral axis, x = y = 0 (fixed point: no lever-arm "
+                      "compensation)"},
+        {c->accel_b_m.x == 0.0f && c->accel_b_m.y == 0.0f, ESTIMATOR_ERROR_GEOMETRY,
+         "accel_b_m", "must be on the humeral axis, x = y = 0 (fixed point: no lever-arm "
+                      "compensation)"},
         {below(c->gate_holdoff_s, 2.0f), ESTIMATOR_ERROR_GATE, "gate_holdoff_s",
          "must be below 2 s (fixed point)"},
         {below(c->gravity_gate_mps2, 64.0f), ESTIMATOR_ERROR_GATE, "gravity_gate_mps2",
@@ -128,9 +137,11 @@ estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_c
         .quat_walk_rthz = c->quat_walk_rthz,
     };
     fx_ekf_process_noise_from_float(&estimator->process_noise, &noise);
-    float span = c->accel_b_m - c->accel_a_m;
-    estimator->gravity_weight_a = q_of(c->accel_b_m / span, FX_LENGTH_FRAC);
-    estimator->gravity_weight_b = q_of(-c->accel_a_m / span, FX_LENGTH_FRAC);
+    /* The distances along the axis, as the float build's two_point_gravity_init. */
+    float distance_a = -c->accel_a_m.z, distance_b = -c->accel_b_m.z;
+    float span = distance_b - distance_a;
+    estimator->gravity_weight_a = q_of(distance_b / span, FX_LENGTH_FRAC);
+    estimator->gravity_weight_b = q_of(-distance_a / span, FX_LENGTH_FRAC);
     /* | |g| - gravity | > gate as a band of |g|^2: no square root per sample. */
     float low = c->gravity_mps2 - c->gravity_gate_mps2, high = c->gravity_mps2 + c->gravity_gate_mps2;
     estimator->gravity_low_sq = low > 0.0f ? square_of(low, FX_ACCEL_FRAC) : 0;

@@ -42,8 +42,8 @@ static void configure(uint8_t header, estimator_config_t *c)
     case 4: /* another patient and board */
         c->upper_arm_m = 0.33f;
         c->forearm_m = 0.29f;
-        c->accel_a_m = 0.08f;
-        c->accel_b_m = 0.25f;
+        c->accel_a_m = (vec3_t){0.0f, 0.0f, -0.08f};
+        c->accel_b_m = (vec3_t){0.0f, 0.0f, -0.25f};
         break;
     case 5:
         c->handle_offset = quat_normalise((quat_t){0.9f, 0.1f, -0.3f, 0.2f});

@@ -54,3 +54,42 @@ def test_wall_without_gate_stays_finite(armpose_sim, tmp_path):
     _, m = replay(armpose_sim, tmp_path, 'wall', 1, '--no-gate')
     assert m['nonfinite_count'] == 0
     assert np.isfinite(m['qs_error_max_deg'])
+
+
+# A band-mounted board on a real patient: the shoulder 10 cm from the robot's origin, the
+# board turned 15 deg and tilted, its points 4.6 cm off the humeral axis.
+PATIENT = dict(shoulder=(0.05, -0.08, 0.03), mount=(0.9884525, 0.0657275, 0.0349917, 0.1319740),
+               accel_a_pos=(0.03, 0.035, -0.10), accel_b_pos=(0.03, 0.035, -0.22))
+PATIENT_OPTIONS = ['--shoulder', '0.05,-0.08,0.03', '--mount', '0.9884525,0.0657275,0.0349917,0.1319740',
+                   '--accel-a-pos', '0.03,0.035,-0.10', '--accel-b-pos', '0.03,0.035,-0.22']
+
+
+def replay_patient(armpose_sim, tmp_path, scenario, seed, options):
+    session_path = tmp_path / f'{scenario}_{seed}.csv'
+    posture_path = tmp_path / f'{scenario}_{seed}_posture.csv'
+    columns = simulate.simulate(scenario, 20.0, seed, **PATIENT)
+    session.write_session(session_path, columns, columns.comments)
+    subprocess.run([str(armpose_sim), '--input', str(session_path), '--output',
+                    str(posture_path), '--quiet', *options], check=True)
+    return evaluate.evaluate(columns, session.read_posture(posture_path), settle_s=2.0)
+
+
+@pytest.mark.parametrize('scenario, seed', [('fast', 3), ('wall', 4), ('slow', 5)])
+def test_real_mounting_with_its_parameters_meets_the_bars(armpose_sim, tmp_path, scenario, seed):
+    """Told the mounting, the estimator meets the joint bars of the ideal one (measured: worst
+    joint 0.078-0.087 deg on seeds 1-3, 6, 7). Q_s is held to 0.08 deg RMS: the lever's
+    angular acceleration lags in the briskest reaches (measured 0.025-0.064 deg, peaks of
+    0.1-0.3 deg), where the ideal mounting gets 0.05."""
+    m = replay_patient(armpose_sim, tmp_path, scenario, seed, PATIENT_OPTIONS)
+    assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG[scenario], m['joint_rms_deg']
+    assert m['qs_error_rms_deg'] <= 0.08
+
+
+def test_lever_arm_compensation_is_what_makes_off_axis_points_work(armpose_sim, tmp_path):
+    """The same session told everything but the points' offset from the axis (as if on it):
+    the uncompensated lever costs about twice the error on a fast session (measured 0.17
+    deg against 0.08 for a 4 cm offset)."""
+    on_axis = PATIENT_OPTIONS[:4] + ['--accel-a', '0.10', '--accel-b', '0.22']
+    told = replay_patient(armpose_sim, tmp_path, 'fast', 3, PATIENT_OPTIONS)
+    untold = replay_patient(armpose_sim, tmp_path, 'fast', 3, on_axis)
+    assert max(untold['joint_rms_deg'].values()) > 1.5 * max(told['joint_rms_deg'].values())

@@ -1,0 +1,48 @@
+#include "angular_acceleration.h"
+
+#include <math.h>
+
+#define TWO_PI 6.28318530717958647692f
+#define SQRT_2 1.41421356237309504880f
+
+void angular_acceleration_init(angular_acceleration_t *observer, float bandwidth_hz)
+{
+    observer->bandwidth_rad_s = TWO_PI * bandwidth_hz;
+    angular_acceleration_reset(observer);
+}
+
+void angular_acceleration_reset(angular_acceleration_t *observer)
+{
+    observer->rate_radps = (vec3_t){0.0f, 0.0f, 0.0f};
+    observer->acceleration_radps2 = (vec3_t){0.0f, 0.0f, 0.0f};
+    observer->primed = false;
+}
+
+static void update_axis(float *rate, float *acceleration, float measured, bool usable,
+                        float rate_gain, float acceleration_gain, float dt_s)
+{
+    float predicted = *rate + *acceleration * dt_s;
+    float innovation = usable ? measured - predicted : 0.0f;
+    *rate = predicted + rate_gain * innovation;
+    *acceleration += acceleration_gain * innovation;
+}
+
+void angular_acceleration_update(angular_acceleration_t *observer, vec3_t rate_radps,
+                                 const bool usable[3], float dt_s)
+{
+    if (!observer->primed || !(dt_s > 0.0f)) {
+        observer->rate_radps = rate_radps;
+        observer->acceleration_radps2 = (vec3_t){0.0f, 0.0f, 0.0f};
+        observer->primed = true;
+        return;
+    }
+    /* Past wn dt = 1/sqrt(2) (a sample interval of 2.3 ms at 50 Hz) the gains stop growing:
+     * k_w = 1 and k_a dt = 1/2 keep the loop stable over any gap the estimator carries. */
+    float wn_dt = fminf(observer->bandwidth_rad_s * dt_s, 1.0f / SQRT_2);
+    float rate_gain = SQRT_2 * wn_dt;
+    float acceleration_gain = wn_dt * wn_dt / dt_s;
+    vec3_t *w = &observer->rate_radps, *a = &observer->acceleration_radps2;
+    update_axis(&w->x, &a->x, rate_radps.x, usable[0], rate_gain, acceleration_gain, dt_s);
+    update_axis(&w->y, &a->y, rate_radps.y, usable[1], rate_gain, acceleration_gain, dt_s);
+    update_axis(&w->z, &a->z, rate_radps.z, usable[2], rate_gain, acceleration_gain, dt_s);
+}
