@@ -510,7 +510,8 @@ def test_board_options_need_adc_replay(option):
     (['--upper-arm', '-0.3'], '--upper-arm -0.3: upper_arm_m must be within [0.1, 0.6] m'),
     (['--upper-arm', '0x10'], '--upper-arm 16: upper_arm_m must be within [0.1, 0.6] m'),
     (['--upper-arm', '0.2'],
-     '--accel-b (not given, 0.22): accel_b_m must be within [0, upper_arm_m]'),
+     '--accel-b (not given, 0.22): accel_b_m must lie between the shoulder and the elbow '
+     '(z within [-upper_arm_m, 0])'),
     (['--handle-offset', '0,0,0,0'],
      '--handle-offset 0,0,0,0: handle_offset must be a unit quaternion '
      '(norm within 1e-3 of 1)'),

@@ -293,21 +293,29 @@ def test_bad_options(tmp_path, args, message):
 
 # The option as the user gave it (its value as parsed), the estimator_config_t member and
 # the rule it breaks; an option not given says so, with the value used.
+BETWEEN = 'must lie between the shoulder and the elbow (z within [-upper_arm_m, 0])'
 BAD_CONFIGURATIONS = [
     (['--upper-arm', '0x10'], '--upper-arm 16: upper_arm_m must be within [0.1, 0.6] m'),
     (['--upper-arm', '-0.3'], '--upper-arm -0.3: upper_arm_m must be within [0.1, 0.6] m'),
     (['--forearm', '0.6000001'],
      '--forearm 0.6000001: forearm_m must be within [0.1, 0.6] m'),
-    (['--accel-a', '0.5'], '--accel-a 0.5: accel_a_m must be within [0, upper_arm_m]'),
+    (['--accel-a', '0.5'], '--accel-a 0.5: accel_a_m ' + BETWEEN),
     (['--accel-a', '0.1', '--accel-b', '0.1'],
-     '--accel-b 0.1: accel_b_m must be at least 1 mm from accel_a_m'),
+     '--accel-b 0.1: accel_b_m must be at least 1 mm from accel_a_m along the humeral axis'),
     (['--upper-arm', '0.15'],
-     '--accel-b (not given, 0.22): accel_b_m must be within [0, upper_arm_m]'),
+     '--accel-b (not given, 0.22): accel_b_m ' + BETWEEN),
     (['--handle-offset', '2,0,0,0'],
      '--handle-offset 2,0,0,0: handle_offset must be a unit quaternion '
      '(norm within 1e-3 of 1)'),
 ]
 SI_BAD_CONFIGURATIONS = [
+    (['--accel-a-pos', '0.2,0,-0.1'],
+     '--accel-a-pos 0.2,0,-0.1: accel_a_m must be within 0.15 m of the humeral axis'),
+    (['--accel-b-pos', '0,0,0.05'], '--accel-b-pos 0,0,0.05: accel_b_m ' + BETWEEN),
+    (['--shoulder', '2,0,0'],
+     "--shoulder 2,0,0: shoulder_m must be within 1 m of the robot's origin"),
+    (['--mount', '0.9,0,0,0'],
+     '--mount 0.9,0,0,0: mount must be a unit quaternion (norm within 1e-3 of 1)'),
     (['--sensor-filter-hz', '-1,40'], '--sensor-filter-hz -1,40: accel_filter_hz must be 0 '
                                       '(no filter) or within [1, 10000] Hz'),
     (['--sensor-filter-hz', '50,0.5'], '--sensor-filter-hz 50,0.5: gyro_filter_hz must be 0 '
@@ -609,3 +617,25 @@ def test_adc_bad_options(tmp_path, args, message):
     assert "Try 'armpose-sim --help'" in result.stderr
     assert not output.exists()
     assert leftovers(tmp_path, ['session.csv']) == []
+
+
+@pytest.mark.parametrize('option, value', [('--mount', '1,0,0,0'), ('--shoulder', '0,0,0'),
+                                           ('--accel-a-pos', '0,0,-0.1')])
+def test_mounting_options_are_refused_where_the_settings_cannot_carry_them(
+        armpose_sim, tmp_path, option, value):
+    session_path = tmp_path / 'session.csv'
+    session_path.write_text('t\n0\n')
+    result = subprocess.run([str(armpose_sim), '--adc', '--input', str(session_path),
+                             '--output', str(tmp_path / 'out.csv'), option, value],
+                            capture_output=True, text=True)
+    assert result.returncode == 2
+    assert f"{option} cannot be used with --adc: the board's settings have no field" \
+        in result.stderr
+
+
+def test_a_point_given_twice_is_refused(armpose_sim, tmp_path):
+    result = subprocess.run([str(armpose_sim), '--input', 'x.csv', '--output', 'y.csv',
+                             '--accel-a', '0.1', '--accel-a-pos', '0,0,-0.1'],
+                            capture_output=True, text=True)
+    assert result.returncode == 2
+    assert '--accel-a and --accel-a-pos exclude each other' in result.stderr
