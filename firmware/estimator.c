@@ -9,6 +9,9 @@
 /* Build-time profiling hook, called at the end of each stretch of a step with the stage it
  * belongs to: a benchmark build defines it to read a cycle counter; everywhere else it is
  * nothing, so the core stays free of platform calls. */
+/* The fraction of alpha x p_r the compensation may miss, for the fit's weights. */
+#define LEVER_ALPHA_ERROR 0.5f
+
 #ifndef ESTIMATOR_PROFILE_STAGE
 #define ESTIMATOR_PROFILE_STAGE(stage) ((void)0)
 #endif
@@ -37,6 +40,7 @@ estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_
     /* The readings, and so the compensation, are in the board's axes. */
     estimator->lever_board_m = quat_rotate_inverse(estimator->config.mount,
                                                    estimator->gravity.lever_m);
+    estimator->lever_length_m = vec3_norm(estimator->gravity.lever_m);
     estimator->lever_compensated = estimator->gravity.lever_m.x != 0.0f ||
                                    estimator->gravity.lever_m.y != 0.0f;
     angular_acceleration_init(&estimator->angular_acceleration,
@@ -87,6 +91,8 @@ void estimator_reset(estimator_t *estimator)
     estimator->wrist_age_s = 0.0f;
     estimator->gate_remaining_s = 0.0f;
     estimator->time_since_start_s = 0.0f;
+    estimator->mismatch_level = 0.0f;
+    estimator->mismatch = false;
     estimator->started = false;
 }
 
@@ -159,6 +165,20 @@ static uint32_t reject(estimator_t *estimator, const estimator_sample_t *sample,
     return publish(estimator, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
 }
 
+/* Each sample's cost is clipped at three times the threshold: an impact's few samples cost
+ * thousands and would flag a correct session, a slip's lasting residual costs tens. Held
+ * while the gate holds the fit back: a slip does not end because the arm hit a wall. */
+static void update_mismatch(estimator_t *estimator, float cost, float dt)
+{
+    const estimator_config_t *c = &estimator->config;
+    float gain = fminf(dt / c->mismatch_time_constant_s, 1.0f);
+    float clipped = fminf(cost, 3.0f * c->mismatch_cost_threshold);
+    estimator->mismatch_level += (clipped - estimator->mismatch_level) * gain;
+    float threshold = estimator->mismatch ? 0.5f * c->mismatch_cost_threshold
+                                          : c->mismatch_cost_threshold;
+    estimator->mismatch = estimator->mismatch_level > threshold;
+}
+
 uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *sample,
                           estimator_output_t *output)
 {
@@ -225,6 +245,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
         .wrist_upper_arm = quat_rotate_inverse(
             c->mount, arm_wrist_in_upper_arm(elbow_sine, c->upper_arm_m, c->forearm_m)),
     };
+    attitude_solver_t solver = estimator->solver;
     if (estimator->lever_compensated) {
         /* Points off the humeral axis: their common offset feels the arm's rotation. The
          * rate is the gyro less the filter's bias (none yet before the first fit). */
@@ -235,6 +256,13 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
             measurement.gravity,
             two_point_lever_acceleration(estimator->lever_board_m, motion->rate_radps,
                                          motion->acceleration_radps2));
+        /* The estimate lags what changes fast (an impact rings at 10-20 Hz with hundreds
+         * of rad/s^2): its error, a fraction of alpha x p_r, joins the gravity noise, so
+         * that the fit leans on the wrist then and its cost stays a measure of the model. */
+        float lever_sigma = LEVER_ALPHA_ERROR * vec3_norm(motion->acceleration_radps2) *
+                            estimator->lever_length_m;
+        solver.gravity_weight = 1.0f / sqrtf(c->gn_gravity_sigma_mps2 * c->gn_gravity_sigma_mps2 +
+                                             lever_sigma * lever_sigma);
     }
     quat_t hand = quat_multiply(quat_normalise(sample->hand), c->handle_offset);
 
@@ -264,10 +292,11 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
         if (gated) {
             flags |= ESTIMATOR_FLAG_GYRO_ONLY;
         } else {
-            attitude_fit_t fit = attitude_gauss_newton(&estimator->solver, &measurement,
+            attitude_fit_t fit = attitude_gauss_newton(&solver, &measurement,
                                                        ekf_attitude(&estimator->ekf),
                                                        c->gn_iterations);
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_GAUSS_NEWTON);
+            update_mismatch(estimator, fit.cost, dt);
             if (!c->attitude_noise_from_fit) {
                 ekf_update_attitude(&estimator->ekf, fit.attitude, estimator->attitude_variance);
             } else if (!ekf_update_attitude_information(&estimator->ekf, fit.attitude,
@@ -305,17 +334,22 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
                            flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY, output);
         }
         attitude_fit_t fit =
-            attitude_global_fit(&estimator->solver, &measurement, c->gn_initial_iterations);
+            attitude_global_fit(&solver, &measurement, c->gn_initial_iterations);
         ekf_init(&estimator->ekf, fit.attitude, c->initial_rate_var, c->initial_bias_var,
                  c->initial_quat_var);
         estimator->started = true;
         estimator->time_since_start_s = 0.0f;
+        estimator->mismatch_level = 0.0f;
+        estimator->mismatch = false;
         posture_compute(&estimator->posture, quat_multiply(fit.attitude, estimator->mount_inverse),
                         elbow_sine, hand, NULL,
                         estimator->gimbal_sine);
     }
     flags |= estimator->time_since_start_s < c->settle_time_s ? ESTIMATOR_FLAG_INITIALISING
                                                                : ESTIMATOR_FLAG_TRACKING;
+    if (estimator->mismatch) {
+        flags |= ESTIMATOR_FLAG_MODEL_MISMATCH;
+    }
     if (estimator->posture.gimbal_shoulder) {
         flags |= ESTIMATOR_FLAG_GIMBAL_THETA2;
     }

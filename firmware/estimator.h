@@ -37,6 +37,7 @@ typedef struct {
     float gimbal_sine;
     quat_t mount_inverse;         /* upper arm to board: Q_s = Q_board * mount_inverse */
     vec3_t lever_board_m;         /* the points' offset from the axis, board axes */
+    float lever_length_m;
     bool lever_compensated;       /* off the axis at all */
     float accel_saturation_mps2;  /* saturation_fraction of each range */
     float gyro_saturation_radps;
@@ -56,6 +57,8 @@ typedef struct {
     float wrist_age_s;            /* time since it, over accepted stale poses */
     float gate_remaining_s;
     float time_since_start_s;
+    float mismatch_level;         /* low-passed fit cost */
+    bool mismatch;
     bool started;
 } estimator_t;
 #endif

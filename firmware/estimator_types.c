@@ -59,6 +59,11 @@ void estimator_config_default(estimator_config_t *config)
         .max_gap_s = 0.1f,
 
         .settle_time_s = 1.0f,
+        /* Measured on simulated sessions: correct ones of every scenario stay below 2 (the
+         * wall's impacts clipped), a 5 deg slip of the board within a second reaches 24-30
+         * and crosses 10 within 0.5-0.8 s of its start. */
+        .mismatch_cost_threshold = 10.0f,
+        .mismatch_time_constant_s = 0.3f,
         .gimbal_flag_rad = 1.0f * DEG_TO_RAD,
     };
 }
@@ -103,6 +108,7 @@ static void check_finite(const estimator_config_t *c, estimator_config_fault_t *
         FINITE_FIELD(min_wrist_distance_m), FINITE_FIELD(wrist_reach_margin_m),
         FINITE_FIELD(max_wrist_speed_mps), FINITE_FIELD(max_gap_s),
         FINITE_FIELD(settle_time_s), FINITE_FIELD(gimbal_flag_rad),
+        FINITE_FIELD(mismatch_cost_threshold), FINITE_FIELD(mismatch_time_constant_s),
     };
     for (size_t i = 0; i < sizeof fields / sizeof fields[0]; i++) {
         if (!rule(isfinite(*fields[i].value), ESTIMATOR_ERROR_NOT_FINITE, fields[i].name,
@@ -225,6 +231,10 @@ static void check_limits(const estimator_config_t *c, estimator_config_fault_t *
            rule(c->max_gap_s > ESTIMATOR_MIN_DT_S, e, "max_gap_s",
                 "must be longer than the shortest sample interval, 1e-4 s", fault) &&
            rule(c->settle_time_s >= 0.0f, e, "settle_time_s", "must be >= 0", fault) &&
+           rule(within(c->mismatch_cost_threshold, 1.0f, 1e4f), e, "mismatch_cost_threshold",
+                "must be within [1, 10000]", fault) &&
+           rule(within(c->mismatch_time_constant_s, 1e-3f, 10.0f), e,
+                "mismatch_time_constant_s", "must be within [0.001, 10] s", fault) &&
            rule(c->gimbal_flag_rad >= 0.0f && c->gimbal_flag_rad < 1.5f, e, "gimbal_flag_rad",
                 "must be within [0, 1.5) rad", fault));
 }

@@ -83,6 +83,13 @@ typedef struct {
     float max_gap_s;              /* a longer gap between samples restarts the estimator */
 
     float settle_time_s;          /* INITIALISING for this long after the first fit */
+    /* Model mismatch (a slipped band, a moved shoulder): the attitude fit's cost, 1/2 of
+     * its weighted squared residual (about 1.5 when the model holds: three degrees of
+     * freedom left of six measurements), each sample's clipped at three times the
+     * threshold, low-passed with this time constant; above the threshold MODEL_MISMATCH is
+     * set, and cleared below half of it. */
+    float mismatch_cost_threshold;
+    float mismatch_time_constant_s;
     float gimbal_flag_rad;        /* theta2 or theta6 within this of 0 or pi is flagged */
 } estimator_config_t;
 
@@ -124,7 +131,8 @@ enum {
     ESTIMATOR_FLAG_ACCEL_SATURATED = 1u << 7,
     ESTIMATOR_FLAG_GYRO_SATURATED = 1u << 8,
     ESTIMATOR_FLAG_RESTARTED = 1u << 9,          /* gap longer than max_gap_s */
-    ESTIMATOR_FLAG_POSE_STALE = 1u << 10         /* input said so: gyro-only, see below */
+    ESTIMATOR_FLAG_POSE_STALE = 1u << 10,        /* input said so: gyro-only, see below */
+    ESTIMATOR_FLAG_MODEL_MISMATCH = 1u << 11     /* the measurements stopped fitting */
 };
 
 /* Stages of a step, for ESTIMATOR_PROFILE_STAGE (see estimator.c). */

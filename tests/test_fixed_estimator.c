@@ -169,6 +169,32 @@ static void test_mounted_board_converges_at_rest(void **state)
     assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
 }
 
+/* The band slips 5 deg about the humerus: the readings turn, the settings do not. The fit
+ * cannot reconcile gravity and the wrist any more, and once the 0.3 s low-pass of the fit
+ * cost has risen MODEL_MISMATCH is set; put back, it clears. */
+static void test_slipped_board_is_flagged(void **state)
+{
+    fx_estimator_t *est = *state;
+    const quat_t slipped = test_quat_axis_angle((vec3_t){0.0f, 0.0f, 1.0f}, 5.0 * 0.0174532925);
+    estimator_sample_t sample = resting_sample_mounted(resting_theta, slipped, (vec3_t){0, 0, 0});
+    estimator_output_t out;
+    int flagged_at = -1;
+    for (int i = 0; i < 1000 && flagged_at < 0; i++) {
+        if (step(est, &sample, &out) & ESTIMATOR_FLAG_MODEL_MISMATCH) {
+            flagged_at = i;
+        }
+    }
+    /* Every sample's cost is far above the clip, 3 x 10: the level crosses 10 at
+     * 0.3 s ln(3/2) = 122 ms. */
+    assert_in_range(flagged_at, 118, 124);
+    sample = resting_sample(resting_theta);
+    uint32_t flags = 0;
+    for (int i = 0; i < 3000; i++) {
+        flags = step(est, &sample, &out);
+    }
+    assert_false(flags & ESTIMATOR_FLAG_MODEL_MISMATCH);
+}
+
 static void test_isotropic_attitude_noise_converges_at_rest(void **state)
 {
     (void)state;
@@ -554,6 +580,7 @@ int main(void)
         cmocka_unit_test(test_config_errors),
         cmocka_unit_test_setup_teardown(test_converges_at_rest, setup_tracking, teardown),
         cmocka_unit_test(test_mounted_board_converges_at_rest),
+        cmocka_unit_test_setup_teardown(test_slipped_board_is_flagged, setup_tracking, teardown),
         cmocka_unit_test(test_isotropic_attitude_noise_converges_at_rest),
         cmocka_unit_test_setup_teardown(test_rejected_inputs_leave_state_untouched,
                                         setup_tracking, teardown),

@@ -160,7 +160,11 @@ static bool estimate(app_t *app, estimator_sample_t *sample, uint64_t time_us, f
     sample->dt_s = dt_s;
     sample->wrist_m = app->wrist_m;
     sample->hand = app->hand;
+    bool was_mismatched = (app->last_output.flags & ESTIMATOR_FLAG_MODEL_MISMATCH) != 0u;
     uint32_t flags = estimator_update(&app->estimator, sample, &app->last_output);
+    if ((flags & ESTIMATOR_FLAG_MODEL_MISMATCH) && !was_mismatched) {
+        saturating_add(&app->counters.model_mismatches, 1u);
+    }
     if (flags & ESTIMATOR_FLAG_INPUT_REJECTED) {
         saturating_add(&app->counters.samples_rejected, 1u);
     }

@@ -54,6 +54,7 @@ typedef struct {
     uint32_t poses_out_of_order;      /* time before the pose already held: dropped */
     uint32_t pose_losses;             /* entries into the pose-lost fault */
     uint32_t restarts;                /* estimator restarts (pose loss, gap) */
+    uint32_t model_mismatches;        /* entries into MODEL_MISMATCH: a band slipped? */
 } app_counters_t;
 
 typedef struct {

@@ -12,6 +12,7 @@
 
 #define TWO_PI_F 6.28318530717958647692f
 #define FX_TIME_MAX INT32_MAX
+#define MISMATCH_FRAC 15
 
 /* ---------------------------------------------------------------------------------------
  * Configuration time: float in, Q formats out. */
@@ -173,6 +174,8 @@ estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_c
     estimator->max_wrist_speed = q_of(c->max_wrist_speed_mps, 16);
     estimator->wrist_slack = q_of(ESTIMATOR_WRIST_SLACK_M, FX_LENGTH_FRAC);
     estimator->min_dt = q_of(ESTIMATOR_MIN_DT_S, FX_TIME_FRAC);
+    estimator->mismatch_threshold = q_of(c->mismatch_cost_threshold, MISMATCH_FRAC);
+    estimator->mismatch_rate = q_of(1.0f / c->mismatch_time_constant_s, 16);
     /* |q|^2 in Q58 (each square shifted by 2 so that four of them cannot overflow). */
     float shortest = 1.0f - c->hand_norm_tolerance, longest = 1.0f + c->hand_norm_tolerance;
     estimator->hand_norm_sq_low = (uint64_t)fx_from_double((double)(shortest * shortest), 29) << 29;
@@ -216,6 +219,8 @@ void fx_estimator_reset(fx_estimator_t *estimator)
     estimator->wrist_age = 0;
     estimator->gate_remaining = 0;
     estimator->time_since_start = 0;
+    estimator->mismatch_level = 0;
+    estimator->mismatch = false;
     estimator->started = false;
 }
 
@@ -396,6 +401,25 @@ static uint32_t reject(fx_estimator_t *e, const fx_estimator_sample_t *sample,
     return publish(e, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
 }
 
+/* As the float build's: the fit cost clipped at three times the threshold and low-passed,
+ * with a hysteresis of half the threshold. Q16.15 holds costs to 65536 (saturated beyond,
+ * then clipped; three times the largest threshold, 3e4, fits); the gain dt / tau, Q30, is
+ * at most 1. */
+static void update_mismatch(fx_estimator_t *e, fx_scaled_t cost, fx_time_t dt)
+{
+    int32_t sample = fx_scaled_to_q(cost, MISMATCH_FRAC);
+    if (sample > 3 * e->mismatch_threshold) {
+        sample = 3 * e->mismatch_threshold;
+    }
+    int64_t gain = (e->mismatch_rate * dt) >> 16;
+    if (gain > ((int64_t)1 << 30)) {
+        gain = (int64_t)1 << 30;
+    }
+    e->mismatch_level += (int32_t)(((int64_t)sample - e->mismatch_level) * gain >> 30);
+    int32_t threshold = e->mismatch ? e->mismatch_threshold / 2 : e->mismatch_threshold;
+    e->mismatch = e->mismatch_level > threshold;
+}
+
 /* Q_s from the board's attitude: Q_board * mount^-1 (the identity's product is exact, and
  * skipped). */
 static fx_quat_t upper_arm_attitude(const fx_estimator_t *e, fx_quat_t board)
@@ -510,6 +534,7 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
             fx_attitude_fit_t fit =
                 fx_attitude_gauss_newton(&e->solver, &measurement, e->ekf.q, e->gn_iterations);
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_GAUSS_NEWTON);
+            update_mismatch(e, fit.cost, dt);
             if (!e->attitude_noise_from_fit) {
                 fx_ekf_update_attitude(&e->ekf, fit.attitude, e->attitude_variance);
             } else if (!fx_ekf_update_attitude_information(
@@ -544,11 +569,16 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
                     e->initial_quat_var);
         e->started = true;
         e->time_since_start = 0;
+        e->mismatch_level = 0;
+        e->mismatch = false;
         fx_posture_compute(&e->posture, upper_arm_attitude(e, fit.attitude), elbow_sine, hand,
                            NULL, e->gimbal_sine);
     }
     flags |= e->time_since_start < e->settle_time ? ESTIMATOR_FLAG_INITIALISING
                                                   : ESTIMATOR_FLAG_TRACKING;
+    if (e->mismatch) {
+        flags |= ESTIMATOR_FLAG_MODEL_MISMATCH;
+    }
     if (e->posture.gimbal_shoulder) {
         flags |= ESTIMATOR_FLAG_GIMBAL_THETA2;
     }

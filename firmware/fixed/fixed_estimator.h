@@ -103,6 +103,10 @@ typedef struct {
     fx_time_t wrist_age;                /* time since it, over accepted stale poses */
     fx_time_t gate_remaining;
     int64_t time_since_start;           /* Q33.30 s */
+    int32_t mismatch_level;             /* low-passed fit cost, Q16.15 */
+    int32_t mismatch_threshold;         /* Q16.15 */
+    int64_t mismatch_rate;              /* 1 / time constant, Q16 1/s */
+    bool mismatch;
     bool started;
 } fx_estimator_t;
 

@@ -139,6 +139,7 @@ size_t app_replay_summary_app(const app_replay_t *replay, char out[APP_REPLAY_SU
     put_counter(&text, "poses_out_of_order", c->poses_out_of_order);
     put_counter(&text, "pose_losses", c->pose_losses);
     put_counter(&text, "restarts", c->restarts);
+    put_counter(&text, "model_mismatches", c->model_mismatches);
     out[text.used] = '\0';
     return text.used;
 }

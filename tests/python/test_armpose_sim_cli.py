@@ -473,7 +473,7 @@ def test_adc_mode_matches_the_si_mode(simulated, tmp_path):
         f'armpose-sim: app: state=tracking faults=none frames={rows} frames_lost=0 '
         'frames_out_of_order=0 samples_rejected=0 samples_pose_stale=0 '
         f'samples_sensor_fault=0 poses_received={rows} poses_out_of_order=0 pose_losses=0 '
-        'restarts=0')
+        'restarts=0 model_mismatches=0')
     assert leftovers(tmp_path, ['adc.csv']) == []
 
 

@@ -9,6 +9,7 @@ from armpose import evaluate, session, simulate
 
 SEEDS = [1, 2, 3, 4, 5]
 JOINT_BAR_DEG = {'slow': 0.15, 'fast': 0.15, 'wall': 0.12}
+MODEL_MISMATCH = 1 << 11
 
 
 def replay(armpose_sim, tmp_path, scenario, seed, *options):
@@ -18,7 +19,9 @@ def replay(armpose_sim, tmp_path, scenario, seed, *options):
     session.write_session(session_path, columns, columns.comments)
     subprocess.run([str(armpose_sim), '--input', str(session_path), '--output',
                     str(posture_path), '--quiet', *options], check=True)
-    metrics = evaluate.evaluate(columns, session.read_posture(posture_path), settle_s=2.0)
+    posture = session.read_posture(posture_path)
+    metrics = evaluate.evaluate(columns, posture, settle_s=2.0)
+    metrics['mismatch_samples'] = int(np.count_nonzero(posture['flags'] & MODEL_MISMATCH))
     return columns, metrics
 
 
@@ -32,6 +35,8 @@ def test_accuracy_bars(armpose_sim, tmp_path, scenario, seed):
     assert m['qs_error_rms_deg'] <= 0.05
     assert m['qs_error_max_deg'] <= 0.15
     assert m['bias_settle_time_s'] <= 1.0
+    # The model holds: not one sample flagged as mismatched, impacts included.
+    assert m['mismatch_samples'] == 0
     # The issue's 4e-4 rad/s, as an RMS pooled over the bias components.
     assert m['bias_error_rms_components_rad_s'] <= 4e-4
     # As an RMS of the error vector's norm (exactly sqrt(3) larger) it is at the floor the
@@ -71,7 +76,10 @@ def replay_patient(armpose_sim, tmp_path, scenario, seed, options):
     session.write_session(session_path, columns, columns.comments)
     subprocess.run([str(armpose_sim), '--input', str(session_path), '--output',
                     str(posture_path), '--quiet', *options], check=True)
-    return evaluate.evaluate(columns, session.read_posture(posture_path), settle_s=2.0)
+    posture = session.read_posture(posture_path)
+    metrics = evaluate.evaluate(columns, posture, settle_s=2.0)
+    metrics['mismatch_samples'] = int(np.count_nonzero(posture['flags'] & MODEL_MISMATCH))
+    return metrics
 
 
 @pytest.mark.parametrize('scenario, seed', [('fast', 3), ('wall', 4), ('slow', 5)])
@@ -82,6 +90,7 @@ def test_real_mounting_with_its_parameters_meets_the_bars(armpose_sim, tmp_path,
     0.1-0.3 deg), where the ideal mounting gets 0.05."""
     m = replay_patient(armpose_sim, tmp_path, scenario, seed, PATIENT_OPTIONS)
     assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG[scenario], m['joint_rms_deg']
+    assert m['mismatch_samples'] == 0
     assert m['qs_error_rms_deg'] <= 0.08
 
 
@@ -93,3 +102,26 @@ def test_lever_arm_compensation_is_what_makes_off_axis_points_work(armpose_sim, 
     told = replay_patient(armpose_sim, tmp_path, 'fast', 3, PATIENT_OPTIONS)
     untold = replay_patient(armpose_sim, tmp_path, 'fast', 3, on_axis)
     assert max(untold['joint_rms_deg'].values()) > 1.5 * max(told['joint_rms_deg'].values())
+
+
+@pytest.mark.parametrize('scenario, seed, rotation_deg', [
+    ('slow', 1, (0.0, 0.0, 5.0)), ('fast', 2, (0.0, 5.0, 0.0)), ('wall', 1, (5.0, 0.0, 0.0))])
+def test_a_slipping_board_raises_model_mismatch(armpose_sim, tmp_path, scenario, seed,
+                                                rotation_deg):
+    """The band turns 5 deg on the arm within a second, from t = 5 s: nothing flagged
+    before, MODEL_MISMATCH within 1.5 s of the slip's start (measured 0.5-0.9 s), and held
+    while the board stays turned."""
+    session_path = tmp_path / 'slip.csv'
+    posture_path = tmp_path / 'slip_posture.csv'
+    columns = simulate.simulate(scenario, 10.0, seed, slip_time=5.0, slip_rotation=rotation_deg,
+                                slip_duration=1.0)
+    session.write_session(session_path, columns, columns.comments)
+    subprocess.run([str(armpose_sim), '--input', str(session_path), '--output',
+                    str(posture_path), '--quiet'], check=True)
+    posture = session.read_posture(posture_path)
+    flagged = (posture['flags'] & MODEL_MISMATCH) != 0
+    t = posture['t']
+    assert not flagged[t < 5.0].any()
+    first = t[flagged][0]
+    assert first <= 6.5, first
+    assert flagged[t >= 7.0].mean() > 0.9

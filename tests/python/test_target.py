@@ -155,7 +155,7 @@ def test_target_adc_mode_summary_matches_host(replayed_adc):
         f'armpose-emu: app: state=tracking faults=none frames={rows} frames_lost=0 '
         'frames_out_of_order=0 samples_rejected=0 samples_pose_stale=0 '
         f'samples_sensor_fault=0 poses_received={rows} poses_out_of_order=0 pose_losses=0 '
-        'restarts=0')
+        'restarts=0 model_mismatches=0')
 
 
 def test_target_adc_mode_with_a_stuck_channel(images, work):
