@@ -204,8 +204,10 @@ static void print_help(FILE *out)
             "  in forearm), joint angles (rad) and gyro bias (rad/s) with 9; flags is the\n"
             "  estimator's status word: 1 initialising, 2 tracking, 4 gyro-only (gate),\n"
             "  8 wrist out of reach, 16/32 theta2/theta6 near gimbal lock, 64 input rejected,\n"
-            "  128 accelerometer saturated, 256 gyro saturated, 512 restarted after a gap,\n"
-            "  1024 robot pose stale (gyro-only; the application's modes only).\n"
+            "  128 accelerometer saturated, 256 gyro saturated, 512 restarted (a gap, or\n"
+            "  a filter state that was not a pose), 1024 robot pose stale (gyro-only; the\n"
+            "  application's modes only), 2048 model mismatch (the measurements stopped\n"
+            "  fitting the model: a slipped band, a moved shoulder).\n"
             "\n",
             (double)d.upper_arm_m, (double)d.forearm_m, (double)-d.accel_a_m.z,
             (double)-d.accel_b_m.z, (double)d.accel_filter_hz, (double)d.gyro_filter_hz,

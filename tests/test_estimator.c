@@ -10,6 +10,7 @@
 #include "arm_kinematics.h"
 #include "estimator.h"
 #include "golden_session.h"
+#include "estimator_scenarios.h"
 #include "resting_arm.h"
 
 #define DEG 0.01745329251994329577f
@@ -27,6 +28,12 @@ static void assert_output_finite(const estimator_output_t *out)
     for (int i = 0; i < 7; i++) {
         assert_true(isfinite(out->theta_rad[i]));
     }
+}
+
+static uint32_t float_step(void *estimator, const estimator_sample_t *sample,
+                           estimator_output_t *out)
+{
+    return estimator_update(estimator, sample, out);
 }
 
 static int setup_tracking(void **state)
@@ -192,9 +199,7 @@ static void test_converges_at_rest(void **state)
     assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
 }
 
-/* The paper's eq 39 form: the fit's quaternion with one sigma on every component. */
-/* A board turned on the arm and a shoulder away from the robot's origin, both set: the
- * same posture as the ideal mounting, the bias in the board's axes. */
+/* A board turned on the arm and a shoulder away from the robot's origin, both set. */
 static void test_mounted_board_converges_at_rest(void **state)
 {
     (void)state;
@@ -204,45 +209,15 @@ static void test_mounted_board_converges_at_rest(void **state)
     config.shoulder_m = resting_shoulder;
     estimator_t est;
     assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
-    estimator_sample_t sample = resting_sample_mounted(resting_theta, resting_mount,
-                                                       resting_shoulder);
-    estimator_output_t out;
-    for (int i = 0; i < 3500; i++) {
-        estimator_update(&est, &sample, &out);
-    }
-    assert_int_equal(out.flags, ESTIMATOR_FLAG_TRACKING);
-    for (int i = 0; i < 7; i++) {
-        assert_near(out.theta_rad[i], resting_theta[i], 2e-5f);
-    }
-    assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
+    scenario_mounted_board_converges(float_step, &est);
 }
 
-/* The band slips 5 deg about the humerus: the readings turn, the settings do not. The fit
- * cannot reconcile gravity and the wrist any more, and once the 0.3 s low-pass of the fit
- * cost has risen MODEL_MISMATCH is set; put back, it clears. */
 static void test_slipped_board_is_flagged(void **state)
 {
-    estimator_t *est = *state;
-    const quat_t slipped = test_quat_axis_angle((vec3_t){0.0f, 0.0f, 1.0f}, 5.0 * 0.0174532925);
-    estimator_sample_t sample = resting_sample_mounted(resting_theta, slipped, (vec3_t){0, 0, 0});
-    estimator_output_t out;
-    int flagged_at = -1;
-    for (int i = 0; i < 1000 && flagged_at < 0; i++) {
-        if (estimator_update(est, &sample, &out) & ESTIMATOR_FLAG_MODEL_MISMATCH) {
-            flagged_at = i;
-        }
-    }
-    /* Every sample's cost is far above the clip, 3 x 10: the level crosses 10 at
-     * 0.3 s ln(3/2) = 122 ms. */
-    assert_in_range(flagged_at, 118, 124);
-    sample = resting_sample(resting_theta);
-    uint32_t flags = 0;
-    for (int i = 0; i < 3000; i++) {
-        flags = estimator_update(est, &sample, &out);
-    }
-    assert_false(flags & ESTIMATOR_FLAG_MODEL_MISMATCH);
+    scenario_slipped_board_is_flagged(float_step, *state);
 }
 
+/* The paper's eq 39 form: the fit's quaternion with one sigma on every component. */
 static void test_isotropic_attitude_noise_converges_at_rest(void **state)
 {
     (void)state;
@@ -328,24 +303,12 @@ static void test_rejected_before_start(void **state)
     assert_false(est.started);
 }
 
-/* A wrist the robot really moved (a re-strap, a stale pose caught up) is refused only until
- * the time since the last accepted sample allows the move at max_wrist_speed_mps. */
 static void test_wrist_move_is_accepted_once_time_allows_it(void **state)
 {
     estimator_t *est = *state;
-    estimator_sample_t moved = resting_sample(resting_theta);
-    float reach = vec3_norm(moved.wrist_m);
-    moved.wrist_m = vec3_scale(moved.wrist_m, (reach - 0.1f) / reach);
-    estimator_output_t out;
-    /* 10 m/s * 9 ms + 1 mm < 0.1 m <= 10 m/s * 10 ms + 1 mm. */
-    for (int i = 1; i <= 9; i++) {
-        assert_int_equal(estimator_update(est, &moved, &out),
-                         ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
-    }
-    uint32_t flags = estimator_update(est, &moved, &out);
-    assert_false(flags & ESTIMATOR_FLAG_INPUT_REJECTED);
+    scenario_wrist_move_is_accepted_once_time_allows_it(float_step, est);
+    /* The refused samples' time is the accepted one's. */
     assert_near(est->ekf.cached_dt_s, 10e-3f, 1e-8f);
-    assert_output_finite(&out);
 }
 
 /* The last line of defence behind the input checks: a filter state that is not a pose
@@ -380,20 +343,9 @@ static void test_gap_restarts(void **state)
     assert_output_finite(&out);
 }
 
-/* A rate step with the gate closed: the gyro update moves the quaternion through its
- * covariance with the rate, and no attitude update follows to renormalise it. */
 static void test_gyro_only_steps_stay_unit(void **state)
 {
-    estimator_t *est = *state;
-    estimator_sample_t sample = resting_sample(resting_theta);
-    sample.sensor_flags = ESTIMATOR_FLAG_ACCEL_SATURATED;
-    estimator_output_t out;
-    for (int i = 0; i < 20; i++) {
-        sample.gyro_radps.x = i % 2 == 0 ? 2.0f : -2.0f;
-        uint32_t flags = estimator_update(est, &sample, &out);
-        assert_true(flags & ESTIMATOR_FLAG_GYRO_ONLY);
-        assert_near(quat_norm(out.qs), 1.0f, 1e-6f);
-    }
+    scenario_gyro_only_steps_stay_unit(float_step, *state, 1e-6f);
 }
 
 static void test_saturation_gate_and_holdoff(void **state)
@@ -473,21 +425,9 @@ static void test_stale_pose_is_gyro_only(void **state)
     assert_output_finite(&out);
 }
 
-/* The robot resumes after a stale stretch with the arm elsewhere: the fresh pose is judged
- * against the last fresh one over all the time since, and accepted at once. */
 static void test_fresh_pose_after_stale_stretch(void **state)
 {
-    estimator_t *est = *state;
-    estimator_sample_t stale = resting_sample(resting_theta);
-    stale.sensor_flags = ESTIMATOR_INPUT_POSE_STALE;
-    estimator_output_t out;
-    for (int i = 0; i < 300; i++) {
-        assert_false(estimator_update(est, &stale, &out) & ESTIMATOR_FLAG_INPUT_REJECTED);
-    }
-    estimator_sample_t fresh = resting_sample(resting_theta);
-    float reach = vec3_norm(fresh.wrist_m);
-    fresh.wrist_m = vec3_scale(fresh.wrist_m, (reach - 0.2f) / reach); /* 0.2 m in 0.3 s */
-    assert_false(estimator_update(est, &fresh, &out) & ESTIMATOR_FLAG_INPUT_REJECTED);
+    scenario_fresh_pose_after_stale_stretch(float_step, *state);
 }
 
 static void test_stale_pose_does_not_start(void **state)
