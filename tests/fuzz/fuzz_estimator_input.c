@@ -327,7 +327,8 @@ void fuzz_estimator_trace(uint32_t step, const estimator_sample_t *s)
             (double)s->hand.y, (double)s->hand.z, (unsigned long)s->sensor_flags);
 }
 
-#define DOCUMENTED_FLAGS 0x7ffu
+/* Bits 0-11 of the status word (estimator_types.h), MODEL_MISMATCH the last. */
+#define DOCUMENTED_FLAGS 0xfffu
 #define STATE_FLAGS (ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_TRACKING)
 
 void fuzz_estimator_check_flags(const estimator_config_t *c, const estimator_sample_t *s,
