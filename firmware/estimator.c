@@ -6,12 +6,12 @@
 #include "angular_acceleration.h"
 #include "arm_kinematics.h"
 
-/* Build-time profiling hook, called at the end of each stretch of a step with the stage it
- * belongs to: a benchmark build defines it to read a cycle counter; everywhere else it is
- * nothing, so the core stays free of platform calls. */
 /* The fraction of alpha x p_r the compensation may miss, for the fit's weights. */
 #define LEVER_ALPHA_ERROR 0.5f
 
+/* Build-time profiling hook, called at the end of each stretch of a step with the stage it
+ * belongs to: a benchmark build defines it to read a cycle counter; everywhere else it is
+ * nothing, so the core stays free of platform calls. */
 #ifndef ESTIMATOR_PROFILE_STAGE
 #define ESTIMATOR_PROFILE_STAGE(stage) ((void)0)
 #endif
@@ -190,17 +190,17 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     uint32_t flags = sample->sensor_flags &
                      (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED);
     estimator->pending_dt_s = 0.0f;
-    /* A stale pose repeats an old wrist: the next fresh one is judged against the last
-     * fresh one, over all the time since. */
+    if (estimator->started && dt > c->max_gap_s) {
+        estimator_reset(estimator);
+        flags |= ESTIMATOR_FLAG_RESTARTED;
+    }
+    /* After the restart, which forgets the wrist. A stale pose repeats an old wrist: the
+     * next fresh one is judged against the last fresh one, over all the time since. */
     if (sample->sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
         estimator->wrist_age_s += dt;
     } else {
         estimator->last_wrist_m = sample->wrist_m;
         estimator->wrist_age_s = 0.0f;
-    }
-    if (estimator->started && dt > c->max_gap_s) {
-        estimator_reset(estimator);
-        flags |= ESTIMATOR_FLAG_RESTARTED;
     }
 
     /* Saturation is judged on what the sensors put out, before the filter inversion. */

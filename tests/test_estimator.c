@@ -341,6 +341,9 @@ static void test_gap_restarts(void **state)
     uint32_t flags = estimator_update(est, &sample, &out);
     assert_int_equal(flags, ESTIMATOR_FLAG_RESTARTED | ESTIMATOR_FLAG_INITIALISING);
     assert_output_finite(&out);
+    /* The restart keeps the wrist it restarted on: the next sample is no jump. */
+    sample.dt_s = 1e-3f;
+    assert_int_equal(estimator_update(est, &sample, &out), ESTIMATOR_FLAG_INITIALISING);
 }
 
 static void test_gyro_only_steps_stay_unit(void **state)

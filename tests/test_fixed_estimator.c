@@ -291,6 +291,8 @@ static void test_gap_restarts(void **state)
     sample.dt_s = 1e4f;
     assert_int_equal(step(est, &sample, &out),
                      ESTIMATOR_FLAG_RESTARTED | ESTIMATOR_FLAG_INITIALISING);
+    sample.dt_s = 1e-3f;
+    assert_int_equal(step(est, &sample, &out), ESTIMATOR_FLAG_INITIALISING);
 }
 
 static void test_gyro_only_steps_stay_unit(void **state)

@@ -442,15 +442,16 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
     uint32_t flags = sample->sensor_flags &
                      (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED);
     e->pending_dt = 0;
+    if (e->started && dt > e->max_gap) {
+        fx_estimator_reset(e);
+        flags |= ESTIMATOR_FLAG_RESTARTED;
+    }
+    /* After the restart, which forgets the wrist (as the float build). */
     if (sample->sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
         e->wrist_age = add_time(e->wrist_age, dt > 0 ? dt : 0);
     } else {
         e->last_wrist = wrist;
         e->wrist_age = 0;
-    }
-    if (e->started && dt > e->max_gap) {
-        fx_estimator_reset(e);
-        flags |= ESTIMATOR_FLAG_RESTARTED;
     }
 
     if (exceeds(sample->accel_a, e->accel_saturation) ||

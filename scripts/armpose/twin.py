@@ -339,11 +339,12 @@ class Estimator:
         flags = sensor_flags & (FLAG_ACCEL_SATURATED | FLAG_GYRO_SATURATED)
         dt = dt + self.pending_dt
         self.pending_dt = 0.0
-        # The twin has no stale poses (INPUT_POSE_STALE): its wrist is never older.
-        self.last_wrist = wrist
         if self.ekf is not None and dt > cfg.max_gap_s:
             self.reset()
             flags |= FLAG_RESTARTED
+        # After the restart, which forgets it; the twin has no stale poses
+        # (INPUT_POSE_STALE): its wrist is never older.
+        self.last_wrist = wrist
 
         accel_limit = cfg.saturation_fraction * cfg.accel_range_mps2
         gyro_limit = cfg.saturation_fraction * cfg.gyro_range_radps
