@@ -21,8 +21,14 @@ void angular_acceleration_reset(angular_acceleration_t *observer)
 static void update_axis(float *rate, float *acceleration, float measured, bool usable,
                         float rate_gain, float acceleration_gain, float dt_s)
 {
+    if (!usable) {
+        /* Nothing measured: extrapolating the acceleration through a saturation would
+         * grow the rate without bound; hold it instead, at rest acceleration. */
+        *acceleration = 0.0f;
+        return;
+    }
     float predicted = *rate + *acceleration * dt_s;
-    float innovation = usable ? measured - predicted : 0.0f;
+    float innovation = measured - predicted;
     *rate = predicted + rate_gain * innovation;
     *acceleration += acceleration_gain * innovation;
 }

@@ -25,8 +25,9 @@ typedef struct {
 void angular_acceleration_init(angular_acceleration_t *observer, float bandwidth_hz);
 /* Forget the motion: the next measurement starts it again at rest acceleration. */
 void angular_acceleration_reset(angular_acceleration_t *observer);
-/* One gyro sample (bias removed) dt after the previous: an axis not usable is predicted
- * only. The first sample after a reset sets the rate and leaves the acceleration at zero. */
+/* One gyro sample (bias removed) dt after the previous: an axis not usable holds its rate
+ * with zero acceleration. The first sample after a reset (or one without a positive dt)
+ * sets the rate and leaves the acceleration at zero. */
 void angular_acceleration_update(angular_acceleration_t *observer, vec3_t rate_radps,
                                  const bool usable[3], float dt_s);
 

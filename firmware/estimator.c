@@ -159,9 +159,12 @@ static uint32_t reject(estimator_t *estimator, const estimator_sample_t *sample,
         estimator->pending_dt_s += sample->dt_s;
     }
     /* Before the first fit the estimator is initialising, whatever it is given. */
-    uint32_t kept = estimator->started ? estimator->last_flags & (ESTIMATOR_FLAG_INITIALISING |
-                                                                  ESTIMATOR_FLAG_TRACKING)
-                                       : ESTIMATOR_FLAG_INITIALISING;
+    /* The mismatch persists too: a rejected sample says nothing against it. */
+    uint32_t kept = estimator->started
+                        ? estimator->last_flags & (ESTIMATOR_FLAG_INITIALISING |
+                                                   ESTIMATOR_FLAG_TRACKING |
+                                                   ESTIMATOR_FLAG_MODEL_MISMATCH)
+                        : ESTIMATOR_FLAG_INITIALISING;
     return publish(estimator, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
 }
 
@@ -251,6 +254,10 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
          * rate is the gyro less the filter's bias (none yet before the first fit). */
         vec3_t bias = estimator->started ? ekf_bias(&estimator->ekf) : (vec3_t){0.0f, 0.0f, 0.0f};
         angular_acceleration_t *motion = &estimator->angular_acceleration;
+        if (!estimator->started) {
+            /* Before the first fit dt is unchecked: each sample starts the motion again. */
+            angular_acceleration_reset(motion);
+        }
         angular_acceleration_update(motion, vec3_sub(gyro, bias), gyro_usable, dt);
         measurement.gravity = vec3_sub(
             measurement.gravity,
@@ -323,6 +330,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
             /* No input that passed the checks should get here; if one does, start again
              * from this sample's own fit rather than publish a state that is not a pose. */
             estimator->started = false;
+            angular_acceleration_reset(&estimator->angular_acceleration);
             flags = (flags & ~(uint32_t)ESTIMATOR_FLAG_GYRO_ONLY) | ESTIMATOR_FLAG_RESTARTED;
         }
     }

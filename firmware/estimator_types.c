@@ -222,6 +222,8 @@ static void check_limits(const estimator_config_t *c, estimator_config_fault_t *
                 "hand_norm_tolerance", "must be within (0, 1)", fault) &&
            rule(c->min_wrist_distance_m >= 0.0f, e, "min_wrist_distance_m", "must be >= 0",
                 fault) &&
+           rule(c->min_wrist_distance_m < c->upper_arm_m + c->forearm_m, e,
+                "min_wrist_distance_m", "must be below upper_arm_m + forearm_m", fault) &&
            rule(within(c->wrist_reach_margin_m, 0.0f, 0.5f), e, "wrist_reach_margin_m",
                 "must be within [0, 0.5] m", fault) &&
            rule(within(c->angular_accel_bandwidth_hz, 1.0f, 200.0f), e,

@@ -672,9 +672,10 @@ static int parse_options(int argc, char **argv, options_t *options)
         return EXIT_SUCCESS_CODE;
     }
     if ((seen[OPT_ACCEL_A] && seen[OPT_ACCEL_A_POS]) || (seen[OPT_ACCEL_B] && seen[OPT_ACCEL_B_POS])) {
+        bool a_clash = seen[OPT_ACCEL_A] && seen[OPT_ACCEL_A_POS];
         return usage_error("%s and %s exclude each other: a distance down the axis, or a "
-                           "position", seen[OPT_ACCEL_A_POS] ? "--accel-a" : "--accel-b",
-                           seen[OPT_ACCEL_A_POS] ? "--accel-a-pos" : "--accel-b-pos");
+                           "position", a_clash ? "--accel-a" : "--accel-b",
+                           a_clash ? "--accel-a-pos" : "--accel-b-pos");
     }
     /* The board's settings do not carry these yet: silently ignoring one would replay
      * something other than what was asked for. */

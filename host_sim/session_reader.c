@@ -173,7 +173,7 @@ static session_status_t read_line(session_reader_t *reader, char **line, size_t 
         if (newline == NULL && reader->eof && available > 0 && reader->stream) {
             return fail(reader, reader->line + 1, 0,
                         "the input ended inside this line (cut short?): the last line of a "
-                        "pipe or FIFO must end with a newline");
+                        "pipe, FIFO or terminal must end with a newline");
         }
         if (newline != NULL || (reader->eof && available > 0)) {
             size_t line_length = newline != NULL ? (size_t)(newline - begin) : available;

@@ -122,7 +122,7 @@ static void test_noise_is_the_loops_stationary_variance(void **state)
     printf("alpha noise %.3f rad/s^2 (loop %.3f)\n", measured, expected);
 }
 
-static void test_unusable_axis_is_predicted(void **state)
+static void test_unusable_axis_holds_its_rate(void **state)
 {
     (void)state;
     angular_acceleration_t obs;
@@ -136,9 +136,9 @@ static void test_unusable_axis_is_predicted(void **state)
     for (int k = 0; k < 10; k++) {
         angular_acceleration_update(&obs, (vec3_t){0.0f, 1e6f, 0.0f}, y_faulted, DT);
     }
-    /* The faulted axis goes on at its acceleration, whatever it reads. */
-    assert_near(obs.rate_radps.y, rate_y + 10.0f * 10.0f * DT, 1e-5f);
-    assert_near(obs.acceleration_radps2.y, 10.0f, 2e-3f);
+    /* The faulted axis holds its rate, whatever it reads; the others go on. */
+    assert_near(obs.rate_radps.y, rate_y, 0.0f);
+    assert_near(obs.acceleration_radps2.y, 0.0f, 0.0f);
 }
 
 /* Long intervals (rejected samples carried, up to the 0.1 s restart gap) keep the loop
@@ -166,7 +166,7 @@ int main(void)
         cmocka_unit_test(test_ramp_is_tracked_exactly),
         cmocka_unit_test(test_reaching_motion_is_followed),
         cmocka_unit_test(test_noise_is_the_loops_stationary_variance),
-        cmocka_unit_test(test_unusable_axis_is_predicted),
+        cmocka_unit_test(test_unusable_axis_holds_its_rate),
         cmocka_unit_test(test_long_intervals_stay_stable),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -2,6 +2,7 @@
  * and agreement with the float64 twin on committed golden vectors. */
 #include "test_support.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -98,6 +99,7 @@ static void sub_hertz_corner(estimator_config_t *c) { c->gyro_filter_hz = 0.5f; 
 static void corner_beyond_10khz(estimator_config_t *c) { c->gyro_filter_hz = 2e4f; }
 static void negative_reach_margin(estimator_config_t *c) { c->wrist_reach_margin_m = -0.01f; }
 static void zero_wrist_speed(estimator_config_t *c) { c->max_wrist_speed_mps = 0.0f; }
+static void unreachable_min_wrist(estimator_config_t *c) { c->min_wrist_distance_m = 0.6f; }
 static void gap_below_shortest_sample(estimator_config_t *c) { c->max_gap_s = 5e-5f; }
 
 static void test_config_errors(void **state)
@@ -133,6 +135,7 @@ static void test_config_errors(void **state)
         {corner_beyond_10khz, ESTIMATOR_ERROR_FILTER},
         {negative_reach_margin, ESTIMATOR_ERROR_LIMITS},
         {zero_wrist_speed, ESTIMATOR_ERROR_LIMITS},
+        {unreachable_min_wrist, ESTIMATOR_ERROR_LIMITS},
         {gap_below_shortest_sample, ESTIMATOR_ERROR_LIMITS},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
@@ -327,6 +330,36 @@ static void test_unusable_filter_state_restarts(void **state)
     est->ekf.x[EKF_BIAS + 2] = INFINITY;
     flags = estimator_update(est, &sample, &out);
     assert_int_equal(flags, ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_RESTARTED);
+    for (int i = 0; i < 7; i++) {
+        assert_near(out.theta_rad[i], resting_theta[i], 1e-4f);
+    }
+}
+
+/* Before the first fit dt is not checked: an infinite one between two gated samples must
+ * not reach the lever arm's angular acceleration (which it would turn into NaN, and the
+ * first fit's gravity with it). */
+static void test_unchecked_dt_before_the_first_fit_stays_out_of_the_lever(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    config.accel_a_m.x = 0.04f;
+    config.accel_b_m.x = 0.04f;
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.sensor_flags = ESTIMATOR_FLAG_ACCEL_SATURATED;
+    estimator_output_t out;
+    estimator_update(&est, &sample, &out);
+    sample.dt_s = INFINITY;
+    estimator_update(&est, &sample, &out);
+    sample.sensor_flags = 0;
+    sample.dt_s = FLT_MAX;
+    /* Still in the saturation's hold-off; the next sample starts. */
+    assert_int_equal(estimator_update(&est, &sample, &out),
+                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY);
+    assert_int_equal(estimator_update(&est, &sample, &out), ESTIMATOR_FLAG_INITIALISING);
+    assert_output_finite(&out);
     for (int i = 0; i < 7; i++) {
         assert_near(out.theta_rad[i], resting_theta[i], 1e-4f);
     }
@@ -657,6 +690,7 @@ int main(void)
                                         setup_tracking, teardown),
         cmocka_unit_test_setup_teardown(test_unusable_filter_state_restarts, setup_tracking,
                                         teardown),
+        cmocka_unit_test(test_unchecked_dt_before_the_first_fit_stays_out_of_the_lever),
         cmocka_unit_test_setup_teardown(test_gap_restarts, setup_tracking, teardown),
         cmocka_unit_test_setup_teardown(test_gyro_only_steps_stay_unit, setup_tracking,
                                         teardown),

@@ -396,7 +396,8 @@ static uint32_t reject(fx_estimator_t *e, const fx_estimator_sample_t *sample,
         e->pending_dt = add_time(e->pending_dt, sample->dt);
     }
     uint32_t kept = e->started ? e->last_flags & (ESTIMATOR_FLAG_INITIALISING |
-                                                  ESTIMATOR_FLAG_TRACKING)
+                                                  ESTIMATOR_FLAG_TRACKING |
+                                                  ESTIMATOR_FLAG_MODEL_MISMATCH)
                                : ESTIMATOR_FLAG_INITIALISING;
     return publish(e, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
 }

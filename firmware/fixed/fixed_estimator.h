@@ -111,7 +111,10 @@ typedef struct {
 } fx_estimator_t;
 
 /* estimator_config_check, then the Q formats' limits: eq 5 weights below 16, max_gap_s and
- * gate_holdoff_s below 2 s, max_accel_mps2 below 256, max_rate_radps below 32. */
+ * gate_holdoff_s below 2 s, max_accel_mps2 below 256, max_rate_radps below 32; and points
+ * on the humeral axis (no lever-arm compensation here). Unlike the float build, the gyro
+ * update renormalises the quaternion (its products need a unit one), so the state check
+ * after a step catches the format's rails rather than a drift. */
 estimator_error_t fx_estimator_config_check(const estimator_config_t *config,
                                             estimator_config_fault_t *fault);
 /* Validates the configuration (fx_estimator_config_check) and resets the state. */

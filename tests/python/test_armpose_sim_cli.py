@@ -633,9 +633,12 @@ def test_mounting_options_are_refused_where_the_settings_cannot_carry_them(
         in result.stderr
 
 
-def test_a_point_given_twice_is_refused(armpose_sim, tmp_path):
-    result = subprocess.run([str(armpose_sim), '--input', 'x.csv', '--output', 'y.csv',
-                             '--accel-a', '0.1', '--accel-a-pos', '0,0,-0.1'],
+@pytest.mark.parametrize('args, clash', [
+    (['--accel-a', '0.1', '--accel-a-pos', '0,0,-0.1'], '--accel-a and --accel-a-pos'),
+    (['--accel-a-pos', '0,0,-0.1', '--accel-b', '0.2', '--accel-b-pos', '0,0,-0.2'],
+     '--accel-b and --accel-b-pos')])
+def test_a_point_given_twice_is_refused(armpose_sim, args, clash):
+    result = subprocess.run([str(armpose_sim), '--input', 'x.csv', '--output', 'y.csv', *args],
                             capture_output=True, text=True)
     assert result.returncode == 2
-    assert '--accel-a and --accel-a-pos exclude each other' in result.stderr
+    assert f'{clash} exclude each other' in result.stderr

@@ -1,5 +1,7 @@
 #include "estimator_scenarios.h"
 
+#include <math.h>
+
 #include "resting_arm.h"
 #include "test_support.h"
 
@@ -36,6 +38,12 @@ void scenario_slipped_board_is_flagged(scenario_step_t step, void *estimator)
     /* Every sample's cost is far above the clip, 3 x 10: the level crosses 10 at
      * 0.3 s ln(3/2) = 122 ms. */
     assert_in_range(flagged_at, 118, 124);
+    /* A rejected sample says nothing against the mismatch: the bit stays. */
+    estimator_sample_t rejected = sample;
+    rejected.gyro_radps.x = NAN;
+    assert_int_equal(step(estimator, &rejected, &out), ESTIMATOR_FLAG_TRACKING |
+                                                          ESTIMATOR_FLAG_INPUT_REJECTED |
+                                                          ESTIMATOR_FLAG_MODEL_MISMATCH);
     sample = resting_sample(resting_theta);
     uint32_t flags = 0;
     for (int i = 0; i < 3000; i++) {
