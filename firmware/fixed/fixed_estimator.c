@@ -406,12 +406,27 @@ static uint32_t reject(fx_estimator_t *e, const fx_estimator_sample_t *sample,
  * with a hysteresis of half the threshold. Q16.15 holds costs to 65536 (saturated beyond,
  * then clipped; three times the largest threshold, 3e4, fits); the gain dt / tau, Q30, is
  * at most 1. */
+/* The cost in Q16.15, clipped at clip: compared before it is converted, so that an impact's
+ * cost of millions is clipped rather than saturated (a saturation the tests count as a
+ * defect). A cost is never negative. */
+static int32_t mismatch_sample(fx_scaled_t cost, int32_t clip)
+{
+    if (cost.m <= 0) {
+        return 0;
+    }
+    int shift = cost.e + MISMATCH_FRAC;
+    int64_t value;
+    if (shift >= 32) {
+        return clip;
+    }
+    value = shift >= 0 ? (int64_t)cost.m << shift
+                       : (shift <= -63 ? 0 : (int64_t)cost.m >> -shift);
+    return value > clip ? clip : (int32_t)value;
+}
+
 static void update_mismatch(fx_estimator_t *e, fx_scaled_t cost, fx_time_t dt)
 {
-    int32_t sample = fx_scaled_to_q(cost, MISMATCH_FRAC);
-    if (sample > 3 * e->mismatch_threshold) {
-        sample = 3 * e->mismatch_threshold;
-    }
+    int32_t sample = mismatch_sample(cost, 3 * e->mismatch_threshold);
     int64_t gain = (e->mismatch_rate * dt) >> 16;
     if (gain > ((int64_t)1 << 30)) {
         gain = (int64_t)1 << 30;
