@@ -41,8 +41,11 @@ estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_
     estimator->lever_board_m = quat_rotate_inverse(estimator->config.mount,
                                                    estimator->gravity.lever_m);
     estimator->lever_length_m = vec3_norm(estimator->gravity.lever_m);
-    estimator->lever_compensated = estimator->gravity.lever_m.x != 0.0f ||
-                                   estimator->gravity.lever_m.y != 0.0f;
+    estimator->gravity_variance = config->gn_gravity_sigma_mps2 * config->gn_gravity_sigma_mps2;
+    estimator->max_wrist_distance_m =
+        config->upper_arm_m + config->forearm_m + config->wrist_reach_margin_m;
+    estimator->mismatch_rate = 1.0f / config->mismatch_time_constant_s;
+    estimator->mismatch_clip = 3.0f * config->mismatch_cost_threshold;
     angular_acceleration_init(&estimator->angular_acceleration,
                               config->angular_accel_bandwidth_hz);
     estimator->solver = (attitude_solver_t){
@@ -116,7 +119,7 @@ static bool sample_acceptable(const estimator_t *estimator, const estimator_samp
     }
     float wrist_distance = vec3_norm(vec3_sub(s->wrist_m, c->shoulder_m));
     if (!(wrist_distance >= c->min_wrist_distance_m &&
-          wrist_distance <= c->upper_arm_m + c->forearm_m + c->wrist_reach_margin_m)) {
+          wrist_distance <= estimator->max_wrist_distance_m)) {
         return false;
     }
     /* A gap long enough to restart has no previous wrist to compare with. */
@@ -174,8 +177,8 @@ static uint32_t reject(estimator_t *estimator, const estimator_sample_t *sample,
 static void update_mismatch(estimator_t *estimator, float cost, float dt)
 {
     const estimator_config_t *c = &estimator->config;
-    float gain = fminf(dt / c->mismatch_time_constant_s, 1.0f);
-    float clipped = fminf(cost, 3.0f * c->mismatch_cost_threshold);
+    float gain = fminf(dt * estimator->mismatch_rate, 1.0f);
+    float clipped = fminf(cost, estimator->mismatch_clip);
     estimator->mismatch_level += (clipped - estimator->mismatch_level) * gain;
     float threshold = estimator->mismatch ? 0.5f * c->mismatch_cost_threshold
                                           : c->mismatch_cost_threshold;
@@ -248,8 +251,10 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
         .wrist_upper_arm = quat_rotate_inverse(
             c->mount, arm_wrist_in_upper_arm(elbow_sine, c->upper_arm_m, c->forearm_m)),
     };
-    attitude_solver_t solver = estimator->solver;
-    if (estimator->lever_compensated) {
+    /* The fit's weights, but for gravity's off the axis (below). */
+    const attitude_solver_t *solver = &estimator->solver;
+    attitude_solver_t lever_weighted;
+    if (estimator->lever_length_m > 0.0f) {
         /* Points off the humeral axis: their common offset feels the arm's rotation. The
          * rate is the gyro less the filter's bias (none yet before the first fit). */
         vec3_t bias = estimator->started ? ekf_bias(&estimator->ekf) : (vec3_t){0.0f, 0.0f, 0.0f};
@@ -268,8 +273,10 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
          * that the fit leans on the wrist then and its cost stays a measure of the model. */
         float lever_sigma = LEVER_ALPHA_ERROR * vec3_norm(motion->acceleration_radps2) *
                             estimator->lever_length_m;
-        solver.gravity_weight = 1.0f / sqrtf(c->gn_gravity_sigma_mps2 * c->gn_gravity_sigma_mps2 +
-                                             lever_sigma * lever_sigma);
+        lever_weighted = estimator->solver;
+        lever_weighted.gravity_weight =
+            1.0f / sqrtf(estimator->gravity_variance + lever_sigma * lever_sigma);
+        solver = &lever_weighted;
     }
     quat_t hand = quat_multiply(quat_normalise(sample->hand), c->handle_offset);
 
@@ -299,7 +306,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
         if (gated) {
             flags |= ESTIMATOR_FLAG_GYRO_ONLY;
         } else {
-            attitude_fit_t fit = attitude_gauss_newton(&solver, &measurement,
+            attitude_fit_t fit = attitude_gauss_newton(solver, &measurement,
                                                        ekf_attitude(&estimator->ekf),
                                                        c->gn_iterations);
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_GAUSS_NEWTON);
@@ -342,7 +349,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
                            flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY, output);
         }
         attitude_fit_t fit =
-            attitude_global_fit(&solver, &measurement, c->gn_initial_iterations);
+            attitude_global_fit(solver, &measurement, c->gn_initial_iterations);
         ekf_init(&estimator->ekf, fit.attitude, c->initial_rate_var, c->initial_bias_var,
                  c->initial_quat_var);
         estimator->started = true;

@@ -37,8 +37,11 @@ typedef struct {
     float gimbal_sine;
     quat_t mount_inverse;         /* upper arm to board: Q_s = Q_board * mount_inverse */
     vec3_t lever_board_m;         /* the points' offset from the axis, board axes */
-    float lever_length_m;
-    bool lever_compensated;       /* off the axis at all */
+    float lever_length_m;         /* 0: the points on the axis, nothing to compensate */
+    float gravity_variance;       /* gn_gravity_sigma_mps2^2 */
+    float max_wrist_distance_m;   /* upper_arm_m + forearm_m + wrist_reach_margin_m */
+    float mismatch_rate;          /* 1 / mismatch_time_constant_s */
+    float mismatch_clip;          /* 3 * mismatch_cost_threshold */
     float accel_saturation_mps2;  /* saturation_fraction of each range */
     float gyro_saturation_radps;
     float gyro_variance;
