@@ -207,9 +207,7 @@ static void test_mounted_board_converges_at_rest(void **state)
 {
     (void)state;
     estimator_config_t config;
-    estimator_config_default(&config);
-    config.mount = resting_mount;
-    config.shoulder_m = resting_shoulder;
+    resting_mounted_config(&config);
     estimator_t est;
     assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
     scenario_mounted_board_converges(float_step, &est);

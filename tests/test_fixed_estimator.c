@@ -157,9 +157,7 @@ static void test_mounted_board_converges_at_rest(void **state)
 {
     (void)state;
     estimator_config_t config;
-    estimator_config_default(&config);
-    config.mount = resting_mount;
-    config.shoulder_m = resting_shoulder;
+    resting_mounted_config(&config);
     fx_estimator_t est;
     assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
     scenario_mounted_board_converges(fixed_step, &est);

@@ -12,10 +12,11 @@ JOINT_BAR_DEG = {'slow': 0.15, 'fast': 0.15, 'wall': 0.12}
 MODEL_MISMATCH = 1 << 11
 
 
-def replay(armpose_sim, tmp_path, scenario, seed, *options):
+def replay(armpose_sim, tmp_path, scenario, seed, *options, patient=None):
+    """patient: simulate's keyword arguments of a patient's mounting (default: the ideal)."""
     session_path = tmp_path / f'{scenario}_{seed}.csv'
     posture_path = tmp_path / f'{scenario}_{seed}_posture.csv'
-    columns = simulate.simulate(scenario, 20.0, seed)
+    columns = simulate.simulate(scenario, 20.0, seed, **(patient or {}))
     session.write_session(session_path, columns, columns.comments)
     subprocess.run([str(armpose_sim), '--input', str(session_path), '--output',
                     str(posture_path), '--quiet', *options], check=True)
@@ -69,26 +70,13 @@ PATIENT_OPTIONS = ['--shoulder', '0.05,-0.08,0.03', '--mount', '0.9884525,0.0657
                    '--accel-a-pos', '0.03,0.035,-0.10', '--accel-b-pos', '0.03,0.035,-0.22']
 
 
-def replay_patient(armpose_sim, tmp_path, scenario, seed, options):
-    session_path = tmp_path / f'{scenario}_{seed}.csv'
-    posture_path = tmp_path / f'{scenario}_{seed}_posture.csv'
-    columns = simulate.simulate(scenario, 20.0, seed, **PATIENT)
-    session.write_session(session_path, columns, columns.comments)
-    subprocess.run([str(armpose_sim), '--input', str(session_path), '--output',
-                    str(posture_path), '--quiet', *options], check=True)
-    posture = session.read_posture(posture_path)
-    metrics = evaluate.evaluate(columns, posture, settle_s=2.0)
-    metrics['mismatch_samples'] = int(np.count_nonzero(posture['flags'] & MODEL_MISMATCH))
-    return metrics
-
-
 @pytest.mark.parametrize('scenario, seed', [('fast', 3), ('wall', 4), ('slow', 5)])
 def test_real_mounting_with_its_parameters_meets_the_bars(armpose_sim, tmp_path, scenario, seed):
     """Told the mounting, the estimator meets the joint bars of the ideal one (measured: worst
-    joint 0.078-0.087 deg on seeds 1-3, 6, 7). Q_s is held to 0.08 deg RMS: the lever's
-    angular acceleration lags in the briskest reaches (measured 0.025-0.064 deg, peaks of
-    0.1-0.3 deg), where the ideal mounting gets 0.05."""
-    m = replay_patient(armpose_sim, tmp_path, scenario, seed, PATIENT_OPTIONS)
+    joint 0.073-0.088 deg on seeds 1, 2, 4). Q_s is held to 0.08 deg RMS: the lever's
+    angular acceleration lags in the briskest reaches (measured 0.030-0.053 deg), where the
+    ideal mounting gets 0.05."""
+    _, m = replay(armpose_sim, tmp_path, scenario, seed, *PATIENT_OPTIONS, patient=PATIENT)
     assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG[scenario], m['joint_rms_deg']
     assert m['mismatch_samples'] == 0
     assert m['qs_error_rms_deg'] <= 0.08
@@ -99,8 +87,8 @@ def test_lever_arm_compensation_is_what_makes_off_axis_points_work(armpose_sim, 
     the uncompensated lever costs about twice the error on a fast session (measured 0.17
     deg against 0.08 for a 4 cm offset)."""
     on_axis = PATIENT_OPTIONS[:4] + ['--accel-a', '0.10', '--accel-b', '0.22']
-    told = replay_patient(armpose_sim, tmp_path, 'fast', 3, PATIENT_OPTIONS)
-    untold = replay_patient(armpose_sim, tmp_path, 'fast', 3, on_axis)
+    _, told = replay(armpose_sim, tmp_path, 'fast', 3, *PATIENT_OPTIONS, patient=PATIENT)
+    _, untold = replay(armpose_sim, tmp_path, 'fast', 3, *on_axis, patient=PATIENT)
     assert max(untold['joint_rms_deg'].values()) > 1.5 * max(told['joint_rms_deg'].values())
 
 

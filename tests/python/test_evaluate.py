@@ -7,6 +7,8 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import reference_scripts
+
 from armpose import evaluate as E
 from armpose import kinematics
 from armpose import quat as Q
@@ -158,16 +160,8 @@ def run_evaluate(pythonpath, *arguments):
 def test_the_report_is_the_reference_commits_for_todays_inputs(tmp_path, truth):
     """Inputs without the new information (no slip, no bit 11, no calibration, truth far
     from the zxz singularities) give the reference commit's report, character for character."""
-    old = tmp_path / 'old' / 'armpose'
-    old.mkdir(parents=True)
-    root = os.path.join(SCRIPTS, '..')
-    for name in ('__init__', 'evaluate', 'kinematics', 'quat', 'session'):
-        shown = subprocess.run(['git', '-C', root, 'show',
-                                f'{REFERENCE_COMMIT}:scripts/armpose/{name}.py'],
-                               capture_output=True)
-        if shown.returncode != 0:
-            pytest.skip(f'reference commit not available: {shown.stderr.decode().strip()}')
-        (old / f'{name}.py').write_bytes(shown.stdout)
+    old = reference_scripts(tmp_path, REFERENCE_COMMIT,
+                            ('evaluate', 'kinematics', 'quat', 'session'))
     session_path, posture_path = tmp_path / 's.csv', tmp_path / 'p.csv'
     session.write_session(session_path, truth, truth.comments)
     posture = perfect_posture(truth)
@@ -176,7 +170,7 @@ def test_the_report_is_the_reference_commits_for_todays_inputs(tmp_path, truth):
     session.write_posture(posture_path, posture)
     arguments = ('--session', session_path, '--posture', posture_path)
     assert (run_evaluate(os.path.abspath(SCRIPTS), *arguments)
-            == run_evaluate(tmp_path / 'old', *arguments))
+            == run_evaluate(old, *arguments))
 
 
 def test_joints_are_scored_on_the_truths_branch(truth):

@@ -6,6 +6,8 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import reference_scripts
+
 from armpose import kinematics
 from armpose import quat as Q
 from armpose import session
@@ -534,18 +536,10 @@ def test_default_mounting_writes_the_bytes_it_always_wrote(tmp_path, digest_case
 def test_defaults_match_the_reference_commit(tmp_path):
     """The command line of the reference commit's simulator and of today's write the same
     file, with the new options absent or at their defaults."""
-    old = tmp_path / 'old' / 'armpose'
-    old.mkdir(parents=True)
-    root = os.path.join(SCRIPTS, '..')
-    for name in ('__init__', 'simulate', 'kinematics', 'quat', 'session'):
-        shown = subprocess.run(['git', '-C', root, 'show',
-                                f'{REFERENCE_COMMIT}:scripts/armpose/{name}.py'],
-                               capture_output=True)
-        if shown.returncode != 0:
-            pytest.skip(f'reference commit not available: {shown.stderr.decode().strip()}')
-        (old / f'{name}.py').write_bytes(shown.stdout)
+    old = reference_scripts(tmp_path, REFERENCE_COMMIT,
+                            ('simulate', 'kinematics', 'quat', 'session'))
     common = ['--scenario', 'fast', '--duration', '2', '--seed', '3', '--accel-a', '0.09']
-    runs = {'old': (tmp_path / 'old', []),
+    runs = {'old': (old, []),
             'new': (os.path.abspath(SCRIPTS), []),
             'new_explicit': (os.path.abspath(SCRIPTS),
                              ['--shoulder', '0,0,0', '--mount', '1,0,0,0', '--accel-b-pos',

@@ -37,6 +37,13 @@ estimator_sample_t resting_sample_mounted(const float theta[7], quat_t mount, ve
 const quat_t resting_mount = {0.9884525f, 0.0657275f, 0.0349917f, 0.1319740f};
 const vec3_t resting_shoulder = {0.05f, -0.03f, 0.08f};
 
+void resting_mounted_config(estimator_config_t *config)
+{
+    estimator_config_default(config);
+    config->mount = resting_mount;
+    config->shoulder_m = resting_shoulder;
+}
+
 static void nan_gyro(estimator_sample_t *s) { s->gyro_radps.y = NAN; }
 static void infinite_accel(estimator_sample_t *s) { s->accel_b_mps2.z = INFINITY; }
 static void nan_wrist(estimator_sample_t *s) { s->wrist_m.x = NAN; }

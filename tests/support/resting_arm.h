@@ -21,6 +21,8 @@ estimator_sample_t resting_sample(const float theta[7]);
 estimator_sample_t resting_sample_mounted(const float theta[7], quat_t mount, vec3_t shoulder_m);
 extern const quat_t resting_mount;
 extern const vec3_t resting_shoulder;
+/* The default configuration told that pair. */
+void resting_mounted_config(estimator_config_t *config);
 
 /* Changes that spoil a sample so that both builds must reject it: non-finite values, an
  * acceleration beyond 20 g or a rate beyond 20 rad/s, a hand quaternion off unit length, a
