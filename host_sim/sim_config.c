@@ -96,19 +96,15 @@ static void format_values(char *out, size_t size, setter_t setter, const estimat
         break;
     }
     case SETTER_MOUNT:
-        values[0] = c->mount.w;
-        values[1] = c->mount.x;
-        values[2] = c->mount.y;
-        values[3] = c->mount.z;
+    case SETTER_HANDLE_OFFSET: {
+        const quat_t *q = setter == SETTER_MOUNT ? &c->mount : &c->handle_offset;
+        values[0] = q->w;
+        values[1] = q->x;
+        values[2] = q->y;
+        values[3] = q->z;
         count = 4;
         break;
-    case SETTER_HANDLE_OFFSET:
-        values[0] = c->handle_offset.w;
-        values[1] = c->handle_offset.x;
-        values[2] = c->handle_offset.y;
-        values[3] = c->handle_offset.z;
-        count = 4;
-        break;
+    }
     case SETTER_SENSOR_FILTER:
         values[0] = c->accel_filter_hz;
         values[1] = c->gyro_filter_hz;
