@@ -23,6 +23,8 @@
 
 #include "app_replay.h"
 #include "app_settings.h"
+#include "calibration.h"
+#include "calibration_file.h"
 #include "estimator.h"
 #include "hal/host_hal.h"
 #include "hal_storage.h"
@@ -58,6 +60,11 @@ typedef struct {
     const char *storage;
     uint32_t pace_timeout_ms;
     uint32_t start_timeout_ms;
+    /* Calibration: --calibrate fits the session's parameters into calibration_out;
+     * calibration_in sets the members no option gave. */
+    bool calibrate;
+    const char *calibration_out;
+    const char *calibration_in;
     host_geometry_t geometry;     /* which geometry options were given */
     sim_options_given_t given;    /* which configuration options were given */
 } options_t;
@@ -131,6 +138,8 @@ static void print_help(FILE *out)
     estimator_config_default(&d);
     /* In pieces: C99 only promises string literals of 4095 characters. */
     fputs("usage: " PROGRAM " --input SESSION.csv --output POSTURE.csv [--adc] [options]\n"
+          "       " PROGRAM " --calibrate --input SESSION.csv --calibration-out CAL.json\n"
+          "                   [options]\n"
           "       " PROGRAM " --adc-replay SESSION.csv --can-in ROBOT.log --can-out OUT.log\n"
           "                   [--storage DIR] [options]\n"
           "       " PROGRAM " --adc-replay SESSION.csv --can IFACE [--storage DIR]\n"
@@ -174,45 +183,54 @@ static void print_help(FILE *out)
             "                           update while a sensor saturates or |g| is off)\n"
             "  --handle-offset Q0,Q1,Q2,Q3\n"
             "                           robot handle frame to hand frame, unit quaternion,\n"
-            "                           scalar first: Q_H = hand * offset (default %g,%g,%g,%g)\n"
-            "  --adc                    ADC mode: run the board application (sensor front\n"
-            "                           end, supervision, estimator; firmware/app/app.h) on\n"
-            "                           the session's adc_* count sums; see below\n"
-            "  --adc-replay PATH        board mode: the board's whole loop on the ADC rows of\n"
-            "                           session PATH, with CAN from --can-in/--can-out (log\n"
-            "                           mode) or --can (live mode); see below, with\n"
-            "                           --can-in, --can-out, --can, --storage, --pace-timeout\n"
-            "                           and --start-timeout\n"
-            "  --quiet                  no summary on standard error\n"
-            "  -h, --help               this text\n"
-            "Option values must be finite numbers; each option may be given once.\n"
-            "\n"
-            "Session file (input): CSV; '#' comment lines and blank lines before one header\n"
-            "row, then one row per sample, LF or CRLF line ends. Columns are found by name in\n"
-            "any order; other columns are ignored. Required (without --adc):\n"
-            "  t (s, strictly increasing), gyro_x gyro_y gyro_z (rad/s, body rates),\n"
-            "  acc_a_x acc_a_y acc_a_z acc_b_x acc_b_y acc_b_z (m/s^2, specific force at A\n"
-            "  and B), wrist_x wrist_y wrist_z (m, base frame), hand_q0..hand_q3 (robot\n"
-            "  handle orientation, scalar first). Each sample's dt is its t minus the\n"
-            "  previous t. nan or inf in a sensor column is not a file error: the estimator\n"
-            "  rejects that sample, repeats the last posture and sets flag 64.\n"
-            "\n"
-            "Posture file (output): CSV header\n"
-            "  " "t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3,theta1,...,theta7,\n"
-            "  bias_x,bias_y,bias_z,flags\n"
-            "  t with 6 decimals; quaternions (upper arm in base, forearm in upper arm, hand\n"
-            "  in forearm), joint angles (rad) and gyro bias (rad/s) with 9; flags is the\n"
-            "  estimator's status word: 1 initialising, 2 tracking, 4 gyro-only (gate),\n"
-            "  8 wrist out of reach, 16/32 theta2/theta6 near gimbal lock, 64 input rejected,\n"
-            "  128 accelerometer saturated, 256 gyro saturated, 512 restarted (a gap, or\n"
-            "  a filter state that was not a pose), 1024 robot pose stale (gyro-only; the\n"
-            "  application's modes only), 2048 model mismatch (the measurements stopped\n"
-            "  fitting the model: a slipped band, a moved shoulder).\n"
-            "\n",
+            "                           scalar first: Q_H = hand * offset (default %g,%g,%g,%g)\n",
             (double)d.upper_arm_m, (double)d.forearm_m, (double)-d.accel_a_m.z,
             (double)-d.accel_b_m.z, (double)d.accel_filter_hz, (double)d.gyro_filter_hz,
             (double)d.handle_offset.w, (double)d.handle_offset.x, (double)d.handle_offset.y,
             (double)d.handle_offset.z);
+    fputs("  --calibration FILE.json  a calibration (--calibrate's output): its upper arm,\n"
+          "                           forearm, shoulder, mount and point positions for\n"
+          "                           every one of them no option gives\n"
+          "  --calibrate              fit the patient's parameters to the session (a minute\n"
+          "                           of ordinary reaching; the options above are the start)\n"
+          "                           and write them to --calibration-out FILE.json (written\n"
+          "                           like --output); a poor fit prints its reasons, writes\n"
+          "                           nothing and exits 1\n"
+          "  --adc                    ADC mode: run the board application (sensor front\n"
+          "                           end, supervision, estimator; firmware/app/app.h) on\n"
+          "                           the session's adc_* count sums; see below\n"
+          "  --adc-replay PATH        board mode: the board's whole loop on the ADC rows of\n"
+          "                           session PATH, with CAN from --can-in/--can-out (log\n"
+          "                           mode) or --can (live mode); see below, with\n"
+          "                           --can-in, --can-out, --can, --storage, --pace-timeout\n"
+          "                           and --start-timeout\n"
+          "  --quiet                  no summary on standard error\n"
+          "  -h, --help               this text\n"
+          "Option values must be finite numbers; each option may be given once.\n"
+          "\n"
+          "Session file (input): CSV; '#' comment lines and blank lines before one header\n"
+          "row, then one row per sample, LF or CRLF line ends. Columns are found by name in\n"
+          "any order; other columns are ignored. Required (without --adc):\n"
+          "  t (s, strictly increasing), gyro_x gyro_y gyro_z (rad/s, body rates),\n"
+          "  acc_a_x acc_a_y acc_a_z acc_b_x acc_b_y acc_b_z (m/s^2, specific force at A\n"
+          "  and B), wrist_x wrist_y wrist_z (m, base frame), hand_q0..hand_q3 (robot\n"
+          "  handle orientation, scalar first). Each sample's dt is its t minus the\n"
+          "  previous t. nan or inf in a sensor column is not a file error: the estimator\n"
+          "  rejects that sample, repeats the last posture and sets flag 64.\n"
+          "\n"
+          "Posture file (output): CSV header\n"
+          "  " "t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3,theta1,...,theta7,\n"
+          "  bias_x,bias_y,bias_z,flags\n"
+          "  t with 6 decimals; quaternions (upper arm in base, forearm in upper arm, hand\n"
+          "  in forearm), joint angles (rad) and gyro bias (rad/s) with 9; flags is the\n"
+          "  estimator's status word: 1 initialising, 2 tracking, 4 gyro-only (gate),\n"
+          "  8 wrist out of reach, 16/32 theta2/theta6 near gimbal lock, 64 input rejected,\n"
+          "  128 accelerometer saturated, 256 gyro saturated, 512 restarted (a gap, or\n"
+          "  a filter state that was not a pose), 1024 robot pose stale (gyro-only; the\n"
+          "  application's modes only), 2048 model mismatch (the measurements stopped\n"
+          "  fitting the model: a slipped band, a moved shoulder).\n"
+          "\n",
+          out);
     fputs("ADC mode (--adc): each row is one ADC frame of the reference board. Required\n"
           "columns: t (s, strictly increasing, 0 <= t < 2^53 us), wrist_x wrist_y\n"
           "wrist_z, hand_q0..hand_q3 and the 14 count sums, in ADC scan order:\n"
@@ -394,6 +412,9 @@ typedef enum {
     OPT_STORAGE,
     OPT_PACE_TIMEOUT,
     OPT_START_TIMEOUT,
+    OPT_CALIBRATE,
+    OPT_CALIBRATION_OUT,
+    OPT_CALIBRATION,
     OPT_QUIET,
     OPT_HELP,
     OPT_COUNT
@@ -425,6 +446,9 @@ static const struct {
     [OPT_STORAGE] = {"--storage", true, "DIR"},
     [OPT_PACE_TIMEOUT] = {"--pace-timeout", true, "MS"},
     [OPT_START_TIMEOUT] = {"--start-timeout", true, "MS"},
+    [OPT_CALIBRATE] = {"--calibrate", false, NULL},
+    [OPT_CALIBRATION_OUT] = {"--calibration-out", true, "PATH"},
+    [OPT_CALIBRATION] = {"--calibration", true, "FILE.json"},
     [OPT_QUIET] = {"--quiet", false, NULL},
     [OPT_HELP] = {"--help", false, NULL},
 };
@@ -473,6 +497,56 @@ static int check_board_options(const options_t *options, const bool seen[OPT_COU
         return usage_error("%s applies to the live mode (--can) only",
                            option_table[seen[OPT_PACE_TIMEOUT] ? OPT_PACE_TIMEOUT
                                                                : OPT_START_TIMEOUT].name);
+    }
+    return EXIT_SUCCESS_CODE;
+}
+
+/* --calibration FILE.json: its parameters for every member no option gave. A file that
+ * cannot be read or parsed is a data error; values the estimator refuses are a
+ * configuration error naming the file, not an option. */
+static int apply_calibration_file(options_t *options, const bool seen[OPT_COUNT])
+{
+    calibration_parameters_t p;
+    estimator_config_t alone;
+    estimator_config_fault_t fault;
+    char error[CALIBRATION_FILE_ERROR_MAX];
+    FILE *in = fopen(options->calibration_in, "rb");
+    bool read;
+    if (in == NULL) {
+        fprintf(stderr, PROGRAM ": %s: %s\n", path_text(options->calibration_in),
+                strerror(errno));
+        return EXIT_DATA_ERROR;
+    }
+    read = calibration_file_read(in, &p, error);
+    (void)fclose(in);
+    if (!read) {
+        fprintf(stderr, PROGRAM ": %s: %s\n", path_text(options->calibration_in), error);
+        return EXIT_DATA_ERROR;
+    }
+    estimator_config_default(&alone);
+    calibration_apply(&p, &alone);
+    if (estimator_validate(&alone, &fault) != ESTIMATOR_OK) {
+        return usage_error("%s: %s %s", path_text(options->calibration_in),
+                           fault.field != NULL ? fault.field : "",
+                           fault.rule != NULL ? fault.rule : estimator_error_string(fault.error));
+    }
+    if (!seen[OPT_UPPER_ARM]) {
+        options->config.upper_arm_m = p.upper_arm_m;
+    }
+    if (!seen[OPT_FOREARM]) {
+        options->config.forearm_m = p.forearm_m;
+    }
+    if (!seen[OPT_SHOULDER]) {
+        options->config.shoulder_m = p.shoulder_m;
+    }
+    if (!seen[OPT_MOUNT]) {
+        options->config.mount = p.mount;
+    }
+    if (!seen[OPT_ACCEL_A] && !seen[OPT_ACCEL_A_POS]) {
+        options->config.accel_a_m = p.accel_a_m;
+    }
+    if (!seen[OPT_ACCEL_B] && !seen[OPT_ACCEL_B_POS]) {
+        options->config.accel_b_m = p.accel_b_m;
     }
     return EXIT_SUCCESS_CODE;
 }
@@ -645,6 +719,17 @@ static int parse_options(int argc, char **argv, options_t *options)
             }
             break;
         }
+        case OPT_CALIBRATE:
+            options->calibrate = true;
+            break;
+        case OPT_CALIBRATION_OUT:
+        case OPT_CALIBRATION:
+            if (value[0] == '\0') {
+                return usage_error("%s: empty path", option_table[id].name);
+            }
+            *(id == OPT_CALIBRATION ? &options->calibration_in : &options->calibration_out) =
+                value;
+            break;
         case OPT_QUIET:
             options->quiet = true;
             break;
@@ -667,6 +752,7 @@ static int parse_options(int argc, char **argv, options_t *options)
         .handle_offset = seen[OPT_HANDLE_OFFSET],
         .sensor_filter = seen[OPT_SENSOR_FILTER],
         .no_gate = seen[OPT_NO_GATE],
+        .calibration_file = options->calibration_in,
     };
     if (options->help) {
         return EXIT_SUCCESS_CODE;
@@ -681,7 +767,8 @@ static int parse_options(int argc, char **argv, options_t *options)
      * something other than what was asked for. */
     if (options->adc_replay != NULL || options->adc) {
         static const option_id_t not_in_settings[] = {OPT_ACCEL_A_POS, OPT_ACCEL_B_POS,
-                                                      OPT_SHOULDER, OPT_MOUNT};
+                                                      OPT_SHOULDER, OPT_MOUNT,
+                                                      OPT_CALIBRATION};
         for (i = 0; i < (int)(sizeof not_in_settings / sizeof not_in_settings[0]); i++) {
             if (seen[not_in_settings[i]]) {
                 return usage_error("%s cannot be used with %s: the board's settings have no "
@@ -690,7 +777,18 @@ static int parse_options(int argc, char **argv, options_t *options)
             }
         }
     }
+    if (options->calibration_in != NULL) {
+        int status = apply_calibration_file(options, seen);
+        if (status != EXIT_SUCCESS_CODE) {
+            return status;
+        }
+    }
     if (options->adc_replay != NULL) {
+        if (seen[OPT_CALIBRATE] || seen[OPT_CALIBRATION_OUT]) {
+            return usage_error("%s cannot be used with --adc-replay",
+                               option_table[seen[OPT_CALIBRATE] ? OPT_CALIBRATE
+                                                                : OPT_CALIBRATION_OUT].name);
+        }
         return check_board_options(options, seen);
     }
     static const option_id_t board_only[] = {OPT_CAN_IN, OPT_CAN_OUT, OPT_CAN, OPT_STORAGE,
@@ -712,6 +810,20 @@ static int parse_options(int argc, char **argv, options_t *options)
                                    option_table[not_with_adc[i]].name);
             }
         }
+    }
+    if (options->calibrate || seen[OPT_CALIBRATION_OUT]) {
+        if (!options->calibrate) {
+            return usage_error("--calibration-out needs --calibrate");
+        }
+        if (options->adc || seen[OPT_OUTPUT]) {
+            return usage_error("--calibrate writes a calibration, not postures: %s cannot be "
+                               "used with it", options->adc ? "--adc" : "--output");
+        }
+        if (options->input == NULL || options->calibration_out == NULL) {
+            return usage_error("--calibrate needs --input SESSION.csv and --calibration-out "
+                               "FILE.json");
+        }
+        return EXIT_SUCCESS_CODE;
     }
     if (options->input == NULL) {
         return usage_error("--input is required");
@@ -1047,6 +1159,37 @@ static int replay(session_reader_t *reader, estimator_t *estimator, posture_writ
     return finish_replay(reader, status, writer, output_name);
 }
 
+/* Opens --input and reads its header: EXIT_SUCCESS_CODE with *in and the reader open, or
+ * the error reported and nothing left open. */
+static int open_session(const options_t *options, const char *output_option,
+                        const char *output_path, session_mode_t mode, session_reader_t *reader,
+                        FILE **in)
+{
+    const char *input_name = strcmp(options->input, "-") == 0 ? "<stdin>" : options->input;
+    int status;
+    *in = strcmp(options->input, "-") == 0 ? stdin : fopen(options->input, "rb");
+    if (*in == NULL) {
+        fprintf(stderr, PROGRAM ": %s: %s\n", path_text(options->input), strerror(errno));
+        return EXIT_DATA_ERROR;
+    }
+    /* Before anything is read: an output file given as the input would otherwise fail for
+     * its columns and hide that the session is about to be overwritten. */
+    status = refuse_output_on_input(output_option, output_path, "--input", options->input,
+                                    fileno(*in));
+    /* The header is read before the output is created: a wrong file fails without touching
+     * the output directory. */
+    if (status == EXIT_SUCCESS_CODE &&
+        session_reader_open_mode(reader, *in, input_name, mode) != SESSION_OK) {
+        fprintf(stderr, PROGRAM ": %s\n", session_reader_error(reader)->message);
+        session_reader_close(reader);
+        status = EXIT_DATA_ERROR;
+    }
+    if (status != EXIT_SUCCESS_CODE && *in != stdin) {
+        (void)fclose(*in);
+    }
+    return status;
+}
+
 /* ADC mode: every row through the board application. */
 static int replay_adc(session_reader_t *reader, app_replay_t *app, posture_writer_t *writer,
                       const char *output_name)
@@ -1246,7 +1389,6 @@ static int run_replay(const options_t *options)
     counts_t counts = {0, 0, 0, 0};
     FILE *in = NULL;
     output_t out = {NULL, NULL, OUTPUT_STDOUT, NULL};
-    const char *input_name;
     double started;
     int status = EXIT_SUCCESS_CODE;
     char fault[SIM_CONFIG_FAULT_MAX];
@@ -1267,29 +1409,9 @@ static int run_replay(const options_t *options)
     }
 
     started = now_s();
-    input_name = strcmp(options->input, "-") == 0 ? "<stdin>" : options->input;
-    in = strcmp(options->input, "-") == 0 ? stdin : fopen(options->input, "rb");
-    if (in == NULL) {
-        fprintf(stderr, PROGRAM ": %s: %s\n", path_text(options->input), strerror(errno));
-        return EXIT_DATA_ERROR;
-    }
-    /* Before anything is read: a posture file given as the input would otherwise fail for
-     * its columns and hide that the session is about to be overwritten. */
-    status = refuse_output_on_input("--output", options->output, "--input", options->input,
-                                    fileno(in));
-    /* The header is read before the output is created: a wrong file fails without touching
-     * the output directory. */
-    session_mode_t mode = options->adc ? SESSION_MODE_ADC : SESSION_MODE_SI;
-    if (status == EXIT_SUCCESS_CODE &&
-        session_reader_open_mode(&reader, in, input_name, mode) != SESSION_OK) {
-        fprintf(stderr, PROGRAM ": %s\n", session_reader_error(&reader)->message);
-        session_reader_close(&reader);
-        status = EXIT_DATA_ERROR;
-    }
+    status = open_session(options, "--output", options->output,
+                          options->adc ? SESSION_MODE_ADC : SESSION_MODE_SI, &reader, &in);
     if (status != EXIT_SUCCESS_CODE) {
-        if (in != stdin) {
-            (void)fclose(in);
-        }
         return status;
     }
 
@@ -1345,6 +1467,82 @@ static int run_replay(const options_t *options)
     return status;
 }
 
+/* --calibrate: the session into the calibration's windows, the fit, the file. A poor fit
+ * is reported with its reasons and writes nothing. */
+static int run_calibrate(const options_t *options)
+{
+    static calibration_t calibration; /* the windows: tens of kilobytes */
+    calibration_result_t result;
+    session_reader_t reader;
+    session_row_t row;
+    session_status_t read_status;
+    output_t out = {NULL, NULL, OUTPUT_STDOUT, NULL};
+    double previous_t = 0.0, started = now_s();
+    unsigned long rows = 0;
+    char fault[SIM_CONFIG_FAULT_MAX];
+    FILE *in;
+    int status;
+
+    if (sim_config_fault(&options->config, &options->given, fault) != NULL) {
+        return usage_error("invalid configuration: %s", fault);
+    }
+    if (calibration_initialise(&calibration, &options->config) != ESTIMATOR_OK) {
+        return usage_error("invalid configuration");
+    }
+    status = open_session(options, "--calibration-out", options->calibration_out,
+                          SESSION_MODE_SI, &reader, &in);
+    if (status != EXIT_SUCCESS_CODE) {
+        return status;
+    }
+    while ((read_status = session_reader_next(&reader, &row)) == SESSION_OK) {
+        if (rows > 0) {
+            double dt = row.t - previous_t;
+            row.sample.dt_s = dt < 1e30 ? (float)dt : 1e30f;
+        }
+        previous_t = row.t;
+        (void)calibration_add(&calibration, &row.sample);
+        rows++;
+    }
+    if (read_status == SESSION_ERROR) {
+        fprintf(stderr, PROGRAM ": %s\n", session_reader_error(&reader)->message);
+        status = EXIT_DATA_ERROR;
+    }
+    session_reader_close(&reader);
+    if (in != stdin) {
+        (void)fclose(in);
+    }
+    if (status != EXIT_SUCCESS_CODE) {
+        return status;
+    }
+
+    calibration_solve(&calibration, &result);
+    if (!options->quiet || !calibration_good(&result)) {
+        fprintf(stderr,
+                PROGRAM ": calibration %s: %lu rows, %lu samples used (%.1f s), residual "
+                        "%.3f mrad, %lu iterations, IMU %.2f ms behind the pose (%.2f s)\n",
+                calibration_good(&result) ? "good" : "poor", rows,
+                (unsigned long)result.samples_used, (double)calibration_collected_s(&calibration),
+                1e3 * (double)result.residual_rad, (unsigned long)result.iterations,
+                1e3 * (double)result.value.time_offset_s, now_s() - started);
+    }
+    for (uint32_t bit = 0; bit < CALIBRATION_REASON_COUNT; bit++) {
+        if ((result.reasons & (1u << bit)) != 0u) {
+            fprintf(stderr, PROGRAM ": %s %s\n", calibration_good(&result) ? "note:" : "poor:",
+                    calibration_reason_text(1u << bit));
+        }
+    }
+    if (!calibration_good(&result)) {
+        fprintf(stderr, PROGRAM ": no calibration written to %s\n",
+                path_text(options->calibration_out));
+        return EXIT_DATA_ERROR;
+    }
+    if (!output_open(&out, options->calibration_out)) {
+        return EXIT_DATA_ERROR;
+    }
+    status = calibration_file_write(out.file, &result) ? EXIT_SUCCESS_CODE : EXIT_DATA_ERROR;
+    return output_close(&out, status, status == EXIT_SUCCESS_CODE ? 0 : errno);
+}
+
 int main(int argc, char **argv)
 {
     options_t options;
@@ -1354,6 +1552,8 @@ int main(int argc, char **argv)
             status = print_help_checked();
         } else if (options.adc_replay != NULL) {
             status = run_board(&options);
+        } else if (options.calibrate) {
+            status = run_calibrate(&options);
         } else {
             status = run_replay(&options);
         }

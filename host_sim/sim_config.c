@@ -1,6 +1,8 @@
 /* A refused configuration in the command line's words: see sim_config.h. */
 #include "sim_config.h"
 
+#include "sim_text.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -181,6 +183,21 @@ const char *sim_config_fault(const estimator_config_t *config, const sim_options
     case SETTER_SENSOR_FILTER: was_given = given->sensor_filter; break;
     case SETTER_NO_GATE: was_given = given->no_gate; break;
     case SETTER_NONE: break;
+    }
+    if (!was_given && given->calibration_file != NULL &&
+        (setter == SETTER_UPPER_ARM || setter == SETTER_FOREARM || setter == SETTER_ACCEL_A ||
+         setter == SETTER_ACCEL_B || setter == SETTER_SHOULDER || setter == SETTER_MOUNT)) {
+        char file[SIM_TEXT_SHORT];
+        /* The file holds positions: show them as --accel-a-pos would take them. */
+        setter_t shown = setter == SETTER_ACCEL_A   ? SETTER_ACCEL_A_POS
+                         : setter == SETTER_ACCEL_B ? SETTER_ACCEL_B_POS
+                                                    : setter;
+        format_values(values, sizeof values, shown, config);
+        (void)snprintf(out, SIM_CONFIG_FAULT_MAX, "%s (from %s, %s): %s %s",
+                       option_names[shown], sim_text_escape_string(file, sizeof file,
+                                                                   given->calibration_file),
+                       values, fault.field, rule);
+        return out;
     }
     format_values(values, sizeof values, setter, config);
     if (was_given) {

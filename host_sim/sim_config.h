@@ -6,7 +6,8 @@
  *   --accel-b (not given, 0.22): accel_b_m must lie between the shoulder and the elbow
  *   gravity_mps2 must be within [9.7, 9.9] m/s^2 (the Earth's)     (a member no option sets)
  * "not given" names the option that would set the member when the user did not give it:
- * the value is then the default, or in the board modes the board's setting. */
+ * the value is then the default, or in the board modes the board's setting; "from FILE"
+ * says a calibration file set it. */
 #ifndef ARMPOSE_SIM_CONFIG_H
 #define ARMPOSE_SIM_CONFIG_H
 
@@ -28,6 +29,8 @@ typedef struct {
     bool handle_offset;
     bool sensor_filter;
     bool no_gate;
+    /* --calibration FILE.json: where the geometry no option gave came from (or NULL). */
+    const char *calibration_file;
 } sim_options_given_t;
 
 /* Longest message: an option, four values, a member's name and its rule. */
