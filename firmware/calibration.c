@@ -58,6 +58,8 @@ typedef struct {
     vec3_t bias;
     float sigma[GROUPS];
     bool free[PARAMS];
+    calibration_tick_t tick;
+    void *tick_context;
 } fit_t;
 
 /* Per window, from the data and the bias only (not the geometry). */
@@ -476,6 +478,9 @@ static float evaluate(const fit_t *fit, const float *x, normal_t *normal)
     precise_sum_t group[GROUPS] = {{0.0f, 0.0f}, {0.0f, 0.0f}, {0.0f, 0.0f}};
     uint32_t k, rows = 0;
     size_t i, j, p;
+    if (fit->tick != NULL) {
+        fit->tick(fit->tick_context);
+    }
     geometry_of(fit, x, &g);
     if (normal != NULL) {
         memset(normal, 0, sizeof *normal);
@@ -967,6 +972,12 @@ void calibration_apply(const calibration_parameters_t *parameters, estimator_con
 
 void calibration_solve(calibration_t *calibration, calibration_result_t *result)
 {
+    calibration_solve_ticking(calibration, result, NULL, NULL);
+}
+
+void calibration_solve_ticking(calibration_t *calibration, calibration_result_t *result,
+                               calibration_tick_t tick, void *context)
+{
     fit_t fit;
     float x[PARAMS], best[PARAMS], sigma[PARAMS], mount_cov[3][3] = {{0.0f}};
     float best_cost = INFINITY, cost;
@@ -981,6 +992,8 @@ void calibration_solve(calibration_t *calibration, calibration_result_t *result)
     result->windows_used = calibration->window_count;
     memset(&fit, 0, sizeof fit);
     fit.calibration = calibration;
+    fit.tick = tick;
+    fit.tick_context = context;
     fit.mount_start = calibration->nominal.mount;
     fit.separation_z_m = calibration->nominal.accel_b_m.z - calibration->nominal.accel_a_m.z;
     fit.sigma[0] = 2e-4f;

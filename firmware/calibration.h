@@ -106,6 +106,11 @@ float calibration_collected_s(const calibration_t *calibration);
 void calibration_solve(calibration_t *calibration, calibration_result_t *result);
 /* Usable: no reason but CALIBRATION_TRUNCATED (which only says what was left out). */
 bool calibration_good(const calibration_result_t *result);
+/* The same, calling tick (if not NULL) before every pass over the windows: a board keeps its
+ * watchdog fed and its bus alive through a fit that takes seconds. */
+typedef void (*calibration_tick_t)(void *context);
+void calibration_solve_ticking(calibration_t *calibration, calibration_result_t *result,
+                               calibration_tick_t tick, void *context);
 /* The nominal configuration with a result's parameters in place. */
 void calibration_apply(const calibration_parameters_t *parameters, estimator_config_t *config);
 /* A reason bit's explanation, for a person. */
