@@ -4,6 +4,7 @@
  * float build run side by side. */
 #include "test_support.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -14,6 +15,7 @@
 #include "estimator_scenarios.h"
 #include "golden_session.h"
 #include "resting_arm.h"
+#include "two_point_gravity.h"
 
 #define DEG 0.01745329251994329577f
 #define Q26 67108864.0
@@ -33,6 +35,12 @@ static uint32_t fixed_step(void *estimator, const estimator_sample_t *sample,
                            estimator_output_t *out)
 {
     return step(estimator, sample, out);
+}
+
+static uint32_t float_step(void *estimator, const estimator_sample_t *sample,
+                           estimator_output_t *out)
+{
+    return estimator_update(estimator, sample, out);
 }
 
 static double theta_of(const fx_estimator_t *est, int i)
@@ -81,11 +89,11 @@ typedef void (*config_change_t)(estimator_config_t *c);
 /* The float build's own checks come first. */
 static void zero_upper_arm(estimator_config_t *c) { c->upper_arm_m = 0.0f; }
 static void nan_length(estimator_config_t *c) { c->accel_a_m.z = NAN; }
+/* Off the axis the lever is compensated here too (below), up to the common 0.15 m. */
+static void far_off_axis_accelerometer(estimator_config_t *c) { c->accel_b_m.y = 0.16f; }
 /* Then the Q formats' limits. */
 static void long_upper_arm(estimator_config_t *c) { c->upper_arm_m = 5.0f; }
 static void close_accelerometers(estimator_config_t *c) { c->accel_b_m.z = c->accel_a_m.z - 0.005f; }
-/* On the board's radius: the float build compensates it, this one cannot. */
-static void off_axis_accelerometer(estimator_config_t *c) { c->accel_b_m.y = 0.04f; }
 static void long_holdoff(estimator_config_t *c) { c->gate_holdoff_s = 2.5f; }
 static void long_gap(estimator_config_t *c) { c->max_gap_s = 3.0f; }
 static void accel_limit_beyond_format(estimator_config_t *c) { c->max_accel_mps2 = 300.0f; }
@@ -101,9 +109,9 @@ static void test_config_errors(void **state)
     } cases[] = {
         {zero_upper_arm, ESTIMATOR_ERROR_GEOMETRY},
         {nan_length, ESTIMATOR_ERROR_NOT_FINITE},
+        {far_off_axis_accelerometer, ESTIMATOR_ERROR_GEOMETRY},
         {long_upper_arm, ESTIMATOR_ERROR_GEOMETRY},
         {close_accelerometers, ESTIMATOR_ERROR_GEOMETRY},
-        {off_axis_accelerometer, ESTIMATOR_ERROR_GEOMETRY},
         {long_holdoff, ESTIMATOR_ERROR_GATE},
         {long_gap, ESTIMATOR_ERROR_LIMITS},
         {accel_limit_beyond_format, ESTIMATOR_ERROR_LIMITS},
@@ -430,6 +438,193 @@ static void test_handle_offset(void **state)
 }
 
 /* ---------------------------------------------------------------------------------------
+ * Points off the humeral axis: the lever-arm compensation (fixed_lever.h) */
+
+static double q27(int32_t raw)
+{
+    return fx_to_double(raw, FX_LENGTH_FRAC);
+}
+
+static void assert_close(double value, double expected, double tolerance)
+{
+    if (!(fabs(value - expected) <= tolerance)) {
+        fail_msg("%.9g is not within %.3g of %.9g", value, tolerance, expected);
+    }
+}
+
+/* Anywhere within the common rules' 0.15 m: the lever is the float build's p_r, in the
+ * board's axes; on the axis there is none. */
+static void test_off_axis_points_are_accepted(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    estimator_config_default(&config);
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    assert_false(est.lever.active);
+    config.accel_a_m = (vec3_t){0.15f, 0.0f, -0.10f};
+    config.accel_b_m = (vec3_t){0.0f, -0.15f, -0.22f};
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    two_point_gravity_t gravity;
+    assert_true(two_point_gravity_init(&gravity, config.accel_a_m, config.accel_b_m));
+    assert_true(est.lever.active);
+    /* w_A = 0.22 / 0.12, w_B = -0.10 / 0.12: p_r = (0.275, 0.125, 0) m. */
+    assert_close(q27(est.lever.lever.x), 0.275, 1e-7);
+    assert_close(q27(est.lever.lever.y), 0.125, 1e-7);
+    assert_int_equal(est.lever.lever.z, 0);
+    assert_close(q27(est.lever.lever.x), (double)gravity.lever_m.x, 1e-7);
+    /* Turned on the arm: R(mount)^T p_r, as the float build's lever_board_m. */
+    config.mount = resting_mount;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    vec3_t board = quat_rotate_inverse(quat_normalise(resting_mount), gravity.lever_m);
+    assert_close(q27(est.lever.lever.x), (double)board.x, 1e-7);
+    assert_close(q27(est.lever.lever.y), (double)board.y, 1e-7);
+    assert_close(q27(est.lever.lever.z), (double)board.z, 1e-7);
+}
+
+/* The largest lever a configuration can have: weights near the format's 16, the points on
+ * opposite sides, 4.4 m. Through the swing (its readings, the points' own) the fit's
+ * gravity is far off and the gate holds; nothing clamps and the output stays a posture. */
+static void test_largest_lever_runs_without_clamping(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    scenario_off_axis_config(&config);
+    config.accel_a_m = (vec3_t){0.15f, 0.0f, -0.100f};
+    config.accel_b_m = (vec3_t){-0.15f, 0.0f, -0.107f};
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    assert_true(q27(est.lever.lever.x) > 4.4);
+    estimator_output_t out;
+    for (int k = 0; k < 1000; k++) {
+        estimator_sample_t sample = scenario_off_axis_swing_sample(k, QUAT_IDENTITY, NULL);
+        step(&est, &sample, &out);
+        assert_near(quat_norm(out.qs), 1.0f, 1e-6f);
+    }
+}
+
+/* The float build's rule: an infinite dt before the first fit (here the format's clamp of
+ * a huge one; an infinite one does not convert and is refused) starts the motion again. */
+static void test_unchecked_dt_before_the_first_fit_stays_out_of_the_lever(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    scenario_off_axis_config(&config);
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    estimator_sample_t sample = resting_sample(resting_theta);
+    sample.sensor_flags = ESTIMATOR_FLAG_ACCEL_SATURATED;
+    estimator_output_t out;
+    step(&est, &sample, &out);
+    sample.sensor_flags = 0;
+    sample.dt_s = FLT_MAX;
+    assert_int_equal(step(&est, &sample, &out),
+                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY);
+    assert_int_equal(step(&est, &sample, &out), ESTIMATOR_FLAG_INITIALISING);
+    assert_int_equal(est.angular_acceleration.acceleration.x, 0);
+    for (int i = 0; i < 7; i++) {
+        assert_near(out.theta_rad[i], resting_theta[i], 1e-4f);
+    }
+}
+
+/* On the axis nothing of the compensation runs (the on-axis results are those of the code
+ * before it, bit for bit). */
+static void test_on_axis_points_leave_the_observer_alone(void **state)
+{
+    fx_estimator_t *est = *state;
+    assert_false(est->lever.active);
+    assert_false(est->angular_acceleration.primed);
+}
+
+/* The 1 Hz swing of estimator_scenarios.h with the points 4.6 cm off the axis: measured worst
+ * joint error 1.2e-3 rad, bare or mounted (the same swing read by points on the axis, told
+ * so: 1.26e-3, the filter's own lag in so brisk a swing); bound 1.5x. */
+#define SWING_BOUND_RAD 1.8e-3
+
+static void test_off_axis_swing_is_tracked(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    scenario_off_axis_config(&config);
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    scenario_off_axis_swing_is_tracked(fixed_step, &est, QUAT_IDENTITY, SWING_BOUND_RAD);
+}
+
+static void test_off_axis_mounted_swing_is_tracked(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    scenario_off_axis_config(&config);
+    config.mount = resting_mount;
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    scenario_off_axis_swing_is_tracked(fixed_step, &est, resting_mount, SWING_BOUND_RAD);
+}
+
+/* The same swing told the points as if on the axis: what the compensation removes (measured
+ * 4.3e-2 rad against 1.2e-3; asserted 10x). */
+static void test_uncompensated_lever_costs_what_the_compensation_removes(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    scenario_off_axis_config(&config);
+    fx_estimator_t est;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    double told = scenario_off_axis_swing_worst_error(fixed_step, &est, QUAT_IDENTITY);
+    config.accel_a_m.x = config.accel_a_m.y = 0.0f;
+    config.accel_b_m.x = config.accel_b_m.y = 0.0f;
+    assert_int_equal(fx_estimator_init(&est, &config), ESTIMATOR_OK);
+    double untold = scenario_off_axis_swing_worst_error(fixed_step, &est, QUAT_IDENTITY);
+    printf("off-axis swing: worst joint error %.3g rad compensated, %.3g rad told on the axis\n",
+           told, untold);
+    assert_true(untold > 10.0 * told);
+}
+
+/* Both builds side by side on the swing, mounted, after its first second: measured worst
+ * joint RMS 3.2e-5 rad, max 6.6e-5 (points on the axis, the same swing: 1.9e-5, 6.2e-5),
+ * float's own error in a swing this fast (the compensation in fixed point is within 5 LSB of
+ * double, float's within 1,000: test_fixed_lever.c). Bounds 1.5x; the flags may differ on
+ * the sample where settling ends (one here), as on the golden vectors. */
+static void test_off_axis_swing_follows_the_float_build(void **state)
+{
+    (void)state;
+    estimator_config_t config;
+    scenario_off_axis_config(&config);
+    config.mount = resting_mount;
+    fx_estimator_t fixed;
+    estimator_t reference;
+    assert_int_equal(fx_estimator_init(&fixed, &config), ESTIMATOR_OK);
+    assert_int_equal(estimator_init(&reference, &config), ESTIMATOR_OK);
+    double sum_sq[7] = {0}, worst = 0.0;
+    int rows = 0, flag_mismatch = 0;
+    for (int k = 0; k <= 4000; k++) {
+        estimator_sample_t sample = scenario_off_axis_swing_sample(k, resting_mount, NULL);
+        estimator_output_t out, float_out;
+        uint32_t flags = step(&fixed, &sample, &out);
+        flag_mismatch += flags != float_step(&reference, &sample, &float_out);
+        if (k < 1000) {
+            continue;
+        }
+        for (int i = 0; i < 7; i++) {
+            double d = (double)out.theta_rad[i] - (double)float_out.theta_rad[i];
+            sum_sq[i] += d * d;
+            worst = fmax(worst, fabs(d));
+        }
+        rows++;
+    }
+    double worst_rms = 0.0;
+    for (int i = 0; i < 7; i++) {
+        worst_rms = fmax(worst_rms, sqrt(sum_sq[i] / rows));
+    }
+    printf("off-axis swing: fixed vs float worst joint RMS %.3g rad, max %.3g rad; flag "
+           "mismatches %d\n", worst_rms, worst, flag_mismatch);
+    assert_true(worst_rms <= 5e-5);
+    assert_true(worst <= 1e-4);
+    assert_in_range(flag_mismatch, 0, 4);
+}
+
+/* ---------------------------------------------------------------------------------------
  * Golden vectors: the fixed build against the float64 twin, and against the float build on
  * the same rows */
 
@@ -548,6 +743,15 @@ int main(void)
                                         teardown),
         cmocka_unit_test(test_gimbal_postures_are_flagged),
         cmocka_unit_test(test_handle_offset),
+        cmocka_unit_test(test_off_axis_points_are_accepted),
+        cmocka_unit_test(test_largest_lever_runs_without_clamping),
+        cmocka_unit_test(test_unchecked_dt_before_the_first_fit_stays_out_of_the_lever),
+        cmocka_unit_test_setup_teardown(test_on_axis_points_leave_the_observer_alone,
+                                        setup_tracking, teardown),
+        cmocka_unit_test(test_off_axis_swing_is_tracked),
+        cmocka_unit_test(test_off_axis_mounted_swing_is_tracked),
+        cmocka_unit_test(test_uncompensated_lever_costs_what_the_compensation_removes),
+        cmocka_unit_test(test_off_axis_swing_follows_the_float_build),
         cmocka_unit_test(test_golden_fast),
         cmocka_unit_test(test_golden_wall),
         cmocka_unit_test(test_no_result_was_clamped),

@@ -13,6 +13,9 @@
 #define TWO_PI_F 6.28318530717958647692f
 #define FX_TIME_MAX INT32_MAX
 #define MISMATCH_FRAC 15
+/* The fraction of alpha x p_r the compensation may miss, for the fit's weights: estimator.c's
+ * LEVER_ALPHA_ERROR. */
+#define LEVER_ALPHA_ERROR 0.5
 
 /* ---------------------------------------------------------------------------------------
  * Configuration time: float in, Q formats out. */
@@ -37,6 +40,30 @@ static uint64_t square_of(float value, int frac)
 static bool below(float value, float limit)
 {
     return fabsf(value) < limit;
+}
+
+/* The lever p_r = w_A p_A + w_B p_B of two_point_gravity_init, in the board's axes as the
+ * float build's lever_board_m (R(mount)^T p_r), in double: a configuration-time constant. */
+static void lever_init(fx_estimator_t *e, const estimator_config_t *c)
+{
+    double span = (double)c->accel_a_m.z - (double)c->accel_b_m.z;
+    double wa = -(double)c->accel_b_m.z / span, wb = (double)c->accel_a_m.z / span;
+    double px = wa * (double)c->accel_a_m.x + wb * (double)c->accel_b_m.x;
+    double py = wa * (double)c->accel_a_m.y + wb * (double)c->accel_b_m.y;
+    double qw = (double)c->mount.w, qx = (double)c->mount.x, qy = (double)c->mount.y,
+           qz = (double)c->mount.z;
+    double n = sqrt(qw * qw + qx * qx + qy * qy + qz * qz);
+    qw /= n;
+    qx /= n;
+    qy /= n;
+    qz /= n;
+    /* R^T p for p = (px, py, 0): the first two rows of R, read as columns. */
+    double bx = (1.0 - 2.0 * (qy * qy + qz * qz)) * px + 2.0 * (qx * qy + qw * qz) * py;
+    double by = 2.0 * (qx * qy - qw * qz) * px + (1.0 - 2.0 * (qx * qx + qz * qz)) * py;
+    double bz = 2.0 * (qx * qz + qw * qy) * px + 2.0 * (qy * qz - qw * qx) * py;
+    fx_lever_init(&e->lever, bx, by, bz);
+    double sigma_per_alpha = LEVER_ALPHA_ERROR * sqrt(px * px + py * py);
+    e->lever_error_sq = fx_scaled_from_double(sigma_per_alpha * sigma_per_alpha);
 }
 
 static void filter_inverse_init(fx_filter_inverse_t *filter, float corner_hz)
@@ -69,13 +96,6 @@ static void check_formats(const estimator_config_t *c, estimator_config_fault_t 
          ESTIMATOR_ERROR_GEOMETRY, "accel_a_m",
          "must be at least 1/16 of the farther accelerometer's distance from accel_b_m "
          "(fixed point)"},
-        /* Off the axis the points need the float build's lever-arm compensation. */
-        {c->accel_a_m.x == 0.0f && c->accel_a_m.y == 0.0f, ESTIMATOR_ERROR_GEOMETRY,
-         "accel_a_m", "must be on the humeral axis, x = y = 0 (fixed point: no lever-arm "
-                      "compensation)"},
-        {c->accel_b_m.x == 0.0f && c->accel_b_m.y == 0.0f, ESTIMATOR_ERROR_GEOMETRY,
-         "accel_b_m", "must be on the humeral axis, x = y = 0 (fixed point: no lever-arm "
-                      "compensation)"},
         {below(c->gate_holdoff_s, 2.0f), ESTIMATOR_ERROR_GATE, "gate_holdoff_s",
          "must be below 2 s (fixed point)"},
         {below(c->gravity_gate_mps2, 64.0f), ESTIMATOR_ERROR_GATE, "gravity_gate_mps2",
@@ -143,6 +163,11 @@ estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_c
     float span = distance_b - distance_a;
     estimator->gravity_weight_a = q_of(distance_b / span, FX_LENGTH_FRAC);
     estimator->gravity_weight_b = q_of(-distance_a / span, FX_LENGTH_FRAC);
+    lever_init(estimator, c);
+    estimator->gravity_variance =
+        scaled_of(c->gn_gravity_sigma_mps2 * c->gn_gravity_sigma_mps2);
+    fx_angular_acceleration_init(&estimator->angular_acceleration,
+                                 c->angular_accel_bandwidth_hz);
     /* | |g| - gravity | > gate as a band of |g|^2: no square root per sample. */
     float low = c->gravity_mps2 - c->gravity_gate_mps2, high = c->gravity_mps2 + c->gravity_gate_mps2;
     estimator->gravity_low_sq = low > 0.0f ? square_of(low, FX_ACCEL_FRAC) : 0;
@@ -208,6 +233,7 @@ void fx_estimator_reset(fx_estimator_t *estimator)
     filter_inverse_reset(&estimator->accel_a_filter);
     filter_inverse_reset(&estimator->accel_b_filter);
     filter_inverse_reset(&estimator->gyro_filter);
+    fx_angular_acceleration_reset(&estimator->angular_acceleration);
     const fx_quat_t identity = {FX_ONE_UNIT, 0, 0, 0};
     estimator->posture = (fx_posture_t){.qs = identity, .qe = identity, .qw = identity};
     estimator->last_flags = 0;
@@ -244,6 +270,18 @@ static uint64_t square(int32_t v)
 static uint64_t norm_sq(fx_vec3_t v)
 {
     return square(v.x) + square(v.y) + square(v.z);
+}
+
+/* 1 / (sigma_g^2 + (LEVER_ALPHA_ERROR |alpha| |p_r|)^2), the float build's lever-weighted
+ * gravity_weight squared. |alpha|^2 is Q32 within 3 * 2^62: a quarter of it fits int64. */
+static fx_scaled_t lever_gravity_weight_sq(const fx_estimator_t *e, fx_vec3_t alpha)
+{
+    fx_scaled_t alpha_sq =
+        fx_scaled_from_int64((int64_t)(norm_sq(alpha) >> 2), 2 - 2 * FX_ANGULAR_ACCEL_FRAC);
+    fx_scaled_t variance =
+        fx_scaled_add(e->gravity_variance, fx_scaled_mul(alpha_sq, e->lever_error_sq));
+    fx_scaled_t weight = fx_rsqrt(variance);
+    return fx_scaled_mul(weight, weight);
 }
 
 static uint64_t quat_norm_sq_q58(fx_quat_t q)
@@ -510,6 +548,32 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
         measurement.wrist_upper_arm =
             fx_quat_rotate_inverse(e->mount, measurement.wrist_upper_arm);
     }
+    /* The fit's weights, but for gravity's off the axis (below). */
+    const fx_attitude_solver_t *solver = &e->solver;
+    fx_attitude_solver_t lever_weighted;
+    if (e->lever.active) {
+        /* As the float build: the rate is the gyro less the filter's bias (none before the
+         * first fit, when dt is unchecked and each sample starts the motion again). */
+        fx_angular_acceleration_t *motion = &e->angular_acceleration;
+        fx_vec3_t rate = gyro;
+        if (e->started) {
+            rate = (fx_vec3_t){fx_sub(gyro.x, e->ekf.bias[0]), fx_sub(gyro.y, e->ekf.bias[1]),
+                               fx_sub(gyro.z, e->ekf.bias[2])};
+        } else {
+            fx_angular_acceleration_reset(motion);
+        }
+        fx_angular_acceleration_update(motion, rate, gyro_usable, dt);
+        int64_t dynamic[3];
+        fx_lever_acceleration(&e->lever, motion->rate, motion->acceleration, dynamic);
+        fx_vec3_t *g = &measurement.gravity;
+        *g = (fx_vec3_t){fx_saturate(g->x - dynamic[0]), fx_saturate(g->y - dynamic[1]),
+                         fx_saturate(g->z - dynamic[2])};
+        /* The estimate's lag, a fraction of alpha x p_r, joins the gravity noise (as the
+         * float build's). */
+        lever_weighted = e->solver;
+        lever_weighted.gravity_weight_sq = lever_gravity_weight_sq(e, motion->acceleration);
+        solver = &lever_weighted;
+    }
     fx_quat_t hand = fx_quat_normalise(sample->hand);
     /* The product with an identity offset is exact: skipped, the result is the same. */
     if (!e->handle_offset_is_identity) {
@@ -549,7 +613,7 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
             flags |= ESTIMATOR_FLAG_GYRO_ONLY;
         } else {
             fx_attitude_fit_t fit =
-                fx_attitude_gauss_newton(&e->solver, &measurement, e->ekf.q, e->gn_iterations);
+                fx_attitude_gauss_newton(solver, &measurement, e->ekf.q, e->gn_iterations);
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_GAUSS_NEWTON);
             update_mismatch(e, fit.cost, dt);
             if (!e->attitude_noise_from_fit) {
@@ -571,6 +635,7 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
             /* A quaternion state near its format's rails would overflow the next step's
              * arithmetic: start again from this sample's own fit, and say so. */
             e->started = false;
+            fx_angular_acceleration_reset(&e->angular_acceleration);
             flags = (flags & ~(uint32_t)ESTIMATOR_FLAG_GYRO_ONLY) | ESTIMATOR_FLAG_RESTARTED;
         }
     }
@@ -581,7 +646,7 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
                            output);
         }
         fx_attitude_fit_t fit =
-            fx_attitude_global_fit(&e->solver, &measurement, e->gn_initial_iterations);
+            fx_attitude_global_fit(solver, &measurement, e->gn_initial_iterations);
         fx_ekf_init(&e->ekf, fit.attitude, e->initial_rate_var, e->initial_bias_var,
                     e->initial_quat_var);
         e->started = true;

@@ -14,6 +14,7 @@
 #include "estimator_types.h"
 #include "fixed_attitude.h"
 #include "fixed_ekf.h"
+#include "fixed_lever.h"
 #include "fixed_point.h"
 #include "fixed_posture.h"
 
@@ -59,6 +60,9 @@ typedef struct {
     fx_ekf_process_noise_t process_noise;
     int32_t gravity_weight_a;           /* eq 5 weights, Q4.27 */
     int32_t gravity_weight_b;
+    fx_lever_t lever;                   /* p_r, board axes (inactive on the axis) */
+    fx_scaled_t lever_error_sq;         /* (LEVER_ALPHA_ERROR |p_r|)^2, m^2 */
+    fx_scaled_t gravity_variance;       /* gn_gravity_sigma_mps2^2 */
     uint64_t gravity_low_sq;            /* Q16.46, the band of |g|^2 the gate lets through */
     uint64_t gravity_high_sq;
     fx_quat_t handle_offset;
@@ -95,6 +99,7 @@ typedef struct {
     fx_filter_inverse_t accel_a_filter;
     fx_filter_inverse_t accel_b_filter;
     fx_filter_inverse_t gyro_filter;
+    fx_angular_acceleration_t angular_acceleration;
     fx_posture_t posture;               /* of the last good sample */
     uint32_t last_flags;
     bool gyro_was_in_range[3];
@@ -111,10 +116,10 @@ typedef struct {
 } fx_estimator_t;
 
 /* estimator_config_check, then the Q formats' limits: eq 5 weights below 16, max_gap_s and
- * gate_holdoff_s below 2 s, max_accel_mps2 below 256, max_rate_radps below 32; and points
- * on the humeral axis (no lever-arm compensation here). Unlike the float build, the gyro
- * update renormalises the quaternion (its products need a unit one), so the state check
- * after a step catches the format's rails rather than a drift. */
+ * gate_holdoff_s below 2 s, max_accel_mps2 below 256, max_rate_radps below 32. Points off
+ * the humeral axis are compensated as in the float build (fixed_lever.h). Unlike the float
+ * build, the gyro update renormalises the quaternion (its products need a unit one), so the
+ * state check after a step catches the format's rails rather than a drift. */
 estimator_error_t fx_estimator_config_check(const estimator_config_t *config,
                                             estimator_config_fault_t *fault);
 /* Validates the configuration (fx_estimator_config_check) and resets the state. */

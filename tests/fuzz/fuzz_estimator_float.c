@@ -113,12 +113,6 @@ static void run(const uint8_t *data, size_t size, bool record)
 {
     fuzz_estimator_input_t source;
     fuzz_estimator_begin(&source, data, size);
-    /* Header bit 6, which the fixed-point target leaves alone (it takes points on the axis
-     * only): the points 4 cm off the axis, so that the lever-arm compensation runs. */
-    if (size > 0 && (data[0] & 0x40u)) {
-        source.config.accel_a_m.x = 0.04f;
-        source.config.accel_b_m.x = 0.04f;
-    }
     memset(&estimator, record ? 0x00 : 0xa5, sizeof estimator);
     FUZZ_CHECK(estimator_init(&estimator, &source.config) == ESTIMATOR_OK);
 

@@ -69,6 +69,12 @@ void fuzz_estimator_begin(fuzz_estimator_input_t *source, const uint8_t *data, s
     source->in = (fuzz_input_t){data, size, 0};
     uint8_t header = fuzz_u8(&source->in);
     configure(header, &source->config);
+    /* Header bit 6: both points 4 cm off the humeral axis, so that either arithmetic's
+     * lever-arm compensation runs. */
+    if (header & 0x40u) {
+        source->config.accel_a_m.x = 0.04f;
+        source->config.accel_b_m.x = 0.04f;
+    }
     const float *theta = postures[(header >> 4) & 3u];
     if (header & 0x80u) {
         source->config.mount = resting_mount;

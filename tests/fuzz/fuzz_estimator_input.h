@@ -6,7 +6,7 @@
  *   header  bits 0..2  configuration variant (fuzz_estimator_input.c)
  *           bit 3      settle time 20 ms, so that TRACKING is a few samples away
  *           bits 4..5  the arm's resting posture (fuzz_estimator_input.c)
- *           bit 6      unused
+ *           bit 6      both points 4 cm off the axis: the lever-arm compensation runs
  *           bit 7      the board turned on the arm and the shoulder away from the robot's
  *                      origin (resting_mount, resting_shoulder of tests/support)
  *   record  [control] [flags] [repeat]? [raw flags: 4]? [raw dt: 4]? change*

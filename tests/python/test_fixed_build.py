@@ -22,11 +22,16 @@ SEEDS = [1, 2, 3, 4, 5]
 JOINT_BAR_DEG = {'slow': 0.15, 'fast': 0.15, 'wall': 0.12}
 # The issue's bar is 0.05 deg RMS per joint between the builds. Measured (worst joint, seeds
 # 1-5): 0.00054-0.00068 deg with the defaults, 0.0013 without the filter inversion, 0.00024
-# over 10 minutes. Held to 3x the worst of those, so that a regression shows long before
-# the issue's bar.
+# over 10 minutes; with the points off the axis (OFF_AXIS below, fast and wall, seeds 1, 2,
+# 4) 0.00046-0.00106, 0.00071-0.00090 without the gate. Held to 3x the worst of those, so
+# that a regression shows long before the issue's bar.
 FIXED_TO_FLOAT_BAR_DEG = 0.004
 JOINTS = [f'theta{i}' for i in range(1, 8)]
 SATURATIONS_RE = re.compile(r'^fixed-point saturations: (\d+)$', re.M)
+# Points 4.6 cm off the humeral axis, as test_end_to_end's patient: both builds compensate
+# their lever.
+OFF_AXIS = dict(accel_a_pos=(0.03, 0.035, -0.10), accel_b_pos=(0.03, 0.035, -0.22))
+OFF_AXIS_OPTIONS = ['--accel-a-pos', '0.03,0.035,-0.10', '--accel-b-pos', '0.03,0.035,-0.22']
 
 
 @pytest.fixture(scope='session')
@@ -64,9 +69,10 @@ def joint_difference_rms_deg(a, b, settle_s=2.0):
     return out
 
 
-def replay_both(armpose_sim, fixed_sim, tmp_path, scenario, seed, duration_s=20.0, *options):
+def replay_both(armpose_sim, fixed_sim, tmp_path, scenario, seed, duration_s=20.0, *options,
+                patient=None):
     session_path = tmp_path / f'{scenario}_{seed}.csv'
-    columns = simulate.simulate(scenario, duration_s, seed)
+    columns = simulate.simulate(scenario, duration_s, seed, **(patient or {}))
     session.write_session(session_path, columns, columns.comments)
     float_path = tmp_path / f'{scenario}_{seed}_float.csv'
     fixed_path = tmp_path / f'{scenario}_{seed}_fixed.csv'
@@ -108,6 +114,33 @@ def test_fixed_wall_without_gate(armpose_sim, fixed_sim, tmp_path):
     """Without the gate the impacts reach the filter: the largest inputs the estimator sees."""
     columns, float_posture, fixed_posture, stderr = replay_both(
         armpose_sim, fixed_sim, tmp_path, 'wall', 1, 20.0, '--no-gate')
+    assert saturations(stderr) == 0
+    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
+
+
+@pytest.mark.parametrize('seed', [1, 2, 4])
+@pytest.mark.parametrize('scenario', ['fast', 'wall'])
+def test_fixed_off_axis_points_follow_float(armpose_sim, fixed_sim, tmp_path, scenario, seed):
+    """Points off the axis: the fixed build's lever-arm compensation (fixed/fixed_lever.h)
+    follows the float build's as closely as on the axis, without a clamp. Measured worst
+    joint 0.072-0.087 deg in both builds; Q_s held to 0.08 deg RMS as in test_end_to_end."""
+    columns, float_posture, fixed_posture, stderr = replay_both(
+        armpose_sim, fixed_sim, tmp_path, scenario, seed, 20.0, *OFF_AXIS_OPTIONS,
+        patient=OFF_AXIS)
+    assert saturations(stderr) == 0
+    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
+    m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
+    assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG[scenario], m['joint_rms_deg']
+    assert m['qs_error_rms_deg'] <= 0.08
+
+
+def test_fixed_off_axis_wall_without_gate(armpose_sim, fixed_sim, tmp_path):
+    """The impacts through the lever: the largest angular accelerations the observer sees."""
+    columns, float_posture, fixed_posture, stderr = replay_both(
+        armpose_sim, fixed_sim, tmp_path, 'wall', 1, 20.0, '--no-gate', *OFF_AXIS_OPTIONS,
+        patient=OFF_AXIS)
     assert saturations(stderr) == 0
     difference = joint_difference_rms_deg(fixed_posture, float_posture)
     assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference

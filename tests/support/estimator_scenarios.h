@@ -23,4 +23,27 @@ void scenario_fresh_pose_after_stale_stretch(scenario_step_t step, void *estimat
 /* Rate steps with the gate closed: the output's qs stays unit within tolerance. */
 void scenario_gyro_only_steps_stay_unit(scenario_step_t step, void *estimator, float tolerance);
 
+/* Accelerometer points off the humeral axis, compensated for their lever (both builds). */
+#define SCENARIO_OFF_AXIS_X_M 0.03f
+#define SCENARIO_OFF_AXIS_Y_M 0.035f
+/* The default configuration with both points 4.6 cm off the axis, at
+ * (SCENARIO_OFF_AXIS_X_M, SCENARIO_OFF_AXIS_Y_M) beside their default distances, and no
+ * output filters to invert (the swing's readings are unfiltered). */
+void scenario_off_axis_config(estimator_config_t *config);
+/* Sample k (t = k ms) of the resting arm swinging about the vertical through the shoulder,
+ * theta1 = resting + 0.5 sin(2 pi t) rad (1 Hz: to 3.1 rad/s and 19.7 rad/s^2, a brisk
+ * reach), read by the points of scenario_off_axis_config (gravity plus alpha x p +
+ * omega x (omega x p) at each, 0.2 to 0.9 m/s^2 beside the axis' part) on a board turned
+ * by mount (its readings in board axes), the gyro biased by resting_bias; theta (may be
+ * NULL) gets the true posture. */
+estimator_sample_t scenario_off_axis_swing_sample(int k, quat_t mount, float theta[7]);
+/* Initialised with scenario_off_axis_config and the same mount (or with the points told as
+ * if on the axis), not yet stepped: 4 s of the swing. Returns the worst error of any joint
+ * over the last 2 s, wrapped (rad), after checking that every sample was taken and that
+ * the estimator was tracking. */
+double scenario_off_axis_swing_worst_error(scenario_step_t step, void *estimator, quat_t mount);
+/* The same, tracked: the worst joint error within bound_rad. */
+void scenario_off_axis_swing_is_tracked(scenario_step_t step, void *estimator, quat_t mount,
+                                        double bound_rad);
+
 #endif
