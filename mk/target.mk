@@ -18,6 +18,7 @@ TARGET_EMU := $(BUILD)/target-emu$(ARITH_SUFFIX)
 EMU_ELF    := $(TARGET_EMU)/armpose-emu.elf
 EMU_PROFILE_ELF := $(TARGET_EMU)/armpose-emu-profile.elf
 EMU_BOARD_ELF   := $(TARGET_EMU)/armpose-emu-board.elf
+EMU_CALIBRATION_ELF := $(TARGET_EMU)/armpose-emu-calibration.elf
 
 # -fno-math-errno as on the host: sqrtf becomes the VSQRT instruction, and nothing reads
 # errno. -std=c99 (not gnu99) also means -ffp-contract=off: no fused multiply-adds, so the
@@ -58,6 +59,11 @@ EMU_BOARD_OBJ := $(filter-out $(TARGET_EMU)/obj/hal/qemu/replay.o,$(EMU_OBJ)) \
                  $(TARGET_EMU)/board/hal/qemu/replay.o \
                  $(TARGET_EMU)/board/hal/qemu/emu_board_bench.o
 
+# The calibration bench: its own main (hal/qemu/emu_calibration_bench.c) over the plain
+# image's objects, so the fit is the code a board runs; the 67 KB store stays out of the
+# other images.
+EMU_CALIBRATION_OBJ := $(filter-out $(TARGET_EMU)/obj/hal/qemu/replay.o,$(EMU_OBJ)) \
+                       $(TARGET_EMU)/obj/hal/qemu/emu_calibration_bench.o
 
 $(call target_unrolled,$(TARGET_EMU)/obj) $(call target_unrolled,$(TARGET_EMU)/profile): \
     TARGET_CFLAGS += -funroll-loops
@@ -87,6 +93,9 @@ $(EMU_PROFILE_ELF): $(EMU_PROFILE_OBJ) hal/stm32f4/stm32f405.ld
 $(EMU_BOARD_ELF): $(EMU_BOARD_OBJ) hal/stm32f4/stm32f405.ld
 	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_BOARD_OBJ) $(TARGET_LDLIBS) -o $@
 
+$(EMU_CALIBRATION_ELF): $(EMU_CALIBRATION_OBJ) hal/stm32f4/stm32f405.ld
+	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_CALIBRATION_OBJ) $(TARGET_LDLIBS) -o $@
+
 # Memory (flash, static RAM, reserved stack) and the worst stack of the 1 kHz path from the
 # -fstack-usage files over the image's call graph.
 firmware-emu: $(EMU_ELF) $(EMU_PROFILE_ELF) $(EMU_BOARD_ELF)
@@ -99,7 +108,8 @@ firmware-emu: $(EMU_ELF) $(EMU_PROFILE_ELF) $(EMU_BOARD_ELF)
 test-target: deps $(EMU_ELF) $(SIM)
 	$(PYENV) $(PYTHON) -m pytest tests/python/test_target.py -q -p no:cacheprovider
 
-bench-target: deps $(EMU_ELF) $(EMU_PROFILE_ELF) $(EMU_BOARD_ELF)
+bench-target: deps $(EMU_ELF) $(EMU_PROFILE_ELF) $(EMU_BOARD_ELF) $(EMU_CALIBRATION_ELF)
 	@$(PYENV) $(PYTHON) -m armpose.target_bench --elf $(EMU_ELF) \
-	    --profile-elf $(EMU_PROFILE_ELF) --board-elf $(EMU_BOARD_ELF) --su-dir $(TARGET_EMU)/obj \
+	    --profile-elf $(EMU_PROFILE_ELF) --board-elf $(EMU_BOARD_ELF) \
+	    --calibration-elf $(EMU_CALIBRATION_ELF) --su-dir $(TARGET_EMU)/obj \
 	    --objdump $(ARM_OBJDUMP) --size $(ARM_SIZE) --workdir $(BUILD)/bench

@@ -1,7 +1,8 @@
 """`make bench`: speed and memory, one `name: value unit` line each.
 
 Runs the in-memory estimator benchmark and the replay binary on a simulated 20 s fast
-session, and the float64 twin on the first seconds of the same file for the ratio.
+session, and the float64 twin on the first seconds of the same file for the ratio; then the
+calibration (armpose-sim --calibrate) on a simulated 60 s slow session of a realistic patient.
 """
 import argparse
 import pathlib
@@ -75,6 +76,17 @@ def main():
     print(f'twin_samples_per_s: {twin_rate:.0f} samples/s')
     print(f'twin_speed_ratio: {sim_rate / twin_rate:.0f} x (armpose-sim over the twin)')
     print(f'estimator_twin_speed_ratio: {estimator_rate / twin_rate:.0f} x')
+
+    calibration = work / 'calibration.csv'
+    columns = simulate.simulate('slow', 60.0, 101, **simulate.patient(1))
+    session.write_session(calibration, columns, columns.comments)
+
+    def calibrate():
+        subprocess.run([args.sim, '--calibrate', '--input', str(calibration),
+                        '--calibration-out', str(work / 'calibration.json'), '--quiet'],
+                       check=True)
+    print(f'host_calibration_s: {best_of(3, calibrate):.2f} s (60 s session: reading it, '
+          'collecting, the fit)')
 
 
 if __name__ == '__main__':
