@@ -160,6 +160,7 @@ demo: deps $(SIM)
 	$(SIM) --input $(BUILD)/demo/session.csv --output $(BUILD)/demo/posture.csv
 	$(PYENV) $(PYTHON) -m armpose.evaluate --session $(BUILD)/demo/session.csv \
 	    --posture $(BUILD)/demo/posture.csv --plots $(BUILD)/demo
+	$(PYENV) $(PYTHON) -m armpose.patient_demo --sim $(SIM) --workdir $(BUILD)/demo
 
 bench: deps $(SIM) $(BENCH)
 	@$(PYENV) $(PYTHON) -m armpose.bench --sim $(SIM) --bench $(BENCH) --workdir $(BUILD)/bench
