@@ -5,7 +5,8 @@
 #                             $(FUZZ)/ and run each for FUZZ_SECONDS (default 60), one after
 #                             the other (make -j2 fuzz: two at once)
 #   make fuzz-can-receiver    one target only (also fuzz-app-loop, fuzz-session-reader,
-#                             fuzz-candump-log, fuzz-estimator-float, fuzz-estimator-fixed)
+#                             fuzz-candump-log, fuzz-estimator-float, fuzz-estimator-fixed,
+#                             fuzz-calibration-file)
 #   make fuzz-build           build only
 #   make fuzz-merge           refresh the committed corpus: the seeds (tests/fuzz/make_seeds.py)
 #                             plus the fewest finds that reach edges the seeds miss
@@ -31,7 +32,7 @@ FUZZ          := $(BUILD)/fuzz$(ARITH_SUFFIX)
 FUZZ_CC       ?= clang
 FUZZ_SECONDS  ?= 60
 FUZZ_TARGETS  := can_receiver app_loop session_reader candump_log estimator_float \
-                 estimator_fixed
+                 estimator_fixed calibration_file
 FUZZ_SANITIZE := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 # The cantools-generated codec converts float to double in its unsigned encoders
 # (cantools_unsigned_from_double(roundf(value))), which clang's -Wdouble-promotion reports
@@ -56,6 +57,7 @@ FUZZ_LINK_estimator_fixed   := $(FUZZ_ESTIMATOR_LINK)
 FUZZ_TESTED_candump_log     := $(FUZZ_HOST_CAN)
 FUZZ_HOST_session_reader    := $(FUZZ)/libarmpose-host.a
 FUZZ_HOST_candump_log       := $(FUZZ)/libarmpose-host.a
+FUZZ_HOST_calibration_file  := $(FUZZ)/libarmpose-host.a
 
 fuzz_name     = $(subst _,-,$(1))
 fuzz_bin      = $(FUZZ)/fuzz-$(call fuzz_name,$(1))

@@ -490,12 +490,40 @@ def candump_log_seeds():
     return seeds
 
 
+# ---------------------------------------------------------------------------------------
+# calibration_file: the file's bytes.
+
+def calibration_file_seeds():
+    valid = ('{\n  "upper_arm_m": 0.301906556,\n  "forearm_m": 0.323813081,\n'
+             '  "shoulder_m": [0.0152612226, -0.0603968911, 0.0418772176],\n'
+             '  "mount": [0.999994576, -0.00224062847, 0.00201658951, 0.0014081077],\n'
+             '  "accel_a_m": [-0.0322000235, -0.00761349173, -0.13525939],\n'
+             '  "accel_b_m": [-0.0498970374, -0.0120780747, -0.255259395],\n'
+             '  "gyro_bias_radps": [0.0297991689, -0.0034275928, 0.0147134289],\n'
+             '  "uncertainty": {"upper_arm_m": 8.1e-05, "mount": [1e-06, 0.00013, 0.0003, 0.00015]},\n'
+             '  "quality": {"verdict": "good", "reasons": []},\n  "samples_used": 60000\n}\n')
+    return {
+        'valid': valid.encode(),
+        'missing-key': valid.replace('"forearm_m": 0.323813081,', '').encode(),
+        'twice': valid.replace('"samples_used"', '"upper_arm_m"').encode(),
+        'short-vector': valid.replace('[0.0152612226, -0.0603968911, 0.0418772176]',
+                                      '[0.0152612226, -0.0603968911]').encode(),
+        'escapes-and-nesting': b'{"a\\u0041\\n": [[[{"b": null}]], true, false, -0.0e-0], '
+                               + valid[1:].encode(),
+        'huge-number': valid.replace('0.301906556', '1e39').encode(),
+        'subnormal': valid.replace('0.301906556', '1e-45').encode(),
+        'deep': b'{"a": ' + b'[' * 40 + b']' * 40 + b'}',
+        'nul': valid.replace('"quality"', '"qual\0ity"').encode(),
+    }
+
+
 def main():
     estimator = estimator_seeds()
     for target, seeds in (('can_receiver', receiver_seeds()), ('app_loop', app_loop_seeds()),
                           ('session_reader', session_reader_seeds()),
                           ('candump_log', candump_log_seeds()),
-                          ('estimator_float', estimator), ('estimator_fixed', estimator)):
+                          ('estimator_float', estimator), ('estimator_fixed', estimator),
+                          ('calibration_file', calibration_file_seeds())):
         directory = CORPUS / target
         directory.mkdir(parents=True, exist_ok=True)
         for old in directory.glob('seed-*'):

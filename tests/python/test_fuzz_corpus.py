@@ -19,7 +19,7 @@ CRASHES = ROOT / 'tests/fuzz/crashes'
 CRASH_NOTES = CRASHES / 'README.md'
 TARGETS = {t: f'build/host-san/fuzz-{t.replace("_", "-")}-replay' for t in (
     'can_receiver', 'app_loop', 'session_reader', 'candump_log', 'estimator_float',
-    'estimator_fixed')}
+    'estimator_fixed', 'calibration_file')}
 # The estimator targets decode the same bytes into the same samples: a crash found on one
 # arithmetic replays on the other as well.
 REPLAYED_BY = {'estimator_float': ('estimator_float', 'estimator_fixed'),
