@@ -185,3 +185,36 @@ def test_malformed_json_is_refused(armpose_sim, tmp_path, text, message):
 def test_calibration_options_are_checked(armpose_sim, args, message):
     run = subprocess.run([str(armpose_sim), *args], capture_output=True, text=True)
     assert run.returncode == 2 and message in run.stderr, run.stderr
+
+
+def run_calibration(armpose_sim, tmp_path, name, patient_seed, *options, **changes):
+    patient = dict(simulate.patient(patient_seed), **changes)
+    path = tmp_path / f'{name}.csv'
+    columns = simulate_to(path, 'slow', 60.0, patient_seed + CALIBRATION_SEED_OFFSET, patient)
+    out = tmp_path / f'{name}.json'
+    run = subprocess.run([str(armpose_sim), '--calibrate', '--input', str(path),
+                          '--calibration-out', str(out), *options],
+                         capture_output=True, text=True)
+    return columns, run, out
+
+
+@pytest.mark.parametrize('change', [dict(slip_time=30.0, slip_rotation=(0.0, 0.0, 5.0)),
+                                    dict(shoulder_motion_m=0.02)])
+def test_a_session_the_model_does_not_fit_is_poor(armpose_sim, tmp_path, change):
+    """A band turning 5 deg half-way, or a clavicle lifting the shoulder 2 cm: the angle
+    residual (measured 17.5 and 1.8 mrad, against 0.14-0.17 at the noise) says so."""
+    _, run, out = run_calibration(armpose_sim, tmp_path, 'misfit', 1, **change)
+    assert run.returncode == 1
+    assert 'do not fit the arm model' in run.stderr
+    assert not out.exists()
+
+
+def test_far_starting_lengths_still_find_the_patient(armpose_sim, tmp_path):
+    """The short-armed patient 3 (0.234 / 0.231 m) from the longest nominal arm the rules
+    allow a patient: the reach-scaled start finds it (measured: 0.045 mm, 0.022 mm)."""
+    _, run, out = run_calibration(armpose_sim, tmp_path, 'far', 3, '--upper-arm', '0.38',
+                                  '--forearm', '0.33')
+    assert run.returncode == 0, run.stderr
+    cal, patient = json.loads(out.read_text()), simulate.patient(3)
+    assert 1e3 * abs(cal['upper_arm_m'] - patient['upper_arm']) <= SEGMENT_MM
+    assert 1e3 * abs(cal['forearm_m'] - patient['forearm']) <= SEGMENT_MM
