@@ -35,6 +35,23 @@ enum {
  * about 2 * SMOOTH_HALF + 1 times; the uncertainty is scaled back by the square root. */
 #define CORRELATION_SCALE 3.3f
 
+/* In brisk reaches the model's own errors grow with the angular acceleration: the 50 ms
+ * means, and alpha as a difference of them, lag what they summarise. On a fast session at
+ * the true parameters the angle residual is 0.4 mrad at rest and 1.1 mrad beyond
+ * 10 rad/s^2, against 0.15-0.2 mrad in slow reaching. A window's residuals are weighted by
+ * 1 / sqrt(1 + (DYNAMIC_ANGLE_ERROR_S2 |alpha| / STILL_ANGLE_NOISE_RAD)^2): on that fast
+ * session, forearm and mounting errors fell from 0.72 mm and 0.15 deg to 0.18 mm and
+ * 0.02 deg, and slow sessions lost nothing. */
+#define DYNAMIC_ANGLE_ERROR_S2 3e-5f
+#define STILL_ANGLE_NOISE_RAD 2e-4f
+/* The smoothed specific force's noise (ADXL203, 110 ug/rtHz: 2.4e-3 m/s^2 in a 50 ms mean,
+ * over 11 windows), and the smoothed angular acceleration's error: the lag of differences
+ * of 50 ms means in brisk reaches, a fraction of alpha that smoothing does not average
+ * (from the fast sessions' residual). The gyro's own noise in those differences
+ * telescopes away in the sum over 11 windows: at rest the weights are equal. */
+#define ACCEL_WINDOW_NOISE_MPS2 7e-4f
+#define ALPHA_RELATIVE_ERROR 0.006f
+
 /* Gyro bias: the fitted attitudes SPAN windows (2 s) apart against the gyro between them. */
 #define BIAS_SPAN 40u
 #define BIAS_ROUNDS 3
@@ -64,9 +81,12 @@ typedef struct {
 
 /* Per window, from the data and the bias only (not the geometry). */
 typedef struct {
-    vec3_t gravity_sum;           /* smoothed mean of (f_A + f_B) / 2, board axes at k */
+    vec3_t accel_a_sum;           /* smoothed means of f_A and f_B, board axes at k */
+    vec3_t accel_b_sum;
     float lever_sum[3][3];        /* smoothed mean of alpha x + omega x omega x */
     float lever_own[3][3];        /* this window's own */
+    float dynamic_scale;          /* how much the residuals' spread grows with alpha */
+    float alpha_variance;         /* of this window's angular acceleration, (rad/s^2)^2 */
     vec3_t wrist_velocity;
 } window_terms_t;
 
@@ -302,7 +322,10 @@ static void add_rotated(float sum[3][3], float r[3][3], float m[3][3])
     }
 }
 
-static void own_lever(const calibration_t *c, uint32_t k, vec3_t bias, float m[3][3])
+/* Window k's lever matrix; returns its residuals' spread relative to a still arm's, and
+ * (alpha_variance, may be NULL) how uncertain its angular acceleration is. */
+static float own_lever(const calibration_t *c, uint32_t k, vec3_t bias, float m[3][3],
+                       float *alpha_variance)
 {
     const calibration_window_t *w = c->windows;
     vec3_t rate = window_rate(&w[k], bias);
@@ -310,7 +333,13 @@ static void own_lever(const calibration_t *c, uint32_t k, vec3_t bias, float m[3
                                        window_rate(&w[k - 1u], bias)),
                               1.0f / (w[k - 1u].duration_s * 0.5f + w[k].duration_s +
                                       w[k + 1u].duration_s * 0.5f));
+    float growth = DYNAMIC_ANGLE_ERROR_S2 * vec3_norm(accel) / STILL_ANGLE_NOISE_RAD;
+    if (alpha_variance != NULL) {
+        float sigma = ALPHA_RELATIVE_ERROR * vec3_norm(accel);
+        *alpha_variance = sigma * sigma;
+    }
     lever_matrix(rate, accel, m);
+    return sqrtf(1.0f + growth * growth);
 }
 
 /* The smoothed gravity and lever terms of window k: each neighbour j's specific force and
@@ -321,8 +350,9 @@ static void window_terms(const calibration_t *c, uint32_t k, vec3_t bias, window
     float count = 1.0f;
     int direction;
     size_t i, j;
-    own_lever(c, k, bias, t->lever_own);
-    t->gravity_sum = vec3_scale(vec3_add(w[k].accel_a_mps2, w[k].accel_b_mps2), 0.5f);
+    t->dynamic_scale = own_lever(c, k, bias, t->lever_own, &t->alpha_variance);
+    t->accel_a_sum = w[k].accel_a_mps2;
+    t->accel_b_sum = w[k].accel_b_mps2;
     memcpy(t->lever_sum, t->lever_own, sizeof t->lever_sum);
     for (direction = -1; direction <= 1; direction += 2) {
         quat_t q = {1.0f, 0.0f, 0.0f, 0.0f};
@@ -346,16 +376,17 @@ static void window_terms(const calibration_t *c, uint32_t k, vec3_t bias, window
             quat_to_matrix(q, r);
             {
                 float m[3][3];
-                vec3_t f = vec3_scale(vec3_add(w[next].accel_a_mps2, w[next].accel_b_mps2), 0.5f);
-                own_lever(c, next, bias, m);
-                t->gravity_sum = vec3_add(t->gravity_sum, mat_apply(r, f));
+                (void)own_lever(c, next, bias, m, NULL);
+                t->accel_a_sum = vec3_add(t->accel_a_sum, mat_apply(r, w[next].accel_a_mps2));
+                t->accel_b_sum = vec3_add(t->accel_b_sum, mat_apply(r, w[next].accel_b_mps2));
                 add_rotated(t->lever_sum, r, m);
             }
             count += 1.0f;
             at = next;
         }
     }
-    t->gravity_sum = vec3_scale(t->gravity_sum, 1.0f / count);
+    t->accel_a_sum = vec3_scale(t->accel_a_sum, 1.0f / count);
+    t->accel_b_sum = vec3_scale(t->accel_b_sum, 1.0f / count);
     for (i = 0; i < 3; i++) {
         for (j = 0; j < 3; j++) {
             t->lever_sum[i][j] /= count;
@@ -391,11 +422,31 @@ static void geometry_of(const fit_t *fit, const float *x, geometry_t *g)
     g->time_offset = x[P_TIME_OFFSET];
 }
 
-/* The gravity direction (arm axes) of window k and the wrist relative to the shoulder. */
+/* The gravity direction (arm axes) of window k. Any weights w_A + w_B = 1 give gravity
+ * once the dynamic part at their lever w_A p_A + w_B p_B is removed; they differ in the
+ * errors they pass. Equal weights pass the least accelerometer noise (x 0.71) but leave
+ * the lever of the points' mean distance, decimetres, and with it the angular
+ * acceleration's error; the estimator's eq 5 weights cancel the axial lever (centimetres
+ * left) but pass the noise two to three times over. Per window the weight minimises the
+ * sum: sigma_f^2 (w_A^2 + w_B^2) + sigma_alpha^2 (z_B + w_A (z_A - z_B))^2. Measured on
+ * twelve patients: eq 5's weights throughout cost a long-armed patient (points 21-33 cm
+ * down) 0.54 mm of forearm; equal weights throughout cost fast sessions 0.37 mm. */
+static float point_a_weight(const geometry_t *g, const window_terms_t *t)
+{
+    const float noise = ACCEL_WINDOW_NOISE_MPS2 * ACCEL_WINDOW_NOISE_MPS2;
+    float span = g->point_a.z - g->point_b.z;
+    return (noise - t->alpha_variance * span * g->point_b.z) /
+           (2.0f * noise + t->alpha_variance * span * span);
+}
+
 static vec3_t arm_up(geometry_t *g, window_terms_t *t, float *magnitude)
 {
-    vec3_t lever = vec3_scale(vec3_add(g->point_a, g->point_b), 0.5f);
-    vec3_t up_board = vec3_sub(t->gravity_sum,
+    float weight_a = point_a_weight(g, t);
+    float weight_b = 1.0f - weight_a;
+    vec3_t lever = vec3_add(vec3_scale(g->point_a, weight_a), vec3_scale(g->point_b, weight_b));
+    vec3_t combined = vec3_add(vec3_scale(t->accel_a_sum, weight_a),
+                               vec3_scale(t->accel_b_sum, weight_b));
+    vec3_t up_board = vec3_sub(combined,
                                mat_apply(t->lever_sum, mat_apply_transpose(g->mount, lever)));
     float norm = vec3_norm(up_board);
     *magnitude = norm;
@@ -439,13 +490,13 @@ static void residuals(const fit_t *fit, geometry_t *g, uint32_t k, window_terms_
     r[4] = magnitude - gravity;
 }
 
-static void weigh(const fit_t *fit, float r[RESIDUALS])
+static void weigh(const fit_t *fit, const window_terms_t *t, float r[RESIDUALS])
 {
-    r[0] /= fit->sigma[0];
-    r[1] /= fit->sigma[1];
-    r[2] /= fit->sigma[1];
-    r[3] /= fit->sigma[1];
-    r[4] /= fit->sigma[2];
+    r[0] /= fit->sigma[0] * t->dynamic_scale;
+    r[1] /= fit->sigma[1] * t->dynamic_scale;
+    r[2] /= fit->sigma[1] * t->dynamic_scale;
+    r[3] /= fit->sigma[1] * t->dynamic_scale;
+    r[4] /= fit->sigma[2] * t->dynamic_scale;
 }
 
 /* A sum that keeps its low digits over thousands of terms (Kahan). */
@@ -493,10 +544,14 @@ static float evaluate(const fit_t *fit, const float *x, normal_t *normal)
         }
         window_terms(c, k, fit->bias, &t);
         residuals(fit, &g, k, &t, c->nominal.gravity_mps2, r);
-        precise_add(&group[0], r[0] * r[0]);
-        precise_add(&group[1], r[1] * r[1] + r[2] * r[2] + r[3] * r[3]);
-        precise_add(&group[2], r[4] * r[4]);
-        weigh(fit, r);
+        {
+            /* The groups' noise is measured where the dynamics are not (reweigh). */
+            float inverse = 1.0f / (t.dynamic_scale * t.dynamic_scale);
+            precise_add(&group[0], r[0] * r[0] * inverse);
+            precise_add(&group[1], (r[1] * r[1] + r[2] * r[2] + r[3] * r[3]) * inverse);
+            precise_add(&group[2], r[4] * r[4] * inverse);
+        }
+        weigh(fit, &t, r);
         for (i = 0; i < RESIDUALS; i++) {
             precise_add(&cost, r[i] * r[i]);
         }
@@ -512,7 +567,7 @@ static float evaluate(const fit_t *fit, const float *x, normal_t *normal)
                 moved[p] += step_size[p];
                 geometry_of(fit, moved, &shifted);
                 residuals(fit, &shifted, k, &t, c->nominal.gravity_mps2, rp);
-                weigh(fit, rp);
+                weigh(fit, &t, rp);
                 for (i = 0; i < RESIDUALS; i++) {
                     jac[p][i] = (rp[i] - r[i]) / step_size[p];
                 }
