@@ -10,9 +10,11 @@ non-finite estimate makes the metrics it enters non-finite rather than being ski
 Joint angles are compared on the truth's zxz branch: per sample, an estimated
 (theta1, theta2, theta3) or its twin (theta1 + pi, -theta2, theta3 + pi), whichever is closer
 to the truth (the same rotation; likewise theta5-7). Where the true theta2 (theta6) is within
-GIMBAL_ZONE_DEG of 0 or pi, theta1 and theta3 alone are ill-conditioned: the report then adds
-the error of their defined combination there (theta1 + theta3 near 0, theta1 - theta3 near
-pi) and theta1, theta3 scored elsewhere.
+GIMBAL_ZONE_DEG of 0 or pi, theta1 and theta3 alone are ill-conditioned (at 0 only their sum
+is defined, and any split of it is the same rotation): there they are left out of the joint
+scores, and the report adds the error of their defined combination there (theta1 + theta3
+near 0, theta1 - theta3 near pi) and theta1, theta3 scored elsewhere. The rotation itself is
+scored everywhere by the Q_s error.
 
 Model mismatch (flag bit 11): when the session has a slip or the posture raises the bit, the
 report adds when it was first raised at or after the slip's start and how often it was raised
@@ -125,6 +127,19 @@ def align_branches(theta, true_theta):
                       < np.sum(wrap_angle(own - truth) ** 2, axis=-1))
         aligned[..., part] = np.where(closer[..., None], twin, own)
     return aligned
+
+
+def gimbal_zone(true_theta):
+    """(samples, 7) mask, True where a joint is scored: theta1 and theta3 (theta5, theta7) not
+    where the true theta2 (theta6) has |sin| below sin(GIMBAL_ZONE_DEG)."""
+    true_theta = np.asarray(true_theta, dtype=float)
+    scored = np.ones(true_theta.shape, dtype=bool)
+    limit = np.sin(np.deg2rad(GIMBAL_ZONE_DEG))
+    for first in (0, 4):
+        defined = ~(np.abs(np.sin(true_theta[:, first + 1])) < limit)
+        scored[:, first] &= defined
+        scored[:, first + 2] &= defined
+    return scored
 
 
 def gimbal_metrics(theta, true_theta, settled):
@@ -269,9 +284,10 @@ def evaluate(session_cols, posture_cols, settle_s=2.0):
     error below BIAS_SETTLED_RAD_S from then on, over the whole run), qs_highpass_noise (see
     highpass_noise), flag_counts {bit: count} and flag_fractions over the whole run,
     nonfinite_count (all posture values) and nonfinite_by_column. Joint errors are
-    branch-aligned (align_branches); gimbal_metrics' keys join when the truth comes near a
-    zxz singularity, model_mismatch (mismatch_timing) when the session has a slip or the
-    posture raises flag bit 11.
+    branch-aligned (align_branches) and leave out theta1, theta3 (theta5, theta7) where the
+    truth is near a zxz singularity (gimbal_zone); gimbal_metrics' keys join then,
+    model_mismatch (mismatch_timing) when the session has a slip or the posture raises flag
+    bit 11.
     """
     t = np.asarray(session_cols['t'], dtype=float)
     t_est = np.asarray(posture_cols['t'], dtype=float)
@@ -292,13 +308,21 @@ def evaluate(session_cols, posture_cols, settle_s=2.0):
 
     theta = align_branches(_stack(posture_cols, 'theta', '1234567'), true_theta)
     joint_error = np.rad2deg(wrap_angle(theta - true_theta))[settled]
+    # Each joint over the samples where it is defined (gimbal_zone); a joint with none left
+    # scores NaN.
+    scored = gimbal_zone(true_theta)[settled]
+    joint_rms, joint_max = [], []
+    for j in range(7):
+        error = joint_error[scored[:, j], j]
+        joint_rms.append(float(_rms(error)) if error.size else float('nan'))
+        joint_max.append(float(np.max(np.abs(error))) if error.size else float('nan'))
     metrics = {
         'samples': int(len(t)),
         'settle_s': float(settle_s),
         'evaluated_samples': int(np.sum(settled)),
-        'joint_rms_deg': dict(zip(JOINTS, _rms(joint_error, axis=0).tolist())),
-        'joint_max_deg': dict(zip(JOINTS, np.max(np.abs(joint_error), axis=0).tolist())),
-        'joint_rms_deg_all': float(_rms(joint_error)),
+        'joint_rms_deg': dict(zip(JOINTS, joint_rms)),
+        'joint_max_deg': dict(zip(JOINTS, joint_max)),
+        'joint_rms_deg_all': float(_rms(joint_error[scored])),
     }
     for name in ('qs', 'qe', 'qw'):
         estimate = _stack(posture_cols, name, '0123')
