@@ -55,8 +55,8 @@ def test_fast_without_filter_inversion(armpose_sim, tmp_path, seed):
 
 
 def test_wall_without_gate_stays_finite(armpose_sim, tmp_path):
-    """Without the gate the impacts reach the filter; the numbers are reported in the README,
-    here only that nothing breaks."""
+    """Without the gate the impacts reach the filter; the numbers are reported in
+    docs/benchmarks.md, here only that nothing breaks."""
     _, m = replay(armpose_sim, tmp_path, 'wall', 1, '--no-gate')
     assert m['nonfinite_count'] == 0
     assert np.isfinite(m['qs_error_max_deg'])
