@@ -1,5 +1,5 @@
 /* Upper-arm attitude by Gauss-Newton on gravity and wrist position (eqs 18-32, corrected per
- * DESIGN.md 2.5, 2.8, 2.9). The measurements are g (upper-arm axes) and w (base); the model
+ * docs/method.md). The measurements are g (upper-arm axes) and w (base); the model
  * is g^ = R(Q)^T g0 with g0 = [0, 0, +g] and w^ = R(Q) w0'. The step is the Gibbs vector v of
  * Q+ = Q * [1 v], renormalised. Rows are weighted by 1/sigma so that m/s^2 and m mix by their
  * noise; sigma_g = sigma_w = 1 is the paper's unweighted cost. Working in upper-arm axes the

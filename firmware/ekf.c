@@ -87,7 +87,7 @@ void ekf_predict_rate(ekf_t *ekf, const ekf_process_noise_t *noise, float dt_s)
 }
 
 /* F = [[I, 0, 0], [0, I, 0], [B, 0, M]] with B = dt/2 L(Q)[:, 1:] and M = Rm(dq)
- * (DESIGN.md 2.14). P' = F P F^T + Qd changes only the quaternion rows and columns:
+ * (docs/method.md). P' = F P F^T + Qd changes only the quaternion rows and columns:
  * with Y = F P restricted to those rows (Y_r = B_r P_rate + M_r P_quat, row by row),
  * P'[Q, not Q] = Y[:, not Q] and P'QQ = Y[:, rate] B^T + Y[:, Q] M^T. A dense product would
  * cost four times as much: F is mostly identity or zero. The passes run along rows of P

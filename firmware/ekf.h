@@ -1,5 +1,5 @@
 /* Kalman filter of section 2.6 over x = [Omega (3), b (3), Q_s (4)] with the corrections of
- * DESIGN.md 2.11-2.14: stable Gauss-Markov rate, bias random walk, Q' = Q * exp(Omega dt),
+ * docs/method.md: stable Gauss-Markov rate, bias random walk, Q' = Q * exp(Omega dt),
  * linear measurements z = G x (eq 39) applied in batches of rows, one pass over P each, P
  * kept symmetric. */
 #ifndef ARMPOSE_EKF_H
@@ -55,7 +55,7 @@ void ekf_init(ekf_t *ekf, quat_t attitude, float rate_var, float bias_var, float
  *   ekf_predict_rate -> ekf_update_gyro -> ekf_propagate_attitude -> ekf_update_attitude.
  * Rate: Omega' = a Omega with a = exp(-dt/tau) (stable Gauss-Markov), b' = b. */
 void ekf_predict_rate(ekf_t *ekf, const ekf_process_noise_t *noise, float dt_s);
-/* Attitude: Q' = Q * exp(Omega dt), body rate on the right (DESIGN.md 2.13). */
+/* Attitude: Q' = Q * exp(Omega dt), body rate on the right (docs/method.md). */
 void ekf_propagate_attitude(ekf_t *ekf, float dt_s);
 /* Gyro measurement xi = Omega + b + n for the axes with use_axis set. */
 void ekf_update_gyro(ekf_t *ekf, vec3_t gyro_radps, float variance, const bool use_axis[3]);

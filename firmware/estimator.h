@@ -1,5 +1,5 @@
 /* armpose estimator: whole-arm posture from upper-arm gyros and two-point accelerometers
- * plus the robot's hand pose (Mihelj 2006 with the corrections of DESIGN.md section 2).
+ * plus the robot's hand pose (Mihelj 2006 with the corrections of docs/method.md).
  *
  * Portable C99, float (or fixed point: ARMPOSE_ARITH_FIXED below), no allocation, no globals: the caller owns the state. One call of
  * estimator_update per sample (1 kHz on the board). */

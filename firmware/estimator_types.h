@@ -29,7 +29,7 @@ typedef struct {
     vec3_t shoulder_m;
     quat_t mount;
 
-    /* Kalman filter (section 2.6, DESIGN.md section 4). */
+    /* Kalman filter (section 2.6, docs/method.md). */
     float rate_time_constant_s;   /* tau of the Gauss-Markov rate model */
     float rate_sigma_radps;       /* stationary standard deviation of the rate */
     float bias_walk_radps_rthz;   /* gyro bias random walk, rad/s/sqrt(s) */
@@ -52,7 +52,7 @@ typedef struct {
     float gn_gravity_sigma_mps2;
     float gn_wrist_sigma_m;
 
-    /* Saturation gate (DESIGN.md 2.18): no attitude update while either accelerometer is
+    /* Saturation gate (docs/method.md): no attitude update while either accelerometer is
      * near its range, a gyro is near its range, or | |g| - gravity | exceeds the threshold,
      * and for the hold-off after. */
     bool gate_enabled;

@@ -1,4 +1,4 @@
-/* The zxz Euler operator T of eq 11 and its inverse (DESIGN.md 1.4). */
+/* The zxz Euler operator T of eq 11 and its inverse (docs/method.md). */
 #ifndef ARMPOSE_EULER_ZXZ_H
 #define ARMPOSE_EULER_ZXZ_H
 

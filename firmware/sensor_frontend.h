@@ -1,4 +1,4 @@
-/* Sensor front end of the reference board (DESIGN.md section 4): ADC count sums in, the SI
+/* Sensor front end of the reference board (docs/method.md): ADC count sums in, the SI
  * part of an estimator_sample_t out, with calibration, saturation and channel-fault detection.
  *
  * Per 1 kHz sample the ADC delivers, for each of 14 channels, the sum of N 12-bit conversions

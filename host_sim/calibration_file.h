@@ -1,7 +1,8 @@
-/* The calibration file (docs/formats.md): one JSON object with the keys upper_arm_m,
- * forearm_m, shoulder_m [3], mount [4, scalar first, board to upper arm], accel_a_m [3],
- * accel_b_m [3], gyro_bias_radps [3], uncertainty (the same keys, one standard deviation),
- * quality {"verdict": "good" | "poor", "reasons": [text...]} and samples_used. */
+/* The calibration file (docs/host-simulator.md, file formats): one JSON object with the
+ * keys upper_arm_m, forearm_m, shoulder_m [3], mount [4, scalar first, board to upper arm],
+ * accel_a_m [3], accel_b_m [3], gyro_bias_radps [3], uncertainty (the same keys, one
+ * standard deviation), quality {"verdict": "good" | "poor", "reasons": [text...]} and
+ * samples_used. */
 #ifndef ARMPOSE_CALIBRATION_FILE_H
 #define ARMPOSE_CALIBRATION_FILE_H
 

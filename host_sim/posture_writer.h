@@ -1,4 +1,4 @@
-/* Writer of the posture CSV (DESIGN.md section 5): one header row, then one row per sample.
+/* Writer of the posture CSV (docs/host-simulator.md): one header row, then one row per sample.
  *
  * Number format: fixed point, t with 6 decimals (microseconds), everything else with 9.
  * A float has about 7 significant digits, so 9 decimals keep every output value to within

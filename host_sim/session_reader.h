@@ -1,4 +1,4 @@
-/* Streaming reader of the session CSV (DESIGN.md section 5).
+/* Streaming reader of the session CSV (docs/host-simulator.md).
  *
  * Accepted layout:
  *   - an optional UTF-8 byte order mark, then '#' comment lines (blanks may precede the
@@ -92,7 +92,7 @@ typedef enum {
 #define SESSION_SLOT_COUNT (SESSION_COL_COUNT + SESSION_ADC_COLUMNS)
 
 typedef enum {
-    SESSION_MODE_SI = 0,          /* the estimator's SI inputs (DESIGN.md section 5) */
+    SESSION_MODE_SI = 0,          /* the estimator's SI inputs (docs/host-simulator.md) */
     SESSION_MODE_ADC              /* t, the robot pose and the raw ADC count sums */
 } session_mode_t;
 

@@ -1,4 +1,4 @@
-# The emulated Cortex-M3 builds (issue 5): the estimator on QEMU's mps2-an385, an ARMv7-M
+# The emulated Cortex-M3 builds: the estimator on QEMU's mps2-an385, an ARMv7-M
 # core without an FPU, in fixed point (ARITH=fixed) and in float compiled soft-float, so
 # that `make bench` can print what each costs per 1 kHz step on such a part.
 #

@@ -1,4 +1,4 @@
-# The emulated Cortex-M4F build (issue 3, item 5): the firmware core on QEMU's
+# The emulated Cortex-M4F build: the firmware core on QEMU's
 # netduinoplus2 (STM32F405), fed from the host through semihosting (hal/qemu/), started by
 # hal/stm32f4/ (vector table, reset handler, linker script, painted stack).
 #

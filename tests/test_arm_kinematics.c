@@ -1,5 +1,5 @@
 /* Arm kinematics: forward (eqs 1-3, 40) and the elbow/wrist inverse parts (eqs 12-15),
- * DESIGN.md 1.3, 2.6, 2.7, 2.15.
+ * docs/method.md.
  *
  * Tolerances: float32 epsilon 1.2e-7. Positions are ~0.6 m, so a few ulp of them is ~2e-7 m;
  * rotations of them add a few ulp of values ~1: 1e-6 m. Quaternion products: a few ulp of
@@ -105,7 +105,7 @@ static void test_wrist_distance_eq12(void **state)
         float t[7];
         random_angles(&rng, t);
         arm_pose_t pose = arm_forward(t, LU, LF);
-        /* |w|^2 = lu^2 + lf^2 + 2 lu lf sin(theta4) (DESIGN.md 2.6), in double on the float
+        /* |w|^2 = lu^2 + lf^2 + 2 lu lf sin(theta4) (docs/method.md), in double on the float
          * theta4. The FK wrist's components carry a few ulp of 0.57 m (rotated by qs), ~3e-7,
          * so |w|^2 carries ~2 |w| 3e-7 = 3.4e-7. */
         double s = sin((double)t[3]);
@@ -131,7 +131,7 @@ static void test_inverse_round_trip(void **state)
          * (above) and the denominator is 0.162, so the sine carries up to ~2e-6 (1.5e-6
          * measured); the arcsine divides by cos(theta4). That is 1e-5 up to theta4 = 1.3
          * rad (15 degrees short of extension) and 3.6e-5 at 1.5 rad: eq 12 is
-         * ill-conditioned at full extension (DESIGN.md 2.6). */
+         * ill-conditioned at full extension (docs/method.md). */
         float theta4 = asinf(s);
         float cosine = cosf(t[3]);
         assert_near(theta4, t[3], 2.5e-6f / cosine + 1e-6f);

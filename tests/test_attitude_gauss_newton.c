@@ -1,4 +1,4 @@
-/* Upper-arm attitude by Gauss-Newton (eqs 18-32, DESIGN.md 2.5, 2.8, 2.9).
+/* Upper-arm attitude by Gauss-Newton (eqs 18-32, docs/method.md).
  *
  * Measurements are exact: g = R^T [0, 0, 9.81] (upper-arm axes), w = R w0' (base) with w0'
  * from the elbow angle. Attitude errors are quat_angle_between, whose float floor is a few
@@ -16,7 +16,7 @@
 #define DEG (3.14159265358979323846f / 180.0f)
 
 /* The estimator's default weighting (1/sigma: 0.05 m/s^2, 1 mm) and the paper's unweighted
- * cost, where the gravity rows dominate ~400:1 (DESIGN.md 2.9). */
+ * cost, where the gravity rows dominate ~400:1 (docs/method.md). */
 static const attitude_solver_t WEIGHTED = {1.0f / 0.05f, 1.0f / 1e-3f, 1e-6f, 1e-6f, G};
 static const attitude_solver_t UNWEIGHTED = {1.0f, 1.0f, 1e-6f, 1e-6f, G};
 
@@ -89,7 +89,7 @@ static void test_converges_from_10_to_30_degrees(void **state)
 {
     (void)state;
     /* Any geometry, including wrists close to the vertical, where the first step may even
-     * overshoot (the swivel is weakly observed, DESIGN.md 2.9). Measured worst: 7 iterations
+     * overshoot (the swivel is weakly observed, docs/method.md). Measured worst: 7 iterations
      * weighted, 11 unweighted (3000 seeds). */
     test_rng_t rng = test_rng_seeded(602);
     for (int n = 0; n < 300; n++) {
@@ -136,7 +136,7 @@ static void test_quadratic_convergence(void **state)
      * e_k from ~0.5 down to 1e-3 shows the order. Below e_k = 1e-3 the next error approaches the
      * float floor (~3e-7) and the ratio says nothing.
      * C grows with the conditioning of J^T J, which degrades as the wrist nears the vertical
-     * (DESIGN.md 2.9; measured worst C: 9 weighted, 209 unweighted over all geometries), so the
+     * (docs/method.md; measured worst C: 9 weighted, 209 unweighted over all geometries), so the
      * bound is asserted for wrists at least 30 degrees from the vertical: measured worst C 2.35
      * weighted, 5.1 unweighted (3000 seeds); the bounds leave a factor 3. */
     test_rng_t rng = test_rng_seeded(603);
@@ -313,7 +313,7 @@ static void test_step_is_newton_step_of_the_cost(void **state)
 static void test_printed_gravity_sign_lands_180_degrees_off(void **state)
 {
     (void)state;
-    /* Erratum DESIGN.md 2.5: with the printed g0 = [0, 0, -g] the global fit lands ~180
+    /* Erratum (docs/method.md): with the printed g0 = [0, 0, -g] the global fit lands ~180
      * degrees from the truth (measured 179-180 degrees over these seeds, both weightings); with
      * +g it finds the truth to the float floor. */
     test_rng_t rng = test_rng_seeded(606);
@@ -355,7 +355,7 @@ static void test_global_fit_finds_truth(void **state)
 static void test_singular_vertical_wrist_stays_finite(void **state)
 {
     (void)state;
-    /* Wrist on the vertical through the shoulder (DESIGN.md 2.9): g and w are parallel, the
+    /* Wrist on the vertical through the shoulder (docs/method.md): g and w are parallel, the
      * swivel about the vertical is unobservable and J^T J is singular. The damped solver must
      * return a finite unit quaternion that still fits both measurements (any swivel does). */
     test_rng_t rng = test_rng_seeded(608);

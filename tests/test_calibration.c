@@ -1,5 +1,5 @@
 /* Calibration collection: windows, what breaks them, the store's bound, and the verdicts
- * that need no fit. The fit's accuracy is held to the issue's targets on simulated patients
+ * that need no fit. The fit's accuracy is held to the targets on simulated patients
  * by tests/python/test_calibration.py.
  *
  * Filters are disabled here (0 Hz) so that the windows' means are the inputs' exactly;

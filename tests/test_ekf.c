@@ -1,4 +1,4 @@
-/* Kalman filter of section 2.6 over x = [Omega, b, Q] (DESIGN.md 2.11-2.14, tuning from
+/* Kalman filter of section 2.6 over x = [Omega, b, Q] (docs/method.md, tuning from
  * section 4).
  *
  * Reference computations are in double from the float inputs. Tolerances: float32 epsilon
@@ -14,7 +14,7 @@
 #define N EKF_STATE_SIZE
 #define DT 1e-3f
 
-/* DESIGN.md section 4. */
+/* docs/method.md. */
 static const ekf_process_noise_t TUNING = {0.5f, 1.5f, 1e-5f, 1e-6f};
 #define GYRO_VAR (7e-3f * 7e-3f)
 #define ATTITUDE_VAR (1e-3f * 1e-3f)
@@ -179,7 +179,7 @@ static void test_predict_covariance_is_fd_jacobian(void **state)
     /* Each half of the prediction, and the whole, against P' = F P F^T + Qd with F from finite
      * differences of the state propagation (fd_jacobian) and Qd = diag(sigma^2 (1 - a^2),
      * walk_b^2 dt, 0) for the rate half, diag(0, 0, walk_q^2 dt) for the attitude half.
-     * The filter's F uses the first-order B = dt/2 L(Q)[:, 1:] (DESIGN.md 2.14); the exact
+     * The filter's F uses the first-order B = dt/2 L(Q)[:, 1:] (docs/method.md); the exact
      * derivative of Q exp(Omega dt) adds Q [-dt^2 Omega / 4, ...], 5e-7 for |Omega| = 2 rad/s.
      * With P entries O(1) (up to ~3) the comparison is to 3e-6 absolute; the effects it must
      * see are far larger: the rate decay 1 - a = 2e-3, M - I ~ dt |Omega| = 3e-3, B ~ 5e-4,
@@ -331,7 +331,7 @@ static void test_predict_state(void **state)
         quat_t q = ekf_attitude(&ekf);
         vec3_t rate = ekf_rate(&ekf), bias = ekf_bias(&ekf);
         ekf_predict_rate(&ekf, &TUNING, DT);
-        /* Omega' = exp(-dt/tau) Omega < Omega (DESIGN.md 2.11: the printed eq 35 would make it
+        /* Omega' = exp(-dt/tau) Omega < Omega (docs/method.md: the printed eq 35 would make it
          * exp(+dt/tau) Omega): one product, 1 ulp, on a of 1 ulp. */
         float a = (float)exp(-(double)DT / 0.5);
         vec3_t decayed = vec3_scale(rate, a);
@@ -346,7 +346,7 @@ static void test_predict_state(void **state)
         /* The attitude half leaves rate and bias alone, bit-exact... */
         assert_vec3_near(ekf_rate(&ekf), rate_used, 0.0f);
         assert_vec3_near(ekf_bias(&ekf), bias, 0.0f);
-        /* ...and gives Q' = Q exp(Omega dt): the body rate on the right (DESIGN.md 2.13); one
+        /* ...and gives Q' = Q exp(Omega dt): the body rate on the right (docs/method.md); one
          * product of a few ulp of values ~1. */
         double angle = test_norm_d(rate_used) * (double)DT;
         vec3_t axis = vec3_scale(rate_used, 1.0f / vec3_norm(rate_used));
@@ -646,7 +646,7 @@ static void test_bias_converges_constant_rate(void **state)
     (void)state;
     /* Constant true rate, gyro = w + b without noise, attitude measurements from the truth
      * integrated exactly (in double: a fixed axis, so Q(t) = Q0 exp(w t)); the pipeline's
-     * order, section 4 tuning. The bias starts 0.027 rad/s off. DESIGN.md section 6 reports
+     * order, section 4 tuning. The bias starts 0.027 rad/s off. docs/benchmarks.md reports
      * "within 2e-3 rad/s after 0.4 s" for noisy data; here, noise-free, measured: 5.5e-5 at
      * 0.4 s, then wandering in 1.5e-5..5.7e-5 up to 5 s (the Gauss-Markov model decays the
      * rate every sample and the gyro update puts part of that deficit into the bias; plus

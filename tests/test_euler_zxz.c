@@ -1,4 +1,4 @@
-/* The zxz operator T of eq 11 and its inverse (DESIGN.md 1.4, 2.16).
+/* The zxz operator T of eq 11 and its inverse (docs/method.md).
  *
  * Tolerances: float32 epsilon 1.2e-7. A quaternion built from float cos/sin of half angles and
  * one or two products carries a few ulp of values ~1: 1e-6. Angles recovered by atan2 from

@@ -2,7 +2,7 @@
  * build it twins (attitude_gauss_newton.c) and against a double-precision copy of the same
  * algorithm, written out below, on the very inputs the fixed code sees (its Q formats,
  * dequantised). The double copy measures the fixed arithmetic's own error; the float build
- * is compared as the issue asks, and its differences are mostly its own float rounding,
+ * is compared as required, and its differences are mostly its own float rounding,
  * which the float-vs-double figure printed next to each shows.
  *
  * Measurements are plausible ones: attitudes anywhere on SO(3), elbow sine in [-1, 1],

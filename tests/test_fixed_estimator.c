@@ -673,7 +673,7 @@ static void run_golden(const char *name)
      * 8.8e-6: nearer the twin than the float build (4.0e-6, 1.3e-5), since the quaternion,
      * covariance and fit carry 30 bits to float's 24. The bounds are 1.5x the worse of
      * the two sessions. Against the float build the difference is the float build's own
-     * error (3.9e-6, 1.3e-5 rad RMS): bounded at 2e-5 rad, 0.0011 deg, where the issue
+     * error (3.9e-6, 1.3e-5 rad RMS): bounded at 2e-5 rad, 0.0011 deg, where the bar
      * allows 0.05 deg. */
     if (!(worst_twin <= 2.5e-6)) {
         fail_msg("%s: fixed vs twin worst joint RMS %.3g rad", name, worst_twin);

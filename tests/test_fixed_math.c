@@ -6,7 +6,7 @@
  * rounded), so a regression of a fraction of a bit fails.
  *
  * The long covariance run is 60 simulated seconds here (a few seconds under the
- * sanitizers); ARMPOSE_FIXED_LONG_RUN=1 in the environment runs the issue's 10 minutes
+ * sanitizers); ARMPOSE_FIXED_LONG_RUN=1 in the environment runs a 10 minute session
  * (600,000 steps) with the same checks. */
 #include "test_support.h"
 

@@ -1,4 +1,4 @@
-/* Hamilton quaternion algebra (DESIGN.md 1.1, 1.2).
+/* Hamilton quaternion algebra (docs/method.md).
  *
  * Tolerances: float32 epsilon is 1.2e-7. A quaternion product component is a sum of four
  * products of values <= 1, so it carries a few ulp of values ~1 (<= 4e-7); chains of two or

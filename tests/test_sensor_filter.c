@@ -1,4 +1,4 @@
-/* Inversion of a first-order sensor output filter (DESIGN.md section 3, "beyond the paper").
+/* Inversion of a first-order sensor output filter (docs/method.md, "beyond the paper").
  *
  * The forward filter is simulated exactly in double: with the input held over a sample,
  * y_k = a y_{k-1} + (1 - a) x_k, a = exp(-dt/tau), tau = 1/(2 pi fc). The float outputs fed

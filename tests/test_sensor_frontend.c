@@ -1,4 +1,4 @@
-/* Sensor front end (DESIGN.md section 4): decode of ADC count sums, calibration, channel map,
+/* Sensor front end (docs/method.md): decode of ADC count sums, calibration, channel map,
  * saturation and channel-fault detection.
  *
  * The reference throughout is the decode of armpose.simulate.decode, written again here in

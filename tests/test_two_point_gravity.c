@@ -1,4 +1,4 @@
-/* Gravity from two accelerometers on the humeral axis (eq 5 cross-weighted, DESIGN.md 1.5,
+/* Gravity from two accelerometers on the humeral axis (eq 5 cross-weighted, docs/method.md,
  * 1.6, 2.3, 2.4).
  *
  * Synthetic truth for a fixed shoulder and on-axis points: the acceleration of a point at
@@ -46,7 +46,7 @@ static void test_init_weights(void **state)
     assert_near(gravity.weight_a + gravity.weight_b, 1.0f, 4e-7f);
     assert_near(gravity.weight_a * D_A + gravity.weight_b * D_B, 0.0f, 1e-7f);
     /* Noise gain sqrt(wa^2 + wb^2) for independent equal noise at A and B: about 2.0
-     * (DESIGN.md 2.3), exactly sqrt(146)/6 = 2.0138. */
+     * (docs/method.md), exactly sqrt(146)/6 = 2.0138. */
     float gain = sqrtf(gravity.weight_a * gravity.weight_a + gravity.weight_b * gravity.weight_b);
     assert_near(gain, sqrtf(146.0f) / 6.0f, 1e-6f);
     assert_true(gain > 1.95f && gain < 2.05f);
@@ -93,7 +93,7 @@ static void test_exact_on_synthetic_truth(void **state)
 static void test_printed_uncrossed_form_fails(void **state)
 {
     (void)state;
-    /* Erratum DESIGN.md 2.3: the printed eq 5, (L_A f_A - L_B f_B) / (L_A - L_B), does not
+    /* Erratum (docs/method.md): the printed eq 5, (L_A f_A - L_B f_B) / (L_A - L_B), does not
      * cancel the dynamic part; it returns g + (d_A + d_B) R^T k instead. */
     two_point_gravity_t gravity;
     assert_true(two_point_gravity_init(&gravity, on_axis(D_A), on_axis(D_B)));
@@ -122,7 +122,7 @@ static void test_printed_uncrossed_form_fails(void **state)
 static void test_static_arm_reads_gravity(void **state)
 {
     (void)state;
-    /* At rest both points read R^T [0, 0, +9.81] (DESIGN.md 1.5), and so does the output:
+    /* At rest both points read R^T [0, 0, +9.81] (docs/method.md), and so does the output:
      * a few ulp of 9.81 times the weights' sum 2.7. */
     two_point_gravity_t gravity;
     assert_true(two_point_gravity_init(&gravity, on_axis(D_A), on_axis(D_B)));

@@ -1,4 +1,4 @@
-/* Session CSV reader for the emulated target (DESIGN.md section 5): no allocation, no
+/* Session CSV reader for the emulated target (docs/host-simulator.md): no allocation, no
  * stdio, one small chunk buffer; the bytes come from a read callback (semihosting on the
  * target, so the parser itself is plain portable C).
  *

@@ -1,4 +1,4 @@
-"""Arm kinematics of Mihelj 2006 with the corrections of DESIGN.md section 2.
+"""Arm kinematics of Mihelj 2006 with the corrections of docs/method.md.
 
 Joint angles theta1..theta7 (rad): shoulder zxz (1-3), elbow (4, 0 = right angle, pi/2 = full
 extension), wrist zxz (5-7). Shoulder centre at the origin of the base frame, z up.

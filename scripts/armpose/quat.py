@@ -1,6 +1,6 @@
 """Hamilton quaternions, scalar first, on numpy arrays of shape (..., 4).
 
-Conventions (DESIGN.md section 1): R(p*q) = R(p) R(q); rotate(q, v) = R(q) v is the active
+Conventions (docs/method.md): R(p*q) = R(p) R(q); rotate(q, v) = R(q) v is the active
 rotation q v q*, and rotate_inverse(q, v) = R(q)^T v is q* v q.
 """
 import numpy as np

@@ -1,4 +1,4 @@
-"""Session and posture CSV files (DESIGN.md section 5).
+"""Session and posture CSV files (docs/host-simulator.md).
 
 Layout: any number of `#` comment lines (and blank lines) before one header row, then one
 numeric row per sample. Columns are found by name; columns nobody asked for are kept but never

@@ -1,4 +1,4 @@
-"""Seeded simulator of an armpose session (DESIGN.md sections 4 and 5).
+"""Seeded simulator of an armpose session (docs/method.md, docs/host-simulator.md).
 
 The arm follows analytic joint-space trajectories, so every quantity is exact at any instant:
 Q_s = T(theta1..3); the body rate is the analytic zxz rate and its analytic derivative; the
@@ -76,7 +76,7 @@ INITIAL_HOLD_S = 0.5
 
 SCENARIOS = ('slow', 'fast', 'wall', 'static')
 
-# Reference board (DESIGN.md section 4).
+# Reference board (docs/method.md).
 UPPER_ARM_M, FOREARM_M, ACCEL_A_M, ACCEL_B_M = 0.30, 0.27, 0.10, 0.22
 
 ACCEL_RANGE_G = 1.7

@@ -98,7 +98,7 @@ def skew(u):
 
 
 def two_point_gravity(f_a, f_b, d_a, d_b):
-    """Eq 5 cross-weighted (DESIGN.md 2.3) with L = -d."""
+    """Eq 5 cross-weighted (docs/method.md) with L = -d."""
     l_a, l_b = -d_a, -d_b
     return (l_a * np.asarray(f_b) - l_b * np.asarray(f_a)) / (l_a - l_b)
 
@@ -137,7 +137,7 @@ class FilterInverse:
 
 
 class GaussNewton:
-    """Eqs 18-32 with g0 = [0, 0, +g] (DESIGN.md 2.5), rows weighted by 1/sigma."""
+    """Eqs 18-32 with g0 = [0, 0, +g] (docs/method.md), rows weighted by 1/sigma."""
 
     def __init__(self, cfg):
         self.cfg = cfg
@@ -184,7 +184,7 @@ class GaussNewton:
 
 
 class Ekf:
-    """Section 2.6 over x = [Omega, b, Q_s] with DESIGN.md 2.11-2.14."""
+    """Section 2.6 over x = [Omega, b, Q_s] with docs/method.md."""
 
     def __init__(self, cfg, q):
         self.cfg = cfg
@@ -193,7 +193,7 @@ class Ekf:
                                np.full(4, cfg.initial_quat_var)])
 
     def predict_rate(self, dt):
-        """Omega' = a Omega (a = exp(-dt/tau), DESIGN.md 2.11), b' = b + walk."""
+        """Omega' = a Omega (a = exp(-dt/tau), docs/method.md), b' = b + walk."""
         cfg = self.cfg
         a = np.exp(-dt / cfg.rate_time_constant_s)
         f = np.eye(10)
@@ -204,7 +204,7 @@ class Ekf:
         self.p = f @ self.p @ f.T + np.diag(noise)
 
     def attitude_transition(self, dt):
-        """(x', F) of Q' = Q * exp(Omega dt) (DESIGN.md 2.13-2.14)."""
+        """(x', F) of Q' = Q * exp(Omega dt) (docs/method.md)."""
         rate, q = self.x[:3], self.x[6:]
         dq = Q.exp_rotation(rate * dt)
         f = np.eye(10)

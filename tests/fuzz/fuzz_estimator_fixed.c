@@ -29,8 +29,8 @@
 #include "fuzz_target.h"
 
 /* What Q1.30 allows: it resolves 9.3e-10, fx_quat_normalise is within 4e-9 of unit and a
- * product within 2.5e-9 per component (fixed/README.md), and the outputs are a normalised
- * filter quaternion and at most three products of it: about 1.2e-8 at worst, 3.7e-9 seen
+ * product within 2.5e-9 per component (firmware/fixed/README.md), and the outputs are a
+ * normalised filter quaternion and at most three products of it: about 1.2e-8 at worst, 3.7e-9 seen
  * over the whole corpus. 1e-7 leaves room for the rounding and none for a lost
  * normalisation (1e-4 and more, crashes/estimator_fixed/gyro-only-*) or a clamped
  * component. */

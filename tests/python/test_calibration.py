@@ -1,5 +1,5 @@
 """Calibration from a minute of ordinary reaching (armpose-sim --calibrate), held to the
-real-patient issue's targets on simulated patients, then the calibration applied to other
+real-patient targets on simulated patients, then the calibration applied to other
 sessions of the same patient (armpose-sim --calibration)."""
 import json
 import subprocess
@@ -9,13 +9,13 @@ import pytest
 
 from armpose import evaluate, quat, session, simulate
 
-# Patients drawn across the issue's ranges (simulate.patient): upper arms 0.23-0.37 m,
+# Patients drawn across real patients' ranges (simulate.patient): upper arms 0.23-0.37 m,
 # the shoulder 1-7 cm from the robot's origin, the board turned 1-10 deg, points 2-6 cm
 # off the axis. Seed 3 is the short-armed one that falls into a wrong minimum from the
 # nominal lengths alone.
 PATIENTS = [1, 2, 3, 4]
 CALIBRATION_SEED_OFFSET = 100
-# The issue's targets, from 60 s of slow reaching.
+# The targets, from 60 s of slow reaching.
 SHOULDER_MM, SEGMENT_MM, MOUNT_DEG = 0.5, 0.3, 0.1
 POINT_AXIAL_MM, POINT_RADIAL_MM, BIAS_RADPS = 3.0, 2.0, 0.5e-3
 

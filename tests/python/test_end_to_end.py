@@ -1,5 +1,5 @@
-"""Simulated sessions through the C replay binary, held to the accuracy bars of the estimator
-issue: datasheet-level sensors, 20 s, RMS after 2 s, every seed of five."""
+"""Simulated sessions through the C replay binary, held to the estimator's accuracy bars
+(docs/benchmarks.md): datasheet-level sensors, 20 s, RMS after 2 s, every seed of five."""
 import subprocess
 
 import numpy as np
@@ -38,7 +38,7 @@ def test_accuracy_bars(armpose_sim, tmp_path, scenario, seed):
     assert m['bias_settle_time_s'] <= 1.0
     # The model holds: not one sample flagged as mismatched, impacts included.
     assert m['mismatch_samples'] == 0
-    # The issue's 4e-4 rad/s, as an RMS pooled over the bias components.
+    # The bar of 4e-4 rad/s, as an RMS pooled over the bias components.
     assert m['bias_error_rms_components_rad_s'] <= 4e-4
     # As an RMS of the error vector's norm (exactly sqrt(3) larger) it is at the floor the
     # gyro noise sets: no estimator can expect to know the bias better than the mean of the

@@ -1,4 +1,4 @@
-"""One test per erratum of DESIGN.md section 2: the printed form fails where it matters, the
+"""One test per erratum of docs/method.md: the printed form fails where it matters, the
 corrected form (the one the twin and the C core implement) does not."""
 import numpy as np
 import pytest

@@ -1,6 +1,6 @@
 """The fixed-point build (ARITH=fixed, build/host-fixed-san/armpose-sim) against the float
-build on the same simulated sessions: the estimator issue's accuracy bars, every joint close
-to the float build's (issue 5 asks for 0.05 deg RMS; FIXED_TO_FLOAT_BAR_DEG below), and no
+build on the same simulated sessions: the float build's accuracy bars, every joint close to
+the float build's (within 0.05 deg RMS; FIXED_TO_FLOAT_BAR_DEG below), and no
 fixed-point result ever clamped.
 
 The fixed build's sanitized binary is compiled with FX_COUNT_SATURATIONS: every clamp by
@@ -20,11 +20,11 @@ from armpose import evaluate, session, simulate
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SEEDS = [1, 2, 3, 4, 5]
 JOINT_BAR_DEG = {'slow': 0.15, 'fast': 0.15, 'wall': 0.12}
-# The issue's bar is 0.05 deg RMS per joint between the builds. Measured (worst joint, seeds
+# The bar is 0.05 deg RMS per joint between the builds. Measured (worst joint, seeds
 # 1-5): 0.00054-0.00068 deg with the defaults, 0.0013 without the filter inversion, 0.00024
 # over 10 minutes; with the points off the axis (OFF_AXIS below, fast and wall, seeds 1, 2,
 # 4) 0.00046-0.00106, 0.00071-0.00090 without the gate. Held to 3x the worst of those, so
-# that a regression shows long before the issue's bar.
+# that a regression shows long before the bar.
 FIXED_TO_FLOAT_BAR_DEG = 0.004
 JOINTS = [f'theta{i}' for i in range(1, 8)]
 SATURATIONS_RE = re.compile(r'^fixed-point saturations: (\d+)$', re.M)

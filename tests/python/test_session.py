@@ -1,4 +1,4 @@
-"""Session and posture CSV reading and writing (DESIGN.md section 5)."""
+"""Session and posture CSV reading and writing (docs/host-simulator.md)."""
 import time
 
 import numpy as np

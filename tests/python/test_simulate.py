@@ -112,7 +112,7 @@ def test_two_point_gravity_is_exact(ideal_wall):
 
 
 def test_specific_force_matches_paper_eq4(ideal_wall):
-    """Eq 4 is exact for an on-axis point (DESIGN.md 2.4) with L = -d."""
+    """Eq 4 is exact for an on-axis point (docs/method.md) with L = -d."""
     t = ideal_wall['t']
     theta, rate, acceleration = S.session_trajectory('wall', 3.0, 11).evaluate(t)
     np.testing.assert_array_equal(theta[:, 0], ideal_wall['true_theta1'])

@@ -38,7 +38,7 @@ STOP_ROW = 1500               # the second robot log ends with this row's pose
 MARKER = '7FE#'               # between the two recordings in the candump log
 PROBE = '7FF#'
 # A generous but meaningful bound on the estimator's accuracy (about 0.1 deg per joint on
-# this scenario, DESIGN.md section 6), after it settled.
+# this scenario, docs/benchmarks.md), after it settled.
 TRUTH_RMS_BOUND_DEG = 0.5
 SETTLE_S = 1.0
 

@@ -11,8 +11,8 @@
 #include "sensor_frontend.h"
 
 /* A resting arm at the given joint angles on the reference geometry (0.30 m, 0.27 m): the
- * robot's pose and what the board's sensors read (R^T [0, 0, g] at both points, DESIGN.md
- * 1.5, and a constant gyro bias). */
+ * robot's pose and what the board's sensors read (R^T [0, 0, g] at both points,
+ * docs/method.md, and a constant gyro bias). */
 typedef struct {
     arm_pose_t pose;
     estimator_sample_t reading;

@@ -1,4 +1,4 @@
-/* The Kalman filter's steps (ekf.h, DESIGN.md 2.11-2.14) in double precision, written densely
+/* The Kalman filter's steps (ekf.h, docs/method.md) in double precision, written densely
  * and independently of the block formulas both builds use: the reference the float and the
  * fixed-point filters' tests compare against. State order as in ekf.h: rate (3), bias (3),
  * quaternion w, x, y, z. Matrices are not const: C99 does not convert double[N][N] to

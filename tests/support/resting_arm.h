@@ -11,7 +11,7 @@
 extern const float resting_theta[7];
 extern const vec3_t resting_bias;
 
-/* A sensor at rest reads R^T [0, 0, +g] (DESIGN.md 1.5); the gyros read resting_bias;
+/* A sensor at rest reads R^T [0, 0, +g] (docs/method.md); the gyros read resting_bias;
  * dt 1 ms. */
 estimator_sample_t resting_sample(const float theta[7]);
 
