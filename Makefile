@@ -65,13 +65,14 @@ TESTS      := $(patsubst tests/%.c,$(SAN)/tests/%,$(TEST_SRC))
 
 .SECONDARY:
 .DELETE_ON_ERROR:
-.PHONY: all help deps test test-c test-python demo bench clean firmware-emu test-target bench-target \
+.PHONY: all help deps venv check test demo bench clean firmware-emu test-target bench-target \
         firmware flash flash-stlink firmware-m3 bench-m3
 all: $(SIM)
 
 help:
 	@echo "make            build $(SIM)"
-	@echo "make test       every test suite (C with ASan/UBSan, Python); ends with 'N passed, N failed'"
+	@echo "make check      the quick tier: C suites and host-only Python tests; no root, QEMU or VM"
+	@echo "make test       every test suite (C with ASan/UBSan, Python, emulated, VM); 'N passed, N failed'"
 	@echo "make demo       simulate a 20 s fast session, replay it, print accuracy, plots in $(BUILD)/demo/"
 	@echo "make bench      speed and memory figures, one 'name: value unit' per line"
 	@echo "make firmware-emu  build $(EMU_ELF) (QEMU netduinoplus2), memory and stack figures"
@@ -90,6 +91,9 @@ help:
 
 deps:
 	@scripts/install-deps.sh
+
+venv:
+	@scripts/install-deps.sh --venv-only
 
 # Objects depend on the flags they were built with: changing CFLAGS rebuilds them. The stamp
 # is made while the Makefile is read: under .SECONDARY a stamp that only a rule makes counts
@@ -153,6 +157,18 @@ endif
 	@$(MAKE) --no-print-directory ARITH=fixed $(BUILD)/host-fixed-san/armpose-sim
 	@tests/run-suites.sh $(TESTS) -- $(PYTHON)
 
+# The quick tier: what gcc, cmocka and python3 can run on any Linux box (the .venv comes from
+# PyPI): the C suites under the sanitizers, two at a time, and the Python tests that need
+# neither a cross toolchain, QEMU, a VM nor minutes of simulated sessions.
+CHECK_PYTEST := $(addprefix tests/python/,test_session.py test_evaluate.py test_busload.py \
+                  test_can_codec.py test_can_codegen.py test_can_tools.py test_docs.py \
+                  test_armpose_sim_cli.py test_armpose_sim_files.py test_hostile_sessions.py \
+                  test_fuzz_corpus.py test_armpose_sim_can_file.py test_simulate.py)
+
+check: venv
+	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL) $(FUZZ_REPLAY)
+	@JOBS=2 tests/run-suites.sh $(TESTS) -- $(PYTHON) $(CHECK_PYTEST)
+
 demo: deps $(SIM)
 	@mkdir -p $(BUILD)/demo
 	$(PYENV) $(PYTHON) -m armpose.simulate --scenario fast --duration 20 --seed 1 \
@@ -161,6 +177,27 @@ demo: deps $(SIM)
 	$(PYENV) $(PYTHON) -m armpose.evaluate --session $(BUILD)/demo/session.csv \
 	    --posture $(BUILD)/demo/posture.csv --plots $(BUILD)/demo
 	$(PYENV) $(PYTHON) -m armpose.patient_demo --sim $(SIM) --workdir $(BUILD)/demo
+	$(PYENV) $(PYTHON) -m armpose.candump robot-log --session $(BUILD)/demo/session.csv \
+	    --output $(BUILD)/demo/robot.log
+	$(SIM) --adc-replay $(BUILD)/demo/session.csv --can-in $(BUILD)/demo/robot.log \
+	    --can-out $(BUILD)/demo/board.log
+	$(PYENV) $(PYTHON) -m armpose.monitor --log $(BUILD)/demo/robot.log --log $(BUILD)/demo/board.log \
+	    --side left --mcap $(BUILD)/demo/demo.mcap --quiet
+	$(PYENV) $(PYTHON) -m armpose.clinical $(BUILD)/demo/posture.csv --side left \
+	    --output $(BUILD)/demo/clinical.csv
+	$(PYENV) $(PYTHON) -m armpose.opensim --posture $(BUILD)/demo/posture.csv --side left \
+	    --model $(BUILD)/demo/arm.osim --motion $(BUILD)/demo/arm.mot
+	$(PYENV) $(PYTHON) -m armpose.opensim --posture $(BUILD)/demo/patient_fast_calibrated.csv \
+	    --calibration $(BUILD)/demo/patient_calibration.json --side left \
+	    --model $(BUILD)/demo/patient.osim --motion $(BUILD)/demo/patient_fast.mot
+	$(PYENV) $(PYTHON) -m armpose.report $(BUILD)/demo/session.csv $(BUILD)/demo/posture.csv \
+	    --side left --output $(BUILD)/demo/report.html
+	@echo "demo outputs (left arm: the simulator's +y is the patient's left, docs/clinical.md):"
+	@echo "  OpenSim model   $(BUILD)/demo/arm.osim (calibrated patient: $(BUILD)/demo/patient.osim)"
+	@echo "  OpenSim motion  $(BUILD)/demo/arm.mot ($(BUILD)/demo/patient_fast.mot)"
+	@echo "  MCAP recording  $(BUILD)/demo/demo.mcap (open in Foxglove)"
+	@echo "  clinical angles $(BUILD)/demo/clinical.csv"
+	@echo "  session report  $(BUILD)/demo/report.html"
 
 bench: deps $(SIM) $(BENCH)
 	@$(PYENV) $(PYTHON) -m armpose.bench --sim $(SIM) --bench $(BENCH) --workdir $(BUILD)/bench

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the build needs and is missing: Debian packages (when root) and the .venv.
-# Idempotent and quiet when everything is present.
+# Idempotent and quiet when everything is present. --venv-only: the .venv alone (make check,
+# which needs no Debian package beyond gcc, cmocka and python3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -8,7 +9,7 @@ missing=()
 while read -r pkg; do
     [[ -z "$pkg" || "$pkg" == \#* ]] && continue
     dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
-done < scripts/apt-packages.txt
+done < <(if [[ ${1:-} == --venv-only ]]; then :; else cat scripts/apt-packages.txt; fi)
 
 if ((${#missing[@]})); then
     if [[ $(id -u) -eq 0 ]]; then
