@@ -1,5 +1,16 @@
 # armpose: one entry point for building, testing, benchmarking and the demo.
-# Everything is built out of tree under build/.
+# Everything is built out of tree under $(BUILD) (build/):
+#   host/                  release build: armpose-sim, bench-estimator (benchmarks, demo)
+#   host-san/              ASan + UBSan build: the cmocka suites, armpose-sim, fuzz replays
+#   host-fixed/, -san/     the same with the fixed-point estimator (ARITH=fixed)
+#   target/                the STM32F405 board image (mk/stm32f4.mk)
+#   target-emu/            the emulated Cortex-M4F images (mk/target.mk)
+#   target-m3-fixed/, target-m3-softfloat/
+#                          the emulated Cortex-M3 images (mk/m3.mk)
+#   host-static/           the static armpose-sim for the SocketCAN VM (mk/host_static.mk)
+#   vcan/                  the VM's kernel, initramfs and logs (mk/vcan.mk)
+#   fuzz/, fuzz-fixed/     the clang libFuzzer builds (mk/fuzz.mk)
+#   bench/, demo/          what make bench and make demo write
 
 BUILD      ?= build
 # The estimator's arithmetic, chosen at compile time: float (the default, for parts with an
