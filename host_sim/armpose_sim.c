@@ -1,5 +1,5 @@
 /* armpose-sim: replays a session CSV through the estimator and writes the posture CSV
- * (DESIGN.md section 5); with --adc, through the board application on the session's raw
+ * (docs/host-simulator.md); with --adc, through the board application on the session's raw
  * ADC columns instead (hal/replay/app_replay.h); with --adc-replay, through the board's
  * whole application loop on the host HAL (host_sim/hal/host_hal.h), its CAN bus a pair of
  * candump logs or a SocketCAN interface. Run with --help for the options, formats and exit

@@ -1,6 +1,6 @@
 /* The board application's logic: states, robot-pose supervision, frame bookkeeping, output
- * scheduling and the count-level faults of DESIGN.md section 4's board, on frames encoded
- * from a resting arm. */
+ * scheduling and the count-level faults of the reference board (docs/method.md), on frames
+ * encoded from a resting arm. */
 #include "test_support.h"
 
 #include <math.h>

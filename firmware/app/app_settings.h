@@ -60,7 +60,7 @@ typedef enum {
     APP_SETTINGS_ERROR_NOT_INTEGER    /* a rate or timeout parameter given a fraction */
 } app_settings_error_t;
 
-/* The reference board (DESIGN.md section 4) and its default rates: posture 100 Hz, status
+/* The reference board (docs/method.md) and its default rates: posture 100 Hz, status
  * 10 Hz, pose stale after 20 ms, fault after 500 ms. */
 void app_settings_default(app_settings_t *settings);
 app_settings_error_t app_settings_validate(const app_settings_t *settings);
