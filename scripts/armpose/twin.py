@@ -30,6 +30,7 @@ FLAG_ACCEL_SATURATED = 1 << 7
 FLAG_GYRO_SATURATED = 1 << 8
 FLAG_RESTARTED = 1 << 9
 FLAG_POSE_STALE = 1 << 10
+FLAG_MODEL_MISMATCH = 1 << 11
 # Input-only sensor_flags bits: gyro axes a front end could not measure (estimator.h).
 INPUT_GYRO_UNUSABLE = (1 << 16, 1 << 17, 1 << 18)
 
@@ -39,7 +40,10 @@ FLAG_NAMES = {
     FLAG_GIMBAL_THETA6: 'gimbal_theta6', FLAG_INPUT_REJECTED: 'input_rejected',
     FLAG_ACCEL_SATURATED: 'accel_saturated', FLAG_GYRO_SATURATED: 'gyro_saturated',
     FLAG_RESTARTED: 'restarted', FLAG_POSE_STALE: 'pose_stale',
+    FLAG_MODEL_MISMATCH: 'model_mismatch',
 }
+# estimator.c: the fraction of alpha x p_r the compensation may miss, for the fit's weights.
+LEVER_ALPHA_ERROR = 0.5
 
 
 @dataclass
@@ -47,8 +51,10 @@ class Config:
     """Mirrors estimator_config_t and estimator_config_default()."""
     upper_arm_m: float = 0.30
     forearm_m: float = 0.27
-    accel_a_m: float = 0.10
-    accel_b_m: float = 0.22
+    # Points A and B in upper-arm axes (z along the humerus towards the shoulder); a bare
+    # number D is a point on the axis, 0,0,-D, as armpose-sim's --accel-a D.
+    accel_a_m: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -0.10]))
+    accel_b_m: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -0.22]))
     gravity_mps2: float = G
     handle_offset: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     # The shoulder centre in the robot frame, and the board on the arm (v_arm = R(mount)
@@ -79,6 +85,7 @@ class Config:
     gate_holdoff_s: float = 0.05
     accel_filter_hz: float = 50.0
     gyro_filter_hz: float = 40.0
+    angular_accel_bandwidth_hz: float = 50.0
     max_accel_mps2: float = 20.0 * G
     max_rate_radps: float = 20.0
     hand_norm_tolerance: float = 0.05
@@ -87,6 +94,8 @@ class Config:
     max_wrist_speed_mps: float = 10.0
     max_gap_s: float = 0.1
     settle_time_s: float = 1.0
+    mismatch_cost_threshold: float = 10.0
+    mismatch_time_constant_s: float = 0.3
     gimbal_flag_rad: float = 1.0 * DEG
 
     def with_(self, **changes):
@@ -101,6 +110,60 @@ def two_point_gravity(f_a, f_b, d_a, d_b):
     """Eq 5 cross-weighted (docs/method.md) with L = -d."""
     l_a, l_b = -d_a, -d_b
     return (l_a * np.asarray(f_b) - l_b * np.asarray(f_a)) / (l_a - l_b)
+
+
+def point_position(value):
+    """A point of the config in upper-arm axes; a bare number is a distance down the axis."""
+    if np.ndim(value) == 0:
+        return np.array([0.0, 0.0, -float(value)])
+    return np.asarray(value, dtype=float)
+
+
+def two_point_lever(p_a, p_b):
+    """p_r = w_A p_A + w_B p_B with the weights of eq 5 (two_point_gravity_init)."""
+    d_a, d_b = -p_a[2], -p_b[2]
+    span = d_b - d_a
+    w_a, w_b = d_b / span, -d_a / span
+    # Along the axis the weighted sum is zero by construction, not by rounding.
+    return np.array([w_a * p_a[0] + w_b * p_b[0], w_a * p_a[1] + w_b * p_b[1], 0.0])
+
+
+def lever_acceleration(lever, rate, acceleration):
+    """The dynamic part at a lever p: alpha x p + omega x (omega x p), all in one frame."""
+    return np.cross(acceleration, lever) + np.cross(rate, np.cross(rate, lever))
+
+
+class AngularAcceleration:
+    """The per-axis second-order observer of angular_acceleration.h."""
+
+    def __init__(self, bandwidth_hz):
+        self.bandwidth = 2.0 * np.pi * bandwidth_hz
+        self.reset()
+
+    def reset(self):
+        self.rate = np.zeros(3)
+        self.acceleration = np.zeros(3)
+        self.primed = False
+
+    def update(self, rate, usable, dt):
+        if not self.primed or not dt > 0:
+            self.rate = np.array(rate, dtype=float)
+            self.acceleration = np.zeros(3)
+            self.primed = True
+            return
+        # The gains stop growing past wn dt = 1/sqrt(2), keeping the loop stable over a gap.
+        wn_dt = min(self.bandwidth * dt, 1.0 / np.sqrt(2.0))
+        rate_gain = np.sqrt(2.0) * wn_dt
+        acceleration_gain = wn_dt * wn_dt / dt
+        for i in range(3):
+            if not usable[i]:
+                # Extrapolating through a saturation would grow the rate without bound.
+                self.acceleration[i] = 0.0
+                continue
+            predicted = self.rate[i] + self.acceleration[i] * dt
+            innovation = rate[i] - predicted
+            self.rate[i] = predicted + rate_gain * innovation
+            self.acceleration[i] += acceleration_gain * innovation
 
 
 def elbow_sine(wrist, cfg):
@@ -139,10 +202,11 @@ class FilterInverse:
 class GaussNewton:
     """Eqs 18-32 with g0 = [0, 0, +g] (docs/method.md), rows weighted by 1/sigma."""
 
-    def __init__(self, cfg):
+    def __init__(self, cfg, gravity_weight=None):
         self.cfg = cfg
-        self.weights = np.r_[np.full(3, 1.0 / cfg.gn_gravity_sigma_mps2),
-                             np.full(3, 1.0 / cfg.gn_wrist_sigma_m)]
+        if gravity_weight is None:
+            gravity_weight = 1.0 / cfg.gn_gravity_sigma_mps2
+        self.weights = np.r_[np.full(3, gravity_weight), np.full(3, 1.0 / cfg.gn_wrist_sigma_m)]
         self.g0 = np.array([0.0, 0.0, cfg.gravity_mps2])
 
     def predict(self, q, w_upper):
@@ -284,6 +348,16 @@ class Estimator:
         self.cfg = cfg or Config()
         self.solver = GaussNewton(self.cfg)
         self.gimbal_sine = np.sin(self.cfg.gimbal_flag_rad)
+        cfg = self.cfg
+        self.accel_a = point_position(cfg.accel_a_m)
+        self.accel_b = point_position(cfg.accel_b_m)
+        lever = two_point_lever(self.accel_a, self.accel_b)
+        # The readings, and so the compensation, are in the board's axes.
+        self.lever_board = Q.rotate_inverse(cfg.mount, lever)
+        self.lever_length = float(np.linalg.norm(lever))
+        self.gravity_variance = cfg.gn_gravity_sigma_mps2 * cfg.gn_gravity_sigma_mps2
+        self.mismatch_rate = 1.0 / cfg.mismatch_time_constant_s
+        self.mismatch_clip = 3.0 * cfg.mismatch_cost_threshold
         self.reset()
 
     def reset(self):
@@ -299,6 +373,9 @@ class Estimator:
         self.last_wrist = np.zeros(3)
         self.gate_remaining = 0.0
         self.time_since_start = 0.0
+        self.motion = AngularAcceleration(cfg.angular_accel_bandwidth_hz)
+        self.mismatch_level = 0.0
+        self.mismatch = False
 
     def _acceptable(self, dt, gyro, acc_a, acc_b, wrist, hand):
         """dt: since the last accepted sample (its own plus any rejected since)."""
@@ -321,6 +398,18 @@ class Estimator:
                 and np.linalg.norm(gyro) <= cfg.max_rate_radps
                 and abs(np.linalg.norm(hand) - 1.0) <= cfg.hand_norm_tolerance)
 
+    def _update_mismatch(self, cost, dt):
+        """The fit's cost, clipped at 3x the threshold so that an impact's few huge samples do
+        not flag a correct session while a slip's lasting residual does; low-passed, with
+        hysteresis at half the threshold."""
+        cfg = self.cfg
+        gain = min(dt * self.mismatch_rate, 1.0)
+        clipped = min(cost, self.mismatch_clip)
+        self.mismatch_level += (clipped - self.mismatch_level) * gain
+        threshold = (0.5 * cfg.mismatch_cost_threshold if self.mismatch
+                     else cfg.mismatch_cost_threshold)
+        self.mismatch = self.mismatch_level > threshold
+
     def _output(self, flags):
         out = dict(self.last)
         out['flags'] = flags
@@ -333,7 +422,9 @@ class Estimator:
         if not self._acceptable(dt + self.pending_dt, gyro, acc_a, acc_b, wrist, hand):
             if self.ekf is not None and np.isfinite(dt) and dt > 0:
                 self.pending_dt += dt
-            kept = (self.last['flags'] & (FLAG_INITIALISING | FLAG_TRACKING)
+            # A rejected sample says nothing against a mismatch: it persists.
+            kept = (self.last['flags'] & (FLAG_INITIALISING | FLAG_TRACKING
+                                          | FLAG_MODEL_MISMATCH)
                     if self.ekf is not None else FLAG_INITIALISING)
             return self._output(kept | FLAG_INPUT_REJECTED)
         flags = sensor_flags & (FLAG_ACCEL_SATURATED | FLAG_GYRO_SATURATED)
@@ -366,8 +457,25 @@ class Estimator:
         sine, out_of_reach = elbow_sine(wrist, cfg)
         if out_of_reach:
             flags |= FLAG_WRIST_OUT_OF_REACH
-        gravity = two_point_gravity(acc_a, acc_b, cfg.accel_a_m, cfg.accel_b_m)
+        gravity = two_point_gravity(acc_a, acc_b, -self.accel_a[2], -self.accel_b[2])
         w_upper = Q.rotate_inverse(cfg.mount, wrist_in_upper_arm(sine, cfg))
+        solver = self.solver
+        if self.lever_length > 0.0:
+            # Points off the humeral axis: their common offset feels the arm's rotation. The
+            # rate is the gyro less the filter's bias (none before the first fit).
+            bias = self.ekf.x[3:6] if self.ekf is not None else np.zeros(3)
+            if self.ekf is None:
+                # Before the first fit dt is unchecked: each sample starts the motion again.
+                self.motion.reset()
+            self.motion.update(gyro - bias, gyro_usable, dt)
+            gravity = gravity - lever_acceleration(self.lever_board, self.motion.rate,
+                                                   self.motion.acceleration)
+            # The observer lags an impact's ringing: its error joins the gravity noise, so the
+            # fit leans on the wrist then and its cost stays a measure of the model.
+            lever_sigma = (LEVER_ALPHA_ERROR * np.linalg.norm(self.motion.acceleration)
+                           * self.lever_length)
+            solver = GaussNewton(cfg, 1.0 / np.sqrt(self.gravity_variance
+                                                    + lever_sigma * lever_sigma))
         y = np.r_[gravity, wrist]
         hand_q = Q.multiply(Q.normalise(hand), cfg.handle_offset)
 
@@ -382,10 +490,12 @@ class Estimator:
         if self.ekf is None:
             if gated:
                 return self._output(flags | FLAG_INITIALISING | FLAG_GYRO_ONLY)
-            q_board = self.solver.global_fit(y, w_upper)
+            q_board = solver.global_fit(y, w_upper)
             self.ekf = Ekf(cfg, q_board)
             qs = Q.multiply(q_board, Q.conjugate(cfg.mount))
             self.time_since_start = 0.0
+            self.mismatch_level = 0.0
+            self.mismatch = False
             previous = None
         else:
             # The gyro sample drives the attitude over its own interval (see ekf.h).
@@ -395,8 +505,10 @@ class Estimator:
             if gated:
                 flags |= FLAG_GYRO_ONLY
             else:
-                attitude, _, information = self.solver.solve(self.ekf.x[6:], y, w_upper,
-                                                             cfg.gn_iterations)
+                attitude, cost, information = solver.solve(self.ekf.x[6:], y, w_upper,
+                                                           cfg.gn_iterations)
+                # Held while the gate holds the fit back: a slip does not end at an impact.
+                self._update_mismatch(cost, dt)
                 if not cfg.attitude_noise_from_fit:
                     self.ekf.update_attitude(attitude)
                 elif not self.ekf.update_attitude_information(attitude, information):
@@ -410,6 +522,8 @@ class Estimator:
         qe, qw, theta, gimbal_s, gimbal_w = posture(qs, sine, hand_q, previous, self.gimbal_sine)
         self.previous = (qw, theta)
         flags |= FLAG_INITIALISING if self.time_since_start < cfg.settle_time_s else FLAG_TRACKING
+        if self.mismatch:
+            flags |= FLAG_MODEL_MISMATCH
         if gimbal_s:
             flags |= FLAG_GIMBAL_THETA2
         if gimbal_w:
