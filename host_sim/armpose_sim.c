@@ -241,8 +241,9 @@ static void print_help(FILE *out)
           "4294967295 (anything else is a data error). The SI sensor columns are not\n"
           "read. Row i (from 0) is frame i+1 at t rounded to the microsecond; the row's\n"
           "robot pose is given to the application at the same time, just before the\n"
-          "frame. The geometry options and --handle-offset set the application's settings\n"
-          "(the rest are its defaults); --sensor-filter-hz and --no-gate are refused,\n"
+          "frame. The geometry options (--shoulder, --mount and the point positions too),\n"
+          "--calibration and --handle-offset set the application's settings (the rest\n"
+          "are its defaults); --sensor-filter-hz and --no-gate are refused,\n"
           "since the application always runs the estimator's own filter and gate. The\n"
           "posture rows are the application's output, flags its estimator's status word\n"
           "(repeated with the posture while the estimator does not run); channel faults\n"
@@ -285,8 +286,9 @@ static void print_help(FILE *out)
           "                           hand pose, release frames at 1 kHz (default 50)\n"
           "  --start-timeout MS       live mode: the same before the first pose (default\n"
           "                           10000)\n"
-          "The geometry options and --handle-offset replace the settings the board booted\n"
-          "with (storage or defaults), as if booted with them; they are not saved.\n"
+          "The geometry options, --calibration and --handle-offset replace those settings\n"
+          "the board booted with (storage or defaults), as if booted with them; they are\n"
+          "not saved.\n"
           "--sensor-filter-hz and --no-gate are refused, as with --adc; so are --input,\n"
           "--output and --adc.\n"
           "\n"
@@ -551,6 +553,30 @@ static int apply_calibration_file(options_t *options, const bool seen[OPT_COUNT]
     return EXIT_SUCCESS_CODE;
 }
 
+/* The board modes lay what the command line and the calibration file set over the settings
+ * the board booted with; every other member keeps the board's value. */
+static void fill_geometry(options_t *options, const bool seen[OPT_COUNT])
+{
+    host_geometry_t *g = &options->geometry;
+    const estimator_config_t *c = &options->config;
+    bool from_file = options->calibration_in != NULL;
+    g->upper_arm_given = seen[OPT_UPPER_ARM] || from_file;
+    g->forearm_given = seen[OPT_FOREARM] || from_file;
+    g->accel_a_given = seen[OPT_ACCEL_A] || seen[OPT_ACCEL_A_POS] || from_file;
+    g->accel_b_given = seen[OPT_ACCEL_B] || seen[OPT_ACCEL_B_POS] || from_file;
+    g->shoulder_given = seen[OPT_SHOULDER] || from_file;
+    g->mount_given = seen[OPT_MOUNT] || from_file;
+    g->handle_offset_given = seen[OPT_HANDLE_OFFSET];
+    g->upper_arm_m = c->upper_arm_m;
+    g->forearm_m = c->forearm_m;
+    g->accel_a_m = c->accel_a_m;
+    g->accel_b_m = c->accel_b_m;
+    g->shoulder_m = c->shoulder_m;
+    g->mount = c->mount;
+    g->handle_offset = c->handle_offset;
+    g->options = options->given;
+}
+
 /* EXIT_SUCCESS_CODE, or the exit status of a usage error already reported. */
 static int parse_options(int argc, char **argv, options_t *options)
 {
@@ -626,20 +652,12 @@ static int parse_options(int argc, char **argv, options_t *options)
             }
             if (id == OPT_UPPER_ARM) {
                 options->config.upper_arm_m = numbers[0];
-                options->geometry.upper_arm_given = true;
-                options->geometry.upper_arm_m = numbers[0];
             } else if (id == OPT_FOREARM) {
                 options->config.forearm_m = numbers[0];
-                options->geometry.forearm_given = true;
-                options->geometry.forearm_m = numbers[0];
             } else if (id == OPT_ACCEL_A) {
                 options->config.accel_a_m = (vec3_t){0.0f, 0.0f, -numbers[0]};
-                options->geometry.accel_a_given = true;
-                options->geometry.accel_a_m = numbers[0];
             } else {
                 options->config.accel_b_m = (vec3_t){0.0f, 0.0f, -numbers[0]};
-                options->geometry.accel_b_given = true;
-                options->geometry.accel_b_m = numbers[0];
             }
             break;
         case OPT_ACCEL_A_POS:
@@ -676,8 +694,6 @@ static int parse_options(int argc, char **argv, options_t *options)
             }
             options->config.handle_offset =
                 (quat_t){numbers[0], numbers[1], numbers[2], numbers[3]};
-            options->geometry.handle_offset_given = true;
-            options->geometry.handle_offset = options->config.handle_offset;
             break;
         case OPT_NO_GATE:
             options->config.gate_enabled = false;
@@ -763,26 +779,13 @@ static int parse_options(int argc, char **argv, options_t *options)
                            "position", a_clash ? "--accel-a" : "--accel-b",
                            a_clash ? "--accel-a-pos" : "--accel-b-pos");
     }
-    /* The board's settings do not carry these yet: silently ignoring one would replay
-     * something other than what was asked for. */
-    if (options->adc_replay != NULL || options->adc) {
-        static const option_id_t not_in_settings[] = {OPT_ACCEL_A_POS, OPT_ACCEL_B_POS,
-                                                      OPT_SHOULDER, OPT_MOUNT,
-                                                      OPT_CALIBRATION};
-        for (i = 0; i < (int)(sizeof not_in_settings / sizeof not_in_settings[0]); i++) {
-            if (seen[not_in_settings[i]]) {
-                return usage_error("%s cannot be used with %s: the board's settings have no "
-                                   "field for it yet", option_table[not_in_settings[i]].name,
-                                   options->adc ? "--adc" : "--adc-replay");
-            }
-        }
-    }
     if (options->calibration_in != NULL) {
         int status = apply_calibration_file(options, seen);
         if (status != EXIT_SUCCESS_CODE) {
             return status;
         }
     }
+    fill_geometry(options, seen);
     if (options->adc_replay != NULL) {
         if (seen[OPT_CALIBRATE] || seen[OPT_CALIBRATION_OUT]) {
             return usage_error("%s cannot be used with --adc-replay",
@@ -1106,8 +1109,7 @@ static int start_application(const options_t *options, app_replay_t *app)
     app_settings_default(&settings);
     settings.upper_arm_m = options->config.upper_arm_m;
     settings.forearm_m = options->config.forearm_m;
-    settings.accel_a_m = -options->config.accel_a_m.z;
-    settings.accel_b_m = -options->config.accel_b_m.z;
+    app_settings_take_geometry(&settings, &options->config);
     settings.handle_offset = options->config.handle_offset;
     /* The configuration the application's estimator will be given, checked by this build's
      * rules first: they name the option and the rule, and they include the fixed-point

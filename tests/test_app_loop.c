@@ -10,12 +10,14 @@
 #include "adc_encode.h"
 #include "app_loop.h"
 #include "arm_kinematics.h"
+#include "calibration_link.h"
 #include "armpose_can.h"
 #include "can_frame_guard.h"
 #include "can_publish.h"
 #include "config_link.h"
 #include "fake_hal_board.h"
 #include "fake_hal_storage.h"
+#include "settings_store.h"
 
 #define DEG 0.01745329251994329577f
 
@@ -372,6 +374,221 @@ static void test_corrupted_frames_are_counted_in_the_status(void **state)
     assert_int_equal(counters->data[0] | counters->data[1] << 8, 2);
 }
 
+/* ---------------------------------------------------------------------------------------
+ * The board's calibration over the bus */
+
+static calibration_t calibration_store;
+
+static struct armpose_can_calibration_status_t calibration_status(const hal_can_frame_t *frame)
+{
+    struct armpose_can_calibration_status_t status;
+    assert_true(can_frame_crc_ok(frame));
+    assert_int_equal(armpose_can_calibration_status_unpack(&status, frame->data, 8), 0);
+    return status;
+}
+
+static void test_calibration_needs_a_store(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    assert_int_equal(request(f, CAN_CONFIG_OP_START_CALIBRATION, 0u, 0.0f).result,
+                     CAN_CONFIG_RESULT_BAD_REQUEST);
+    assert_int_equal(request(f, CAN_CONFIG_OP_ACCEPT_CALIBRATION, 0u, 0.0f).result,
+                     CAN_CONFIG_RESULT_BAD_REQUEST);
+    for (int i = 0; i < 300; i++) {
+        millisecond(f, true);
+    }
+    assert_int_equal(sent_with_id(0, CALIBRATION_LINK_STATUS_ID), 0);
+}
+
+/* Start, collect while tracking, finish early, the fit with the watchdog fed, the result's
+ * pages, a poor result refused, the rejection: the settings and the flash untouched. */
+static void test_calibration_poor_result_changes_nothing(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    app_loop_attach_calibration(&f->loop, &calibration_store);
+    for (int i = 0; i < 100; i++) {
+        millisecond(f, true);
+    }
+    const app_settings_t before = f->loop.app.settings;
+    assert_int_equal(request(f, CAN_CONFIG_OP_START_CALIBRATION, 0u, 29.0f).result,
+                     CAN_CONFIG_RESULT_OUT_OF_RANGE);
+    can_config_response_t started = request(f, CAN_CONFIG_OP_START_CALIBRATION, 0u, 30.0f);
+    assert_int_equal(started.result, CAN_CONFIG_RESULT_OK);
+    assert_true(started.value == 30.0f);
+    assert_int_equal(request(f, CAN_CONFIG_OP_START_CALIBRATION, 0u, 0.0f).result,
+                     CAN_CONFIG_RESULT_BUSY);
+    uint32_t first = fake_board.tx_count;
+    for (int i = 0; i < 1000; i++) {
+        millisecond(f, true);
+    }
+    /* Every 100 ms, collecting, the seconds growing; the posture goes on at 100 Hz. */
+    assert_int_equal(sent_with_id(first, CALIBRATION_LINK_STATUS_ID), 10);
+    assert_int_equal(sent_with_id(first, 0x182), 100);
+    assert_int_equal(f->loop.app.state, APP_STATE_TRACKING);
+    struct armpose_can_calibration_status_t s =
+        calibration_status(last_sent(CALIBRATION_LINK_STATUS_ID));
+    assert_int_equal(s.calibration_state, CAN_CALIBRATION_COLLECTING);
+    assert_int_equal(s.target, 30);
+    assert_near(armpose_can_calibration_status_collected_decode(s.collected), 0.9f, 0.11f);
+    assert_int_equal(sent_with_id(0, CALIBRATION_LINK_RESULT_ID), 0);
+
+    uint32_t kicks = fake_board.watchdog_kicks;
+    uint32_t frames = f->loop.app.counters.frames;
+    can_config_response_t finished = request(f, CAN_CONFIG_OP_FINISH_CALIBRATION, 0u, 0.0f);
+    assert_int_equal(finished.result, CAN_CONFIG_RESULT_OK);
+    assert_near(finished.value, 1.0f, 0.06f);
+    /* The Solving status first (at most one status per 100 ms), then the fit, the
+     * watchdog kicked after it (and by the tick before each pass: test_app_calibration.c;
+     * a fit of too short a collection makes none). */
+    for (int i = 0; i < 100 && f->loop.calibration.state != APP_CALIBRATION_RESULT; i++) {
+        millisecond(f, true);
+    }
+    assert_true(fake_board.watchdog_kicks - kicks >= f->loop.app.counters.frames - frames + 1u);
+    assert_int_equal(f->loop.calibration.state, APP_CALIBRATION_RESULT);
+    assert_int_equal(f->loop.counters.calibration_solves, 1);
+    bool told_solving = false;
+    for (uint32_t i = first; i < fake_board.tx_count; i++) {
+        if (fake_board.tx[i].id == CALIBRATION_LINK_STATUS_ID) {
+            told_solving |= calibration_status(&fake_board.tx[i]).calibration_state ==
+                            CAN_CALIBRATION_SOLVING;
+        }
+    }
+    assert_true(told_solving);
+
+    /* The result: every page in turn, 100 ms apart, the status saying poor and why. */
+    first = fake_board.tx_count;
+    for (int i = 0; i < 2100; i++) {
+        millisecond(f, true);
+    }
+    assert_int_equal(sent_with_id(first, CALIBRATION_LINK_RESULT_ID), CALIBRATION_LINK_PAGES);
+    bool seen[CALIBRATION_LINK_PAGES] = {false};
+    for (uint32_t i = first; i < fake_board.tx_count; i++) {
+        if (fake_board.tx[i].id == CALIBRATION_LINK_RESULT_ID) {
+            assert_true(can_frame_crc_ok(&fake_board.tx[i]));
+            seen[fake_board.tx[i].data[0]] = true;
+        }
+    }
+    for (uint32_t page = 0; page < CALIBRATION_LINK_PAGES; page++) {
+        assert_true(seen[page]);
+    }
+    s = calibration_status(last_sent(CALIBRATION_LINK_STATUS_ID));
+    assert_int_equal(s.calibration_state, CAN_CALIBRATION_RESULT);
+    assert_int_equal(s.verdict, CAN_CALIBRATION_VERDICT_POOR);
+    assert_true(s.reasons & CALIBRATION_TOO_SHORT);
+
+    uint32_t writes = fake_storage.writes;
+    assert_int_equal(request(f, CAN_CONFIG_OP_ACCEPT_CALIBRATION, 0u, 0.0f).result,
+                     CAN_CONFIG_RESULT_OUT_OF_RANGE);
+    assert_memory_equal(&f->loop.app.settings, &before, sizeof before);
+    assert_int_equal(fake_storage.writes, writes);
+    assert_int_equal(request(f, CAN_CONFIG_OP_REJECT_CALIBRATION, 0u, 0.0f).result,
+                     CAN_CONFIG_RESULT_OK);
+    first = fake_board.tx_count;
+    for (int i = 0; i < 500; i++) {
+        millisecond(f, true);
+    }
+    /* One status saying Idle, then silence. */
+    assert_int_equal(sent_with_id(first, CALIBRATION_LINK_STATUS_ID), 1);
+    s = calibration_status(last_sent(CALIBRATION_LINK_STATUS_ID));
+    assert_int_equal(s.calibration_state, CAN_CALIBRATION_IDLE);
+    assert_int_equal(sent_with_id(first, CALIBRATION_LINK_RESULT_ID), 0);
+    assert_memory_equal(&f->loop.app.settings, &before, sizeof before);
+    assert_int_equal(fake_storage.writes, writes);
+    assert_int_equal(f->loop.counters.calibration_accepts, 0);
+}
+
+/* A good result, accepted while the patient is tracked: into the running settings and the
+ * flash at once, and the board boots with it. */
+static void test_calibration_accepted_is_stored(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    app_loop_attach_calibration(&f->loop, &calibration_store);
+    for (int i = 0; i < 1100; i++) {
+        millisecond(f, true);
+    }
+    assert_int_equal(f->loop.app.state, APP_STATE_TRACKING);
+    /* The fit's outcome put in place (a real one needs a minute of reaching). */
+    app_calibration_t *c = &f->loop.calibration;
+    c->state = APP_CALIBRATION_RESULT;
+    memset(&c->result, 0, sizeof c->result);
+    c->result.value = (calibration_parameters_t){
+        .upper_arm_m = 0.31f, .forearm_m = 0.28f, .shoulder_m = {0.02f, -0.06f, 0.04f},
+        .mount = {1.0f, 0.0f, 0.0f, 0.0f}, .accel_a_m = {-0.03f, -0.007f, -0.13f},
+        .accel_b_m = {-0.05f, -0.012f, -0.25f}};
+    uint32_t restarts = f->loop.app.counters.restarts;
+    assert_int_equal(request(f, CAN_CONFIG_OP_ACCEPT_CALIBRATION, 0u, 0.0f).result,
+                     CAN_CONFIG_RESULT_OK);
+    assert_int_equal(c->state, APP_CALIBRATION_IDLE);
+    assert_true(f->loop.app.settings.upper_arm_m == 0.31f);
+    assert_true(f->loop.app.settings.shoulder_m.y == -0.06f);
+    assert_true(f->loop.app.settings.accel_b_m.x == -0.05f);
+    assert_int_equal(f->loop.settings_source, SETTINGS_SOURCE_FLASH);
+    assert_int_equal(f->loop.counters.config_saves, 1);
+    assert_int_equal(f->loop.counters.calibration_accepts, 1);
+    assert_int_equal(f->loop.app.counters.restarts, restarts + 1u);   /* new geometry */
+    assert_int_equal(request(f, CAN_CONFIG_OP_ACCEPT_CALIBRATION, 0u, 0.0f).result,
+                     CAN_CONFIG_RESULT_BAD_REQUEST);
+    /* Read back over the bus, and after a restart. */
+    assert_true(request(f, CAN_CONFIG_OP_READ, CAN_CONFIG_PARAM_SHOULDER_Z, 0.0f).value == 0.04f);
+    assert_true(request(f, CAN_CONFIG_OP_READ, CAN_CONFIG_PARAM_ACCEL_A_DISTANCE, 0.0f).value ==
+                0.13f);
+    settings_store_t store;
+    app_settings_t stored;
+    assert_int_equal(settings_store_load(&store, &stored), SETTINGS_SOURCE_FLASH);
+    assert_memory_equal(&stored, &f->loop.app.settings, sizeof stored);
+    app_loop_boot(&f->loop);
+    assert_int_equal(f->loop.settings_source, SETTINGS_SOURCE_FLASH);
+    assert_true(f->loop.app.settings.forearm_m == 0.28f);
+}
+
+/* The geometry parameters over the bus: negative positions, the mount's vector part. */
+static void test_geometry_parameters_over_the_bus(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    can_config_response_t r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_SHOULDER_Y, -0.4f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OK);
+    assert_true(r.value == -0.4f);
+    r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_MOUNT_Q3, 0.6f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OK);
+    assert_near(f->loop.app.settings.mount.w, 0.8f, 1e-6f);
+    r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_MOUNT_Q1, 0.9f);   /* |v| > 1 */
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OUT_OF_RANGE);
+    assert_true(r.value == 0.0f);
+    r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_ACCEL_A_DISTANCE, -0.1f);
+    assert_int_equal(r.result, CAN_CONFIG_RESULT_OUT_OF_RANGE);
+    r = request(f, CAN_CONFIG_OP_READ, CAN_CONFIG_PARAM_ACCEL_B_Z, 0.0f);
+    assert_true(r.value == -0.22f);
+}
+
+/* A collection long enough to be fitted: the fit runs inside one pass, and its tick kicks
+ * the watchdog before every pass over the windows (the board's 1 s would not cover it). */
+static void test_calibration_fit_keeps_the_watchdog_fed(void **state)
+{
+    fixture_t *f = *state;
+    app_loop_boot(&f->loop);
+    app_loop_attach_calibration(&f->loop, &calibration_store);
+    assert_int_equal(request(f, CAN_CONFIG_OP_START_CALIBRATION, 0u, 30.0f).result,
+                     CAN_CONFIG_RESULT_OK);
+    uint32_t most_kicks = 0;
+    for (int i = 0; i < 31000 && f->loop.calibration.state != APP_CALIBRATION_RESULT; i++) {
+        uint32_t kicks = fake_board.watchdog_kicks;
+        millisecond(f, true);
+        if (fake_board.watchdog_kicks - kicks > most_kicks) {
+            most_kicks = fake_board.watchdog_kicks - kicks;
+        }
+        fake_board.tx_count = 0; /* the fake's log holds 4096 frames */
+    }
+    assert_int_equal(f->loop.calibration.state, APP_CALIBRATION_RESULT);
+    assert_true(f->loop.calibration.result.iterations > 0u);
+    /* One kick per frame, one after the fit, and the tick's: one per pass. */
+    assert_true(most_kicks > 10u);
+    assert_int_equal(f->loop.app.state, APP_STATE_TRACKING);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -389,6 +606,14 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_robot_silence_is_a_fault_with_the_led, setup,
                                         teardown),
         cmocka_unit_test_setup_teardown(test_corrupted_frames_are_counted_in_the_status, setup,
+                                        teardown),
+        cmocka_unit_test_setup_teardown(test_calibration_needs_a_store, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_calibration_poor_result_changes_nothing, setup,
+                                        teardown),
+        cmocka_unit_test_setup_teardown(test_calibration_accepted_is_stored, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_geometry_parameters_over_the_bus, setup,
+                                        teardown),
+        cmocka_unit_test_setup_teardown(test_calibration_fit_keeps_the_watchdog_fed, setup,
                                         teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -23,8 +23,10 @@ static void test_rates_follow_the_dbc(void **state)
                      CAN_BUS_DEFAULT_POSTURE_RATE_HZ);
     assert_int_equal(1000u / ARMPOSE_CAN_STATUS_BIAS_CYCLE_TIME_MS,
                      CAN_BUS_DEFAULT_STATUS_RATE_HZ);
+    /* The hand pose, the configuration pair at 100 Hz, the calibration pair at 10 Hz. */
     assert_int_equal(1000u / ARMPOSE_CAN_HAND_POSE_WRIST_CYCLE_TIME_MS +
-                         1000u / ARMPOSE_CAN_HAND_POSE_ORIENTATION_CYCLE_TIME_MS + 2u * 100u,
+                         1000u / ARMPOSE_CAN_HAND_POSE_ORIENTATION_CYCLE_TIME_MS + 2u * 100u +
+                         2u * 10u,
                      CAN_BUS_FIXED_FRAMES_PER_S);
 }
 
@@ -38,8 +40,9 @@ static void test_max_posture_rate_is_the_largest_within_budget(void **state)
                 CAN_BUS_BUDGET_BITS_PER_S);
     assert_true(CAN_BUS_LOAD_BITS_PER_S(CAN_MAX_POSTURE_RATE_HZ + 1u, status) >
                 CAN_BUS_BUDGET_BITS_PER_S);
-    /* The defaults: 2730 frames/s, 36.9 % of 1 Mbit/s. */
-    assert_int_equal(CAN_BUS_LOAD_BITS_PER_S(100u, 10u), 368550u);
+    /* The defaults: 2750 frames/s (the calibration's two messages included), 37.1 % of
+     * 1 Mbit/s. */
+    assert_int_equal(CAN_BUS_LOAD_BITS_PER_S(100u, 10u), 371250u);
 }
 
 int main(void)

@@ -68,7 +68,25 @@ static void test_enums_are_the_dbc_tables(void **state)
                      ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_POSE_TIMEOUT_CHOICE);
     assert_int_equal(CAN_CONFIG_PARAM_POSE_FAULT,
                      ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_POSE_FAULT_CHOICE);
-    assert_int_equal(CAN_CONFIG_PARAM_COUNT - 1, CAN_CONFIG_PARAM_POSE_FAULT);
+    assert_int_equal(CAN_CONFIG_PARAM_SHOULDER_X,
+                     ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_SHOULDER_X_CHOICE);
+    assert_int_equal(CAN_CONFIG_PARAM_SHOULDER_Z,
+                     ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_SHOULDER_Z_CHOICE);
+    assert_int_equal(CAN_CONFIG_PARAM_MOUNT_Q1, ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_MOUNT_Q1_CHOICE);
+    assert_int_equal(CAN_CONFIG_PARAM_MOUNT_Q3, ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_MOUNT_Q3_CHOICE);
+    assert_int_equal(CAN_CONFIG_PARAM_ACCEL_A_X,
+                     ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_ACCEL_AX_CHOICE);
+    assert_int_equal(CAN_CONFIG_PARAM_ACCEL_B_Z,
+                     ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_ACCEL_BZ_CHOICE);
+    assert_int_equal(CAN_CONFIG_PARAM_COUNT - 1, CAN_CONFIG_PARAM_ACCEL_B_Z);
+    assert_int_equal(CAN_CONFIG_OP_START_CALIBRATION,
+                     ARMPOSE_CAN_CONFIG_REQUEST_OPERATION_START_CALIBRATION_CHOICE);
+    assert_int_equal(CAN_CONFIG_OP_FINISH_CALIBRATION,
+                     ARMPOSE_CAN_CONFIG_REQUEST_OPERATION_FINISH_CALIBRATION_CHOICE);
+    assert_int_equal(CAN_CONFIG_OP_ACCEPT_CALIBRATION,
+                     ARMPOSE_CAN_CONFIG_REQUEST_OPERATION_ACCEPT_CALIBRATION_CHOICE);
+    assert_int_equal(CAN_CONFIG_OP_REJECT_CALIBRATION,
+                     ARMPOSE_CAN_CONFIG_REQUEST_OPERATION_REJECT_CALIBRATION_CHOICE);
     assert_int_equal(CAN_CONFIG_RESULT_OK, ARMPOSE_CAN_CONFIG_RESPONSE_RESULT_OK_CHOICE);
     assert_int_equal(CAN_CONFIG_RESULT_UNKNOWN_PARAMETER,
                      ARMPOSE_CAN_CONFIG_RESPONSE_RESULT_UNKNOWN_PARAMETER_CHOICE);
@@ -101,11 +119,23 @@ static void test_screening(void **state)
 {
     (void)state;
     /* Unknown operations. */
-    assert_int_equal(screened(5, 1, 0.0f), CAN_CONFIG_RESULT_BAD_REQUEST);
+    assert_int_equal(screened(9, 1, 0.0f), CAN_CONFIG_RESULT_BAD_REQUEST);
     assert_int_equal(screened(15, 1, 0.0f), CAN_CONFIG_RESULT_BAD_REQUEST);
-    /* Read and Write need a parameter of the table; 0 is none, 9 is past the end. */
+    /* Read and Write need a parameter of the table; 0 is none, 21 is past the end. */
     assert_int_equal(screened(CAN_CONFIG_OP_READ, 0, 0.0f), CAN_CONFIG_RESULT_UNKNOWN_PARAMETER);
-    assert_int_equal(screened(CAN_CONFIG_OP_READ, 9, 0.0f), CAN_CONFIG_RESULT_UNKNOWN_PARAMETER);
+    assert_int_equal(screened(CAN_CONFIG_OP_READ, 21, 0.0f), CAN_CONFIG_RESULT_UNKNOWN_PARAMETER);
+    assert_int_equal(screened(CAN_CONFIG_OP_READ, 9, 0.0f), CAN_CONFIG_RESULT_OK);
+    assert_int_equal(screened(CAN_CONFIG_OP_READ, 20, 0.0f), CAN_CONFIG_RESULT_OK);
+    /* The positions take negative values; the older parameters still do not. */
+    assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 9, -0.4f), CAN_CONFIG_RESULT_OK);
+    assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 17, -60000.0f), CAN_CONFIG_RESULT_OK);
+    assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 17, nextafterf(-60000.0f, -INFINITY)),
+                     CAN_CONFIG_RESULT_OUT_OF_RANGE);
+    assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 3, -0.1f), CAN_CONFIG_RESULT_OUT_OF_RANGE);
+    /* The calibration operations ignore parameter and value here (the board checks the
+     * duration). */
+    assert_int_equal(screened(CAN_CONFIG_OP_START_CALIBRATION, 0, 60.0f), CAN_CONFIG_RESULT_OK);
+    assert_int_equal(screened(CAN_CONFIG_OP_REJECT_CALIBRATION, 7, NAN), CAN_CONFIG_RESULT_OK);
     assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 255, 1.0f),
                      CAN_CONFIG_RESULT_UNKNOWN_PARAMETER);
     assert_int_equal(screened(CAN_CONFIG_OP_READ, 1, 0.0f), CAN_CONFIG_RESULT_OK);

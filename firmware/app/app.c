@@ -203,6 +203,9 @@ void app_step(app_t *app, const hal_adc_frame_t *frame, app_step_result_t *resul
         app->faults &= ~(uint32_t)APP_FAULT_SENSOR;
     }
     result->estimated = estimate(app, &sample, frame->time_us, dt_s);
+    if (result->estimated) {
+        result->sample = sample;
+    }
 
     if (app->faults != 0u) {
         app->state = APP_STATE_FAULT;

@@ -63,6 +63,7 @@ typedef struct {
     uint32_t frontend_status;         /* sensor_frontend_convert's word for this frame */
     estimator_output_t output;        /* the posture; repeats the last one while waiting */
     bool estimated;                   /* the estimator ran on this frame */
+    estimator_sample_t sample;        /* what it was given (when estimated) */
     bool publish_posture;             /* at posture_rate_hz */
     bool publish_status;              /* at status_rate_hz */
 } app_step_result_t;

@@ -3,6 +3,7 @@
 #include <stddef.h>
 
 #include "app_messages.h"
+#include "calibration_link.h"
 #include "can_publish.h"
 #include "config_link.h"
 #include "hal_board.h"
@@ -43,6 +44,11 @@ app_loop_boot_t app_loop_boot(app_loop_t *loop)
     hal_fault_led_set(loop->boot != APP_LOOP_BOOT_OK);
     app_start(&loop->app);
     return loop->boot;
+}
+
+void app_loop_attach_calibration(app_loop_t *loop, calibration_t *store)
+{
+    app_calibration_init(&loop->calibration, store);
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -100,16 +106,85 @@ static uint8_t config_result_of(app_settings_error_t error)
     }
 }
 
+/* At most one save per APP_LOOP_SAVE_INTERVAL_US, so that a flood of requests cannot wear
+ * the flash. */
+static bool rested(const app_loop_t *loop)
+{
+    return !loop->saved_once || hal_time_us() - loop->last_save_us >= APP_LOOP_SAVE_INTERVAL_US;
+}
+
 /* Saving erases a flash sector, which stalls the core for up to 500 ms: only while no
- * patient is tracked (before the first robot pose, or after it was lost), and at most once
- * per APP_LOOP_SAVE_INTERVAL_US, so that a flood of requests cannot wear the flash. */
+ * patient is tracked (before the first robot pose, or after it was lost). */
 static bool may_save(const app_loop_t *loop)
 {
     bool idle = loop->app.state == APP_STATE_WAITING_POSE ||
                 (loop->app.faults & APP_FAULT_POSE_LOST) != 0u;
-    bool rested = !loop->saved_once ||
-                  hal_time_us() - loop->last_save_us >= APP_LOOP_SAVE_INTERVAL_US;
-    return idle && rested;
+    return idle && rested(loop);
+}
+
+static uint8_t save_settings(app_loop_t *loop)
+{
+    uint8_t result = CAN_CONFIG_RESULT_OK;
+    hal_watchdog_kick();
+    loop->saved_once = true;
+    loop->last_save_us = hal_time_us();
+    if (settings_store_save(&loop->store, &loop->app.settings) == SETTINGS_SAVE_OK) {
+        saturating_add(&loop->counters.config_saves, 1u);
+        loop->settings_source = SETTINGS_SOURCE_FLASH;
+    } else {
+        saturating_add(&loop->counters.storage_errors, 1u);
+        result = CAN_CONFIG_RESULT_STORAGE_ERROR;
+    }
+    hal_watchdog_kick();
+    return result;
+}
+
+static uint8_t calibration_result_of(app_calibration_error_t error)
+{
+    switch (error) {
+    case APP_CALIBRATION_OK:
+        return CAN_CONFIG_RESULT_OK;
+    case APP_CALIBRATION_BUSY:
+        return CAN_CONFIG_RESULT_BUSY;
+    case APP_CALIBRATION_BAD_DURATION:
+    case APP_CALIBRATION_POOR:
+        return CAN_CONFIG_RESULT_OUT_OF_RANGE;
+    case APP_CALIBRATION_UNAVAILABLE:
+    case APP_CALIBRATION_WRONG_STATE:
+        break;
+    }
+    return CAN_CONFIG_RESULT_BAD_REQUEST;
+}
+
+static void calibration_ended(app_loop_t *loop)
+{
+    loop->calibration_idle_report = true;
+    loop->calibration_solving_told = false;
+}
+
+/* The result into the settings, then into flash. A refusal changes nothing; a storage error
+ * leaves the new settings running and the result on offer, so that accepting again retries
+ * the save. */
+static uint8_t accept_calibration(app_loop_t *loop)
+{
+    app_settings_t candidate = loop->app.settings;
+    app_calibration_error_t error = app_calibration_accept(&loop->calibration, &candidate);
+    if (error != APP_CALIBRATION_OK) {
+        return calibration_result_of(error);
+    }
+    if (!rested(loop)) {
+        return CAN_CONFIG_RESULT_BUSY;
+    }
+    if (app_reconfigure(&loop->app, &candidate) != APP_OK) {
+        return CAN_CONFIG_RESULT_OUT_OF_RANGE;
+    }
+    uint8_t result = save_settings(loop);
+    if (result == CAN_CONFIG_RESULT_OK) {
+        saturating_add(&loop->counters.calibration_accepts, 1u);
+        (void)app_calibration_reject(&loop->calibration);
+        calibration_ended(loop);
+    }
+    return result;
 }
 
 static can_config_response_t serve_request(app_loop_t *loop, const can_config_request_t *req)
@@ -138,17 +213,7 @@ static can_config_response_t serve_request(app_loop_t *loop, const can_config_re
             result = CAN_CONFIG_RESULT_BUSY;
             break;
         }
-        hal_watchdog_kick();
-        loop->saved_once = true;
-        loop->last_save_us = hal_time_us();
-        if (settings_store_save(&loop->store, &app->settings) == SETTINGS_SAVE_OK) {
-            saturating_add(&loop->counters.config_saves, 1u);
-            loop->settings_source = SETTINGS_SOURCE_FLASH;
-        } else {
-            saturating_add(&loop->counters.storage_errors, 1u);
-            result = CAN_CONFIG_RESULT_STORAGE_ERROR;
-        }
-        hal_watchdog_kick();
+        result = save_settings(loop);
         break;
     case CAN_CONFIG_OP_RESET_FILTER:
         app_reset_filter(app);
@@ -163,6 +228,29 @@ static can_config_response_t serve_request(app_loop_t *loop, const can_config_re
         }
         break;
     }
+    case CAN_CONFIG_OP_START_CALIBRATION:
+        result = calibration_result_of(
+            app_calibration_start(&loop->calibration, &app->settings, req->value));
+        if (result == CAN_CONFIG_RESULT_OK) {
+            value = loop->calibration.target_s;
+            loop->calibration_page = 0u;
+            loop->calibration_idle_report = false;
+            loop->calibration_solving_told = false;
+        }
+        break;
+    case CAN_CONFIG_OP_FINISH_CALIBRATION:
+        result = calibration_result_of(app_calibration_finish(&loop->calibration));
+        value = app_calibration_collected_s(&loop->calibration);
+        break;
+    case CAN_CONFIG_OP_ACCEPT_CALIBRATION:
+        result = accept_calibration(loop);
+        break;
+    case CAN_CONFIG_OP_REJECT_CALIBRATION:
+        result = calibration_result_of(app_calibration_reject(&loop->calibration));
+        if (result == CAN_CONFIG_RESULT_OK) {
+            calibration_ended(loop);
+        }
+        break;
     default:
         result = CAN_CONFIG_RESULT_BAD_REQUEST;
         break;
@@ -226,6 +314,66 @@ static void publish_status(app_loop_t *loop, const app_step_result_t *result)
     queue_frames(loop, frames, CAN_PUBLISH_STATUS_FRAMES);
 }
 
+/* Each message at most once per CALIBRATION_LINK_INTERVAL_MS of the board's time. */
+static bool interval_passed(bool sent, uint64_t last_us)
+{
+    return !sent || hal_time_us() - last_us >= (uint64_t)CALIBRATION_LINK_INTERVAL_MS * 1000u;
+}
+
+static void publish_calibration(app_loop_t *loop)
+{
+    const app_calibration_t *calibration = &loop->calibration;
+    bool active = calibration->state != APP_CALIBRATION_IDLE;
+    if ((active || loop->calibration_idle_report) &&
+        interval_passed(loop->calibration_status_sent, loop->calibration_status_us)) {
+        can_calibration_status_t status = app_calibration_status_message(calibration);
+        hal_can_frame_t frame;
+        saturating_add(&loop->counters.tx_clamped_values,
+                       calibration_link_encode_status(&status, loop->calibration_status_counter,
+                                                      &frame));
+        loop->calibration_status_counter = can_counter_next(loop->calibration_status_counter);
+        queue_frames(loop, &frame, 1u);
+        loop->calibration_status_sent = true;
+        loop->calibration_status_us = hal_time_us();
+        loop->calibration_idle_report = false;
+        if (calibration->state == APP_CALIBRATION_SOLVING) {
+            loop->calibration_solving_told = true;
+        }
+    }
+    if (calibration->state == APP_CALIBRATION_RESULT &&
+        interval_passed(loop->calibration_page_sent, loop->calibration_page_us)) {
+        can_calibration_values_t values = app_calibration_values_message(&calibration->result);
+        hal_can_frame_t frame;
+        saturating_add(&loop->counters.tx_clamped_values,
+                       calibration_link_encode_page(&values, loop->calibration_page,
+                                                    loop->calibration_result_counter, &frame));
+        loop->calibration_result_counter = can_counter_next(loop->calibration_result_counter);
+        loop->calibration_page = (loop->calibration_page + 1u) % CALIBRATION_LINK_PAGES;
+        queue_frames(loop, &frame, 1u);
+        loop->calibration_page_sent = true;
+        loop->calibration_page_us = hal_time_us();
+    }
+}
+
+/* Before every pass of the fit over its windows. */
+static void solve_tick(void *context)
+{
+    app_loop_t *loop = context;
+    hal_watchdog_kick();
+    publish_calibration(loop);
+    feed_mailboxes(loop);
+}
+
+static void solve_calibration(app_loop_t *loop)
+{
+    app_calibration_solve(&loop->calibration, solve_tick, loop);
+    hal_watchdog_kick();
+    saturating_add(&loop->counters.calibration_solves, 1u);
+    loop->calibration_solving_told = false;
+    loop->calibration_page = 0u;
+    loop->calibration_page_sent = false;
+}
+
 /* ---------------------------------------------------------------------------------------
  * The loop */
 
@@ -236,6 +384,9 @@ bool app_loop_poll(app_loop_t *loop)
     bool stepped = hal_sampling_take(&frame);
     if (stepped) {
         app_step(&loop->app, &frame, &loop->last);
+        if (loop->last.estimated) {
+            app_calibration_add(&loop->calibration, &loop->last.sample);
+        }
         bool pose_lost = (loop->last.faults & APP_FAULT_POSE_LOST) != 0u;
         if (pose_lost && !loop->pose_lost_seen) {
             /* A robot that comes back may have restarted its counters. */
@@ -254,7 +405,11 @@ bool app_loop_poll(app_loop_t *loop)
         /* No frames will come: resetting would only repeat the failed start, forever. */
         hal_watchdog_kick();
     }
+    publish_calibration(loop);
     feed_mailboxes(loop);
+    if (loop->calibration.state == APP_CALIBRATION_SOLVING && loop->calibration_solving_told) {
+        solve_calibration(loop);
+    }
     return stepped;
 }
 

@@ -7,6 +7,8 @@
 #include <stdbool.h>
 
 #include "app.h"
+#include "app_calibration.h"
+#include "calibration_link.h"
 #include "can_frame_guard.h"
 #include "can_publish.h"
 #include "hal_can.h"
@@ -16,5 +18,9 @@ can_posture_t app_posture_message(const app_step_result_t *result);
 can_status_t app_status_message(const app_t *app, const app_step_result_t *result,
                                 const can_reject_counters_t *rejects, bool config_from_flash,
                                 const hal_can_status_t *bus);
+
+/* The calibration's progress, and its result in the order of CalibrationResult's pages. */
+can_calibration_status_t app_calibration_status_message(const app_calibration_t *calibration);
+can_calibration_values_t app_calibration_values_message(const calibration_result_t *result);
 
 #endif

@@ -19,8 +19,10 @@ void app_settings_default(app_settings_t *settings)
     *settings = (app_settings_t){
         .upper_arm_m = estimator.upper_arm_m,
         .forearm_m = estimator.forearm_m,
-        .accel_a_m = -estimator.accel_a_m.z,
-        .accel_b_m = -estimator.accel_b_m.z,
+        .accel_a_m = estimator.accel_a_m,
+        .accel_b_m = estimator.accel_b_m,
+        .shoulder_m = estimator.shoulder_m,
+        .mount = estimator.mount,
         .handle_offset = estimator.handle_offset,
         .accel_a = frontend.accel_a,
         .accel_b = frontend.accel_b,
@@ -39,9 +41,10 @@ void app_settings_apply(const app_settings_t *settings, estimator_config_t *esti
         estimator_config_default(estimator);
         estimator->upper_arm_m = settings->upper_arm_m;
         estimator->forearm_m = settings->forearm_m;
-        /* The stored distances down the humeral axis, the points on it. */
-        estimator->accel_a_m = (vec3_t){0.0f, 0.0f, -settings->accel_a_m};
-        estimator->accel_b_m = (vec3_t){0.0f, 0.0f, -settings->accel_b_m};
+        estimator->accel_a_m = settings->accel_a_m;
+        estimator->accel_b_m = settings->accel_b_m;
+        estimator->shoulder_m = settings->shoulder_m;
+        estimator->mount = settings->mount;
         estimator->handle_offset = settings->handle_offset;
     }
     if (frontend != NULL) {
@@ -50,6 +53,16 @@ void app_settings_apply(const app_settings_t *settings, estimator_config_t *esti
         frontend->accel_b = settings->accel_b;
         frontend->gyro = settings->gyro;
     }
+}
+
+void app_settings_take_geometry(app_settings_t *settings, const estimator_config_t *estimator)
+{
+    settings->upper_arm_m = estimator->upper_arm_m;
+    settings->forearm_m = estimator->forearm_m;
+    settings->accel_a_m = estimator->accel_a_m;
+    settings->accel_b_m = estimator->accel_b_m;
+    settings->shoulder_m = estimator->shoulder_m;
+    settings->mount = estimator->mount;
 }
 
 static int divides_frame_rate(uint32_t rate_hz)
@@ -118,6 +131,33 @@ static float *float_field(app_settings_t *settings, uint32_t parameter)
         return &settings->upper_arm_m;
     case APP_PARAMETER_FOREARM_M:
         return &settings->forearm_m;
+    case APP_PARAMETER_SHOULDER_X_M:
+        return &settings->shoulder_m.x;
+    case APP_PARAMETER_SHOULDER_Y_M:
+        return &settings->shoulder_m.y;
+    case APP_PARAMETER_SHOULDER_Z_M:
+        return &settings->shoulder_m.z;
+    case APP_PARAMETER_ACCEL_A_X_M:
+        return &settings->accel_a_m.x;
+    case APP_PARAMETER_ACCEL_A_Y_M:
+        return &settings->accel_a_m.y;
+    case APP_PARAMETER_ACCEL_A_Z_M:
+        return &settings->accel_a_m.z;
+    case APP_PARAMETER_ACCEL_B_X_M:
+        return &settings->accel_b_m.x;
+    case APP_PARAMETER_ACCEL_B_Y_M:
+        return &settings->accel_b_m.y;
+    case APP_PARAMETER_ACCEL_B_Z_M:
+        return &settings->accel_b_m.z;
+    default:
+        return NULL;
+    }
+}
+
+/* The older distance parameters: a point d down the axis is (0, 0, -d). */
+static vec3_t *distance_field(app_settings_t *settings, uint32_t parameter)
+{
+    switch (parameter) {
     case APP_PARAMETER_ACCEL_A_M:
         return &settings->accel_a_m;
     case APP_PARAMETER_ACCEL_B_M:
@@ -125,6 +165,29 @@ static float *float_field(app_settings_t *settings, uint32_t parameter)
     default:
         return NULL;
     }
+}
+
+/* The mount's vector part of the sign that makes q0 >= 0; index 0..2 for q1..q3, or -1. */
+static int mount_component(uint32_t parameter)
+{
+    switch (parameter) {
+    case APP_PARAMETER_MOUNT_Q1:
+        return 0;
+    case APP_PARAMETER_MOUNT_Q2:
+        return 1;
+    case APP_PARAMETER_MOUNT_Q3:
+        return 2;
+    default:
+        return -1;
+    }
+}
+
+static void mount_vector(quat_t q, float v[3])
+{
+    float sign = q.w < 0.0f ? -1.0f : 1.0f;
+    v[0] = sign * q.x;
+    v[1] = sign * q.y;
+    v[2] = sign * q.z;
 }
 
 static uint32_t *integer_field(app_settings_t *settings, uint32_t parameter)
@@ -152,8 +215,16 @@ app_settings_error_t app_settings_get(const app_settings_t *settings, uint32_t p
     app_settings_t fields = *settings; /* the lookups hand out pointers into a struct */
     const float *real = float_field(&fields, parameter);
     const uint32_t *integer = integer_field(&fields, parameter);
+    const vec3_t *distance = distance_field(&fields, parameter);
+    int component = mount_component(parameter);
     if (real != NULL) {
         *value = *real;
+    } else if (distance != NULL) {
+        *value = -distance->z;
+    } else if (component >= 0) {
+        float v[3];
+        mount_vector(fields.mount, v);
+        *value = v[component];
     } else if (integer != NULL) {
         *value = (float)*integer;
     } else {
@@ -171,8 +242,22 @@ app_settings_error_t app_settings_set(app_settings_t *settings, uint32_t paramet
     app_settings_t candidate = *settings;
     float *real = float_field(&candidate, parameter);
     uint32_t *integer = integer_field(&candidate, parameter);
+    vec3_t *distance = distance_field(&candidate, parameter);
+    int component = mount_component(parameter);
     if (real != NULL) {
         *real = value;
+    } else if (distance != NULL) {
+        *distance = (vec3_t){0.0f, 0.0f, -value};
+    } else if (component >= 0) {
+        float v[3];
+        mount_vector(candidate.mount, v);
+        v[component] = value;
+        float vector_norm2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        /* False for NaN too. */
+        if (!(vector_norm2 <= 1.0f)) {
+            return APP_SETTINGS_ERROR_GEOMETRY;
+        }
+        candidate.mount = (quat_t){sqrtf(1.0f - vector_norm2), v[0], v[1], v[2]};
     } else if (integer != NULL) {
         /* 2^24: every integer below is exact in float, and far above any bound. */
         if (!(value >= 0.0f && value <= 16777216.0f) || floorf(value) != value) {

@@ -23,8 +23,12 @@
 typedef struct {
     float upper_arm_m;
     float forearm_m;
-    float accel_a_m;
-    float accel_b_m;
+    /* The accelerometer points in the upper-arm frame (estimator_config_t's accel_*_m): a
+     * calibration finds them off the axis too. */
+    vec3_t accel_a_m;
+    vec3_t accel_b_m;
+    vec3_t shoulder_m;            /* shoulder centre, robot base frame */
+    quat_t mount;                 /* board frame to upper-arm frame */
     quat_t handle_offset;
     sensor_accel_calibration_t accel_a;
     sensor_accel_calibration_t accel_b;
@@ -37,7 +41,9 @@ typedef struct {
 } app_settings_t;
 
 /* The settings a configuration request can read and write one at a time. The numbers are
- * the ConfigRequest ParameterId values of the CAN protocol. */
+ * the ConfigRequest ParameterId values of the CAN protocol. ACCEL_A_M and ACCEL_B_M are the
+ * older distances down the humeral axis: a write puts the point on the axis, (0, 0, -d);
+ * a read gives -z of the position, whatever its x and y. */
 typedef enum {
     APP_PARAMETER_UPPER_ARM_M = 1,
     APP_PARAMETER_FOREARM_M = 2,
@@ -46,8 +52,25 @@ typedef enum {
     APP_PARAMETER_POSTURE_RATE_HZ = 5,
     APP_PARAMETER_STATUS_RATE_HZ = 6,
     APP_PARAMETER_POSE_STALE_MS = 7,
-    APP_PARAMETER_POSE_FAULT_MS = 8
+    APP_PARAMETER_POSE_FAULT_MS = 8,
+    APP_PARAMETER_SHOULDER_X_M = 9,
+    APP_PARAMETER_SHOULDER_Y_M = 10,
+    APP_PARAMETER_SHOULDER_Z_M = 11,
+    /* The mount's vector part with the scalar part q0 = sqrt(1 - |v|^2) >= 0 implied, as the
+     * protocol sends quaternions: every value a write leaves is a rotation, so the three
+     * components can be written one at a time (a component that would make |v| > 1 is
+     * refused). Reads give the sign with q0 >= 0. */
+    APP_PARAMETER_MOUNT_Q1 = 12,
+    APP_PARAMETER_MOUNT_Q2 = 13,
+    APP_PARAMETER_MOUNT_Q3 = 14,
+    APP_PARAMETER_ACCEL_A_X_M = 15,
+    APP_PARAMETER_ACCEL_A_Y_M = 16,
+    APP_PARAMETER_ACCEL_A_Z_M = 17,
+    APP_PARAMETER_ACCEL_B_X_M = 18,
+    APP_PARAMETER_ACCEL_B_Y_M = 19,
+    APP_PARAMETER_ACCEL_B_Z_M = 20
 } app_parameter_t;
+#define APP_PARAMETER_LAST 20u
 
 typedef enum {
     APP_SETTINGS_OK = 0,
@@ -70,6 +93,9 @@ const char *app_settings_error_string(app_settings_error_t error);
  * Either output may be NULL. */
 void app_settings_apply(const app_settings_t *settings, estimator_config_t *estimator,
                         sensor_frontend_config_t *frontend);
+/* The geometry a calibration fits (calibration_apply's fields) from an estimator
+ * configuration into the settings; the rest of *settings is kept. Not validated. */
+void app_settings_take_geometry(app_settings_t *settings, const estimator_config_t *estimator);
 
 /* One parameter as a float. */
 app_settings_error_t app_settings_get(const app_settings_t *settings, uint32_t parameter,

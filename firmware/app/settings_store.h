@@ -5,7 +5,9 @@
  * A record is the payload (app_settings_t as stored bytes) followed by a header written last:
  * magic "APS1" (0x31535041 little-endian), version, payload size, a sequence number and a
  * CRC-32 over the header fields before it and the payload. A torn write leaves the header
- * erased or its CRC wrong; either way the slot does not count. */
+ * erased or its CRC wrong; either way the slot does not count. Saves always write the
+ * current version; the header sits right after the payload, so its offset is the version's
+ * payload size (288 bytes now, 244 in version 1). */
 #ifndef ARMPOSE_SETTINGS_STORE_H
 #define ARMPOSE_SETTINGS_STORE_H
 
@@ -16,8 +18,12 @@
 #include "hal_status.h"
 
 #define SETTINGS_STORE_MAGIC 0x31535041u
-/* Bump with any change of app_settings_t: an older record then loads as defaults. */
-#define SETTINGS_STORE_VERSION 1u
+/* Bump with any change of app_settings_t, and teach settings_store.c to read the older
+ * layout: a board must keep its patient's settings across a firmware update. Version 2 added
+ * the shoulder, the mount and the accelerometer points as positions; version 1 records
+ * load with the points on the axis at their stored distances and the shoulder and mount at
+ * their defaults. */
+#define SETTINGS_STORE_VERSION 2u
 
 typedef enum {
     SETTINGS_SOURCE_FLASH = 0,

@@ -15,9 +15,10 @@
 #define CAN_BUS_LOAD_LIMIT_PERCENT 50u
 #define CAN_BUS_BUDGET_BITS_PER_S (CAN_BUS_BITRATE_BPS / 100u * CAN_BUS_LOAD_LIMIT_PERCENT)
 
-/* Frames the board's rates do not govern: both hand pose halves at 1 kHz and the
- * configuration request and response at their least interval of 10 ms. */
-#define CAN_BUS_FIXED_FRAMES_PER_S 2200u
+/* Frames the board's rates do not govern: both hand pose halves at 1 kHz, the
+ * configuration request and response at their least interval of 10 ms, and the two
+ * calibration messages at theirs of 100 ms. */
+#define CAN_BUS_FIXED_FRAMES_PER_S 2220u
 #define CAN_BUS_POSTURE_FRAMES 5u          /* per posture sample */
 #define CAN_BUS_STATUS_FRAMES 3u           /* per status cycle */
 #define CAN_BUS_DEFAULT_STATUS_RATE_HZ 10u
@@ -30,6 +31,6 @@
       CAN_BUS_STATUS_FRAMES * (status_hz)) * CAN_BUS_FRAME_BITS_WORST)
 
 /* The largest posture rate within the budget at the default status rate. */
-#define CAN_MAX_POSTURE_RATE_HZ 294u
+#define CAN_MAX_POSTURE_RATE_HZ 290u
 
 #endif

@@ -25,6 +25,10 @@ static uint8_t screen(const struct armpose_can_config_request_t *m)
         !armpose_can_config_request_value_is_in_range(m->value)) {
         return CAN_CONFIG_RESULT_OUT_OF_RANGE;
     }
+    if (m->operation == CAN_CONFIG_OP_WRITE && m->parameter_id <= CAN_CONFIG_PARAM_POSE_FAULT &&
+        armpose_can_config_request_value_decode(m->value) < 0.0f) {
+        return CAN_CONFIG_RESULT_OUT_OF_RANGE;
+    }
     return CAN_CONFIG_RESULT_OK;
 }
 

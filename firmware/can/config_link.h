@@ -24,7 +24,12 @@ typedef enum {
     CAN_CONFIG_OP_WRITE = 1,
     CAN_CONFIG_OP_SAVE_TO_FLASH = 2,
     CAN_CONFIG_OP_RESET_FILTER = 3,
-    CAN_CONFIG_OP_RESTORE_DEFAULTS = 4
+    CAN_CONFIG_OP_RESTORE_DEFAULTS = 4,
+    /* The board's calibration (app_calibration.h); ParameterId is ignored. */
+    CAN_CONFIG_OP_START_CALIBRATION = 5,     /* Value: seconds to collect, 0 the default */
+    CAN_CONFIG_OP_FINISH_CALIBRATION = 6,    /* solve what was collected, now */
+    CAN_CONFIG_OP_ACCEPT_CALIBRATION = 7,    /* into the settings, saved to flash */
+    CAN_CONFIG_OP_REJECT_CALIBRATION = 8     /* drop collection or result */
 } can_config_operation_t;
 
 typedef enum {
@@ -37,6 +42,19 @@ typedef enum {
     CAN_CONFIG_PARAM_STATUS_RATE = 6,        /* Hz */
     CAN_CONFIG_PARAM_POSE_TIMEOUT = 7,       /* ms without a pose before it is stale */
     CAN_CONFIG_PARAM_POSE_FAULT = 8,         /* ms without a pose before a fault */
+    /* The calibration's geometry (app_settings.h says how each is read and written). */
+    CAN_CONFIG_PARAM_SHOULDER_X = 9,         /* m, robot base frame */
+    CAN_CONFIG_PARAM_SHOULDER_Y = 10,
+    CAN_CONFIG_PARAM_SHOULDER_Z = 11,
+    CAN_CONFIG_PARAM_MOUNT_Q1 = 12,          /* the mount's vector part, q0 >= 0 implied */
+    CAN_CONFIG_PARAM_MOUNT_Q2 = 13,
+    CAN_CONFIG_PARAM_MOUNT_Q3 = 14,
+    CAN_CONFIG_PARAM_ACCEL_A_X = 15,         /* m, upper-arm frame */
+    CAN_CONFIG_PARAM_ACCEL_A_Y = 16,
+    CAN_CONFIG_PARAM_ACCEL_A_Z = 17,
+    CAN_CONFIG_PARAM_ACCEL_B_X = 18,
+    CAN_CONFIG_PARAM_ACCEL_B_Y = 19,
+    CAN_CONFIG_PARAM_ACCEL_B_Z = 20,
     CAN_CONFIG_PARAM_COUNT
 } can_config_parameter_t;
 
@@ -55,8 +73,9 @@ typedef struct {
     float value;                  /* as received: any bit pattern, NaN included */
     uint8_t counter;
     /* CAN_CONFIG_RESULT_OK, or what to answer without acting: BAD_REQUEST (unknown
-     * operation), UNKNOWN_PARAMETER (Read or Write of an id outside 1..8), OUT_OF_RANGE
-     * (Write of a value outside the DBC's 0..60000 or not finite). */
+     * operation), UNKNOWN_PARAMETER (Read or Write of an id outside 1..20), OUT_OF_RANGE
+     * (Write of a value outside the DBC's -60000..60000 or not finite, or a negative one to
+     * parameters 1..8, which took none before the range grew for the positions). */
     uint8_t result;
 } can_config_request_t;
 

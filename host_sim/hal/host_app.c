@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "app_replay.h"
+#include "calibration.h"
 #include "hal_board.h"
 #include "host_hal.h"
 #include "sim_config.h"
@@ -14,6 +15,7 @@
 #define DRAIN_TIMEOUT_US 1000000u
 
 static app_loop_t loop;           /* large: not on the stack */
+static calibration_t calibration_store;
 static app_replay_t view;         /* for app_replay.h's summary text */
 
 const app_loop_t *host_app_loop(void)
@@ -60,6 +62,12 @@ static int apply_geometry(const host_geometry_t *g)
     if (g->accel_b_given) {
         settings.accel_b_m = g->accel_b_m;
     }
+    if (g->shoulder_given) {
+        settings.shoulder_m = g->shoulder_m;
+    }
+    if (g->mount_given) {
+        settings.mount = g->mount;
+    }
     if (g->handle_offset_given) {
         settings.handle_offset = g->handle_offset;
     }
@@ -68,17 +76,10 @@ static int apply_geometry(const host_geometry_t *g)
     }
     /* This build's rules on the estimator's configuration first, as armpose_sim.c checks
      * the ADC mode's: in the command line's words, and with the fixed-point limits. */
-    const sim_options_given_t given = {
-        .upper_arm = g->upper_arm_given,
-        .forearm = g->forearm_given,
-        .accel_a = g->accel_a_given,
-        .accel_b = g->accel_b_given,
-        .handle_offset = g->handle_offset_given,
-    };
     estimator_config_t config;
     char fault[SIM_CONFIG_FAULT_MAX];
     app_settings_apply(&settings, &config, NULL);
-    if (sim_config_fault(&config, &given, fault) != NULL) {
+    if (sim_config_fault(&config, &g->options, fault) != NULL) {
         fprintf(stderr, "armpose-sim: invalid configuration: %s\n", fault);
         return 2;
     }
@@ -119,6 +120,13 @@ static void print_summary(const host_app_config_t *config, uint32_t rows, uint32
             boot_name(loop.boot), source_name(loop.settings_source), (unsigned)c->tx_dropped,
             (unsigned)c->tx_clamped_values, (unsigned)c->config_requests,
             (unsigned)c->config_saves, (unsigned)c->storage_errors, (unsigned)loop.tx_count);
+    if (c->calibration_solves > 0u || loop.calibration.state != APP_CALIBRATION_IDLE) {
+        fprintf(stderr,
+                "armpose-sim: calibration: state=%u solves=%u accepts=%u collected_s=%.2f\n",
+                (unsigned)loop.calibration.state, (unsigned)c->calibration_solves,
+                (unsigned)c->calibration_accepts,
+                (double)app_calibration_collected_s(&loop.calibration));
+    }
 
     const host_can_counts_t *n = host_can_counts();
     const hal_can_status_t *bus = host_can_status();
@@ -167,6 +175,7 @@ int host_app_run(const host_app_config_t *config)
             return 2;
         }
     }
+    app_loop_attach_calibration(&loop, &calibration_store);
     int status = apply_geometry(&config->geometry);
     if (status != 0) {
         return status;

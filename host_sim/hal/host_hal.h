@@ -47,6 +47,7 @@
 #include "hal_can.h"
 #include "hal_status.h"
 #include "session_reader.h"
+#include "sim_config.h"
 
 #define HOST_ERROR_MAX 600u
 
@@ -235,14 +236,19 @@ bool host_board_fault_led(void);
 typedef struct {
     bool upper_arm_given;
     bool forearm_given;
-    bool accel_a_given;
+    bool accel_a_given;           /* --accel-a, --accel-a-pos or --calibration */
     bool accel_b_given;
+    bool shoulder_given;
+    bool mount_given;
     bool handle_offset_given;
     float upper_arm_m;
     float forearm_m;
-    float accel_a_m;
-    float accel_b_m;
+    vec3_t accel_a_m;             /* positions, as the settings hold them */
+    vec3_t accel_b_m;
+    vec3_t shoulder_m;
+    quat_t mount;
     quat_t handle_offset;
+    sim_options_given_t options;  /* which options (or file) set them, for the messages */
 } host_geometry_t;
 
 typedef struct {

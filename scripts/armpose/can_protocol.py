@@ -114,6 +114,12 @@ def encode(message_name, signals, counter, strict=True):
     DBC range through (cantools still refuses what does not fit the bits)."""
     msg = message(message_name)
     names = {s.name for s in msg.signals}
+    if msg.is_multiplexed():
+        # Only the signals of the page the multiplexer selects (and those of every page).
+        selector = next(s for s in msg.signals if s.is_multiplexer)
+        page = signals.get(selector.name)
+        names = {s.name for s in msg.signals
+                 if not s.multiplexer_ids or page in s.multiplexer_ids}
     given = set(signals)
     reserved = given & set(FRAME_SIGNALS)
     if reserved:

@@ -15,6 +15,9 @@
  *   status counter=C bias=X,Y,Z rejected_can=N rejected_samples=N lost_adc=N
  *          incomplete=N frontend=N stale=B pose_fault=B flash=B error_passive=B bus_off=B
  *   response op=N param=N result=N value=V counter=C
+ *   calibration-status state=N verdict=N reasons=N collected=S target=N counter=C
+ *   calibration-page page=P values=V0,..,V18 sd=S0,..,S18 samples=N windows=N
+ *                    iterations=N residual=R counter=C
  *                                     -> frames CHANGED ID DATA [ID DATA ...]
  *       through the publishing encoders (radians in, as the application has them).
  *
@@ -27,6 +30,7 @@
 
 #include "armpose_can.h"
 #include "can_frame_guard.h"
+#include "calibration_link.h"
 #include "can_publish.h"
 #include "config_link.h"
 #include "hand_pose_link.h"
@@ -131,6 +135,60 @@ typedef struct {
     X(status_faults, counter, "Counter")                                                 \
     X(status_faults, crc, "Crc")
 
+#define CALIBRATION_STATUS_SIGNALS(X)                                                    \
+    X(calibration_status, calibration_state, "CalibrationState")                         \
+    X(calibration_status, verdict, "Verdict")                                            \
+    X(calibration_status, reasons, "Reasons")                                            \
+    X(calibration_status, collected, "Collected")                                        \
+    X(calibration_status, target, "Target")                                              \
+    X(calibration_status, counter, "Counter")                                            \
+    X(calibration_status, crc, "Crc")
+#define CALIBRATION_RESULT_SIGNALS(X)                                                    \
+    X(calibration_result, page, "Page")                                                  \
+    X(calibration_result, upper_arm, "UpperArm")                                         \
+    X(calibration_result, shoulder_x, "ShoulderX")                                       \
+    X(calibration_result, shoulder_z, "ShoulderZ")                                       \
+    X(calibration_result, mount_q1, "MountQ1")                                           \
+    X(calibration_result, mount_q3, "MountQ3")                                           \
+    X(calibration_result, accel_ay, "AccelAY")                                           \
+    X(calibration_result, accel_bx, "AccelBX")                                           \
+    X(calibration_result, accel_bz, "AccelBZ")                                           \
+    X(calibration_result, gyro_bias_y, "GyroBiasY")                                      \
+    X(calibration_result, time_offset, "TimeOffset")                                     \
+    X(calibration_result, sd_forearm, "SdForearm")                                       \
+    X(calibration_result, sd_shoulder_y, "SdShoulderY")                                  \
+    X(calibration_result, sd_mount_q0, "SdMountQ0")                                      \
+    X(calibration_result, sd_mount_q2, "SdMountQ2")                                      \
+    X(calibration_result, sd_accel_ax, "SdAccelAX")                                      \
+    X(calibration_result, sd_accel_az, "SdAccelAZ")                                      \
+    X(calibration_result, sd_accel_by, "SdAccelBY")                                      \
+    X(calibration_result, sd_gyro_bias_x, "SdGyroBiasX")                                 \
+    X(calibration_result, sd_gyro_bias_z, "SdGyroBiasZ")                                 \
+    X(calibration_result, samples_used, "SamplesUsed")                                   \
+    X(calibration_result, residual, "Residual")                                          \
+    X(calibration_result, forearm, "Forearm")                                            \
+    X(calibration_result, shoulder_y, "ShoulderY")                                       \
+    X(calibration_result, mount_q0, "MountQ0")                                           \
+    X(calibration_result, mount_q2, "MountQ2")                                           \
+    X(calibration_result, accel_ax, "AccelAX")                                           \
+    X(calibration_result, accel_az, "AccelAZ")                                           \
+    X(calibration_result, accel_by, "AccelBY")                                           \
+    X(calibration_result, gyro_bias_x, "GyroBiasX")                                      \
+    X(calibration_result, gyro_bias_z, "GyroBiasZ")                                      \
+    X(calibration_result, sd_upper_arm, "SdUpperArm")                                    \
+    X(calibration_result, sd_shoulder_x, "SdShoulderX")                                  \
+    X(calibration_result, sd_shoulder_z, "SdShoulderZ")                                  \
+    X(calibration_result, sd_mount_q1, "SdMountQ1")                                      \
+    X(calibration_result, sd_mount_q3, "SdMountQ3")                                      \
+    X(calibration_result, sd_accel_ay, "SdAccelAY")                                      \
+    X(calibration_result, sd_accel_bx, "SdAccelBX")                                      \
+    X(calibration_result, sd_accel_bz, "SdAccelBZ")                                      \
+    X(calibration_result, sd_gyro_bias_y, "SdGyroBiasY")                                 \
+    X(calibration_result, sd_time_offset, "SdTimeOffset")                                \
+    X(calibration_result, windows_used, "WindowsUsed")                                   \
+    X(calibration_result, iterations, "Iterations")                                      \
+    X(calibration_result, counter, "Counter")                                            \
+    X(calibration_result, crc, "Crc")
 #define MESSAGES(X)                                                                      \
     X(config_request, "ConfigRequest", CONFIG_REQUEST, CONFIG_REQUEST_SIGNALS)           \
     X(config_response, "ConfigResponse", CONFIG_RESPONSE, CONFIG_RESPONSE_SIGNALS)       \
@@ -147,7 +205,11 @@ typedef struct {
       POSTURE_ANGLE7_FLAGS_SIGNALS)                                                      \
     X(status_bias, "StatusBias", STATUS_BIAS, STATUS_BIAS_SIGNALS)                       \
     X(status_counters, "StatusCounters", STATUS_COUNTERS, STATUS_COUNTERS_SIGNALS)       \
-    X(status_faults, "StatusFaults", STATUS_FAULTS, STATUS_FAULTS_SIGNALS)
+    X(status_faults, "StatusFaults", STATUS_FAULTS, STATUS_FAULTS_SIGNALS)                \
+    X(calibration_status, "CalibrationStatus", CALIBRATION_STATUS,                       \
+      CALIBRATION_STATUS_SIGNALS)                                                        \
+    X(calibration_result, "CalibrationResult", CALIBRATION_RESULT,                       \
+      CALIBRATION_RESULT_SIGNALS)
 
 /* The generated functions differ in their raw types; these adapters give every signal the
  * one signature of signal_codec_t. */
@@ -606,6 +668,84 @@ static void command_response(void)
     print_frames(0, &frame, 1);
 }
 
+static void command_calibration_status(void)
+{
+    can_calibration_status_t status;
+    memset(&status, 0, sizeof status);
+    uint8_t counter = 0;
+    char *key, *text;
+    while (next_pair(&key, &text)) {
+        uint32_t u = 0;
+        bool ok = true;
+        if (strcmp(key, "counter") == 0) {
+            ok = parse_counter(text, &counter);
+        } else if (strcmp(key, "collected") == 0) {
+            ok = parse_float(text, &status.collected_s);
+        } else if (strcmp(key, "reasons") == 0) {
+            ok = parse_u32(text, &status.reasons);
+        } else if (strcmp(key, "target") == 0) {
+            ok = parse_u32(text, &status.target_s);
+        } else if (parse_u32(text, &u) && u <= 255u) {
+            if (strcmp(key, "state") == 0) {
+                status.state = (uint8_t)u;
+            } else if (strcmp(key, "verdict") == 0) {
+                status.verdict = (uint8_t)u;
+            } else {
+                ok = false;
+            }
+        } else {
+            ok = false;
+        }
+        if (!ok) {
+            printf("error bad argument %s\n", key);
+            return;
+        }
+    }
+    hal_can_frame_t frame;
+    uint32_t changed = calibration_link_encode_status(&status, counter, &frame);
+    print_frames(changed, &frame, 1);
+}
+
+/* calibration-page page=P counter=C values=V0,...,V18 sd=S0,...,S18 samples=N windows=N
+ * iterations=N residual=R */
+static void command_calibration_page(void)
+{
+    can_calibration_values_t values;
+    memset(&values, 0, sizeof values);
+    uint8_t counter = 0;
+    uint32_t page = 0;
+    char *key, *text;
+    while (next_pair(&key, &text)) {
+        bool ok;
+        if (strcmp(key, "counter") == 0) {
+            ok = parse_counter(text, &counter);
+        } else if (strcmp(key, "page") == 0) {
+            ok = parse_u32(text, &page);
+        } else if (strcmp(key, "values") == 0) {
+            ok = parse_floats(text, values.value, CALIBRATION_LINK_VALUES);
+        } else if (strcmp(key, "sd") == 0) {
+            ok = parse_floats(text, values.deviation, CALIBRATION_LINK_VALUES);
+        } else if (strcmp(key, "samples") == 0) {
+            ok = parse_u32(text, &values.samples_used);
+        } else if (strcmp(key, "windows") == 0) {
+            ok = parse_u32(text, &values.windows_used);
+        } else if (strcmp(key, "iterations") == 0) {
+            ok = parse_u32(text, &values.iterations);
+        } else if (strcmp(key, "residual") == 0) {
+            ok = parse_float(text, &values.residual_rad);
+        } else {
+            ok = false;
+        }
+        if (!ok) {
+            printf("error bad argument %s\n", key);
+            return;
+        }
+    }
+    hal_can_frame_t frame;
+    uint32_t changed = calibration_link_encode_page(&values, page, counter, &frame);
+    print_frames(changed, &frame, 1);
+}
+
 int main(void)
 {
     links_t links;
@@ -631,6 +771,10 @@ int main(void)
             command_status();
         } else if (strcmp(command, "response") == 0) {
             command_response();
+        } else if (strcmp(command, "calibration-status") == 0) {
+            command_calibration_status();
+        } else if (strcmp(command, "calibration-page") == 0) {
+            command_calibration_page();
         } else {
             printf("error unknown command %s\n", command);
         }

@@ -519,7 +519,9 @@ static void check_response(const served_t *e, const hal_can_frame_t *frame)
             FUZZ_CHECK(unchanged && result == CAN_CONFIG_RESULT_UNKNOWN_PARAMETER && echoed);
             break;
         }
-        if (!(requested >= 0.0f && requested <= 60000.0f)) {
+        /* The DBC's range; the parameters before the positions take no negative value. */
+        float lowest = e->parameter <= CAN_CONFIG_PARAM_POSE_FAULT ? 0.0f : -60000.0f;
+        if (!(requested >= lowest && requested <= 60000.0f)) {
             FUZZ_CHECK(unchanged && result == CAN_CONFIG_RESULT_OUT_OF_RANGE && echoed);
             break;
         }

@@ -196,12 +196,14 @@ static void check_request(const can_config_request_t *req, const hal_can_frame_t
     FUZZ_CHECK(isnan(sent) ? isnan(req->value) : got_bits == bits);
     uint8_t expected = CAN_CONFIG_RESULT_OK;
     bool addressed = req->operation <= CAN_CONFIG_OP_WRITE;
-    if (req->operation > CAN_CONFIG_OP_RESTORE_DEFAULTS) {
+    /* Positions take negative values; the parameters before them do not. */
+    float lowest = req->parameter_id <= CAN_CONFIG_PARAM_POSE_FAULT ? 0.0f : -60000.0f;
+    if (req->operation > CAN_CONFIG_OP_REJECT_CALIBRATION) {
         expected = CAN_CONFIG_RESULT_BAD_REQUEST;
     } else if (addressed && (req->parameter_id == CAN_CONFIG_PARAM_NONE ||
                              req->parameter_id >= CAN_CONFIG_PARAM_COUNT)) {
         expected = CAN_CONFIG_RESULT_UNKNOWN_PARAMETER;
-    } else if (req->operation == CAN_CONFIG_OP_WRITE && !(sent >= 0.0f && sent <= 60000.0f)) {
+    } else if (req->operation == CAN_CONFIG_OP_WRITE && !(sent >= lowest && sent <= 60000.0f)) {
         expected = CAN_CONFIG_RESULT_OUT_OF_RANGE;
     }
     FUZZ_CHECK(req->result == expected);

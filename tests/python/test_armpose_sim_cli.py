@@ -625,16 +625,25 @@ def test_adc_bad_options(tmp_path, args, message):
 
 @pytest.mark.parametrize('option, value', [('--mount', '1,0,0,0'), ('--shoulder', '0,0,0'),
                                            ('--accel-a-pos', '0,0,-0.1')])
-def test_mounting_options_are_refused_where_the_settings_cannot_carry_them(
-        armpose_sim, tmp_path, option, value):
+def test_mounting_options_are_taken_in_adc_mode(armpose_sim, tmp_path, option, value):
+    """The settings carry the shoulder, the mount and the points' positions (version 2):
+    the option sets them as the other geometry options do."""
     session_path = tmp_path / 'session.csv'
     session_path.write_text('t\n0\n')
     result = subprocess.run([str(armpose_sim), '--adc', '--input', str(session_path),
                              '--output', str(tmp_path / 'out.csv'), option, value],
                             capture_output=True, text=True)
-    assert result.returncode == 2
-    assert f"{option} cannot be used with --adc: the board's settings have no field" \
-        in result.stderr
+    assert "settings have no field" not in result.stderr
+    assert 'cannot be used with --adc' not in result.stderr
+
+
+def test_mounting_options_are_checked_in_adc_mode(armpose_sim, tmp_path):
+    session_path = tmp_path / 'session.csv'
+    session_path.write_text('t\n0\n')
+    result = subprocess.run([str(armpose_sim), '--adc', '--input', str(session_path),
+                             '--output', str(tmp_path / 'out.csv'), '--accel-b-pos',
+                             '0,0,-0.5'], capture_output=True, text=True)
+    assert result.returncode == 2 and '--accel-b-pos' in result.stderr, result.stderr
 
 
 @pytest.mark.parametrize('args, clash', [

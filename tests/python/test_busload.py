@@ -50,17 +50,18 @@ def test_one_message_by_hand(db):
 
 
 def test_default_load_is_within_budget(db):
-    # 2 x 1000 (hand pose) + 5 x 100 (posture) + 3 x 10 (status) + 2 x 100 (config) frames/s.
-    assert busload.load_bits_per_s(db) == (2000 + 500 + 30 + 200) * 135 == 368_550
+    # 2 x 1000 (hand pose) + 5 x 100 (posture) + 3 x 10 (status) + 2 x 100 (config) + 2 x 10
+    # (calibration status and result) frames/s.
+    assert busload.load_bits_per_s(db) == (2000 + 500 + 30 + 200 + 20) * 135 == 371_250
     assert busload.bitrate(db) == 1_000_000
-    assert busload.load_percent(db) == pytest.approx(36.855)
+    assert busload.load_percent(db) == pytest.approx(37.125)
     assert busload.load_percent(db) <= 50.0
 
 
 def test_max_posture_rate(db):
     rate = busload.max_posture_rate_hz(db)
-    # (500,000 - 2230 x 135) / (5 x 135) = 294.7
-    assert rate == 294
+    # (500,000 - 2250 x 135) / (5 x 135) = 290.7
+    assert rate == 290
     assert busload.load_percent(db, posture_rate_hz=rate) <= 50.0
     assert busload.load_percent(db, posture_rate_hz=rate + 1) > 50.0
     assert busload.max_posture_rate_hz(db, limit_percent=100.0) > rate
@@ -101,7 +102,7 @@ def test_command_line():
                          env={**os.environ, 'PYTHONPATH': str(ROOT / 'scripts')}).stdout
     lines = out.splitlines()
     assert lines[0].startswith('can_frame_bits_worst: 135 bits')
-    assert lines[1].startswith('can_bus_load_worst_percent: 36.9 %')
-    assert lines[2].startswith('can_max_posture_rate_hz: 294 Hz')
+    assert lines[1].startswith('can_bus_load_worst_percent: 37.1 %')
+    assert lines[2].startswith('can_max_posture_rate_hz: 290 Hz')
     for line in lines:
         assert re.match(r'^[a-z0-9_]+: \S+ \S', line), line

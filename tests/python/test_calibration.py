@@ -179,9 +179,7 @@ def test_malformed_json_is_refused(armpose_sim, tmp_path, text, message):
      '--calibration-out needs --calibrate'),
     (['--calibrate', '--input', 'x', '--calibration-out', 'c', '--output', 'y'],
      'cannot be used with it'),
-    (['--calibrate', '--input', 'x', '--calibration-out', 'c', '--adc'], 'cannot be used'),
-    (['--adc', '--calibration', 'c.json', '--input', 'x', '--output', 'y'],
-     'no field for it yet')])
+    (['--calibrate', '--input', 'x', '--calibration-out', 'c', '--adc'], 'cannot be used')])
 def test_calibration_options_are_checked(armpose_sim, args, message):
     run = subprocess.run([str(armpose_sim), *args], capture_output=True, text=True)
     assert run.returncode == 2 and message in run.stderr, run.stderr

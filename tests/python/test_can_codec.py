@@ -42,9 +42,32 @@ def frame_crc(frame_id, data):
     return crc8(bytes([(frame_id >> 8) & 0x07, frame_id & 0xff]) + bytes(data[:7]))
 
 
+def page_of(message, names):
+    """The multiplexer value that selects these signals (0 when none is multiplexed)."""
+    for name in names:
+        ids = message.get_signal_by_name(name).multiplexer_ids
+        if ids:
+            return ids[0]
+    return 0
+
+
+def frame_signals(message, page=0):
+    """The signals one frame carries: all of them, or those of one page."""
+    return [s for s in message.signals if not s.multiplexer_ids or page in s.multiplexer_ids]
+
+
+def multiplexer(message):
+    return next(s for s in message.signals if s.is_multiplexer)
+
+
 def sealed(message, values, scaling=True, strict=True):
     """cantools' encoding of values (missing signals 0), Crc computed."""
-    full = {s.name: 0 for s in message.signals}
+    if message.is_multiplexed():
+        page = values.get(multiplexer(message).name, page_of(message, values))
+        full = {s.name: 0 for s in frame_signals(message, page)}
+        full[multiplexer(message).name] = page
+    else:
+        full = {s.name: 0 for s in message.signals}
     full.update(values)
     full['Crc'] = 0
     data = bytearray(message.encode(full, scaling=scaling, strict=strict))
@@ -147,8 +170,21 @@ def assert_same_physical(signal, c_value, py_value):
 
 def value_vectors(message, rng):
     """Raw value dicts: every signal at its minimum, at its maximum, at 0 where allowed,
-    then random values; Crc left to the seal."""
-    signals = [s for s in message.signals if s.name != 'Crc']
+    then random values; Crc left to the seal. A multiplexed message: so for every page."""
+    if message.is_multiplexed():
+        selector = multiplexer(message).name
+        pages = range(int(multiplexer(message).maximum) + 1)
+        vectors = []
+        for page in pages:
+            signals = [s for s in frame_signals(message, page) if s.name != 'Crc']
+            for vector in _vectors(signals, rng, 3):
+                vector[selector] = page
+                vectors.append(vector)
+        return vectors
+    return _vectors([s for s in message.signals if s.name != 'Crc'], rng, RANDOM_VECTORS)
+
+
+def _vectors(signals, rng, random_count):
     vectors = []
     for pick in ('min', 'max', 'zero'):
         vector = {}
@@ -159,7 +195,7 @@ def value_vectors(message, rng):
                 low, high = raw_range(s)
                 vector[s.name] = {'min': low, 'max': high, 'zero': min(max(0, low), high)}[pick]
         vectors.append(vector)
-    for _ in range(RANDOM_VECTORS):
+    for _ in range(random_count):
         vector = {}
         for s in signals:
             if s.is_float:
@@ -193,7 +229,7 @@ def link_command(frame_id, data):
 def test_dbc_follows_the_protocol_layout(db):
     assert db.dbc.attributes['Baudrate'].value == 1_000_000
     assert {n.name for n in db.nodes} == {'ROBOT', 'ARMPOSE', 'TOOL'}
-    assert len(db.messages) == 12
+    assert len(db.messages) == 14
     for message in db.messages:
         assert not message.is_extended_frame and message.frame_id <= 0x7ff
         assert message.length == 8, message.name
@@ -201,14 +237,18 @@ def test_dbc_follows_the_protocol_layout(db):
         crc = message.get_signal_by_name('Crc')
         assert (counter.start, counter.length, counter.is_signed) == (48, 4, False)
         assert (crc.start, crc.length, crc.is_signed) == (56, 8, False)
-        bits = set()
-        for signal in message.signals:
-            assert signal.byte_order == 'little_endian', (message.name, signal.name)
-            span = set(range(signal.start, signal.start + signal.length))
-            assert not bits & span, (message.name, signal.name)
-            bits |= span
-        # Bits 52..55 stay free (sent as 0) in every message.
-        assert not bits & set(range(52, 56))
+        # A multiplexed message: each page is a frame layout of its own.
+        pages = range(int(multiplexer(message).maximum) + 1) if message.is_multiplexed() \
+            else [0]
+        for page in pages:
+            bits = set()
+            for signal in frame_signals(message, page):
+                assert signal.byte_order == 'little_endian', (message.name, signal.name)
+                span = set(range(signal.start, signal.start + signal.length))
+                assert not bits & span, (message.name, signal.name)
+                bits |= span
+            # Bits 52..55 stay free (sent as 0) in every message.
+            assert not bits & set(range(52, 56))
 
 
 def test_dbc_documents_every_message_and_signal(db):
@@ -226,12 +266,14 @@ def test_dbc_documents_every_message_and_signal(db):
             assert signal.comment, (message.name, signal.name)
             assert signal.minimum is not None and signal.maximum is not None
             if signal.scale != 1 and not signal.name.startswith(('HandQ', 'ShoulderQ',
-                                                                  'WristQ')):
+                                                                  'WristQ', 'MountQ',
+                                                                  'SdMountQ')):
                 assert signal.unit, (message.name, signal.name)
     enums = {('ConfigRequest', 'Operation'), ('ConfigRequest', 'ParameterId'),
              ('ConfigResponse', 'Operation'), ('ConfigResponse', 'ParameterId'),
              ('ConfigResponse', 'Result'), ('PostureAngle7Flags', 'AppState'),
-             ('StatusFaults', 'ConfigSource')}
+             ('StatusFaults', 'ConfigSource'), ('CalibrationStatus', 'CalibrationState'),
+             ('CalibrationStatus', 'Verdict')}
     for message_name, signal_name in enums:
         signal = db.get_message_by_name(message_name).get_signal_by_name(signal_name)
         assert signal.choices, (message_name, signal_name)
@@ -248,6 +290,7 @@ def test_dbc_message_table(db):
         0x182: ('PostureAngles123', 'ARMPOSE', 10), 0x183: ('PostureAngles456', 'ARMPOSE', 10),
         0x184: ('PostureAngle7Flags', 'ARMPOSE', 10), 0x190: ('StatusBias', 'ARMPOSE', 100),
         0x191: ('StatusCounters', 'ARMPOSE', 100), 0x192: ('StatusFaults', 'ARMPOSE', 100),
+        0x1A0: ('CalibrationStatus', 'ARMPOSE', 0), 0x1A1: ('CalibrationResult', 'ARMPOSE', 0),
     }
     for message in db.messages:
         name, sender, cycle = expected[message.frame_id]
@@ -304,18 +347,23 @@ def test_c_decodes_what_cantools_encodes(db, tool):
     for line, (message, decoded) in zip(tool.run(commands), expected):
         name, values, refused = parse_message(line)
         assert name == message.name
-        assert not refused, (message.name, refused)
-        assert set(values) == set(decoded)
-        for signal in message.signals:
-            assert_same_physical(signal, values[signal.name], decoded[signal.name])
+        if message.is_multiplexed():
+            # The C side prints every signal; only the page's are unpacked.
+            assert set(decoded) <= set(values)
+            assert not refused & set(decoded), (message.name, refused)
+        else:
+            assert not refused, (message.name, refused)
+            assert set(values) == set(decoded)
+        for name, value in decoded.items():
+            assert_same_physical(message.get_signal_by_name(name), values[name], value)
 
 
 def just_outside(signal):
     """(raw, physical) values just past each end of the DBC range that the raw type can
     still carry."""
     if signal.is_float:
-        assert signal.minimum == 0
-        return [(v, v) for v in (-1e-30, _next_float32_up(signal.maximum))]
+        return [(v, v) for v in (_next_float32_down(signal.minimum),
+                                 _next_float32_up(signal.maximum))]
     low, high = raw_range(signal)
     type_low, type_high = raw_type_limits(signal)
     outside = []
@@ -331,12 +379,19 @@ def _next_float32_up(value):
     return struct.unpack('<f', struct.pack('<I', bits + 1))[0]
 
 
+def _next_float32_down(value):
+    """The float32 after value towards -infinity (value nonzero)."""
+    return -_next_float32_up(-value)
+
+
 def test_range_edges(db, tool):
     """Just past the range: cantools (not strict) encodes it, the C range check refuses it
     on decode and the C encoder refuses the physical value."""
     commands, expected, checked = [], [], set()
     for message in db.messages:
         for signal in message.signals:
+            if signal.is_multiplexer:
+                continue            # no frame has a page past the last to carry
             for raw, value in just_outside(signal):
                 checked.add((message.name, signal.name))
                 if signal.is_float:
@@ -350,6 +405,9 @@ def test_range_edges(db, tool):
     for line, (kind, message, signal, value) in zip(tool.run(commands), expected):
         if kind == 'decode':
             name, values, refused = parse_message(line)
+            if message.is_multiplexed():        # the other pages' fields are not unpacked
+                page = page_of(message, [signal.name])
+                refused &= {s.name for s in frame_signals(message, page)}
             assert refused == {signal.name}, (message.name, signal.name, line)
             assert_same_physical(signal, values[signal.name], value)
         else:
@@ -489,13 +547,16 @@ def test_config_link_screens_cantools_requests(db, tool):
     cases = [  # (operation, parameter, value, expected result)
         (0, 5, 0.0, 0), (1, 1, 0.31, 0), (1, 8, 60000.0, 0), (1, 7, 0.0, 0),
         (1, 7, _next_float32_up(60000.0), 2), (1, 2, -0.5, 2), (1, 2, math.nan, 2),
-        (1, 2, math.inf, 2), (0, 0, 0.0, 1), (0, 9, 0.0, 1), (1, 200, 1.0, 1),
-        (2, 0, 0.0, 0), (3, 0, 0.0, 0), (4, 0, 0.0, 0), (5, 0, 0.0, 5), (15, 1, 1.0, 5),
+        (1, 2, math.inf, 2), (0, 0, 0.0, 1), (0, 21, 0.0, 1), (1, 200, 1.0, 1),
+        (0, 9, 0.0, 0), (1, 10, -0.5, 0), (1, 20, -60000.0, 0),
+        (1, 20, _next_float32_down(-60000.0), 2),
+        (2, 0, 0.0, 0), (3, 0, 0.0, 0), (4, 0, 0.0, 0), (5, 0, 60.0, 0), (6, 0, 0.0, 0),
+        (7, 0, 0.0, 0), (8, 3, -1.0, 0), (9, 0, 0.0, 5), (15, 1, 1.0, 5),
     ]
     commands = ['link-reset']
     for counter, (op, param, value, _) in enumerate(cases):
         commands.append(link_command(0x080, sealed(request, {
-            'Operation': op, 'ParameterId': param, 'Value': value, 'Counter': counter},
+            'Operation': op, 'ParameterId': param, 'Value': value, 'Counter': counter % 16},
             strict=False)))
     commands.append(commands[-1])   # a duplicate
     lines = tool.run(commands)[1:]
@@ -504,7 +565,7 @@ def test_config_link_screens_cantools_requests(db, tool):
         assert words[0] == 'config', line
         fields = parse_fields(words[1:])
         assert int(fields['op']) == op and int(fields['param']) == param
-        assert int(fields['counter']) == counter and int(fields['result']) == result, line
+        assert int(fields['counter']) == counter % 16 and int(fields['result']) == result, line
         got = float(fields['value'])
         assert (math.isnan(got) and math.isnan(value)) or float32(got) == float32(value)
     assert lines[-1] == 'reject counter_repeated'
@@ -622,3 +683,80 @@ def test_config_response_decodes_in_cantools(db, tool):
                 decoded['Counter']) == (op, param, result, counter)
         assert (math.isnan(value) and math.isnan(decoded['Value'])) or \
             decoded['Value'] == float32(value)
+
+
+# --- The calibration encoders (firmware/can/calibration_link.h) ---------------------------
+
+def test_calibration_status_decodes_in_cantools(db, tool):
+    message = db.get_message_by_name('CalibrationStatus')
+    cases = [  # (arguments, expected signals, values changed)
+        ('state=1 verdict=0 reasons=0 collected=12.345 target=60 counter=3',
+         dict(CalibrationState=1, Verdict=0, Reasons=0, Collected=12.35, Target=60), 0),
+        ('state=3 verdict=2 reasons=1033 collected=55.05 target=55 counter=15',
+         dict(CalibrationState=3, Verdict=2, Reasons=1033, Collected=55.05, Target=55), 0),
+        ('state=9 verdict=7 reasons=65537 collected=1000 target=300 counter=0',
+         dict(CalibrationState=3, Verdict=2, Reasons=1, Collected=655.35, Target=255), 4),
+        ('state=2 verdict=0 reasons=0 collected=nan target=0 counter=1',
+         dict(CalibrationState=2, Collected=0.0), 1),
+    ]
+    lines = tool.run([f'calibration-status {args}' for args, _, _ in cases])
+    for line, (args, expected, changed) in zip(lines, cases):
+        got_changed, [(frame_id, data)] = parse_frames(line)
+        assert frame_id == 0x1A0 and got_changed == changed, line
+        assert data[7] == frame_crc(frame_id, data)
+        decoded = message.decode(data, decode_choices=False)
+        for name, value in expected.items():
+            assert decoded[name] == pytest.approx(value, abs=1e-9), (args, name)
+        assert decoded['Counter'] == int(args.split('counter=')[1])
+
+
+def test_calibration_pages_decode_in_cantools(db, tool):
+    """Every page of a result: the values to their signal's resolution, in signal order."""
+    message = db.get_message_by_name('CalibrationResult')
+    names = [s.name for s in sorted(message.signals, key=lambda s: (
+        s.multiplexer_ids[0] if s.multiplexer_ids else -1, s.start))
+        if s.multiplexer_ids and s.multiplexer_ids[0] < 19]
+    rng = random.Random(11)
+    values = [0.30191, 0.32382, 0.01527, -0.06038, 0.04188, 0.999994, -0.00223, 0.001962,
+              0.001404, -0.03224, -0.00762, -0.13531, -0.04985, -0.01212, -0.25531, 0.02979,
+              -0.00342, 0.01476, 0.00046]
+    deviations = [float32(rng.uniform(0, 1e-3)) for _ in values]
+    both = values + deviations
+    join = ','.join
+    common = (f'values={join(map(repr, values))} sd={join(map(repr, deviations))} '
+              'samples=55050 windows=1101 iterations=23 residual=0.000151')
+    lines = tool.run([f'calibration-page page={page} counter={page % 16} {common}'
+                      for page in range(21)] +
+                     [f'calibration-page page=0 counter=0 values={join(["1e6"] * 19)}',
+                      f'calibration-page page=9 counter=1 values={join(["nan"] * 19)} '
+                      f'sd={join(["nan"] * 19)}'])
+    seen = {}
+    for page, line in enumerate(lines[:21]):
+        changed, [(frame_id, data)] = parse_frames(line)
+        assert frame_id == 0x1A1 and changed == 0 and data[7] == frame_crc(frame_id, data)
+        decoded = message.decode(data, decode_choices=False)
+        assert decoded['Page'] == page and decoded['Counter'] == page % 16
+        seen.update(decoded)
+    # Signal order is the order of the values, then of the deviations: two per page.
+    assert [n for n in names if not n.startswith('Sd')] == [
+        'UpperArm', 'Forearm', 'ShoulderX', 'ShoulderY', 'ShoulderZ', 'MountQ0', 'MountQ1',
+        'MountQ2', 'MountQ3', 'AccelAX', 'AccelAY', 'AccelAZ', 'AccelBX', 'AccelBY', 'AccelBZ',
+        'GyroBiasX', 'GyroBiasY', 'GyroBiasZ', 'TimeOffset']
+    for name, value in zip(names, both):
+        scale = message.get_signal_by_name(name).scale
+        assert abs(seen[name] - value) <= 0.5 * scale + 1e-9, name
+    # The asked resolutions: lengths and positions 0.01 mm, quaternions 2e-6, bias 1e-5.
+    assert message.get_signal_by_name('ShoulderX').scale == 1e-05
+    assert message.get_signal_by_name('MountQ2').scale == 2e-06
+    assert message.get_signal_by_name('GyroBiasZ').scale == 1e-05
+    assert (seen['SamplesUsed'], seen['WindowsUsed'], seen['Iterations']) == (55050, 1101, 23)
+    assert seen['Residual'] == pytest.approx(0.000151, abs=1e-6)
+    # Out of range: the limit, counted; not finite: 0, counted.
+    changed, [(_, data)] = parse_frames(lines[21])
+    assert changed == 2
+    decoded = message.decode(data, decode_choices=False)
+    assert decoded['UpperArm'] == pytest.approx(5.24287) == decoded['Forearm']
+    changed, [(_, data)] = parse_frames(lines[22])
+    assert changed == 2
+    decoded = message.decode(data, decode_choices=False)
+    assert decoded['TimeOffset'] == 0 and decoded['SdUpperArm'] == 0

@@ -63,8 +63,15 @@ def test_seal_puts_counter_and_crc():
 def example_values(message, rng):
     """Physical values within each signal's range, on the signal's grid."""
     values = {}
-    for signal in message.signals:
-        if signal.name in P.FRAME_SIGNALS:
+    signals = message.signals
+    if message.is_multiplexed():
+        # One page: the multiplexer picks which signals the frame carries.
+        selector = next(s for s in signals if s.is_multiplexer)
+        page = rng.randint(0, int(selector.maximum))
+        signals = [s for s in signals if not s.multiplexer_ids or page in s.multiplexer_ids]
+        values[selector.name] = page
+    for signal in signals:
+        if signal.name in P.FRAME_SIGNALS or signal.name in values:
             continue
         if signal.is_float:
             values[signal.name] = rng.choice([0.0, 0.25, 1234.5, 60000.0])
@@ -92,7 +99,8 @@ def test_encode_decode_round_trip_every_message():
             assert name == message.name
             assert decoded['Counter'] == counter and decoded['Crc'] == data[7]
             reference = message.decode(data, decode_choices=False)
-            for signal in message.signals:
+            assert set(decoded) == set(reference)
+            for signal in (message.get_signal_by_name(n) for n in reference):
                 assert decoded[signal.name] == reference[signal.name]
                 if signal.name not in P.FRAME_SIGNALS:
                     assert decoded[signal.name] == pytest.approx(values[signal.name],
@@ -410,7 +418,8 @@ def test_monitor_limits_posture_lines():
 
 # --- config_tool -----------------------------------------------------------------------
 
-DEFAULTS = {1: 0.30, 2: 0.27, 3: 0.10, 4: 0.24, 5: 100.0, 6: 10.0, 7: 20.0, 8: 500.0}
+DEFAULTS = {1: 0.30, 2: 0.27, 3: 0.10, 4: 0.24, 5: 100.0, 6: 10.0, 7: 20.0, 8: 500.0,
+            **{n: 0.0 for n in range(9, 21)}, 17: -0.10, 20: -0.24}
 OK, UNKNOWN_PARAMETER, OUT_OF_RANGE, BUSY, STORAGE_ERROR, BAD_REQUEST = range(6)
 
 
@@ -449,6 +458,8 @@ class FakeBoard(threading.Thread):
             send(self.bus, frame_id, data)
 
     def valid(self, parameter, value):
+        if parameter >= 9:                      # positions and the mount: signed
+            return -60000 <= value <= 60000
         if parameter >= 5 and value != round(value):
             return False
         if parameter in (5, 6):
@@ -464,7 +475,7 @@ class FakeBoard(threading.Thread):
         if op == 0:
             return OK, self.settings[parameter]
         if op == 1:
-            if not (0 <= value <= 60000) or not self.valid(parameter, value):
+            if not (-60000 <= value <= 60000) or not self.valid(parameter, value):
                 return OUT_OF_RANGE, self.settings[parameter]
             self.settings[parameter] = value
             return OK, value
@@ -507,8 +518,8 @@ def test_config_set_get_round_trip(board, channel, capsys):
 
 
 def test_config_error_results(board, channel, capsys):
-    assert tool(channel, 'get', '9') == 1
-    assert 'get parameter 9: UnknownParameter' in capsys.readouterr().err
+    assert tool(channel, 'get', '21') == 1
+    assert 'get parameter 21: UnknownParameter' in capsys.readouterr().err
     assert tool(channel, 'set', 'posture-rate', '7') == 1
     err = capsys.readouterr().err
     assert 'OutOfRange' in err and 'it stays 100 Hz' in err
@@ -537,7 +548,7 @@ def test_config_operations_and_dump(board, channel, capsys):
                                                    config_tool.PARAMETERS]
     assert 'pose-fault-ms (PoseFault) = 500 ms' in out
     counters = [r['Counter'] for r in board.answered[3:]]
-    assert [r['ParameterId'] for r in board.answered[3:]] == list(range(1, 9))
+    assert [r['ParameterId'] for r in board.answered[3:]] == list(range(1, 21))
     assert all((b - a) % 16 == 1 for a, b in zip(counters, counters[1:]))
 
 
@@ -571,5 +582,10 @@ def test_config_command_line(channel):
     # The command-line names are the DBC's ParameterId table, in order.
     assert {n: config_tool.PARAMETER_NAMES[n] for _, n, _ in config_tool.PARAMETERS} == {
         1: 'UpperArmLength', 2: 'ForearmLength', 3: 'AccelADistance', 4: 'AccelBDistance',
-        5: 'PostureRate', 6: 'StatusRate', 7: 'PoseTimeout', 8: 'PoseFault'}
+        5: 'PostureRate', 6: 'StatusRate', 7: 'PoseTimeout', 8: 'PoseFault', 9: 'ShoulderX',
+        10: 'ShoulderY', 11: 'ShoulderZ', 12: 'MountQ1', 13: 'MountQ2', 14: 'MountQ3',
+        15: 'AccelAX', 16: 'AccelAY', 17: 'AccelAZ', 18: 'AccelBX', 19: 'AccelBY',
+        20: 'AccelBZ'}
+    assert config_tool.parameter_number('shoulder-y') == 10
+    assert config_tool.parameter_number('mount-q3') == 14
     assert config_tool.RESULT_NAMES[1] == 'UnknownParameter'

@@ -39,9 +39,12 @@ import pytest
 from armpose import emu, session, simulate
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-ELF = ROOT / 'build/target-emu/armpose-emu.elf'
-BOARD_ELF = ROOT / 'build/target-emu/armpose-emu-board.elf'
-HOST_SIM = ROOT / 'build/host/armpose-sim'
+# The build directory (the Makefile's BUILD): several engineers may share one checkout, each
+# with a tree of their own.
+BUILD = os.environ.get('ARMPOSE_BUILD', 'build')
+ELF = ROOT / BUILD / 'target-emu/armpose-emu.elf'
+BOARD_ELF = ROOT / BUILD / 'target-emu/armpose-emu-board.elf'
+HOST_SIM = ROOT / BUILD / 'host/armpose-sim'
 TOLERANCE = 1e-6
 SCENARIO, DURATION_S, SEED = 'fast', 2.0, 3
 
@@ -52,7 +55,8 @@ FIELD_RE = [re.compile(r'-?\d+\.\d{6}')] + [re.compile(r'-?\d+\.\d{9}|nan')] * 2
 
 
 def make(target):
-    result = subprocess.run(['make', '--no-print-directory', '-C', str(ROOT), target],
+    result = subprocess.run(['make', '--no-print-directory', '-C', str(ROOT), f'BUILD={BUILD}',
+                             target],
                             capture_output=True, text=True, timeout=600)
     if result.returncode != 0:
         pytest.fail(f'make {target} failed:\n{result.stdout[-3000:]}\n{result.stderr[-3000:]}')
