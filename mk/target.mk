@@ -19,6 +19,7 @@ EMU_ELF    := $(TARGET_EMU)/armpose-emu.elf
 EMU_PROFILE_ELF := $(TARGET_EMU)/armpose-emu-profile.elf
 EMU_BOARD_ELF   := $(TARGET_EMU)/armpose-emu-board.elf
 EMU_CALIBRATION_ELF := $(TARGET_EMU)/armpose-emu-calibration.elf
+EMU_BOARD_CALIBRATION_ELF := $(TARGET_EMU)/armpose-emu-board-calibration.elf
 
 # -fno-math-errno as on the host: sqrtf becomes the VSQRT instruction, and nothing reads
 # errno. -std=c99 (not gnu99) also means -ffp-contract=off: no fused multiply-adds, so the
@@ -64,6 +65,10 @@ EMU_BOARD_OBJ := $(filter-out $(TARGET_EMU)/obj/hal/qemu/replay.o,$(EMU_OBJ)) \
 # other images.
 EMU_CALIBRATION_OBJ := $(filter-out $(TARGET_EMU)/obj/hal/qemu/replay.o,$(EMU_OBJ)) \
                        $(TARGET_EMU)/obj/hal/qemu/emu_calibration_bench.o
+# The board's calibration end to end: the application, its calibration state and the
+# settings store over a RAM flash (hal/qemu/emu_board_calibration.c).
+EMU_BOARD_CALIBRATION_OBJ := $(filter-out $(TARGET_EMU)/obj/hal/qemu/replay.o,$(EMU_OBJ)) \
+                             $(TARGET_EMU)/obj/hal/qemu/emu_board_calibration.o
 
 $(call target_unrolled,$(TARGET_EMU)/obj) $(call target_unrolled,$(TARGET_EMU)/profile): \
     TARGET_CFLAGS += -funroll-loops
@@ -96,6 +101,10 @@ $(EMU_BOARD_ELF): $(EMU_BOARD_OBJ) hal/stm32f4/stm32f405.ld
 $(EMU_CALIBRATION_ELF): $(EMU_CALIBRATION_OBJ) hal/stm32f4/stm32f405.ld
 	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_CALIBRATION_OBJ) $(TARGET_LDLIBS) -o $@
 
+$(EMU_BOARD_CALIBRATION_ELF): $(EMU_BOARD_CALIBRATION_OBJ) hal/stm32f4/stm32f405.ld
+	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_BOARD_CALIBRATION_OBJ) \
+	    $(TARGET_LDLIBS) -o $@
+
 # Memory (flash, static RAM, reserved stack) and the worst stack of the 1 kHz path from the
 # -fstack-usage files over the image's call graph.
 firmware-emu: $(EMU_ELF) $(EMU_PROFILE_ELF) $(EMU_BOARD_ELF)
@@ -105,8 +114,9 @@ firmware-emu: $(EMU_ELF) $(EMU_PROFILE_ELF) $(EMU_BOARD_ELF)
 	    --root estimator_update
 
 # The comparison is a pytest file so that it counts in `make test`'s summary.
-test-target: deps $(EMU_ELF) $(SIM)
-	$(PYENV) $(PYTHON) -m pytest tests/python/test_target.py -q -p no:cacheprovider
+test-target: deps $(EMU_ELF) $(EMU_CALIBRATION_ELF) $(EMU_BOARD_CALIBRATION_ELF) $(SIM) $(SIM_SAN)
+	$(PYENV) $(PYTHON) -m pytest tests/python/test_target.py tests/python/test_target_calibration.py \
+	    tests/python/test_target_board_calibration.py -q -p no:cacheprovider
 
 bench-target: deps $(EMU_ELF) $(EMU_PROFILE_ELF) $(EMU_BOARD_ELF) $(EMU_CALIBRATION_ELF)
 	@$(PYENV) $(PYTHON) -m armpose.target_bench --elf $(EMU_ELF) \
