@@ -36,7 +36,8 @@ PYENV      := PYTHONPATH=scripts
 CC         ?= cc
 WARNINGS   := -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion \
               -Wstrict-prototypes -Wmissing-prototypes -Werror
-CPPFLAGS   := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/replay -Ihost_sim \
+CPPFLAGS   := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/host -Ireplay \
+              -Ihost_sim \
               $(ARITH_DEFS) -MMD -MP
 TEST_DEFS  := -DTEST_SOURCE_DIR=\"$(CURDIR)/tests\"
 CFLAGS     := -std=c99 -O3 -fno-math-errno -g $(WARNINGS)
@@ -61,7 +62,7 @@ FLOAT_FIRMWARE_SRC := $(FIRMWARE_COMMON) $(ESTIMATOR_FLOAT)
 FIXED_FIRMWARE_SRC := $(FIRMWARE_COMMON) $(ESTIMATOR_FIXED)
 FIRMWARE_SRC := $(if $(ARITH_DEFS),$(FIXED_FIRMWARE_SRC),$(FLOAT_FIRMWARE_SRC))
 # Platform-independent replay code that the target build (mk/target.mk) links as well.
-REPLAY_SRC   := $(wildcard hal/replay/*.c)
+REPLAY_SRC   := $(wildcard replay/*.c)
 HOST_SIM_SRC := $(filter-out host_sim/armpose_sim.c,$(wildcard host_sim/*.c))
 TEST_SUPPORT := $(wildcard tests/support/*.c)
 TEST_SRC     := $(wildcard tests/test_*.c)

@@ -1,7 +1,7 @@
 /* armpose-sim: replays a session CSV through the estimator and writes the posture CSV
  * (docs/host-simulator.md); with --adc, through the board application on the session's raw
- * ADC columns instead (hal/replay/app_replay.h); with --adc-replay, through the board's
- * whole application loop on the host HAL (host_sim/hal/host_hal.h), its CAN bus a pair of
+ * ADC columns instead (replay/app_replay.h); with --adc-replay, through the board's
+ * whole application loop on the host HAL (hal/host/host_hal.h), its CAN bus a pair of
  * candump logs or a SocketCAN interface. Run with --help for the options, formats and exit
  * codes. */
 /* realpath is XSI. */
@@ -26,7 +26,7 @@
 #include "calibration.h"
 #include "calibration_file.h"
 #include "estimator.h"
-#include "hal/host_hal.h"
+#include "host_hal.h"
 #include "hal_storage.h"
 #include "posture_writer.h"
 #include "session_reader.h"
@@ -263,7 +263,7 @@ static void print_help(FILE *out)
     fputs("Board modes (--adc-replay PATH): the board's application loop\n"
           "(firmware/app/app_loop.h: settings from storage, CAN receive, sampling, estimator,\n"
           "posture and status frames, configuration requests) runs on the ADC rows of\n"
-          "session PATH (columns as in ADC mode) over the host's HAL (host_sim/hal/).\n"
+          "session PATH (columns as in ADC mode) over the host's HAL (hal/host/).\n"
           "No posture CSV: the board's output is its CAN frames (firmware/can/armpose.dbc).\n"
           "  --can-in PATH            log mode: the frames the board receives (robot hand\n"
           "                           poses, configuration requests), a candump -L log:\n"
@@ -1446,7 +1446,7 @@ static int run_replay(const options_t *options)
                     writer.nonfinite_values);
         }
         if (!options->quiet && options->adc) {
-            /* The same text as the emulated target's (hal/replay/app_replay.c), timing
+            /* The same text as the emulated target's (replay/app_replay.c), timing
              * aside: tests/python/test_target.py compares them. */
             char line[APP_REPLAY_SUMMARY_MAX];
             (void)app_replay_summary_counts(&app, line);

@@ -4,7 +4,7 @@
  * A float has about 7 significant digits, so 9 decimals keep every output value to within
  * 5e-10 of the float the estimator produced, and the text is exactly what printf("%.9f")
  * would give for every finite value, however large (round half to even on the exact binary
- * value, '-' kept on negative zero): hal/replay/number_text's formatter, which the emulated
+ * value, '-' kept on negative zero): replay/number_text's formatter, which the emulated
  * target's writer uses too. printf itself is not used per value: 24 conversions per row at
  * 250k rows/s is most of the time budget. Non-finite values (the estimator never outputs
  * them) are written as `nan`, never as digits, and counted so the caller can warn. */

@@ -3,7 +3,7 @@
  * Speed is the point of most of the structure here: the file is read in large chunks into
  * one buffer and rows are taken apart in place in one pass; a required field is converted
  * where it starts (the conversion finds its end), ignored fields are stepped over, and the
- * ignored tail of a row is only counted. Numbers are converted by hal/replay/number_text,
+ * ignored tail of a row is only counted. Numbers are converted by replay/number_text,
  * the parser the emulated target uses too (no strtod: several times slower, and locale
  * dependent). Nothing in the input is trusted: every length is checked before use and every
  * failure ends in a message naming the file, line and column. */

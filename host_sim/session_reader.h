@@ -14,7 +14,7 @@
  * files were concatenated or a writer was interrupted. A '#' line after the header is an
  * error too.
  *
- * Values: the required columns accept the numbers of hal/replay/number_text.h (strtod's
+ * Values: the required columns accept the numbers of replay/number_text.h (strtod's
  * text in the C locale: decimal, hex floats, inf, infinity, nan; at most 400 significant
  * digits), converted to the correctly rounded double, like the emulated target's reader.
  * Sensor columns may be nan or inf.
@@ -31,7 +31,7 @@
  * column, not read. A count must be written as decimal digits, of value 0 .. 2^32 - 1
  * ("1e3" or "2048.0" are numbers but not counts); t must also be 0 or more and below
  * 2^53 us, since it becomes the frame's time in whole microseconds
- * (hal/replay/replay_frame.h):
+ * (replay/replay_frame.h):
  *   session.csv:9: column 'adc_gyro_x': not a count (0..4294967295, digits only): "-3"
  *   session.csv:2: column 't': ADC mode needs 0 <= t < 2^53 us, got -0.001
  * In the SI mode the adc_* columns are ignored columns, as before.

@@ -22,5 +22,5 @@ can-codegen: deps
 can-busload: deps
 	@$(PYENV) $(PYTHON) -m armpose.busload --dbc $(CAN_DBC)
 
-$(CAN_CODEC_TOOL): $(call host_objs,$(SAN),$(CAN_SRC) hal/replay/number_text.c tests/can/can_codec_tool.c)
+$(CAN_CODEC_TOOL): $(call host_objs,$(SAN),$(CAN_SRC) replay/number_text.c tests/can/can_codec_tool.c)
 	$(CC) $(CFLAGS) $(SANITIZE) $^ -o $@ $(LDLIBS)

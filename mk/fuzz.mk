@@ -48,9 +48,9 @@ FUZZ_SUPPORT  := tests/fakes/fake_hal_board.c tests/fakes/fake_hal_storage.c \
 #   FUZZ_HOST_<t>   the clang build's archive of the host simulator's code, when needed
 FUZZ_ESTIMATOR_LINK := tests/fuzz/fuzz_estimator_input.c tests/support/resting_arm.c
 # The file mode's CAN side of armpose-sim: the log reader and what it runs on.
-FUZZ_HOST_CAN := host_sim/hal/host_can_log.c host_sim/hal/host_can.c \
-                 host_sim/hal/host_sampling.c host_sim/hal/host_clock.c \
-                 host_sim/hal/host_watchdog.c
+FUZZ_HOST_CAN := hal/host/host_can_log.c hal/host/host_can.c \
+                 hal/host/host_sampling.c hal/host/host_clock.c \
+                 hal/host/host_watchdog.c
 FUZZ_LINK_app_loop          := $(FUZZ_SUPPORT)
 FUZZ_LINK_estimator_float   := $(FUZZ_ESTIMATOR_LINK)
 FUZZ_LINK_estimator_fixed   := $(FUZZ_ESTIMATOR_LINK)

@@ -1,16 +1,16 @@
-# The host simulator's platform (host_sim/hal/: the hal/*.h backends of armpose-sim's board
+# The host simulator's platform (hal/host/: the hal/*.h backends of armpose-sim's board
 # modes, --adc-replay) and a statically linked armpose-sim for machines without this one's
 # libraries: the QEMU VM of tests/vcan/run-in-vm.sh (tests/python/test_vcan_live.py).
 #
 #   $(SIM_STATIC)   build/host-static/armpose-sim: the release objects, linked -static
 #                   (built by make test and make test-vcan)
 #
-# host_sim/hal/ is a subdirectory so that LIB_SRC's host_sim/*.c leaves it out: the unit
-# tests link fakes of the same hal/*.h functions (tests/fakes/), the simulator links these.
+# The port is kept out of LIB_SRC: the unit tests link fakes of the same hal/*.h functions
+# (tests/fakes/), the simulator links these.
 # Included from the Makefile; uses its BUILD, HOST, SAN, CC, RELEASE_CFLAGS, SANITIZE, LDLIBS,
 # host_objs and link_inputs.
 
-HOST_HAL_SRC := $(wildcard host_sim/hal/*.c)
+HOST_HAL_SRC := $(wildcard hal/host/*.c)
 SIM_STATIC   := $(BUILD)/host-static$(ARITH_SUFFIX)/armpose-sim
 
 $(SIM): $(call host_objs,$(HOST),$(HOST_HAL_SRC))

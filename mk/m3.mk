@@ -5,24 +5,24 @@
 #   make firmware-m3   build/target-m3-fixed/armpose-m3.elf, build/target-m3-softfloat/...
 #   make bench-m3      m3_fixed_* and m3_softfloat_* figures (also part of `make bench`)
 #
-# The images are mk/target.mk's replay program (hal/qemu/replay.c over semihosting) on the
-# MPS2's memory map (hal/mps2/mps2_an385.ld) and counter (hal/mps2/mps2_counter.h). Both use
+# The images are mk/target.mk's replay program (emu/replay.c over semihosting) on the
+# MPS2's memory map (emu/m3/mps2_an385.ld) and counter (emu/m3/mps2_counter.h). Both use
 # -O2 with mk/target.mk's unrolled files, so the comparison is between arithmetics, not
 # optimisation settings. Included from the Makefile after mk/target.mk.
 
 M3_ARCH     := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
-M3_CPPFLAGS := $(filter-out $(ARITH_DEFS),$(TARGET_CPPFLAGS)) -Ihal/mps2 -DEMU_MACHINE_MPS2 \
+M3_CPPFLAGS := $(filter-out $(ARITH_DEFS),$(TARGET_CPPFLAGS)) -Iemu/m3 -DEMU_MACHINE_MPS2 \
                -DEMU_COUNTER_TOLERANCE=MPS2_INSTRUCTIONS_PER_COUNT
 M3_CFLAGS   := $(M3_ARCH) -std=c99 -O2 -g $(TARGET_WARNINGS) \
                -ffunction-sections -fdata-sections -fstack-usage
-M3_LDFLAGS  := $(M3_ARCH) -nostartfiles --specs=nano.specs -T hal/mps2/mps2_an385.ld \
+M3_LDFLAGS  := $(M3_ARCH) -nostartfiles --specs=nano.specs -T emu/m3/mps2_an385.ld \
                -Wl,--gc-sections
 M3_UNROLLED_SRC := $(TARGET_UNROLLED_SRC) firmware/fixed/fixed_cov.c firmware/fixed/fixed_ekf.c \
                    firmware/fixed/fixed_attitude.c
 
-M3_HAL_SRC  := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c hal/qemu/semihosting.c \
-               hal/qemu/emu_platform.c hal/qemu/emu_session.c hal/qemu/emu_format.c \
-               hal/qemu/replay.c
+M3_HAL_SRC  := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c \
+               emu/emu_platform.c emu/emu_session.c emu/emu_format.c \
+               emu/replay.c
 
 M3_FIXED     := $(BUILD)/target-m3-fixed
 M3_SOFTFLOAT := $(BUILD)/target-m3-softfloat
@@ -52,23 +52,23 @@ $(1)/obj/%.o: %.c mk/m3.mk mk/target.mk
 	$$(ARM_CC) $$(M3_CPPFLAGS) $$(M3_DEFS) $$(M3_CFLAGS) $$(M3_EXTRA) -c $$< -o $$@
 
 # The profiling image: estimator stage hooks in the firmware objects, as mk/target.mk's.
-$(1)/profile/firmware/%.o: firmware/%.c mk/m3.mk mk/target.mk hal/qemu/emu_profile.h
+$(1)/profile/firmware/%.o: firmware/%.c mk/m3.mk mk/target.mk emu/emu_profile.h
 	@mkdir -p $$(dir $$@)
 	$$(ARM_CC) $$(M3_CPPFLAGS) $$(M3_DEFS) $$(M3_CFLAGS) $$(M3_EXTRA) -include emu_profile.h -c $$< -o $$@
 
-$(1)/profile/hal/%.o: hal/%.c mk/m3.mk mk/target.mk
+$(1)/profile/%.o: %.c mk/m3.mk mk/target.mk
 	@mkdir -p $$(dir $$@)
 	$$(ARM_CC) $$(M3_CPPFLAGS) $$(M3_DEFS) $$(M3_CFLAGS) -DEMU_PROFILE -c $$< -o $$@
 endef
 $(eval $(call m3_rules,$(M3_FIXED)))
 $(eval $(call m3_rules,$(M3_SOFTFLOAT)))
 
-$(M3_FIXED_ELF): $(call m3_objs,$(M3_FIXED)/obj,$(M3_FIXED_SRC)) hal/mps2/mps2_an385.ld
+$(M3_FIXED_ELF): $(call m3_objs,$(M3_FIXED)/obj,$(M3_FIXED_SRC)) emu/m3/mps2_an385.ld
 $(M3_FIXED_PROFILE_ELF): $(call m3_objs,$(M3_FIXED)/profile,$(M3_FIXED_SRC) \
-                                 hal/qemu/emu_frontend_bench.c) hal/mps2/mps2_an385.ld
-$(M3_SOFTFLOAT_ELF): $(call m3_objs,$(M3_SOFTFLOAT)/obj,$(M3_SOFTFLOAT_SRC)) hal/mps2/mps2_an385.ld
+                                 emu/emu_frontend_bench.c) emu/m3/mps2_an385.ld
+$(M3_SOFTFLOAT_ELF): $(call m3_objs,$(M3_SOFTFLOAT)/obj,$(M3_SOFTFLOAT_SRC)) emu/m3/mps2_an385.ld
 $(M3_SOFTFLOAT_PROFILE_ELF): $(call m3_objs,$(M3_SOFTFLOAT)/profile,$(M3_SOFTFLOAT_SRC) \
-                                     hal/qemu/emu_frontend_bench.c) hal/mps2/mps2_an385.ld
+                                     emu/emu_frontend_bench.c) emu/m3/mps2_an385.ld
 $(M3_FIXED_ELF) $(M3_FIXED_PROFILE_ELF) $(M3_SOFTFLOAT_ELF) $(M3_SOFTFLOAT_PROFILE_ELF):
 	$(ARM_CC) $(M3_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(filter %.o,$^) $(TARGET_LDLIBS) -o $@
 

@@ -30,7 +30,7 @@ BOARD_SRC    := $(FIRMWARE_SRC) $(BOARD_MAIN) hal/stm32f4/startup.c hal/stm32f4/
                 $(STM32F4_DRIVER_SRC)
 BOARD_OBJ    := $(patsubst %.c,$(TARGET_BOARD)/obj/%.o,$(BOARD_SRC))
 # The emulated build's flags without its QEMU headers (deferred: mk/can.mk may add to them).
-BOARD_CPPFLAGS = $(filter-out -Ihal/qemu,$(TARGET_CPPFLAGS))
+BOARD_CPPFLAGS = $(filter-out -Iemu,$(TARGET_CPPFLAGS))
 
 $(call target_unrolled,$(TARGET_BOARD)/obj): TARGET_CFLAGS += -funroll-loops
 

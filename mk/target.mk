@@ -1,5 +1,5 @@
 # The emulated Cortex-M4F build: the firmware core on QEMU's
-# netduinoplus2 (STM32F405), fed from the host through semihosting (hal/qemu/), started by
+# netduinoplus2 (STM32F405), fed from the host through semihosting (emu/), started by
 # hal/stm32f4/ (vector table, reset handler, linker script, painted stack).
 #
 #   make firmware-emu   build/target-emu/armpose-emu.elf (+ .map), memory and stack figures
@@ -8,7 +8,7 @@
 #                       the estimator's step and one whole frame of the board loop
 #
 # Included from the Makefile; uses its BUILD, HOST, SIM, PYTHON, PYENV, FIRMWARE_SRC and
-# REPLAY_SRC (hal/replay/: the session number text, shared with the host build).
+# REPLAY_SRC (replay/: the session number text, shared with the host build).
 
 ARM_CC     ?= arm-none-eabi-gcc
 ARM_SIZE   ?= arm-none-eabi-size
@@ -27,7 +27,7 @@ EMU_BOARD_CALIBRATION_ELF := $(TARGET_EMU)/armpose-emu-board-calibration.elf
 TARGET_ARCH     := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 TARGET_WARNINGS := -Wall -Wextra -Wdouble-promotion -Wconversion -Wshadow \
                    -Wstrict-prototypes -Wmissing-prototypes -Werror
-TARGET_CPPFLAGS := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/stm32f4 -Ihal/qemu -Ihal/replay \
+TARGET_CPPFLAGS := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/stm32f4 -Iemu -Ireplay \
                    $(ARITH_DEFS) -MMD -MP
 TARGET_CFLAGS   := $(TARGET_ARCH) -std=c99 -O2 -g -fno-math-errno $(TARGET_WARNINGS) \
                    -ffunction-sections -fdata-sections -fstack-usage
@@ -45,30 +45,30 @@ TARGET_LDLIBS   := -lm -lc -lgcc
 # QEMU itself (netduinoplus2, -icount shift=0, semihosting, a timeout) is started by
 # scripts/armpose/emu.py; QEMU_ARM in the environment names another binary.
 
-EMU_HAL_SRC := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c hal/qemu/semihosting.c \
-               hal/qemu/emu_platform.c hal/qemu/emu_session.c hal/qemu/emu_format.c \
-               hal/qemu/replay.c
+EMU_HAL_SRC := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c \
+               emu/emu_platform.c emu/emu_session.c emu/emu_format.c \
+               emu/replay.c
 EMU_SRC     := $(FIRMWARE_SRC) $(REPLAY_SRC) $(EMU_HAL_SRC)
 EMU_OBJ     := $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(EMU_SRC))
 # The profiling build: every firmware object with estimator.c's stage hook defined.
-EMU_PROFILE_SRC := $(EMU_SRC) hal/qemu/emu_frontend_bench.c
+EMU_PROFILE_SRC := $(EMU_SRC) emu/emu_frontend_bench.c
 EMU_PROFILE_OBJ := $(patsubst %.c,$(TARGET_EMU)/profile/%.o,$(EMU_PROFILE_SRC))
 # The board bench build: the plain image's firmware objects, so app_step is the code the
 # plain image runs, with replay.c's --adc --bench (EMU_BOARD_BENCH) and its bench code. An
 # image of its own, so that the plain one and its figures do not carry the bench.
-EMU_BOARD_OBJ := $(filter-out $(TARGET_EMU)/obj/hal/qemu/replay.o,$(EMU_OBJ)) \
-                 $(TARGET_EMU)/board/hal/qemu/replay.o \
-                 $(TARGET_EMU)/board/hal/qemu/emu_board_bench.o
+EMU_BOARD_OBJ := $(filter-out $(TARGET_EMU)/obj/emu/replay.o,$(EMU_OBJ)) \
+                 $(TARGET_EMU)/board/emu/replay.o \
+                 $(TARGET_EMU)/board/emu/emu_board_bench.o
 
-# The calibration bench: its own main (hal/qemu/emu_calibration_bench.c) over the plain
+# The calibration bench: its own main (emu/emu_calibration_bench.c) over the plain
 # image's objects, so the fit is the code a board runs; the 67 KB store stays out of the
 # other images.
-EMU_CALIBRATION_OBJ := $(filter-out $(TARGET_EMU)/obj/hal/qemu/replay.o,$(EMU_OBJ)) \
-                       $(TARGET_EMU)/obj/hal/qemu/emu_calibration_bench.o
+EMU_CALIBRATION_OBJ := $(filter-out $(TARGET_EMU)/obj/emu/replay.o,$(EMU_OBJ)) \
+                       $(TARGET_EMU)/obj/emu/emu_calibration_bench.o
 # The board's calibration end to end: the application, its calibration state and the
-# settings store over a RAM flash (hal/qemu/emu_board_calibration.c).
-EMU_BOARD_CALIBRATION_OBJ := $(filter-out $(TARGET_EMU)/obj/hal/qemu/replay.o,$(EMU_OBJ)) \
-                             $(TARGET_EMU)/obj/hal/qemu/emu_board_calibration.o
+# settings store over a RAM flash (emu/emu_board_calibration.c).
+EMU_BOARD_CALIBRATION_OBJ := $(filter-out $(TARGET_EMU)/obj/emu/replay.o,$(EMU_OBJ)) \
+                             $(TARGET_EMU)/obj/emu/emu_board_calibration.o
 
 $(call target_unrolled,$(TARGET_EMU)/obj) $(call target_unrolled,$(TARGET_EMU)/profile): \
     TARGET_CFLAGS += -funroll-loops
@@ -77,15 +77,17 @@ $(TARGET_EMU)/obj/%.o: %.c mk/target.mk
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -c $< -o $@
 
-$(TARGET_EMU)/profile/firmware/%.o: firmware/%.c mk/target.mk hal/qemu/emu_profile.h
+$(TARGET_EMU)/profile/firmware/%.o: firmware/%.c mk/target.mk emu/emu_profile.h
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -include emu_profile.h -c $< -o $@
 
-$(TARGET_EMU)/profile/hal/%.o: hal/%.c mk/target.mk
+# Everything else of the profiling and board bench images (the port, the harness, the replay
+# code): the firmware rule above has the shorter stem and wins for firmware/.
+$(TARGET_EMU)/profile/%.o: %.c mk/target.mk
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -DEMU_PROFILE -c $< -o $@
 
-$(TARGET_EMU)/board/hal/%.o: hal/%.c mk/target.mk
+$(TARGET_EMU)/board/%.o: %.c mk/target.mk
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -DEMU_BOARD_BENCH -c $< -o $@
 

@@ -1,4 +1,4 @@
-/* hal/replay/number_text: the fixed-point formatter against printf("%.*f") (ties, negative
+/* replay/number_text: the fixed-point formatter against printf("%.*f") (ties, negative
  * zero, the 2^53..2^64 region and beyond, every finite double), the parser against strtod
  * to the last bit (the usual decimal forms, long significands, halfway points, subnormals,
  * hex floats), where a scan stops, and the rejected forms. glibc's printf and strtod are

@@ -1,4 +1,4 @@
-/* Session rows as ADC frames (hal/replay/replay_frame.h): the frame time against an
+/* Session rows as ADC frames (replay/replay_frame.h): the frame time against an
  * independent exact reference (128-bit integers, no 15625 split), at the simulator's times,
  * on exact halves, at the 2^53 us limit, on every kind of double; and the count grammar. */
 #include <math.h>

@@ -270,7 +270,7 @@ static void test_non_finite_values_pass_through(void **state)
 
 static void test_numbers_in_fields(void **state)
 {
-    /* Every form of hal/replay/number_text inside a row, blanks around, the field's end
+    /* Every form of replay/number_text inside a row, blanks around, the field's end
      * found by the conversion: the same doubles as strtod. */
     fixture_t f;
     session_row_t row;

@@ -7,7 +7,7 @@ robot-log: what the robot sends for a session, as a log: per row HandPoseWrist (
 HandPoseOrientation (0x101), the frames armpose.robot_sim puts on a bus (its wrist_x..z,
 hand q1..q3 with q0 >= 0, one alive counter per pose from 0, CRC-8 SAE J1850; a row without
 a finite pose is skipped), both at the row's t rounded to the microsecond exactly as
-armpose-sim rounds it (hal/replay/replay_frame.h). The log is what `candump -L` writes and
+armpose-sim rounds it (replay/replay_frame.h). The log is what `candump -L` writes and
 `canplayer -I` replays at its recorded rate: lines `(SEC.USEC) IFACE ID#DATA`.
 
 posture: the board's posture samples in a log (PostureShoulderQuat .. PostureAngle7Flags,

@@ -4,7 +4,7 @@ Replays the simulated 20 s fast session of the other benchmarks (seed 1) on QEMU
 mps2-an385 (a Cortex-M3, no FPU) through four images: the fixed-point build (ARITH=fixed) and
 the float build compiled soft-float, each plain (the whole step, mean and max, its stack)
 and with the estimator's stage hooks (the breakdown). Counts come from the MPS2's 25 MHz
-timer under -icount shift=0, one count per 40 instructions (hal/mps2/mps2_counter.h): the
+timer under -icount shift=0, one count per 40 instructions (emu/m3/mps2_counter.h): the
 means are over ~20,000 steps, the maxima are to +-40. The ratio and the headroom at 72 MHz
 follow, with one instruction per cycle as the optimistic bound for a Cortex-M3 (flash wait
 states and multi-cycle divisions and long multiplies only add to both builds).

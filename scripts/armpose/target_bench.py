@@ -5,11 +5,11 @@ STM32F405 three times: the plain image for the whole step (instructions per esti
 mean and max; the stack it uses, painted), the profiling image for the per-stage breakdown and
 the sensor front end, and the board bench image in ADC mode for one 1 kHz frame of the board
 loop: app_step, the hand pose received over CAN, the posture and status published at their
-rates, and their sum (hal/qemu/emu_board_bench.h). The calibration image collects a simulated
+rates, and their sum (emu/emu_board_bench.h). The calibration image collects a simulated
 60 s slow session of a realistic patient (simulate.patient(1)) and fits it: instructions per
-collected sample, for the fit and in total (hal/qemu/emu_calibration_bench.c). Every count is exact and repeatable: QEMU runs
+collected sample, for the fit and in total (emu/emu_calibration_bench.c). Every count is exact and repeatable: QEMU runs
 with -icount shift=0 and the image counts with TIM2, which QEMU clocks at one count per
-instruction there (hal/qemu/emu_counter.h). Then the image's flash, static RAM and
+instruction there (emu/emu_counter.h). Then the image's flash, static RAM and
 -fstack-usage worst path.
 """
 import argparse

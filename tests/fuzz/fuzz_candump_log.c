@@ -1,4 +1,4 @@
-/* Fuzz target: the candump -L log reader of armpose-sim's file mode (host_sim/hal/
+/* Fuzz target: the candump -L log reader of armpose-sim's file mode (hal/host/
  * host_can_log.c), run as the simulator runs it: the log opened against a short ADC
  * session (host_sampling.c, log pacing), its frames taken through hal_can_receive between
  * the session's frames.
@@ -36,7 +36,7 @@
 #include "fuzz_target.h"
 #include "hal_can.h"
 #include "hal_sampling.h"
-#include "hal/host_hal.h"
+#include "host_hal.h"
 #include "session_reader.h"
 
 #define ROWS_MAX 64u

@@ -10,7 +10,7 @@
  *     printable ASCII only: whatever the file holds is escaped before it is shown;
  *   - every accepted row against the file's text, split independently here: the line it
  *     came from (reader.line) has as many fields as the header, each column the reader
- *     takes is a number of hal/replay/number_text.h whose value the row holds (floats
+ *     takes is a number of replay/number_text.h whose value the row holds (floats
  *     rounded as the reader promises: beyond the float range is +-inf), t is finite and
  *     strictly increasing, dt_s and sensor_flags are 0; in ADC mode the counts are the
  *     fields' digits, t is the frame time in whole microseconds and the SI values are 0; in

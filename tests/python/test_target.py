@@ -6,7 +6,7 @@ error messages; the instruction counter and the stack measurement.
 Tolerance. Both builds do the same IEEE float arithmetic: the host is x86-64 SSE (no x87, no
 FMA at -O3 on baseline x86-64), the target FPv4-SP with -std=c99, hence -ffp-contract=off,
 so no fused multiply-adds either, and the session text parses to the same doubles on both
-(both link hal/replay/number_text: the correctly rounded double). Only libm could differ, and
+(both link replay/number_text: the correctly rounded double). Only libm could differ, and
 the step calls none that differ: the angles come from firmware/arctangent.c (the same code on
 both), sqrtf is correctly rounded on both, and sinf/cosf run only beyond the rotation-vector
 series (half angles above 0.025 rad in one step, after a long gap). Measured over fast seeds
@@ -16,11 +16,11 @@ byte identical (with newlib's atan2f/asinf against glibc's the joint angles diff
 difference on the rare sinf/cosf path would still pass, while anything the estimator could
 get wrong shows at 1e-4 or more. t is compared as text (same double, same formatter), flags exactly.
 
-ADC mode (--adc, the board application on the adc_* columns, hal/replay/app_replay.c on
+ADC mode (--adc, the board application on the adc_* columns, replay/app_replay.c on
 both): the same session, the same bound, for the same reason. The front end adds only
 integer steps and IEEE float adds, multiplies and divides (its libm calls, sqrtf and floorf,
 run at initialisation and are exact), the frame time is integer arithmetic on the parsed
-double (hal/replay/replay_frame.c), the application's dt an integer difference times a
+double (replay/replay_frame.c), the application's dt an integer difference times a
 float constant.
 The application's summary (final state, faults, every counter) must be the same text.
 
@@ -255,7 +255,7 @@ def test_formatter_prints_what_printf_prints(images, work):
     """Ties at 9 and 6 decimals, either side of them, negative zero, tiny negatives, the
     largest values in range, floats the estimator could produce, and doubles whose scaled
     value lies between 2^53 and the target's 9e18 limit (where value * 10^9 is no longer
-    exact in a double): the shared formatter (hal/replay/number_text) prints what printf
+    exact in a double): the shared formatter (replay/number_text) prints what printf
     prints for all of them."""
     rng = random.Random(5)
     values = [0.0, -0.0, 1.0, -1.0, 0.5e-9, 1.5e-9, 2.5e-9, -2.5e-9, 0.0000005, 0.0000015,

@@ -1,5 +1,5 @@
 """The board's calibration end to end on the emulated Cortex-M4F
-(armpose-emu-board-calibration.elf, hal/qemu/emu_board_calibration.c): the application
+(armpose-emu-board-calibration.elf, emu/emu_board_calibration.c): the application
 collects a simulated minute of a patient while it tracks, fits it, accepts the result,
 saves the settings and boots again from the same flash, and what it boots with is the
 host board mode's calibration (test_board_calibration.py's run: the same request time, the

@@ -3,7 +3,7 @@
  * the text printf("%.*f") gives (round half to even on the exact binary value, '-' kept on
  * negative zero), non-finite values as `nan`.
  *
- * The digits come from hal/replay/number_text, the formatter the host's writer uses too, so
+ * The digits come from replay/number_text, the formatter the host's writer uses too, so
  * both print the same text for the same value. What is the target's own is the range: the
  * row is built in a fixed buffer on the stack (EMU_ROW_MAX), so a value whose rounded
  * |value| * 10^decimals is 9e18 or more (|value| >= 9e9, t >= 9e12 s: nothing the

@@ -1,7 +1,7 @@
 /* What one 1 kHz frame of the board loop (firmware/app/app_loop.c) costs on the emulated
  * target, part by part, counted with the instruction counter (emu_counter.h); linked only
  * into the board bench image (replay.c's --adc --bench, EMU_BOARD_BENCH). The session's
- * ADC mode (hal/replay/app_replay.c) with, per row and in the board's order,
+ * ADC mode (replay/app_replay.c) with, per row and in the board's order,
  *   - the robot's two hand pose frames of the row (HandPoseWrist, then HandPoseOrientation,
  *     with the row's counter), built here as scripts/armpose/robot_sim.py builds them and
  *     not counted, through can_receiver_process: decoding and pairing one sample;

@@ -3,7 +3,7 @@
  * Under `-icount shift=0` QEMU advances its virtual clock by exactly 1 ns per executed
  * instruction, and a timer register read in the middle of a translation block sees the
  * exact count. What each timer counts then depends on its modelled clock, measured on QEMU
- * 7.2's netduinoplus2 with a loop of known length (hal/qemu/replay.c --calibrate):
+ * 7.2's netduinoplus2 with a loop of known length (emu/replay.c --calibrate):
  *   - SysTick runs from the 168 MHz SYSCLK: 0.168 ticks per instruction, so a reading
  *     resolves only about 6 instructions and needs scaling;
  *   - the general-purpose timers (TIM2-5) are modelled at a fixed 1 GHz whatever RCC says:

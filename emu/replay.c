@@ -1,5 +1,5 @@
 /* armpose-emu: the estimator on the emulated Cortex-M4F (QEMU netduinoplus2; mk/m3.mk builds
- * it for the Cortex-M3 of the mps2-an385 too, hal/mps2/), fed from the
+ * it for the Cortex-M3 of the mps2-an385 too, emu/m3/), fed from the
  * host through semihosting. The emulated counterpart of host_sim/armpose_sim.c:
  *
  *   armpose-emu --input SESSION.csv --output POSTURE.csv [--bench] [--quiet]
@@ -17,7 +17,7 @@
  *
  * --adc is armpose-sim's ADC mode: the board application (firmware/app/app.h) with its
  * default settings on the session's raw adc_* columns, row by row through
- * hal/replay/app_replay.c, the code the host links for the same mode; the summary is the
+ * replay/app_replay.c, the code the host links for the same mode; the summary is the
  * host's text without its timing. It does not combine with --bench, which measures
  * estimator_update alone, except in the board bench image (EMU_BOARD_BENCH, below).
  *

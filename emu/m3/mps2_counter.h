@@ -1,5 +1,5 @@
 /* Instruction counter of the emulated Cortex-M3 (QEMU 7.2's mps2-an385, the Cortex-M3 of
- * ARM's MPS2 board; included by hal/qemu/emu_counter.h with EMU_MACHINE_MPS2).
+ * ARM's MPS2 board; included by emu/emu_counter.h with EMU_MACHINE_MPS2).
  *
  * Under `-icount shift=0` every instruction advances QEMU's virtual clock by 1 ns. The board
  * model clocks its CPU and peripherals at 25 MHz, so its CMSDK APB timer 0 (0x40000000, a

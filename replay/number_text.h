@@ -1,6 +1,6 @@
 /* Decimal text to double and back, for the session replay of both platforms: the Linux host
  * (host_sim/session_reader.c, host_sim/posture_writer.c) and the emulated Cortex-M4F
- * (hal/qemu/emu_session.c, hal/qemu/emu_format.c) link this one file, so the same session
+ * (emu/emu_session.c, emu/emu_format.c) link this one file, so the same session
  * text gives the same doubles and the same posture text on both.
  *
  * Portable C99 with no allocation, no static state, no stdio, no strtod or printf, no

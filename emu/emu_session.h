@@ -17,13 +17,13 @@
  *     ignored ones;
  *   - a non-increasing t is quoted as written, where the host prints the shortest %g that
  *     reads back as the same double (the same text for anything a writer produces).
- * Numbers are not a difference: both readers convert them with hal/replay/number_text (the
+ * Numbers are not a difference: both readers convert them with replay/number_text (the
  * same grammar, the correctly rounded double), so the same text gives the same double.
  *
  * ADC mode (EMU_SESSION_MODE_ADC, the replay's --adc), as the host reader's
  * SESSION_MODE_ADC: t, wrist_*, hand_* and the 14 adc_* columns are required, the SI sensor
  * columns are not looked for; every count must be decimal digits, 0 .. 2^32 - 1, and t must
- * convert to a frame time (0 <= t < 2^53 us, hal/replay/replay_frame.h), which the row then
+ * convert to a frame time (0 <= t < 2^53 us, replay/replay_frame.h), which the row then
  * carries with the counts.
  *
  * Every error is one message "NAME:LINE: ..." with the 1-based line number, worded as the
