@@ -194,8 +194,10 @@ def test_live_posture_against_the_simulation_truth(vm):
     cycles, counts = candump.decode_status(frames)
     assert len(cycles) == 31 and counts['bad_crc'] == 0
     assert all(c['RejectedCanFrames'] == 0 and c['IncompletePoses'] == 0 for c in cycles)
-    # Real time on the bus: the frames span the replay, about 3 s.
-    assert 2.5e6 < samples[-1]['time_us'] - samples[0]['time_us'] < 6e6
+    # Real time on the bus: the frames span the replay, about 3 s, not an instant. The VM runs
+    # under TCG: on a loaded two-core host the 3 s have been seen to stretch to 7.6 s, so the
+    # upper bound only catches a stall.
+    assert 2.5e6 < samples[-1]['time_us'] - samples[0]['time_us'] < 15e6
     columns = vm['columns']
     rows = [10 * k for k in range(len(samples))]
     settled = [k for k, row in enumerate(rows) if columns['t'][row] >= SETTLE_S]
