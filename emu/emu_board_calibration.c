@@ -22,6 +22,7 @@
 
 #include "app_calibration.h"
 #include "app_replay.h"
+#include "emu_figure.h"
 #include "emu_session.h"
 #include "hal_storage.h"
 #include "semihosting.h"
@@ -83,32 +84,6 @@ hal_status_t hal_storage_write(uint32_t slot, uint32_t offset, const void *data,
 
 /* ---------------------------------------------------------------- output */
 
-static void put_signed(int64_t value)
-{
-    char text[24];
-    unsigned n = 0;
-    uint64_t magnitude = value < 0 ? (uint64_t)(-value) : (uint64_t)value;
-    do {
-        text[sizeof text - 2u - n++] = (char)('0' + magnitude % 10u);
-        magnitude /= 10u;
-    } while (magnitude != 0u);
-    if (value < 0) {
-        text[sizeof text - 2u - n++] = '-';
-    }
-    text[sizeof text - 1u] = '\0';
-    sh_puts_stdout(&text[sizeof text - 1u - n]);
-}
-
-static void figure(const char *name, int64_t value, const char *unit)
-{
-    sh_puts_stdout(name);
-    sh_puts_stdout(": ");
-    put_signed(value);
-    sh_puts_stdout(" ");
-    sh_puts_stdout(unit);
-    sh_puts_stdout("\n");
-}
-
 static int64_t scaled(float value, float scale)
 {
     float v = value * scale;
@@ -122,11 +97,6 @@ static void fail(const char *what)
 }
 
 /* ---------------------------------------------------------------- the run */
-
-static int32_t read_host(void *context, char *buffer, uint32_t size)
-{
-    return sh_read(*(const int32_t *)context, buffer, size);
-}
 
 static void count_pass(void *context)
 {
@@ -175,17 +145,17 @@ static bool parse(char *path, float *seconds, uint32_t *start_row)
 
 static void print_geometry(const app_settings_t *c)
 {
-    figure("emu_settings_upper_arm", scaled(c->upper_arm_m, 1e6f), "um");
-    figure("emu_settings_forearm", scaled(c->forearm_m, 1e6f), "um");
-    figure("emu_settings_shoulder_x", scaled(c->shoulder_m.x, 1e6f), "um");
-    figure("emu_settings_shoulder_y", scaled(c->shoulder_m.y, 1e6f), "um");
-    figure("emu_settings_shoulder_z", scaled(c->shoulder_m.z, 1e6f), "um");
-    figure("emu_settings_mount_q0", scaled(c->mount.w, 1e6f), "millionths");
-    figure("emu_settings_mount_q1", scaled(c->mount.x, 1e6f), "millionths");
-    figure("emu_settings_mount_q2", scaled(c->mount.y, 1e6f), "millionths");
-    figure("emu_settings_mount_q3", scaled(c->mount.z, 1e6f), "millionths");
-    figure("emu_settings_accel_a_z", scaled(c->accel_a_m.z, 1e6f), "um");
-    figure("emu_settings_accel_b_z", scaled(c->accel_b_m.z, 1e6f), "um");
+    emu_figure("emu_settings_upper_arm", scaled(c->upper_arm_m, 1e6f), "um");
+    emu_figure("emu_settings_forearm", scaled(c->forearm_m, 1e6f), "um");
+    emu_figure("emu_settings_shoulder_x", scaled(c->shoulder_m.x, 1e6f), "um");
+    emu_figure("emu_settings_shoulder_y", scaled(c->shoulder_m.y, 1e6f), "um");
+    emu_figure("emu_settings_shoulder_z", scaled(c->shoulder_m.z, 1e6f), "um");
+    emu_figure("emu_settings_mount_q0", scaled(c->mount.w, 1e6f), "millionths");
+    emu_figure("emu_settings_mount_q1", scaled(c->mount.x, 1e6f), "millionths");
+    emu_figure("emu_settings_mount_q2", scaled(c->mount.y, 1e6f), "millionths");
+    emu_figure("emu_settings_mount_q3", scaled(c->mount.z, 1e6f), "millionths");
+    emu_figure("emu_settings_accel_a_z", scaled(c->accel_a_m.z, 1e6f), "um");
+    emu_figure("emu_settings_accel_b_z", scaled(c->accel_b_m.z, 1e6f), "um");
 }
 
 int main(void)
@@ -207,7 +177,7 @@ int main(void)
     }
     (void)hal_storage_erase(0);
     (void)hal_storage_erase(1);
-    figure("emu_boot_source", (int64_t)settings_store_load(&flash_store, &settings),
+    emu_figure("emu_boot_source", (int64_t)settings_store_load(&flash_store, &settings),
            "(0 flash, 1 defaults: empty, 2 defaults: invalid)");
     if (app_replay_init(&replay, &settings) != APP_OK) {
         fail("the application refused its settings");
@@ -215,8 +185,8 @@ int main(void)
     }
     app_calibration_init(&calibration, &store);
     input = sh_open(path, SH_MODE_READ_BINARY);
-    if (input < 0 || emu_session_open(&session, path, EMU_SESSION_MODE_ADC, read_host, &input) !=
-                         EMU_SESSION_OK) {
+    if (input < 0 || emu_session_open(&session, path, EMU_SESSION_MODE_ADC, emu_read_semihosting,
+                                      &input) != EMU_SESSION_OK) {
         fail(input < 0 ? "cannot open the session" : session.message);
         return 1;
     }
@@ -243,29 +213,29 @@ int main(void)
         fail(session.message);
         return 1;
     }
-    figure("emu_rows_collected", collected_rows, "rows");
-    figure("emu_state_after_rows", calibration.state, "(1 collecting, 2 solving)");
+    emu_figure("emu_rows_collected", collected_rows, "rows");
+    emu_figure("emu_state_after_rows", calibration.state, "(1 collecting, 2 solving)");
     if (calibration.state == APP_CALIBRATION_COLLECTING &&
         app_calibration_finish(&calibration) != APP_CALIBRATION_OK) {
         fail("the collection did not finish");
         return 1;
     }
     app_calibration_solve(&calibration, count_pass, NULL);
-    figure("emu_solve_passes", passes, "passes");
-    figure("emu_state_after_solve", calibration.state, "(3 result)");
-    figure("emu_calibration_good", app_calibration_result_good(&calibration) ? 1 : 0,
+    emu_figure("emu_solve_passes", passes, "passes");
+    emu_figure("emu_state_after_solve", calibration.state, "(3 result)");
+    emu_figure("emu_calibration_good", app_calibration_result_good(&calibration) ? 1 : 0,
            "(1 good)");
-    figure("emu_calibration_samples_used", calibration.result.samples_used, "samples");
+    emu_figure("emu_calibration_samples_used", calibration.result.samples_used, "samples");
     if (app_calibration_accept(&calibration, &settings) != APP_CALIBRATION_OK) {
         fail("the result was not accepted");
         return 1;
     }
-    figure("emu_save", (int64_t)settings_store_save(&flash_store, &settings), "(0 ok)");
+    emu_figure("emu_save", (int64_t)settings_store_save(&flash_store, &settings), "(0 ok)");
     (void)app_calibration_reject(&calibration);
 
     /* The restart: nothing but the flash carries over. */
     memset(&restarted, 0, sizeof restarted);
-    figure("emu_restart_source", (int64_t)settings_store_load(&flash_store, &restarted),
+    emu_figure("emu_restart_source", (int64_t)settings_store_load(&flash_store, &restarted),
            "(0 flash)");
     print_geometry(&restarted);
     return 0;

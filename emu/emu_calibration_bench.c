@@ -19,6 +19,7 @@
 
 #include "calibration.h"
 #include "emu_counter.h"
+#include "emu_figure.h"
 #include "emu_session.h"
 #include "emu_stat.h"
 #include "semihosting.h"
@@ -35,33 +36,6 @@
 
 static calibration_t calibration;
 static emu_session_t session;
-
-static void put_unsigned(uint64_t value)
-{
-    char text[24];
-    unsigned n = 0;
-    do {
-        text[sizeof text - 2u - n++] = (char)('0' + value % 10u);
-        value /= 10u;
-    } while (value != 0u);
-    text[sizeof text - 1u] = '\0';
-    sh_puts_stdout(&text[sizeof text - 1u - n]);
-}
-
-static void figure(const char *name, uint64_t value, const char *unit)
-{
-    sh_puts_stdout(name);
-    sh_puts_stdout(": ");
-    put_unsigned(value);
-    sh_puts_stdout(" ");
-    sh_puts_stdout(unit);
-    sh_puts_stdout("\n");
-}
-
-static int32_t read_host(void *context, char *buffer, uint32_t size)
-{
-    return sh_read(*(const int32_t *)context, buffer, size);
-}
 
 static vec3_t column_vector(const double *v, emu_column_t first)
 {
@@ -134,8 +108,8 @@ int main(void)
     estimator_config_default(&nominal);
     (void)calibration_initialise(&calibration, &nominal);
     input = sh_open(path, SH_MODE_READ_BINARY);
-    if (input < 0 || emu_session_open(&session, path, EMU_SESSION_MODE_SI, read_host, &input) !=
-                         EMU_SESSION_OK) {
+    if (input < 0 || emu_session_open(&session, path, EMU_SESSION_MODE_SI, emu_read_semihosting,
+                                      &input) != EMU_SESSION_OK) {
         sh_puts_stderr(input < 0 ? "cannot open the session\n" : session.message);
         sh_puts_stderr("\n");
         return 1;
@@ -183,19 +157,21 @@ int main(void)
         solve = (uint64_t)fine + (wraps << 32);
     }
 
-    figure("m4f_calibration_add_instructions_mean", emu_stat_mean(&add),
-           "instructions per collected sample");
-    figure("m4f_calibration_add_instructions_max", add.max, "instructions");
-    figure("m4f_calibration_solve_instructions", solve, "instructions (the fit, once)");
-    figure("m4f_calibration_solve_passes", passes, "passes over the windows");
-    figure("m4f_calibration_total_instructions", collect + solve,
-           "instructions (every sample collected, then the fit)");
-    figure("m4f_calibration_store_bytes", sizeof calibration, "bytes (calibration_t)");
-    figure("m4f_calibration_samples_used", result.samples_used, "samples");
-    figure("m4f_calibration_good", calibration_good(&result) ? 1u : 0u, "(1 good, 0 poor)");
+    emu_figure("m4f_calibration_add_instructions_mean", (int64_t)emu_stat_mean(&add),
+               "instructions per collected sample");
+    emu_figure("m4f_calibration_add_instructions_max", add.max, "instructions");
+    emu_figure("m4f_calibration_solve_instructions", (int64_t)solve,
+               "instructions (the fit, once)");
+    emu_figure("m4f_calibration_solve_passes", passes, "passes over the windows");
+    emu_figure("m4f_calibration_total_instructions", (int64_t)(collect + solve),
+               "instructions (every sample collected, then the fit)");
+    emu_figure("m4f_calibration_store_bytes", sizeof calibration, "bytes (calibration_t)");
+    emu_figure("m4f_calibration_samples_used", result.samples_used, "samples");
+    emu_figure("m4f_calibration_good", calibration_good(&result) ? 1 : 0, "(1 good, 0 poor)");
     /* The fitted lengths to the micrometre, to set beside the host's. */
-    figure("m4f_calibration_upper_arm_um", (uint64_t)(result.value.upper_arm_m * 1e6f + 0.5f),
-           "um");
-    figure("m4f_calibration_forearm_um", (uint64_t)(result.value.forearm_m * 1e6f + 0.5f), "um");
+    emu_figure("m4f_calibration_upper_arm_um",
+               (int64_t)(result.value.upper_arm_m * 1e6f + 0.5f), "um");
+    emu_figure("m4f_calibration_forearm_um", (int64_t)(result.value.forearm_m * 1e6f + 0.5f),
+               "um");
     return 0;
 }

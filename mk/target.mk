@@ -45,7 +45,7 @@ TARGET_LDLIBS   := -lm -lc -lgcc
 # QEMU itself (netduinoplus2, -icount shift=0, semihosting, a timeout) is started by
 # scripts/armpose/emu.py; QEMU_ARM in the environment names another binary.
 
-EMU_HAL_SRC := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c \
+EMU_HAL_SRC := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c emu/emu_figure.c \
                emu/emu_platform.c emu/emu_session.c emu/emu_format.c \
                emu/replay.c
 EMU_SRC     := $(FIRMWARE_SRC) $(REPLAY_SRC) $(EMU_HAL_SRC)
