@@ -64,7 +64,9 @@ FIRMWARE_SRC := $(if $(ARITH_DEFS),$(FIXED_FIRMWARE_SRC),$(FLOAT_FIRMWARE_SRC))
 # Platform-independent replay code that the target build (mk/target.mk) links as well.
 REPLAY_SRC   := $(wildcard replay/*.c)
 HOST_SIM_SRC := $(filter-out host_sim/armpose_sim.c,$(wildcard host_sim/*.c))
-TEST_SUPPORT := $(wildcard tests/support/*.c)
+# The estimator.h suite looks inside an estimator through the probe of the build's arithmetic.
+TEST_SUPPORT := $(filter-out tests/support/estimator_probe_%.c,$(wildcard tests/support/*.c)) \
+                tests/support/estimator_probe_$(ARITH).c
 TEST_SRC     := $(wildcard tests/test_*.c)
 LIB_SRC      := $(FIRMWARE_SRC) $(REPLAY_SRC) $(HOST_SIM_SRC)
 
@@ -74,6 +76,8 @@ SIM        := $(HOST)/armpose-sim
 SIM_SAN    := $(SAN)/armpose-sim
 BENCH      := $(HOST)/bench-estimator
 TESTS      := $(patsubst tests/%.c,$(SAN)/tests/%,$(TEST_SRC))
+# The black-box estimator.h suite again, over the fixed-point estimator (make test, check).
+FIXED_ESTIMATOR_TESTS := $(BUILD)/host-fixed-san/tests/test_estimator
 
 .SECONDARY:
 .DELETE_ON_ERROR:
@@ -166,8 +170,9 @@ ifneq ($(ARITH),float)
 endif
 	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL) $(FUZZ_REPLAY) $(SIM_STATIC) \
 	    $(M3_FIXED_ELF) $(M3_SOFTFLOAT_ELF)
-	@$(MAKE) --no-print-directory ARITH=fixed $(BUILD)/host-fixed-san/armpose-sim
-	@tests/run-suites.sh $(TESTS) -- $(PYTHON)
+	@$(MAKE) --no-print-directory ARITH=fixed $(BUILD)/host-fixed-san/armpose-sim \
+	    $(FIXED_ESTIMATOR_TESTS)
+	@tests/run-suites.sh $(TESTS) $(FIXED_ESTIMATOR_TESTS) -- $(PYTHON)
 
 # The quick tier: what gcc, cmocka and python3 can run on any Linux box (the .venv comes from
 # PyPI): the C suites under the sanitizers, two at a time, and the Python tests that need
@@ -179,7 +184,8 @@ CHECK_PYTEST := $(addprefix tests/python/,test_session.py test_evaluate.py test_
 
 check: venv
 	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL) $(FUZZ_REPLAY)
-	@JOBS=2 tests/run-suites.sh $(TESTS) -- $(PYTHON) $(CHECK_PYTEST)
+	@$(MAKE) --no-print-directory ARITH=fixed $(FIXED_ESTIMATOR_TESTS)
+	@JOBS=2 tests/run-suites.sh $(TESTS) $(FIXED_ESTIMATOR_TESTS) -- $(PYTHON) $(CHECK_PYTEST)
 
 demo: deps $(SIM)
 	@mkdir -p $(BUILD)/demo

@@ -85,10 +85,7 @@ void estimator_reset(estimator_t *estimator)
         .qe = QUAT_IDENTITY,
         .qw = QUAT_IDENTITY,
     };
-    estimator->last_flags = 0;
-    for (int i = 0; i < 3; i++) {
-        estimator->gyro_was_in_range[i] = true;
-    }
+    supervision_reset(&estimator->supervision);
     estimator->pending_dt_s = 0.0f;
     estimator->last_wrist_m = (vec3_t){0.0f, 0.0f, 0.0f};
     estimator->wrist_age_s = 0.0f;
@@ -161,14 +158,8 @@ static uint32_t reject(estimator_t *estimator, const estimator_sample_t *sample,
     if (estimator->started && sample->dt_s > 0.0f && isfinite(sample->dt_s)) {
         estimator->pending_dt_s += sample->dt_s;
     }
-    /* Before the first fit the estimator is initialising, whatever it is given. */
-    /* The mismatch persists too: a rejected sample says nothing against it. */
-    uint32_t kept = estimator->started
-                        ? estimator->last_flags & (ESTIMATOR_FLAG_INITIALISING |
-                                                   ESTIMATOR_FLAG_TRACKING |
-                                                   ESTIMATOR_FLAG_MODEL_MISMATCH)
-                        : ESTIMATOR_FLAG_INITIALISING;
-    return publish(estimator, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
+    return publish(estimator, supervision_rejected(&estimator->supervision, estimator->started),
+                   output);
 }
 
 /* Each sample's cost is clipped at three times the threshold: an impact's few samples cost
@@ -193,8 +184,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     if (!sample_acceptable(estimator, sample, dt)) {
         return reject(estimator, sample, output);
     }
-    uint32_t flags = sample->sensor_flags &
-                     (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED);
+    uint32_t flags = supervision_front_end_flags(sample->sensor_flags);
     estimator->pending_dt_s = 0.0f;
     if (estimator->started && dt > c->max_gap_s) {
         estimator_reset(estimator);
@@ -215,21 +205,12 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     if (exceeds(sample->accel_a_mps2, accel_limit) || exceeds(sample->accel_b_mps2, accel_limit)) {
         flags |= ESTIMATOR_FLAG_ACCEL_SATURATED;
     }
-    const uint32_t unusable = sample->sensor_flags;
-    const bool gyro_in_range[3] = {
-        fabsf(sample->gyro_radps.x) < gyro_limit && !(unusable & ESTIMATOR_INPUT_GYRO_X_UNUSABLE),
-        fabsf(sample->gyro_radps.y) < gyro_limit && !(unusable & ESTIMATOR_INPUT_GYRO_Y_UNUSABLE),
-        fabsf(sample->gyro_radps.z) < gyro_limit && !(unusable & ESTIMATOR_INPUT_GYRO_Z_UNUSABLE)};
-    if (!gyro_in_range[0] || !gyro_in_range[1] || !gyro_in_range[2]) {
-        flags |= ESTIMATOR_FLAG_GYRO_SATURATED;
-    }
-    /* The filter inversion differences each sample against the previous one, so after a
-     * saturated (or faulted) reading the axis stays out of the update one sample more. */
+    const bool gyro_below_limit[3] = {fabsf(sample->gyro_radps.x) < gyro_limit,
+                                      fabsf(sample->gyro_radps.y) < gyro_limit,
+                                      fabsf(sample->gyro_radps.z) < gyro_limit};
     bool gyro_usable[3];
-    for (int i = 0; i < 3; i++) {
-        gyro_usable[i] = gyro_in_range[i] && estimator->gyro_was_in_range[i];
-        estimator->gyro_was_in_range[i] = gyro_in_range[i];
-    }
+    flags |= supervision_gyro_axes(&estimator->supervision, sample->sensor_flags,
+                                   gyro_below_limit, gyro_usable);
 
     vec3_t accel_a = sensor_filter_inverse_apply(&estimator->accel_a_filter, sample->accel_a_mps2, dt);
     vec3_t accel_b = sensor_filter_inverse_apply(&estimator->accel_b_filter, sample->accel_b_mps2, dt);
@@ -280,20 +261,17 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
     }
     quat_t hand = quat_multiply(quat_normalise(sample->hand), c->handle_offset);
 
-    bool gate_condition = (flags & ESTIMATOR_FLAG_ACCEL_SATURATED) != 0 ||
-                          fabsf(vec3_norm(measurement.gravity) - c->gravity_mps2) >
-                              c->gravity_gate_mps2;
+    bool gate_condition = supervision_gate_condition(
+        flags, fabsf(vec3_norm(measurement.gravity) - c->gravity_mps2) > c->gravity_gate_mps2);
     if (gate_condition) {
         estimator->gate_remaining_s = c->gate_holdoff_s;
     }
-    bool gated = c->gate_enabled && (gate_condition || estimator->gate_remaining_s > 0.0f);
+    bool holding = estimator->gate_remaining_s > 0.0f;
     if (!gate_condition) {
         estimator->gate_remaining_s = fmaxf(0.0f, estimator->gate_remaining_s - dt);
     }
-    if (sample->sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
-        flags |= ESTIMATOR_FLAG_POSE_STALE;
-        gated = true;
-    }
+    bool gated =
+        supervision_gated(c->gate_enabled, gate_condition, holding, sample->sensor_flags, &flags);
     ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_INPUT);
 
     if (estimator->started) {
@@ -338,15 +316,14 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
              * from this sample's own fit rather than publish a state that is not a pose. */
             estimator->started = false;
             angular_acceleration_reset(&estimator->angular_acceleration);
-            flags = (flags & ~(uint32_t)ESTIMATOR_FLAG_GYRO_ONLY) | ESTIMATOR_FLAG_RESTARTED;
+            flags = supervision_restarted(flags);
         }
     }
 
     if (!estimator->started) {
         if (gated) {
             /* No attitude to start from: wait for a sample the gate lets through. */
-            return publish(estimator,
-                           flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY, output);
+            return publish(estimator, supervision_waiting(flags), output);
         }
         attitude_fit_t fit =
             attitude_global_fit(solver, &measurement, c->gn_initial_iterations);
@@ -360,18 +337,10 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
                         elbow_sine, hand, NULL,
                         estimator->gimbal_sine);
     }
-    flags |= estimator->time_since_start_s < c->settle_time_s ? ESTIMATOR_FLAG_INITIALISING
-                                                               : ESTIMATOR_FLAG_TRACKING;
-    if (estimator->mismatch) {
-        flags |= ESTIMATOR_FLAG_MODEL_MISMATCH;
-    }
-    if (estimator->posture.gimbal_shoulder) {
-        flags |= ESTIMATOR_FLAG_GIMBAL_THETA2;
-    }
-    if (estimator->posture.gimbal_wrist) {
-        flags |= ESTIMATOR_FLAG_GIMBAL_THETA6;
-    }
-    estimator->last_flags = flags;
+    flags = supervision_accepted(&estimator->supervision, flags,
+                                 !(estimator->time_since_start_s < c->settle_time_s),
+                                 estimator->mismatch, estimator->posture.gimbal_shoulder,
+                                 estimator->posture.gimbal_wrist);
     return publish(estimator, flags, output);
 }
 

@@ -26,6 +26,7 @@ typedef struct {
 #include "ekf.h"
 #include "posture.h"
 #include "sensor_filter.h"
+#include "supervision.h"
 #include "two_point_gravity.h"
 
 typedef struct {
@@ -53,8 +54,7 @@ typedef struct {
     sensor_filter_inverse_t gyro_filter;
     angular_acceleration_t angular_acceleration;
     posture_t posture;            /* of the last good sample: the output while rejecting */
-    uint32_t last_flags;          /* of the last good sample */
-    bool gyro_was_in_range[3];    /* the previous good sample's gyro axes */
+    supervision_t supervision;    /* the last good sample's flags and gyro axes */
     float pending_dt_s;           /* time of rejected samples, carried to the next good one */
     vec3_t last_wrist_m;          /* of the last accepted fresh pose, for the speed bound */
     float wrist_age_s;            /* time since it, over accepted stale poses */

@@ -26,7 +26,11 @@ run_cmocka() {
     if ((f > 0)); then
         cat "$log"
     fi
-    printf '%-48s %4d passed, %d failed\n' "$(basename "$bin")" "$p" "$f"
+    local label
+    label=$(basename "$bin")
+    # The same suite built over the fixed-point estimator (the Makefile's host-fixed trees).
+    [[ $bin == */host-fixed*/* ]] && label+=" (fixed point)"
+    printf '%-48s %4d passed, %d failed\n' "$label" "$p" "$f"
 }
 
 run_pytest() {

@@ -1,5 +1,9 @@
-/* The estimator pipeline: configuration checks, every input rejection path, the status word,
- * and agreement with the float64 twin on committed golden vectors. */
+/* The estimator pipeline through estimator.h: configuration checks, every input rejection
+ * path, the status word, the gate, and agreement with the float64 twin on committed golden
+ * vectors. Built once per arithmetic (the float build's tree and ARITH=fixed's), with the
+ * probe of that build (estimator_probe.h) where a test looks inside; what only the fixed
+ * build has (its formats' limits, the lever in Q formats, agreement with the float build
+ * side by side) is tests/test_fixed_estimator.c. */
 #include "test_support.h"
 
 #include <float.h>
@@ -8,10 +12,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "arm_kinematics.h"
 #include "estimator.h"
-#include "golden_session.h"
+#include "estimator_probe.h"
 #include "estimator_scenarios.h"
+#include "golden_session.h"
 #include "resting_arm.h"
 
 #define DEG 0.01745329251994329577f
@@ -31,7 +35,7 @@ static void assert_output_finite(const estimator_output_t *out)
     }
 }
 
-static uint32_t float_step(void *estimator, const estimator_sample_t *sample,
+static uint32_t estimator_step(void *estimator, const estimator_sample_t *sample,
                            estimator_output_t *out)
 {
     return estimator_update(estimator, sample, out);
@@ -68,6 +72,8 @@ static void test_default_config_is_valid(void **state)
     assert_int_equal(estimator_config_validate(&config), ESTIMATOR_OK);
     assert_int_equal(estimator_config_validate(NULL), ESTIMATOR_ERROR_NULL);
     assert_int_equal(estimator_init(NULL, &config), ESTIMATOR_ERROR_NULL);
+    estimator_t est;
+    assert_int_equal(estimator_init(&est, NULL), ESTIMATOR_ERROR_NULL);
 }
 
 typedef void (*config_change_t)(estimator_config_t *c);
@@ -210,12 +216,12 @@ static void test_mounted_board_converges_at_rest(void **state)
     resting_mounted_config(&config);
     estimator_t est;
     assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
-    scenario_mounted_board_converges(float_step, &est);
+    scenario_mounted_board_converges(estimator_step, &est);
 }
 
 static void test_slipped_board_is_flagged(void **state)
 {
-    scenario_slipped_board_is_flagged(float_step, *state);
+    scenario_slipped_board_is_flagged(estimator_step, *state);
 }
 
 /* The paper's eq 39 form: the fit's quaternion with one sigma on every component. */
@@ -239,29 +245,51 @@ static void test_isotropic_attitude_noise_converges_at_rest(void **state)
     assert_vec3_near(out.gyro_bias_radps, resting_bias, 2e-4f);
 }
 
+/* Beyond the rejection rules (resting_arm.h), values no Q format of the fixed build holds:
+ * both builds refuse them, by their limits or by their formats. */
+static void accel_beyond_format(estimator_sample_t *s) { s->accel_a_mps2.x = 1e6f; }
+static void rate_beyond_format(estimator_sample_t *s) { s->gyro_radps.z = -40.0f; }
+static void hand_beyond_format(estimator_sample_t *s) { s->hand.x = 3.0f; }
+static void wrist_beyond_format(estimator_sample_t *s) { s->wrist_m.y = 20.0f; }
+
+static void assert_rejected_leaves_state_untouched(estimator_t *est, sample_change_t change)
+{
+    estimator_sample_t good = resting_sample(resting_theta);
+    estimator_output_t before, out;
+    estimator_update(est, &good, &before);
+    estimator_t state_before = *est;
+    estimator_sample_t bad = good;
+    change(&bad);
+    uint32_t flags = estimator_update(est, &bad, &out);
+    assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
+    assert_int_equal(out.flags, flags);
+    /* Everything but the carried time: filter, fit inputs, sensor-filter inversions, gate,
+     * the last posture and flags. */
+    estimator_t state_after = *est;
+    estimator_probe_forget_carried_time(&state_after);
+    estimator_probe_forget_carried_time(&state_before);
+    assert_memory_equal(&state_after, &state_before, sizeof state_before);
+    assert_memory_equal(out.theta_rad, before.theta_rad, sizeof out.theta_rad);
+    assert_memory_equal(&out.qs, &before.qs, sizeof out.qs);
+    /* The next good sample continues where the last good one left off. */
+    flags = estimator_update(est, &good, &out);
+    assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING);
+    assert_output_finite(&out);
+    for (int j = 0; j < 7; j++) {
+        assert_near(out.theta_rad[j], resting_theta[j], 1e-4f);
+    }
+}
+
 static void test_rejected_inputs_leave_state_untouched(void **state)
 {
     estimator_t *est = *state;
-    estimator_sample_t good = resting_sample(resting_theta);
+    const sample_change_t beyond_formats[] = {accel_beyond_format, rate_beyond_format,
+                                              hand_beyond_format, wrist_beyond_format};
     for (size_t i = 0; i < REJECTED_SAMPLE_CHANGES; i++) {
-        estimator_output_t before, out;
-        estimator_update(est, &good, &before);
-        ekf_t ekf_before = est->ekf;
-        estimator_sample_t bad = good;
-        rejected_sample_changes[i](&bad);
-        uint32_t flags = estimator_update(est, &bad, &out);
-        assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_INPUT_REJECTED);
-        assert_int_equal(out.flags, flags);
-        assert_memory_equal(&est->ekf, &ekf_before, sizeof ekf_before);
-        assert_memory_equal(out.theta_rad, before.theta_rad, sizeof out.theta_rad);
-        assert_memory_equal(&out.qs, &before.qs, sizeof out.qs);
-        /* The next good sample continues where the last good one left off. */
-        flags = estimator_update(est, &good, &out);
-        assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING);
-        assert_output_finite(&out);
-        for (int j = 0; j < 7; j++) {
-            assert_near(out.theta_rad[j], resting_theta[j], 1e-4f);
-        }
+        assert_rejected_leaves_state_untouched(est, rejected_sample_changes[i]);
+    }
+    for (size_t i = 0; i < sizeof beyond_formats / sizeof beyond_formats[0]; i++) {
+        assert_rejected_leaves_state_untouched(est, beyond_formats[i]);
     }
 }
 
@@ -269,16 +297,20 @@ static void test_rejected_time_is_carried_over(void **state)
 {
     estimator_t *est = *state;
     estimator_sample_t good = resting_sample(resting_theta);
-    estimator_sample_t bad = good;
-    bad.gyro_radps.y = NAN;
+    /* Out of the limits, and not even a number: both carry their time. */
+    estimator_sample_t bad = good, not_a_number = good;
+    bad.gyro_radps.z = 20.5f;
+    not_a_number.gyro_radps.y = NAN;
     estimator_output_t out;
     for (int i = 0; i < 5; i++) {
-        estimator_update(est, &bad, &out);
+        estimator_update(est, i % 2 == 0 ? &bad : &not_a_number, &out);
     }
-    assert_near(est->pending_dt_s, 5e-3f, 1e-9f);
+    /* Float sums 1e-3f five times within 1e-9 s; the fixed build's Q1.30 millisecond,
+     * round(2^30 / 1000), is 0.16 ns long, 1 ns over six. */
+    assert_true(fabs(estimator_probe_carried_time_s(est) - 5e-3) <= 1e-9);
     estimator_update(est, &good, &out);
-    assert_near(est->pending_dt_s, 0.0f, 0.0f);
-    assert_near(est->ekf.cached_dt_s, 6e-3f, 1e-9f);
+    assert_true(estimator_probe_carried_time_s(est) == 0.0);
+    assert_true(fabs(estimator_probe_filter_dt_s(est) - 6e-3) <= 1e-9);
 }
 
 static void test_rejected_before_start(void **state)
@@ -295,21 +327,25 @@ static void test_rejected_before_start(void **state)
     assert_int_equal(estimator_update(&est, &bad, &out),
                      ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_INPUT_REJECTED);
     assert_output_finite(&out);
-    assert_false(est.started);
-    bad = resting_sample(resting_theta);
-    bad.wrist_m.x = 4.5e18f;
-    assert_int_equal(estimator_update(&est, &bad, &out),
-                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_INPUT_REJECTED);
-    assert_output_finite(&out);
-    assert_false(est.started);
+    assert_false(estimator_started(&est));
+    /* Out of reach, and beyond any length format. */
+    const float wrist_distances_m[] = {0.7f, 4.5e18f};
+    for (size_t i = 0; i < 2; i++) {
+        bad = resting_sample(resting_theta);
+        bad.wrist_m = vec3_scale(bad.wrist_m, wrist_distances_m[i] / vec3_norm(bad.wrist_m));
+        assert_int_equal(estimator_update(&est, &bad, &out),
+                         ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_INPUT_REJECTED);
+        assert_output_finite(&out);
+        assert_false(estimator_started(&est));
+    }
 }
 
 static void test_wrist_move_is_accepted_once_time_allows_it(void **state)
 {
     estimator_t *est = *state;
-    scenario_wrist_move_is_accepted_once_time_allows_it(float_step, est);
+    scenario_wrist_move_is_accepted_once_time_allows_it(estimator_step, est);
     /* The refused samples' time is the accepted one's. */
-    assert_near(est->ekf.cached_dt_s, 10e-3f, 1e-8f);
+    assert_true(fabs(estimator_probe_filter_dt_s(est) - 10e-3) <= 1e-8);
 }
 
 /* The last line of defence behind the input checks: a filter state that is not a pose
@@ -319,13 +355,17 @@ static void test_unusable_filter_state_restarts(void **state)
     estimator_t *est = *state;
     estimator_sample_t sample = resting_sample(resting_theta);
     estimator_output_t out;
-    est->ekf.x[EKF_QUAT + 1] = NAN;
+    if (!estimator_probe_break_attitude(est)) {
+        return;
+    }
     uint32_t flags = estimator_update(est, &sample, &out);
     assert_int_equal(flags, ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_RESTARTED);
-    assert_true(est->started);
+    assert_true(estimator_started(est));
     assert_output_finite(&out);
     assert_near(quat_norm(out.qs), 1.0f, 1e-6f);
-    est->ekf.x[EKF_BIAS + 2] = INFINITY;
+    if (!estimator_probe_break_bias(est)) {
+        return;
+    }
     flags = estimator_update(est, &sample, &out);
     assert_int_equal(flags, ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_RESTARTED);
     for (int i = 0; i < 7; i++) {
@@ -372,6 +412,10 @@ static void test_gap_restarts(void **state)
     uint32_t flags = estimator_update(est, &sample, &out);
     assert_int_equal(flags, ESTIMATOR_FLAG_RESTARTED | ESTIMATOR_FLAG_INITIALISING);
     assert_output_finite(&out);
+    /* Beyond the fixed build's time format (2 s) a gap is clamped, and still restarts. */
+    sample.dt_s = 1e4f;
+    assert_int_equal(estimator_update(est, &sample, &out),
+                     ESTIMATOR_FLAG_RESTARTED | ESTIMATOR_FLAG_INITIALISING);
     /* The restart keeps the wrist it restarted on: the next sample is no jump. */
     sample.dt_s = 1e-3f;
     assert_int_equal(estimator_update(est, &sample, &out), ESTIMATOR_FLAG_INITIALISING);
@@ -379,7 +423,7 @@ static void test_gap_restarts(void **state)
 
 static void test_gyro_only_steps_stay_unit(void **state)
 {
-    scenario_gyro_only_steps_stay_unit(float_step, *state, 1e-6f);
+    scenario_gyro_only_steps_stay_unit(estimator_step, *state, estimator_probe_unit_tolerance);
 }
 
 static void test_saturation_gate_and_holdoff(void **state)
@@ -394,7 +438,8 @@ static void test_saturation_gate_and_holdoff(void **state)
                                 ESTIMATOR_FLAG_ACCEL_SATURATED);
     /* Hold-off 50 ms at 1 kHz. The first good sample still trips the |g| test: the filter
      * inversion differences it against the saturated one. So 1 + 50 samples stay gyro-only,
-     * one more where float rounding leaves a sliver of hold-off. */
+     * one more where rounding leaves a sliver of hold-off (in float; in Q1.30 seconds, 50
+     * steps of round(2^30 / 1000) leave 50 LSB of the 50 ms). */
     int gyro_only = 0;
     for (int i = 0; i < 60; i++) {
         flags = estimator_update(est, &good, &out);
@@ -434,7 +479,7 @@ static void test_first_sample_waits_for_the_gate(void **state)
     estimator_output_t out;
     assert_int_equal(estimator_update(&est, &sample, &out),
                      ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY);
-    assert_false(est.started);
+    assert_false(estimator_started(&est));
     assert_output_finite(&out);
 }
 
@@ -447,7 +492,7 @@ static void test_stale_pose_is_gyro_only(void **state)
     stale.sensor_flags = ESTIMATOR_INPUT_POSE_STALE;
     stale.wrist_m.x += 0.05f; /* the arm moved since: this pose would rotate Q_s by degrees */
     estimator_output_t out;
-    quat_t before = ekf_attitude(&est->ekf);
+    quat_t before = estimator_probe_attitude(est);
     uint32_t flags = 0;
     for (int i = 0; i < 100; i++) {
         flags = estimator_update(est, &stale, &out);
@@ -455,13 +500,13 @@ static void test_stale_pose_is_gyro_only(void **state)
     assert_int_equal(flags, ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_GYRO_ONLY |
                                 ESTIMATOR_FLAG_POSE_STALE);
     /* 0.1 s of gyro-only at rest with the bias learnt: the attitude stays within 1e-4 rad. */
-    assert_true(quat_angle_between(before, ekf_attitude(&est->ekf)) < 1e-4f);
+    assert_true(quat_angle_between(before, estimator_probe_attitude(est)) < 1e-4f);
     assert_output_finite(&out);
 }
 
 static void test_fresh_pose_after_stale_stretch(void **state)
 {
-    scenario_fresh_pose_after_stale_stretch(float_step, *state);
+    scenario_fresh_pose_after_stale_stretch(estimator_step, *state);
 }
 
 static void test_stale_pose_does_not_start(void **state)
@@ -477,7 +522,7 @@ static void test_stale_pose_does_not_start(void **state)
     assert_int_equal(estimator_update(&est, &sample, &out),
                      ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY |
                          ESTIMATOR_FLAG_POSE_STALE);
-    assert_false(est.started);
+    assert_false(estimator_started(&est));
 }
 
 static void test_saturated_gyro_axis_is_not_used(void **state)
@@ -486,12 +531,12 @@ static void test_saturated_gyro_axis_is_not_used(void **state)
     estimator_sample_t sample = resting_sample(resting_theta);
     sample.gyro_radps.y = 3.0f; /* beyond 150 deg/s */
     estimator_output_t out;
-    vec3_t bias_before = ekf_bias(&est->ekf);
+    vec3_t bias_before = estimator_probe_bias(est);
     uint32_t flags = estimator_update(est, &sample, &out);
     assert_true(flags & ESTIMATOR_FLAG_GYRO_SATURATED);
     assert_false(flags & ESTIMATOR_FLAG_GYRO_ONLY);
     /* A 3 rad/s reading on y through the update would move the y bias by ~1e-3 at least. */
-    assert_near(ekf_bias(&est->ekf).y, bias_before.y, 1e-5f);
+    assert_near(estimator_probe_bias(est).y, bias_before.y, 1e-5f);
 }
 
 /* A front end that knows an axis is broken says so; the estimator then ignores whatever the
@@ -503,18 +548,18 @@ static void test_gyro_axis_marked_unusable_is_ignored(void **state)
     sample.gyro_radps.y += 0.5f;
     sample.sensor_flags = ESTIMATOR_INPUT_GYRO_Y_UNUSABLE;
     estimator_output_t out;
-    float bias_before = ekf_bias(&est->ekf).y;
+    float bias_before = estimator_probe_bias(est).y;
     for (int i = 0; i < 20; i++) {
         assert_int_equal(estimator_update(est, &sample, &out),
                          ESTIMATOR_FLAG_TRACKING | ESTIMATOR_FLAG_GYRO_SATURATED);
-        assert_near(ekf_rate(&est->ekf).y, 0.0f, 1e-3f);
+        assert_near(estimator_probe_rate(est).y, 0.0f, 1e-3f);
     }
-    assert_near(ekf_bias(&est->ekf).y, bias_before, 1e-6f);
+    assert_near(estimator_probe_bias(est).y, bias_before, 1e-6f);
     /* The same reading, not marked, is used: the rate follows it. */
     sample.sensor_flags = 0;
     estimator_update(est, &sample, &out);
     estimator_update(est, &sample, &out);
-    assert_true(ekf_rate(&est->ekf).y > 0.3f);
+    assert_true(estimator_probe_rate(est).y > 0.3f);
 }
 
 /* A gyro axis that reads the front end's fault value (+150 deg/s) for 10 ms and then comes
@@ -527,14 +572,14 @@ static void test_gyro_axis_recovering_from_a_fault(void **state)
     estimator_sample_t faulted = good;
     faulted.gyro_radps.x = 150.0f * DEG;
     estimator_output_t out;
-    float bias_before = ekf_bias(&est->ekf).x;
+    float bias_before = estimator_probe_bias(est).x;
     for (int i = 0; i < 10; i++) {
         assert_true(estimator_update(est, &faulted, &out) & ESTIMATOR_FLAG_GYRO_SATURATED);
     }
     float worst_rate = 0.0f, worst_angle = 0.0f;
     for (int i = 0; i < 1000; i++) {
         estimator_update(est, &good, &out);
-        worst_rate = fmaxf(worst_rate, fabsf(ekf_rate(&est->ekf).x));
+        worst_rate = fmaxf(worst_rate, fabsf(estimator_probe_rate(est).x));
         for (int j = 0; j < 7; j++) {
             worst_angle = fmaxf(worst_angle, fabsf(out.theta_rad[j] - resting_theta[j]));
         }
@@ -543,7 +588,7 @@ static void test_gyro_axis_recovering_from_a_fault(void **state)
      * than the attitude updates correct (here < 1e-4 rad), and the bias keeps its value. */
     assert_near(worst_rate, 0.0f, 1e-3f);
     assert_near(worst_angle, 0.0f, 1e-4f);
-    assert_near(ekf_bias(&est->ekf).x, bias_before, 5e-5f);
+    assert_near(estimator_probe_bias(est).x, bias_before, 5e-5f);
 }
 
 static void test_wrist_out_of_reach_is_clipped(void **state)
@@ -610,51 +655,35 @@ static void test_handle_offset(void **state)
     }
 }
 
+static uint32_t finite_step(void *estimator, const estimator_sample_t *sample,
+                            estimator_output_t *out)
+{
+    uint32_t flags = estimator_update(estimator, sample, out);
+    assert_output_finite(out);
+    return flags;
+}
+
 /* Golden vectors: the CSV files in tests/golden hold a simulated session's inputs and the float64
  * twin's outputs (scripts/armpose/golden.py). */
 static void run_golden(const char *name)
 {
-    FILE *f = golden_open(name);
     estimator_config_t config;
     estimator_config_default(&config);
     estimator_t est;
     assert_int_equal(estimator_init(&est, &config), ESTIMATOR_OK);
-    double sum_sq[7] = {0};
-    double worst_qs = 0.0;
-    int rows = 0, flag_mismatch = 0;
-    double previous_t = 0.0;
-    golden_row_t row;
-    while (golden_read_row(f, &row)) {
-        row.sample.dt_s = rows == 0 ? 0.0f : (float)(row.t - previous_t);
-        previous_t = row.t;
-        estimator_output_t out;
-        uint32_t flags = estimator_update(&est, &row.sample, &out);
-        assert_output_finite(&out);
-        flag_mismatch += flags != row.flags;
-        for (int i = 0; i < 7; i++) {
-            double d = (double)out.theta_rad[i] - (double)row.theta[i];
-            sum_sq[i] += d * d;
-        }
-        double e = (double)quat_angle_between(out.qs, row.qs);
-        worst_qs = e > worst_qs ? e : worst_qs;
-        rows++;
+    golden_score_t score = golden_replay(name, finite_step, &est);
+    /* Bar: either build vs the float64 twin, <= 0.001 deg RMS per joint (1.7e-5 rad), a tenth
+     * of the 0.01 deg bar. Float rounding of the fit is ~1e-6 rad per sample and the filter
+     * averages it; the fixed build carries 30 bits to float's 24 (it is nearer the twin). */
+    if (!(score.worst_joint_rms_rad <= 1.7e-4 * 0.1)) {
+        fail_msg("%s worst joint RMS difference %.3g rad", name, score.worst_joint_rms_rad);
     }
-    fclose(f);
-    assert_true(rows > 1000);
-    /* Bar: C float vs the float64 twin, <= 0.01 deg RMS per joint (0.01 deg = 1.7e-4 rad).
-     * Float rounding of the fit is ~1e-6 rad per sample and the filter averages it. */
-    for (int i = 0; i < 7; i++) {
-        double rms = sqrt(sum_sq[i] / rows);
-        if (!(rms <= 1.7e-4 * 0.1)) {
-            fail_msg("%s theta%d RMS difference %.3g rad", name, i + 1, rms);
-        }
-    }
-    if (!(worst_qs <= 1e-4)) {
-        fail_msg("%s Q_s max difference %.3g rad", name, worst_qs);
+    if (!(score.worst_qs_rad <= 1e-4)) {
+        fail_msg("%s Q_s max difference %.3g rad", name, score.worst_qs_rad);
     }
     /* The gate decision compares | |g| - 9.81 | to a threshold: on a knife edge the two
      * precisions may differ on a few samples, never more. */
-    assert_in_range(flag_mismatch, 0, rows / 200);
+    assert_in_range(score.flag_mismatches, 0, score.rows / 200);
 }
 
 static void test_golden_fast(void **state)
@@ -667,6 +696,13 @@ static void test_golden_wall(void **state)
 {
     (void)state;
     run_golden("wall.csv");
+}
+
+/* Last: nothing above, the bad inputs included, made the fixed-point build clamp a result. */
+static void test_no_result_was_clamped(void **state)
+{
+    (void)state;
+    assert_int_equal(estimator_probe_clamped_results(), 0);
 }
 
 int main(void)
@@ -712,6 +748,7 @@ int main(void)
         cmocka_unit_test(test_handle_offset),
         cmocka_unit_test(test_golden_fast),
         cmocka_unit_test(test_golden_wall),
+        cmocka_unit_test(test_no_result_was_clamped),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

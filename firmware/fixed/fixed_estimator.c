@@ -236,10 +236,7 @@ void fx_estimator_reset(fx_estimator_t *estimator)
     fx_angular_acceleration_reset(&estimator->angular_acceleration);
     const fx_quat_t identity = {FX_ONE_UNIT, 0, 0, 0};
     estimator->posture = (fx_posture_t){.qs = identity, .qe = identity, .qw = identity};
-    estimator->last_flags = 0;
-    for (int i = 0; i < 3; i++) {
-        estimator->gyro_was_in_range[i] = true;
-    }
+    supervision_reset(&estimator->supervision);
     estimator->pending_dt = 0;
     estimator->last_wrist = (fx_vec3_t){0, 0, 0};
     estimator->wrist_age = 0;
@@ -348,7 +345,11 @@ static void filter_inverse_cache(fx_filter_inverse_t *filter, fx_time_t dt)
 {
     filter->cached_dt = dt;
     fx_scaled_t x = fx_scaled_mul(fx_scaled_from_q(dt, FX_TIME_FRAC), filter->inverse_time_constant);
-    filter->decay = fx_exp_neg(fx_scaled_to_q(x, FX_RATE_FRAC));
+    /* exp(-x) is 0 in Q1.30 from x = 22.2 on (fx_exp_neg). From x = 32 on (x.e >= -24, the
+     * mantissa being normalised) x is beyond Q5.26 as well: such a dt, at least 0.1 s at a
+     * 50 Hz corner (a first dt, which is unchecked, or a long max_gap_s), gives the same 0
+     * without converting, which would clamp. */
+    filter->decay = x.m > 0 && x.e >= 5 - 29 ? 0 : fx_exp_neg(fx_scaled_to_q(x, FX_RATE_FRAC));
     int64_t one_minus = (int64_t)FX_ONE_UNIT - filter->decay;
     filter->gain = 0;
     filter->gain_frac = 0;
@@ -433,11 +434,7 @@ static uint32_t reject(fx_estimator_t *e, const fx_estimator_sample_t *sample,
     if (e->started && sample->dt > 0) {
         e->pending_dt = add_time(e->pending_dt, sample->dt);
     }
-    uint32_t kept = e->started ? e->last_flags & (ESTIMATOR_FLAG_INITIALISING |
-                                                  ESTIMATOR_FLAG_TRACKING |
-                                                  ESTIMATOR_FLAG_MODEL_MISMATCH)
-                               : ESTIMATOR_FLAG_INITIALISING;
-    return publish(e, kept | ESTIMATOR_FLAG_INPUT_REJECTED, output);
+    return publish(e, supervision_rejected(&e->supervision, e->started), output);
 }
 
 /* As the float build's: the fit cost clipped at three times the threshold and low-passed,
@@ -493,8 +490,7 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
     if (!sample_acceptable(e, sample, wrist, dt)) {
         return reject(e, sample, output);
     }
-    uint32_t flags = sample->sensor_flags &
-                     (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED);
+    uint32_t flags = supervision_front_end_flags(sample->sensor_flags);
     e->pending_dt = 0;
     if (e->started && dt > e->max_gap) {
         fx_estimator_reset(e);
@@ -512,22 +508,12 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
         exceeds(sample->accel_b, e->accel_saturation)) {
         flags |= ESTIMATOR_FLAG_ACCEL_SATURATED;
     }
-    const uint32_t unusable = sample->sensor_flags;
-    const bool gyro_in_range[3] = {
-        !magnitude_at_least(sample->gyro.x, e->gyro_saturation) &&
-            !(unusable & ESTIMATOR_INPUT_GYRO_X_UNUSABLE),
-        !magnitude_at_least(sample->gyro.y, e->gyro_saturation) &&
-            !(unusable & ESTIMATOR_INPUT_GYRO_Y_UNUSABLE),
-        !magnitude_at_least(sample->gyro.z, e->gyro_saturation) &&
-            !(unusable & ESTIMATOR_INPUT_GYRO_Z_UNUSABLE)};
-    if (!gyro_in_range[0] || !gyro_in_range[1] || !gyro_in_range[2]) {
-        flags |= ESTIMATOR_FLAG_GYRO_SATURATED;
-    }
+    const bool gyro_below_limit[3] = {!magnitude_at_least(sample->gyro.x, e->gyro_saturation),
+                                      !magnitude_at_least(sample->gyro.y, e->gyro_saturation),
+                                      !magnitude_at_least(sample->gyro.z, e->gyro_saturation)};
     bool gyro_usable[3];
-    for (int i = 0; i < 3; i++) {
-        gyro_usable[i] = gyro_in_range[i] && e->gyro_was_in_range[i];
-        e->gyro_was_in_range[i] = gyro_in_range[i];
-    }
+    flags |= supervision_gyro_axes(&e->supervision, sample->sensor_flags, gyro_below_limit,
+                                   gyro_usable);
 
     fx_vec3_t accel_a = filter_inverse_apply(&e->accel_a_filter, sample->accel_a, dt);
     fx_vec3_t accel_b = filter_inverse_apply(&e->accel_b_filter, sample->accel_b, dt);
@@ -581,22 +567,20 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
     }
 
     uint64_t gravity_sq = norm_sq(measurement.gravity);
-    bool gate_condition = (flags & ESTIMATOR_FLAG_ACCEL_SATURATED) != 0 ||
-                          gravity_sq < e->gravity_low_sq || gravity_sq > e->gravity_high_sq;
+    bool gate_condition = supervision_gate_condition(
+        flags, gravity_sq < e->gravity_low_sq || gravity_sq > e->gravity_high_sq);
     if (gate_condition) {
         e->gate_remaining = e->gate_holdoff;
     }
-    bool gated = e->gate_enabled && (gate_condition || e->gate_remaining > 0);
+    bool holding = e->gate_remaining > 0;
     if (!gate_condition) {
         /* Before the start dt is unchecked (as the float build's): a negative one counts as
          * no time rather than lengthening the hold-off past the format's 2 s. */
         fx_time_t elapsed = dt > 0 ? dt : 0;
         e->gate_remaining = e->gate_remaining > elapsed ? e->gate_remaining - elapsed : 0;
     }
-    if (sample->sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
-        flags |= ESTIMATOR_FLAG_POSE_STALE;
-        gated = true;
-    }
+    bool gated =
+        supervision_gated(e->gate_enabled, gate_condition, holding, sample->sensor_flags, &flags);
     ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_INPUT);
 
     if (e->started) {
@@ -636,14 +620,13 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
              * arithmetic: start again from this sample's own fit, and say so. */
             e->started = false;
             fx_angular_acceleration_reset(&e->angular_acceleration);
-            flags = (flags & ~(uint32_t)ESTIMATOR_FLAG_GYRO_ONLY) | ESTIMATOR_FLAG_RESTARTED;
+            flags = supervision_restarted(flags);
         }
     }
 
     if (!e->started) {
         if (gated) {
-            return publish(e, flags | ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY,
-                           output);
+            return publish(e, supervision_waiting(flags), output);
         }
         fx_attitude_fit_t fit =
             fx_attitude_global_fit(solver, &measurement, e->gn_initial_iterations);
@@ -656,18 +639,9 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
         fx_posture_compute(&e->posture, upper_arm_attitude(e, fit.attitude), elbow_sine, hand,
                            NULL, e->gimbal_sine);
     }
-    flags |= e->time_since_start < e->settle_time ? ESTIMATOR_FLAG_INITIALISING
-                                                  : ESTIMATOR_FLAG_TRACKING;
-    if (e->mismatch) {
-        flags |= ESTIMATOR_FLAG_MODEL_MISMATCH;
-    }
-    if (e->posture.gimbal_shoulder) {
-        flags |= ESTIMATOR_FLAG_GIMBAL_THETA2;
-    }
-    if (e->posture.gimbal_wrist) {
-        flags |= ESTIMATOR_FLAG_GIMBAL_THETA6;
-    }
-    e->last_flags = flags;
+    flags = supervision_accepted(&e->supervision, flags, !(e->time_since_start < e->settle_time),
+                                 e->mismatch, e->posture.gimbal_shoulder,
+                                 e->posture.gimbal_wrist);
     return publish(e, flags, output);
 }
 

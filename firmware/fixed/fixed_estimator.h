@@ -17,6 +17,7 @@
 #include "fixed_lever.h"
 #include "fixed_point.h"
 #include "fixed_posture.h"
+#include "supervision.h"
 
 /* Input-only bit of fx_estimator_sample_t.sensor_flags, beside ESTIMATOR_INPUT_*: a value of
  * the sample did not fit its Q format (or, converted from float, was not finite). The sample
@@ -101,8 +102,7 @@ typedef struct {
     fx_filter_inverse_t gyro_filter;
     fx_angular_acceleration_t angular_acceleration;
     fx_posture_t posture;               /* of the last good sample */
-    uint32_t last_flags;
-    bool gyro_was_in_range[3];
+    supervision_t supervision;          /* the last good sample's flags and gyro axes */
     fx_time_t pending_dt;
     fx_vec3_t last_wrist;               /* of the last accepted fresh pose */
     fx_time_t wrist_age;                /* time since it, over accepted stale poses */

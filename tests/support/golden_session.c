@@ -1,5 +1,7 @@
 #include "golden_session.h"
 
+#include <math.h>
+
 #include "test_support.h"
 
 FILE *golden_open(const char *name)
@@ -38,4 +40,31 @@ bool golden_read_row(FILE *f, golden_row_t *row)
     row->bias = (vec3_t){(float)v[28], (float)v[29], (float)v[30]};
     row->flags = (uint32_t)v[31];
     return true;
+}
+
+golden_score_t golden_replay(const char *name, golden_step_t step, void *context)
+{
+    FILE *f = golden_open(name);
+    golden_score_t score = {0};
+    double sum_sq[7] = {0};
+    double previous_t = 0.0;
+    golden_row_t row;
+    while (golden_read_row(f, &row)) {
+        row.sample.dt_s = score.rows == 0 ? 0.0f : (float)(row.t - previous_t);
+        previous_t = row.t;
+        estimator_output_t out;
+        score.flag_mismatches += step(context, &row.sample, &out) != row.flags;
+        for (int i = 0; i < 7; i++) {
+            double d = (double)out.theta_rad[i] - (double)row.theta[i];
+            sum_sq[i] += d * d;
+        }
+        score.worst_qs_rad = fmax(score.worst_qs_rad, (double)quat_angle_between(out.qs, row.qs));
+        score.rows++;
+    }
+    fclose(f);
+    assert_true(score.rows > 1000);
+    for (int i = 0; i < 7; i++) {
+        score.worst_joint_rms_rad = fmax(score.worst_joint_rms_rad, sqrt(sum_sq[i] / score.rows));
+    }
+    return score;
 }

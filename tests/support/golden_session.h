@@ -24,4 +24,19 @@ typedef struct {
 FILE *golden_open(const char *name);
 bool golden_read_row(FILE *f, golden_row_t *row);
 
+/* How an estimator's outputs compare with the twin's over a whole file. */
+typedef struct {
+    int rows;
+    int flag_mismatches;          /* rows whose status word differs from the twin's */
+    double worst_joint_rms_rad;   /* the worst joint's RMS difference */
+    double worst_qs_rad;          /* the largest angle between the two Q_s */
+} golden_score_t;
+
+typedef uint32_t (*golden_step_t)(void *context, const estimator_sample_t *sample,
+                                  estimator_output_t *out);
+
+/* Replays tests/golden/NAME through step (dt from the rows' t, 0 on the first), scoring
+ * each output against the twin's row; fails the test on a file of fewer than 1,000 rows. */
+golden_score_t golden_replay(const char *name, golden_step_t step, void *context);
+
 #endif

@@ -1,0 +1,33 @@
+/* What the estimator.h suite (tests/test_estimator.c) needs to see inside an estimator_t,
+ * for either arithmetic: the suite is built once per build (make test runs both), and the
+ * Makefile links the probe of the build's arithmetic (estimator_probe_float.c or
+ * estimator_probe_fixed.c). Values come out in SI units, as float. */
+#ifndef ARMPOSE_ESTIMATOR_PROBE_H
+#define ARMPOSE_ESTIMATOR_PROBE_H
+
+#include <stdbool.h>
+
+#include "estimator.h"
+
+/* How far from unit length the output's Q_s may be after gyro-only steps: float rounding
+ * (1e-6), or the fixed build's Q1.30 products and float conversion (2e-6). */
+extern const float estimator_probe_unit_tolerance;
+
+quat_t estimator_probe_attitude(const estimator_t *estimator); /* the filter's, board axes */
+vec3_t estimator_probe_rate(const estimator_t *estimator);
+vec3_t estimator_probe_bias(const estimator_t *estimator);
+/* The time of rejected samples not yet given to the filter, and the filter's last step. */
+double estimator_probe_carried_time_s(const estimator_t *estimator);
+double estimator_probe_filter_dt_s(const estimator_t *estimator);
+/* Clears the carried time: two states that differ in nothing else then compare equal. */
+void estimator_probe_forget_carried_time(estimator_t *estimator);
+/* Forces a filter state that is not a pose: the quaternion's (NaN in float, at the format's
+ * rails in fixed point), or the bias's (infinite); false where the build's numbers cannot
+ * hold such a state (a fixed-point bias is always a number). */
+bool estimator_probe_break_attitude(estimator_t *estimator);
+bool estimator_probe_break_bias(estimator_t *estimator);
+/* The fixed-point results clamped so far (fixed_point.h counts them in the sanitized
+ * builds); the float build has nothing to clamp. */
+long estimator_probe_clamped_results(void);
+
+#endif
