@@ -58,11 +58,13 @@ static inline uint32_t supervision_gyro_axes(supervision_t *supervision, uint32_
     const bool in_range[3] = {below_limit[0] && !(sensor_flags & ESTIMATOR_INPUT_GYRO_X_UNUSABLE),
                               below_limit[1] && !(sensor_flags & ESTIMATOR_INPUT_GYRO_Y_UNUSABLE),
                               below_limit[2] && !(sensor_flags & ESTIMATOR_INPUT_GYRO_Z_UNUSABLE)};
+    uint32_t saturated =
+        in_range[0] && in_range[1] && in_range[2] ? 0u : ESTIMATOR_FLAG_GYRO_SATURATED;
     for (int i = 0; i < 3; i++) {
         usable[i] = in_range[i] && supervision->gyro_was_in_range[i];
         supervision->gyro_was_in_range[i] = in_range[i];
     }
-    return in_range[0] && in_range[1] && in_range[2] ? 0u : ESTIMATOR_FLAG_GYRO_SATURATED;
+    return saturated;
 }
 
 /* The condition that closes the gate (and restarts its hold-off): an accelerometer at its
@@ -78,11 +80,12 @@ static inline bool supervision_gate_condition(uint32_t flags, bool gravity_off)
 static inline bool supervision_gated(bool gate_enabled, bool gate_condition, bool holding,
                                      uint32_t sensor_flags, uint32_t *flags)
 {
+    bool gated = gate_enabled && (gate_condition || holding);
     if (sensor_flags & ESTIMATOR_INPUT_POSE_STALE) {
         *flags |= ESTIMATOR_FLAG_POSE_STALE;
-        return true;
+        gated = true;
     }
-    return gate_enabled && (gate_condition || holding);
+    return gated;
 }
 
 /* A filter state that is not a pose starts again from the sample's own fit: that step is
