@@ -184,7 +184,8 @@ CHECK_PYTEST := $(addprefix tests/python/,test_session.py test_evaluate.py test_
 
 check: venv
 	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL) $(FUZZ_REPLAY)
-	@$(MAKE) --no-print-directory ARITH=fixed $(FIXED_ESTIMATOR_TESTS)
+	@$(MAKE) --no-print-directory ARITH=fixed $(BUILD)/host-fixed-san/armpose-sim \
+	    $(FIXED_ESTIMATOR_TESTS)
 	@JOBS=2 tests/run-suites.sh $(TESTS) $(FIXED_ESTIMATOR_TESTS) -- $(PYTHON) $(CHECK_PYTEST)
 
 demo: deps $(SIM)
