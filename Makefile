@@ -57,7 +57,7 @@ ESTIMATOR_FIXED := firmware/fixed/estimator_on_fixed.c
 FIRMWARE_COMMON := $(filter-out $(ESTIMATOR_FLOAT) $(ESTIMATOR_FIXED), \
                    $(wildcard firmware/*.c) $(wildcard firmware/fixed/*.c) \
                    $(filter-out firmware/app/board_main.c,$(wildcard firmware/app/*.c)) \
-                   $(wildcard firmware/can/*.c))
+                   $(wildcard firmware/can/*.c) $(wildcard firmware/can/generated/*.c))
 FLOAT_FIRMWARE_SRC := $(FIRMWARE_COMMON) $(ESTIMATOR_FLOAT)
 FIXED_FIRMWARE_SRC := $(FIRMWARE_COMMON) $(ESTIMATOR_FIXED)
 FIRMWARE_SRC := $(if $(ARITH_DEFS),$(FIXED_FIRMWARE_SRC),$(FLOAT_FIRMWARE_SRC))

@@ -6,7 +6,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 #include "can_crc8.h"
 #include "can_frame_guard.h"
 #include "can_publish.h"

@@ -1,7 +1,8 @@
 # The CAN protocol: firmware/can/armpose.dbc is the single source of truth; the C codec
-# firmware/can/armpose_can.[ch] is generated from it by cantools and committed as generated.
+# firmware/can/generated/armpose_can.[ch] is generated from it by cantools and committed as
+# generated (the rest of firmware/can/ is written by hand).
 #
-#   make can-codegen    regenerate firmware/can/armpose_can.[ch] after a DBC change
+#   make can-codegen    regenerate firmware/can/generated/armpose_can.[ch] after a DBC change
 #                       (tests/python/test_can_codegen.py fails until then)
 #   make can-busload    worst-case bus load and the largest posture rate (also in make bench)
 #   $(CAN_CODEC_TOOL)   the C side of tests/python/test_can_codec.py, built by make test
@@ -12,12 +13,12 @@
 CAN_DBC        := firmware/can/armpose.dbc
 CAN_CODEC_TOOL := $(SAN)/can-codec-tool
 # The tool links the CAN layer alone: it needs nothing else of the firmware.
-CAN_SRC        := $(wildcard firmware/can/*.c)
+CAN_SRC        := $(wildcard firmware/can/*.c) $(wildcard firmware/can/generated/*.c)
 
 .PHONY: can-codegen can-busload
 
 can-codegen: deps
-	$(PYENV) $(PYTHON) -m armpose.can_codegen --dbc $(CAN_DBC) --output-dir firmware/can
+	$(PYENV) $(PYTHON) -m armpose.can_codegen --dbc $(CAN_DBC) --output-dir firmware/can/generated
 
 can-busload: deps
 	@$(PYENV) $(PYTHON) -m armpose.busload --dbc $(CAN_DBC)

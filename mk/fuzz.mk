@@ -37,7 +37,7 @@ FUZZ_SANITIZE := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omi
 # The cantools-generated codec converts float to double in its unsigned encoders
 # (cantools_unsigned_from_double(roundf(value))), which clang's -Wdouble-promotion reports
 # and gcc's does not: relaxed for that one generated file, every other warning kept.
-FUZZ_RELAXED  := firmware/can/armpose_can.c
+FUZZ_RELAXED  := firmware/can/generated/armpose_can.c
 FUZZ_RELAX    := -Wno-double-promotion
 # What the app loop target links besides the firmware: the HAL fakes and the ADC encoder.
 FUZZ_SUPPORT  := tests/fakes/fake_hal_board.c tests/fakes/fake_hal_storage.c \

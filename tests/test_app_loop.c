@@ -11,7 +11,7 @@
 #include "app_loop.h"
 #include "arm_kinematics.h"
 #include "calibration_link.h"
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 #include "can_frame_guard.h"
 #include "can_publish.h"
 #include "config_link.h"

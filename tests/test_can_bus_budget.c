@@ -3,7 +3,7 @@
  * test_busload.py). */
 #include "test_support.h"
 
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 #include "can_bus_budget.h"
 
 static void test_frame_bits(void **state)

@@ -5,7 +5,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 #include "can_frame_guard.h"
 #include "can_publish.h"
 #include "sensor_frontend.h"

@@ -3,7 +3,7 @@
 
 #include <string.h>
 
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 #include "can_receiver.h"
 
 static hal_can_frame_t sealed(uint32_t id, const uint8_t payload[6], uint8_t counter)

@@ -5,7 +5,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 #include "can_crc8.h"
 #include "config_link.h"
 

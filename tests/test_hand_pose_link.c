@@ -6,7 +6,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 #include "can_frame_guard.h"
 #include "hand_pose_link.h"
 

@@ -3,7 +3,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 #include "can_frame_guard.h"
 
 /* The scaled signals are 20 bits signed: raw -524288 is left unused, as the protocol's

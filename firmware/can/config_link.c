@@ -2,7 +2,7 @@
 
 #include <string.h>
 
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 
 void config_link_init(config_link_t *link)
 {

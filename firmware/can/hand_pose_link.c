@@ -2,7 +2,7 @@
 
 #include <math.h>
 
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 
 void hand_pose_link_init(hand_pose_link_t *link)
 {

@@ -4,7 +4,7 @@
 
 writes DIR/armpose_can.h and DIR/armpose_can.c exactly as
 `cantools generate_c_source --database-name armpose_can --use-float --use-round` does.
-The committed copies in firmware/can/ are this output, untouched; tests/python/
+The committed copies in firmware/can/generated/ are this output, untouched; tests/python/
 test_can_codegen.py regenerates into a temporary directory and compares.
 
 --use-float: the Cortex-M4F has a single-precision FPU only, and double arithmetic would
@@ -20,6 +20,7 @@ from cantools.database.can.c_source import generate
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 DBC = ROOT / 'firmware/can/armpose.dbc'
+GENERATED_DIR = ROOT / 'firmware/can/generated'
 DATABASE_NAME = 'armpose_can'
 OPTIONS = dict(floating_point_numbers=True, bit_fields=False, use_float=True, node_name=None,
                use_round=True)
@@ -55,7 +56,7 @@ def write_sources(output_dir, dbc=DBC):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--dbc', default=str(DBC))
-    parser.add_argument('--output-dir', default=str(DBC.parent))
+    parser.add_argument('--output-dir', default=str(GENERATED_DIR))
     args = parser.parse_args()
     for path in write_sources(args.output_dir, args.dbc):
         print(path)

@@ -49,7 +49,8 @@ def memory(sections):
 
 
 def map_breakdown(map_path):
-    """Flash bytes per origin (firmware/, hal/, libm, libc, libgcc, other) from the map."""
+    """Flash bytes per origin (firmware/ as written, the codec generated from the DBC, hal/,
+    libm, libc, libgcc, other) from the map."""
     origins = {}
     text = pathlib.Path(map_path).read_text()
     start = text.find('Linker script and memory map')
@@ -77,6 +78,8 @@ def map_breakdown(map_path):
             key = 'libgcc'
         elif 'libc' in origin:
             key = 'libc'
+        elif '/generated/' in origin:
+            key = 'generated'
         elif '/firmware/' in origin:
             key = 'firmware'
         elif '/hal/' in origin:
@@ -205,7 +208,8 @@ def report(elf, su_dir, objdump, size_tool, roots):
     if map_path.exists():
         parts = map_breakdown(map_path)
         detail = ', '.join(f'{key} {parts[key]}' for key in
-                           ('firmware', 'hal', 'libm', 'libgcc', 'libc', 'other') if key in parts)
+                           ('firmware', 'generated', 'hal', 'libm', 'libgcc', 'libc', 'other')
+                           if key in parts)
         lines.append(f'm4f_flash_breakdown: {detail} (bytes)')
     lines.append(f"m4f_static_ram_bytes: {figures['static_ram']} bytes (.data + .bss, "
                  "stack not included)")

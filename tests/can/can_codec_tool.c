@@ -28,7 +28,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "armpose_can.h"
+#include "generated/armpose_can.h"
 #include "can_frame_guard.h"
 #include "calibration_link.h"
 #include "can_publish.h"
