@@ -13,6 +13,7 @@
 #   bench/, demo/          what make bench and make demo write
 
 BUILD      ?= build
+include mk/common.mk
 # The estimator's arithmetic, chosen at compile time: float (the default, for parts with an
 # FPU) or fixed (firmware/fixed/, for Cortex-M0+/M3 parts without one). Each has its own
 # build directories; `make test` builds and tests both.
@@ -36,9 +37,8 @@ PYENV      := PYTHONPATH=scripts
 CC         ?= cc
 WARNINGS   := -Wall -Wextra -Wpedantic -Wshadow -Wdouble-promotion -Wconversion \
               -Wstrict-prototypes -Wmissing-prototypes -Werror
-CPPFLAGS   := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/host -Ireplay \
-              -Ihost_sim \
-              $(ARITH_DEFS) -MMD -MP
+# The host's platform folders after the common include path (mk/common.mk).
+CPPFLAGS   := $(CORE_INCLUDES) -Ihal/host -Ihost_sim $(ARITH_DEFS) -MMD -MP
 TEST_DEFS  := -DTEST_SOURCE_DIR=\"$(CURDIR)/tests\"
 CFLAGS     := -std=c99 -O3 -fno-math-errno -g $(WARNINGS)
 # The release build (benchmarks, demo, the VM's static simulator) is optimised across files:
@@ -64,6 +64,8 @@ FIRMWARE_SRC := $(if $(ARITH_DEFS),$(FIXED_FIRMWARE_SRC),$(FLOAT_FIRMWARE_SRC))
 # Platform-independent replay code that the target build (mk/target.mk) links as well.
 REPLAY_SRC   := $(wildcard replay/*.c)
 HOST_SIM_SRC := $(filter-out host_sim/armpose_sim.c,$(wildcard host_sim/*.c))
+# The host's HAL port: armpose-sim's board modes link it, the unit tests link fakes instead.
+HOST_HAL_SRC := $(wildcard hal/host/*.c)
 # The estimator.h suite looks inside an estimator through the probe of the build's arithmetic.
 TEST_SUPPORT := $(filter-out tests/support/estimator_probe_%.c,$(wildcard tests/support/*.c)) \
                 tests/support/estimator_probe_$(ARITH).c
@@ -147,7 +149,7 @@ $(BENCH): $(call host_objs,$(HOST),tests/bench/bench_estimator.c) $(HOST)/libarm
 # Sanitized build: what the tests run.
 $(SAN)/obj/%.o: %.c $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(CPPFLAGS) -Itests/support -Itests/fakes $(TEST_DEFS) $(SAN_DEFS) $(CFLAGS) $(SANITIZE) -c $< -o $@
+	$(CC) $(CPPFLAGS) $(TEST_INCLUDES) $(TEST_DEFS) $(SAN_DEFS) $(CFLAGS) $(SANITIZE) -c $< -o $@
 
 $(SIM_SAN): $(call host_objs,$(SAN),host_sim/armpose_sim.c) $(SAN)/libarmpose.a
 	$(CC) $(CFLAGS) $(SANITIZE) $(link_inputs) -o $@ $(LDLIBS)
@@ -226,12 +228,13 @@ bench: deps $(SIM) $(BENCH)
 clean:
 	rm -rf $(BUILD)
 
-include mk/target.mk
+# In any order: each reads only the variables above and mk/common.mk, which it includes.
+include mk/can.mk
+include mk/fuzz.mk
+include mk/host_static.mk
 include mk/m3.mk
 include mk/stm32f4.mk
-include mk/can.mk
+include mk/target.mk
 include mk/vcan.mk
-include mk/host_static.mk
-include mk/fuzz.mk
 
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)

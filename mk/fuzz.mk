@@ -24,9 +24,11 @@
 # clang and libFuzzer come from scripts/apt-packages.txt (clang, libclang-rt-14-dev):
 # `make deps` runs before the first clang compile.
 #
-# Included from the Makefile after mk/host_static.mk; uses its BUILD, SAN, CPPFLAGS, CFLAGS,
-# SANITIZE, LDLIBS, FIRMWARE_SRC, REPLAY_SRC, HOST_SIM_SRC, HOST_HAL_SRC, host_objs and
-# link_inputs, and its deps target.
+# Included from the Makefile; uses its BUILD, SAN, CPPFLAGS, CFLAGS, SANITIZE, LDLIBS,
+# FIRMWARE_SRC, REPLAY_SRC, HOST_SIM_SRC, HOST_HAL_SRC, host_objs and link_inputs, its deps
+# target, and mk/common.mk's TEST_INCLUDES.
+
+include mk/common.mk
 
 FUZZ          := $(BUILD)/fuzz$(ARITH_SUFFIX)
 FUZZ_CC       ?= clang
@@ -82,7 +84,7 @@ $(FUZZ_FLAGS_STAMP):
 
 $(FUZZ)/obj/%.o: %.c $(FUZZ_FLAGS_STAMP) | deps
 	@mkdir -p $(dir $@)
-	$(FUZZ_CC) $(CPPFLAGS) -Itests/support -Itests/fakes $(CFLAGS) \
+	$(FUZZ_CC) $(CPPFLAGS) $(TEST_INCLUDES) $(CFLAGS) \
 	    $(if $(filter $(FUZZ_RELAXED),$<),$(FUZZ_RELAX)) \
 	    $(FUZZ_SANITIZE) -fsanitize=fuzzer-no-link -c $< -o $@
 
@@ -136,7 +138,7 @@ FUZZ_MERGE_COVERED := $(filter firmware/app/% firmware/can/%,$(FIRMWARE_SRC))
 
 $(FUZZ)/nocov/%.o: %.c $(FUZZ_FLAGS_STAMP) | deps
 	@mkdir -p $(dir $@)
-	$(FUZZ_CC) $(CPPFLAGS) -Itests/support -Itests/fakes $(CFLAGS) \
+	$(FUZZ_CC) $(CPPFLAGS) $(TEST_INCLUDES) $(CFLAGS) \
 	    $(if $(filter $(FUZZ_RELAXED),$<),$(FUZZ_RELAX)) $(FUZZ_SANITIZE) -c $< -o $@
 
 # Every target but the app loop's: the harness and its helpers without coverage, the code

@@ -8,9 +8,8 @@
 # The port is kept out of LIB_SRC: the unit tests link fakes of the same hal/*.h functions
 # (tests/fakes/), the simulator links these.
 # Included from the Makefile; uses its BUILD, HOST, SAN, CC, RELEASE_CFLAGS, SANITIZE, LDLIBS,
-# host_objs and link_inputs.
+# HOST_HAL_SRC, host_objs and link_inputs.
 
-HOST_HAL_SRC := $(wildcard hal/host/*.c)
 SIM_STATIC   := $(BUILD)/host-static$(ARITH_SUFFIX)/armpose-sim
 
 $(SIM): $(call host_objs,$(HOST),$(HOST_HAL_SRC))
@@ -22,5 +21,5 @@ $(SIM_STATIC): $(call host_objs,$(HOST),host_sim/armpose_sim.c $(HOST_HAL_SRC)) 
 	@mkdir -p $(dir $@)
 	$(CC) $(RELEASE_CFLAGS) -static $(link_inputs) -o $@ $(LDLIBS)
 
-# Defined here, after mk/vcan.mk: a prerequisite is expanded when its rule is read.
+# A prerequisite of mk/vcan.mk's target, added here where SIM_STATIC is defined.
 test-vcan: $(SIM_STATIC)

@@ -7,11 +7,15 @@
 #
 # The images are mk/target.mk's replay program (emu/replay.c over semihosting) on the
 # MPS2's memory map (emu/m3/mps2_an385.ld) and counter (emu/m3/mps2_counter.h). Both use
-# -O2 with mk/target.mk's unrolled files, so the comparison is between arithmetics, not
-# optimisation settings. Included from the Makefile after mk/target.mk.
+# -O2 with the Cortex-M4F images' unrolled files, so the comparison is between arithmetics,
+# not optimisation settings. Included from the Makefile; uses its BUILD, PYTHON, PYENV,
+# FIXED_FIRMWARE_SRC, FLOAT_FIRMWARE_SRC and REPLAY_SRC, and mk/common.mk's toolchain.
+
+include mk/common.mk
 
 M3_ARCH     := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
-M3_CPPFLAGS := $(filter-out $(ARITH_DEFS),$(TARGET_CPPFLAGS)) -Iemu/m3 -DEMU_MACHINE_MPS2 \
+# The arithmetic is each image's own (M3_DEFS below), not the host build's ARITH.
+M3_CPPFLAGS := $(CORE_INCLUDES) -Ihal/stm32f4 -Iemu -Iemu/m3 -MMD -MP -DEMU_MACHINE_MPS2 \
                -DEMU_COUNTER_TOLERANCE=MPS2_INSTRUCTIONS_PER_COUNT
 M3_CFLAGS   := $(M3_ARCH) -std=c99 -O2 -g $(TARGET_WARNINGS) \
                -ffunction-sections -fdata-sections -fstack-usage
@@ -47,16 +51,16 @@ $(call m3_objs,$(M3_SOFTFLOAT)/profile,$(M3_UNROLLED_SRC)): M3_EXTRA := -funroll
 # One set of pattern rules per image directory: a pattern rule with two targets would
 # mean one recipe run makes both.
 define m3_rules
-$(1)/obj/%.o: %.c mk/m3.mk mk/target.mk
+$(1)/obj/%.o: %.c mk/m3.mk mk/common.mk
 	@mkdir -p $$(dir $$@)
 	$$(ARM_CC) $$(M3_CPPFLAGS) $$(M3_DEFS) $$(M3_CFLAGS) $$(M3_EXTRA) -c $$< -o $$@
 
 # The profiling image: estimator stage hooks in the firmware objects, as mk/target.mk's.
-$(1)/profile/firmware/%.o: firmware/%.c mk/m3.mk mk/target.mk emu/emu_profile.h
+$(1)/profile/firmware/%.o: firmware/%.c mk/m3.mk mk/common.mk emu/emu_profile.h
 	@mkdir -p $$(dir $$@)
 	$$(ARM_CC) $$(M3_CPPFLAGS) $$(M3_DEFS) $$(M3_CFLAGS) $$(M3_EXTRA) -include emu_profile.h -c $$< -o $$@
 
-$(1)/profile/%.o: %.c mk/m3.mk mk/target.mk
+$(1)/profile/%.o: %.c mk/m3.mk mk/common.mk
 	@mkdir -p $$(dir $$@)
 	$$(ARM_CC) $$(M3_CPPFLAGS) $$(M3_DEFS) $$(M3_CFLAGS) -DEMU_PROFILE -c $$< -o $$@
 endef

@@ -8,11 +8,12 @@
 #                      configuration, which OpenOCD's ELF programming leaves alone
 #   build/host-san/tests/test_stm32f4_*   the drivers against fake registers (make test)
 #
-# Included from the Makefile after mk/target.mk; uses BUILD, SAN, CC, CPPFLAGS, TEST_DEFS,
-# CFLAGS, SANITIZE, LDLIBS, FLAGS_STAMP, PYENV and FIRMWARE_SRC from the Makefile and the
-# ARM_* tools and TARGET_* flags from mk/target.mk.
+# Included from the Makefile; uses BUILD, SAN, CC, CPPFLAGS, TEST_DEFS, CFLAGS, SANITIZE,
+# LDLIBS, FLAGS_STAMP, PYENV and FIRMWARE_SRC from the Makefile and mk/common.mk's toolchain
+# and Cortex-M4F flags.
 
-ARM_OBJCOPY ?= arm-none-eabi-objcopy
+include mk/common.mk
+
 OPENOCD     ?= openocd
 ST_FLASH    ?= st-flash
 
@@ -29,12 +30,11 @@ BOARD_MAIN   := firmware/app/board_main.c
 BOARD_SRC    := $(FIRMWARE_SRC) $(BOARD_MAIN) hal/stm32f4/startup.c hal/stm32f4/stack_paint.c \
                 $(STM32F4_DRIVER_SRC)
 BOARD_OBJ    := $(patsubst %.c,$(TARGET_BOARD)/obj/%.o,$(BOARD_SRC))
-# The emulated build's flags without its QEMU headers (deferred: mk/can.mk may add to them).
-BOARD_CPPFLAGS = $(filter-out -Iemu,$(TARGET_CPPFLAGS))
+BOARD_CPPFLAGS := $(CORE_INCLUDES) -Ihal/stm32f4 $(ARITH_DEFS) -MMD -MP
 
 $(call target_unrolled,$(TARGET_BOARD)/obj): TARGET_CFLAGS += -funroll-loops
 
-$(TARGET_BOARD)/obj/%.o: %.c mk/target.mk mk/stm32f4.mk
+$(TARGET_BOARD)/obj/%.o: %.c mk/common.mk mk/stm32f4.mk
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(BOARD_CPPFLAGS) $(TARGET_CFLAGS) -c $< -o $@
 

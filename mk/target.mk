@@ -8,11 +8,10 @@
 #                       the estimator's step and one whole frame of the board loop
 #
 # Included from the Makefile; uses its BUILD, HOST, SIM, PYTHON, PYENV, FIRMWARE_SRC and
-# REPLAY_SRC (replay/: the session number text, shared with the host build).
+# REPLAY_SRC (replay/: the session number text, shared with the host build), and
+# mk/common.mk's toolchain and Cortex-M4F flags.
 
-ARM_CC     ?= arm-none-eabi-gcc
-ARM_SIZE   ?= arm-none-eabi-size
-ARM_OBJDUMP ?= arm-none-eabi-objdump
+include mk/common.mk
 
 TARGET_EMU := $(BUILD)/target-emu$(ARITH_SUFFIX)
 EMU_ELF    := $(TARGET_EMU)/armpose-emu.elf
@@ -21,26 +20,8 @@ EMU_BOARD_ELF   := $(TARGET_EMU)/armpose-emu-board.elf
 EMU_CALIBRATION_ELF := $(TARGET_EMU)/armpose-emu-calibration.elf
 EMU_BOARD_CALIBRATION_ELF := $(TARGET_EMU)/armpose-emu-board-calibration.elf
 
-# -fno-math-errno as on the host: sqrtf becomes the VSQRT instruction, and nothing reads
-# errno. -std=c99 (not gnu99) also means -ffp-contract=off: no fused multiply-adds, so the
-# float arithmetic rounds exactly as on the host; only libm differs.
-TARGET_ARCH     := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
-TARGET_WARNINGS := -Wall -Wextra -Wdouble-promotion -Wconversion -Wshadow \
-                   -Wstrict-prototypes -Wmissing-prototypes -Werror
-TARGET_CPPFLAGS := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ihal/stm32f4 -Iemu -Ireplay \
-                   $(ARITH_DEFS) -MMD -MP
-TARGET_CFLAGS   := $(TARGET_ARCH) -std=c99 -O2 -g -fno-math-errno $(TARGET_WARNINGS) \
-                   -ffunction-sections -fdata-sections -fstack-usage
-# The matrix loops of the filter and the fit have fixed, small trip counts: unrolled, the
-# step takes ~30% fewer instructions for a few KiB of flash. Unrolling reorders no float
-# operation, so the results stay bit for bit the host's. Applied per object below and in
-# mk/stm32f4.mk, so the rest of the image keeps -O2's size.
-TARGET_UNROLLED_SRC := firmware/ekf.c firmware/attitude_gauss_newton.c firmware/sensor_frontend.c
-target_unrolled = $(patsubst %.c,$(1)/%.o,$(TARGET_UNROLLED_SRC))
-
-TARGET_LDFLAGS  := $(TARGET_ARCH) -nostartfiles --specs=nano.specs \
-                   -T hal/stm32f4/stm32f405.ld -Wl,--gc-sections
-TARGET_LDLIBS   := -lm -lc -lgcc
+# The STM32F405's flags (mk/common.mk) with the emulator's headers.
+TARGET_CPPFLAGS := $(CORE_INCLUDES) -Ihal/stm32f4 -Iemu $(ARITH_DEFS) -MMD -MP
 
 # QEMU itself (netduinoplus2, -icount shift=0, semihosting, a timeout) is started by
 # scripts/armpose/emu.py; QEMU_ARM in the environment names another binary.
@@ -73,21 +54,21 @@ EMU_BOARD_CALIBRATION_OBJ := $(filter-out $(TARGET_EMU)/obj/emu/replay.o,$(EMU_O
 $(call target_unrolled,$(TARGET_EMU)/obj) $(call target_unrolled,$(TARGET_EMU)/profile): \
     TARGET_CFLAGS += -funroll-loops
 
-$(TARGET_EMU)/obj/%.o: %.c mk/target.mk
+$(TARGET_EMU)/obj/%.o: %.c mk/target.mk mk/common.mk
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -c $< -o $@
 
-$(TARGET_EMU)/profile/firmware/%.o: firmware/%.c mk/target.mk emu/emu_profile.h
+$(TARGET_EMU)/profile/firmware/%.o: firmware/%.c mk/target.mk mk/common.mk emu/emu_profile.h
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -include emu_profile.h -c $< -o $@
 
 # Everything else of the profiling and board bench images (the port, the harness, the replay
 # code): the firmware rule above has the shorter stem and wins for firmware/.
-$(TARGET_EMU)/profile/%.o: %.c mk/target.mk
+$(TARGET_EMU)/profile/%.o: %.c mk/target.mk mk/common.mk
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -DEMU_PROFILE -c $< -o $@
 
-$(TARGET_EMU)/board/%.o: %.c mk/target.mk
+$(TARGET_EMU)/board/%.o: %.c mk/target.mk mk/common.mk
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -DEMU_BOARD_BENCH -c $< -o $@
 

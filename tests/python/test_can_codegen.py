@@ -61,11 +61,11 @@ def test_can_layer_compiles_for_the_target(tmp_path):
     compiler = shutil.which('arm-none-eabi-gcc')
     if compiler is None:
         pytest.fail('arm-none-eabi-gcc missing: make deps installs gcc-arm-none-eabi')
-    target_mk = (ROOT / 'mk/target.mk').read_text()
-    flags = (_make_variable(target_mk, 'TARGET_ARCH') + ['-std=c99', '-O2', '-fno-math-errno']
-             + _make_variable(target_mk, 'TARGET_WARNINGS'))
+    common_mk = (ROOT / 'mk/common.mk').read_text()
+    flags = (_make_variable(common_mk, 'TARGET_ARCH') + ['-std=c99', '-O2', '-fno-math-errno']
+             + _make_variable(common_mk, 'TARGET_WARNINGS'))
     assert '-Wconversion' in flags and '-Werror' in flags and '-mfloat-abi=hard' in flags
-    includes = ['-I' + str(ROOT / d) for d in ('firmware', 'firmware/can', 'hal')]
+    includes = ['-I' + str(ROOT / d[2:]) for d in _make_variable(common_mk, 'CORE_INCLUDES')]
     for source in sorted([*CAN_DIR.glob('*.c'), *GENERATED_DIR.glob('*.c')]):
         result = subprocess.run([compiler, *flags, *includes, '-c', str(source), '-o',
                                  str(tmp_path / (source.stem + '.o'))],
