@@ -83,13 +83,14 @@ FIXED_ESTIMATOR_TESTS := $(BUILD)/host-fixed-san/tests/test_estimator
 
 .SECONDARY:
 .DELETE_ON_ERROR:
-.PHONY: all help deps venv check test demo bench clean firmware-emu test-target bench-target \
+.PHONY: all help deps venv check check-results test demo bench clean firmware-emu test-target bench-target \
         firmware flash flash-stlink firmware-m3 bench-m3
 all: $(SIM)
 
 help:
 	@echo "make            build $(SIM)"
 	@echo "make check      the quick tier: C suites and host-only Python tests; no root, QEMU or VM"
+	@echo "make check-results  clang: every result firmware/check_result.h marks is used (in check)"
 	@echo "make test       every test suite (C with ASan/UBSan, Python, emulated, VM); 'N passed, N failed'"
 	@echo "make demo       simulate a 20 s fast session, replay it, print accuracy, plots in $(BUILD)/demo/"
 	@echo "make bench      speed and memory figures, one 'name: value unit' per line"
@@ -182,13 +183,34 @@ endif
 CHECK_PYTEST := $(addprefix tests/python/,test_session.py test_evaluate.py test_busload.py \
                   test_can_codec.py test_can_codegen.py test_can_tools.py test_docs.py \
                   test_armpose_sim_cli.py test_armpose_sim_files.py test_hostile_sessions.py \
-                  test_fuzz_corpus.py test_armpose_sim_can_file.py test_simulate.py)
+                  test_fuzz_corpus.py test_armpose_sim_can_file.py test_simulate.py \
+                  test_check_results.py)
 
 check: venv
 	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL) $(FUZZ_REPLAY)
 	@$(MAKE) --no-print-directory ARITH=fixed $(BUILD)/host-fixed-san/armpose-sim \
 	    $(FIXED_ESTIMATOR_TESTS)
 	@JOBS=2 tests/run-suites.sh $(TESTS) $(FIXED_ESTIMATOR_TESTS) -- $(PYTHON) $(CHECK_PYTEST)
+
+# The results that must be looked at (firmware/check_result.h), as clang sees them: the host
+# build's code in both arithmetics, the tests, the fuzz harnesses and the STM32F4 drivers over
+# their fake registers, compiled for syntax only with that one warning, an error.
+CHECK_RESULTS_CC    ?= clang
+CHECK_RESULTS_FLAGS := -std=c99 -fsyntax-only -Wno-everything -Werror=unused-result \
+                       $(filter-out -MMD -MP $(ARITH_DEFS),$(CPPFLAGS)) $(TEST_INCLUDES) $(TEST_DEFS)
+CHECK_RESULTS_SRC   := $(FLOAT_FIRMWARE_SRC) $(REPLAY_SRC) $(HOST_SIM_SRC) $(HOST_HAL_SRC) \
+                       host_sim/armpose_sim.c $(filter-out tests/test_stm32f4_%,$(TEST_SRC)) \
+                       $(wildcard tests/support/*.c tests/fakes/*.c tests/fuzz/*.c tests/can/*.c \
+                                  tests/bench/*.c)
+
+check-results:
+	@$(CHECK_RESULTS_CC) $(CHECK_RESULTS_FLAGS) $(filter-out tests/support/estimator_probe_fixed.c,\
+	    $(CHECK_RESULTS_SRC))
+	@$(CHECK_RESULTS_CC) $(CHECK_RESULTS_FLAGS) -DARMPOSE_ARITH_FIXED $(ESTIMATOR_FIXED) \
+	    tests/test_estimator.c tests/support/estimator_probe_fixed.c
+	@$(CHECK_RESULTS_CC) $(CHECK_RESULTS_FLAGS) $(STM32F4_FAKE_FLAGS) $(STM32F4_DRIVER_SRC) \
+	    $(wildcard tests/test_stm32f4_*.c) tests/stm32f4/fake_stm32f4.c
+	@echo "check-results: every marked result is used or cast to void"
 
 demo: deps $(SIM)
 	@mkdir -p $(BUILD)/demo

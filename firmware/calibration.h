@@ -14,6 +14,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "check_result.h"
 #include "estimator_types.h"
 #include "sensor_filter.h"
 
@@ -94,6 +95,7 @@ typedef struct {
 } calibration_t;
 
 /* Starts an empty collection; the nominal configuration must pass estimator_config_check. */
+ARMPOSE_CHECK_RESULT
 estimator_error_t calibration_initialise(calibration_t *calibration,
                                          const estimator_config_t *nominal);
 /* One sample (dt_s as for estimator_update). False when it was not used: a reading near a

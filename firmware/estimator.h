@@ -23,6 +23,7 @@ typedef struct {
 #else
 #include "angular_acceleration.h"
 #include "attitude_gauss_newton.h"
+#include "check_result.h"
 #include "ekf.h"
 #include "posture.h"
 #include "sensor_filter.h"
@@ -68,9 +69,11 @@ typedef struct {
 
 /* The rules this build's arithmetic sets for a configuration (estimator_config_check, and in
  * the fixed-point build its formats' limits); fault (may be NULL) gets the first broken. */
+ARMPOSE_CHECK_RESULT
 estimator_error_t estimator_validate(const estimator_config_t *config,
                                      estimator_config_fault_t *fault);
 /* Validates the configuration and resets the state; on error the state is left unusable. */
+ARMPOSE_CHECK_RESULT
 estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_t *config);
 /* Restart from the next sample, keeping the configuration. */
 void estimator_reset(estimator_t *estimator);

@@ -7,6 +7,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "check_result.h"
 #include "quaternion.h"
 
 typedef struct {
@@ -188,6 +189,7 @@ void estimator_config_default(estimator_config_t *config);
 /* Checks every field (finite, in range, d_A != d_B, ...); fault (may be NULL) gets the first
  * rule broken. The rules of both arithmetics; estimator_validate (estimator.h) adds those of
  * the build's. */
+ARMPOSE_CHECK_RESULT
 estimator_error_t estimator_config_check(const estimator_config_t *config,
                                          estimator_config_fault_t *fault);
 estimator_error_t estimator_config_validate(const estimator_config_t *config);

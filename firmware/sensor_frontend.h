@@ -18,6 +18,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "check_result.h"
 #include "estimator.h"
 
 #define SENSOR_FRONTEND_ADC_CODES 4096u    /* 12-bit converter */
@@ -165,6 +166,7 @@ const char *sensor_frontend_error_string(sensor_frontend_error_t error);
 
 /* Validates the configuration, derives the per-sample constants and resets the detectors;
  * on error the state is left not ready (convert then reports NOT_READY). */
+ARMPOSE_CHECK_RESULT
 sensor_frontend_error_t sensor_frontend_init(sensor_frontend_t *frontend,
                                              const sensor_frontend_config_t *config);
 /* Forget the fault detectors' history, keeping the configuration. */

@@ -10,6 +10,7 @@
 
 #include <stdbool.h>
 
+#include "check_result.h"
 #include "quaternion.h"
 
 typedef struct {
@@ -20,6 +21,7 @@ typedef struct {
 
 /* Positions in upper-arm axes. False when their distances along the axis coincide (the
  * dynamic part is then not separable). */
+ARMPOSE_CHECK_RESULT
 bool two_point_gravity_init(two_point_gravity_t *gravity, vec3_t accel_a_m, vec3_t accel_b_m);
 /* R(Q)^T [0, 0, +g] plus the dynamic part at the lever, from the specific forces at A and
  * B, in the axes they are measured in. */

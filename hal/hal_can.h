@@ -5,6 +5,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "check_result.h"
 #include "hal_status.h"
 
 #define HAL_CAN_MAX_DLC 8u
@@ -35,11 +36,14 @@ typedef struct {
 
 /* bitrate in bit/s (1,000,000 on the board); 1..HAL_CAN_MAX_FILTERS filters, ids and masks
  * within 11 bits. Frames passing no filter are never received. */
+ARMPOSE_CHECK_RESULT
 hal_status_t hal_can_start(uint32_t bitrate, const hal_can_filter_t *filters,
                            uint32_t filter_count);
 /* Queue a frame: HAL_ERROR_BUSY (counted in tx_busy) when every mailbox is full. */
+ARMPOSE_CHECK_RESULT
 hal_status_t hal_can_transmit(const hal_can_frame_t *frame);
 /* The oldest received frame: true and *frame filled, false when none is waiting. */
+ARMPOSE_CHECK_RESULT
 bool hal_can_receive(hal_can_frame_t *frame);
 void hal_can_get_status(hal_can_status_t *status);
 

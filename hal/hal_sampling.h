@@ -10,6 +10,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "check_result.h"
 #include "hal_status.h"
 
 #define HAL_ADC_CHANNELS 14u         /* in scan order: the front end's channel map applies */
@@ -25,9 +26,11 @@ typedef struct {
  * (HAL_ERROR_ARGUMENT) a pair its trigger timer cannot hit exactly: on the STM32F405 the
  * trigger period is 84 MHz / (rate x oversample), so at 1 kHz oversample must divide 84,000
  * (4 and 8 do; 64 does not). */
+ARMPOSE_CHECK_RESULT
 hal_status_t hal_sampling_start(uint32_t frame_rate_hz, uint32_t oversample);
 void hal_sampling_stop(void);
 /* The newest completed frame if it was not taken before: true and *frame filled. */
+ARMPOSE_CHECK_RESULT
 bool hal_sampling_take(hal_adc_frame_t *frame);
 /* Frames completed but never taken, since start. */
 uint32_t hal_sampling_overruns(void);

@@ -10,14 +10,18 @@
 
 #include <stdint.h>
 
+#include "check_result.h"
 #include "hal_status.h"
 
 #define HAL_STORAGE_SLOTS 2u
 
 uint32_t hal_storage_slot_size(void);
+ARMPOSE_CHECK_RESULT
 hal_status_t hal_storage_read(uint32_t slot, uint32_t offset, void *data, uint32_t size);
+ARMPOSE_CHECK_RESULT
 hal_status_t hal_storage_erase(uint32_t slot);
 /* Programs and reads back: HAL_ERROR_VERIFY if the flash does not hold what was written. */
+ARMPOSE_CHECK_RESULT
 hal_status_t hal_storage_write(uint32_t slot, uint32_t offset, const void *data,
                                uint32_t size);
 

@@ -6,10 +6,12 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "check_result.h"
 #include "hal_status.h"
 
 /* timeout_ms: 1..4000 (the STM32F4 IWDG at its coarsest prescaler reaches 32 s; the bound
  * keeps a useful resolution). */
+ARMPOSE_CHECK_RESULT
 hal_status_t hal_watchdog_start(uint32_t timeout_ms);
 void hal_watchdog_kick(void);
 /* Whether the last reset was the watchdog's. */

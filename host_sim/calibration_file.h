@@ -10,6 +10,7 @@
 #include <stdio.h>
 
 #include "calibration.h"
+#include "check_result.h"
 
 #define CALIBRATION_FILE_ERROR_MAX 256u
 
@@ -20,6 +21,7 @@ bool calibration_file_write(FILE *out, const calibration_result_t *result);
  * False with a message in error (CALIBRATION_FILE_ERROR_MAX bytes): a file that is not one
  * JSON object, a missing or repeated key, a value of the wrong kind or length, a number
  * that is not finite as a float. The values' plausibility is the estimator's to judge. */
+ARMPOSE_CHECK_RESULT
 bool calibration_file_read(FILE *in, calibration_parameters_t *parameters, char *error);
 
 #endif

@@ -17,6 +17,7 @@
 #include <stdint.h>
 
 #include "app.h"
+#include "check_result.h"
 
 typedef struct {
     app_t app;
@@ -25,6 +26,7 @@ typedef struct {
 } app_replay_t;
 
 /* app_init with the settings, then app_start. On an error the replay is unusable. */
+ARMPOSE_CHECK_RESULT
 app_error_t app_replay_init(app_replay_t *replay, const app_settings_t *settings);
 
 /* One session row: pose, then frame. *result is app_step's; result->output is the posture

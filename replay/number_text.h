@@ -35,6 +35,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "check_result.h"
+
 /* Most significant decimal digits a number may have. A longer significand is not a number
  * any writer produces (17 digits round-trip any double); the bound keeps the exact
  * conversion's big integers on the stack. */
@@ -55,6 +57,7 @@ size_t number_text_scan_double(const char *text, size_t length, double *value);
 
 /* The whole of text[0, length) as a number (no surrounding blanks): true and *value set,
  * or false with *value untouched. */
+ARMPOSE_CHECK_RESULT
 bool number_text_parse_double(const char *text, size_t length, double *value);
 
 /* value with `decimals` decimals (0..NUMBER_TEXT_DECIMALS_MAX, more are clamped) exactly as

@@ -55,7 +55,7 @@ static void test_round_trip_and_alternating_slots(void **state)
     (void)state;
     settings_store_t store;
     app_settings_t loaded;
-    settings_store_load(&store, &loaded);
+    assert_int_equal(settings_store_load(&store, &loaded), SETTINGS_SOURCE_DEFAULTS_EMPTY);
     app_settings_t first = patient(0.31f);
     assert_int_equal(settings_store_save(&store, &first), SETTINGS_SAVE_OK);
     assert_int_equal(store.slot, 0);
@@ -90,7 +90,7 @@ static void save_two(app_settings_t *older, app_settings_t *newer)
 {
     settings_store_t store;
     app_settings_t loaded;
-    settings_store_load(&store, &loaded);
+    assert_int_equal(settings_store_load(&store, &loaded), SETTINGS_SOURCE_DEFAULTS_EMPTY);
     *older = patient(0.31f);
     *newer = patient(0.32f);
     assert_int_equal(settings_store_save(&store, older), SETTINGS_SAVE_OK);
@@ -137,7 +137,7 @@ static void test_valid_crc_invalid_settings_is_refused(void **state)
     (void)state;
     settings_store_t store;
     app_settings_t loaded;
-    settings_store_load(&store, &loaded);
+    assert_int_equal(settings_store_load(&store, &loaded), SETTINGS_SOURCE_DEFAULTS_EMPTY);
     app_settings_t good = patient(0.31f);
     assert_int_equal(settings_store_save(&store, &good), SETTINGS_SAVE_OK);
     app_settings_t bad = good;
@@ -156,7 +156,7 @@ static void test_torn_save_keeps_the_previous_record(void **state)
     (void)state;
     settings_store_t store;
     app_settings_t loaded;
-    settings_store_load(&store, &loaded);
+    assert_int_equal(settings_store_load(&store, &loaded), SETTINGS_SOURCE_DEFAULTS_EMPTY);
     app_settings_t first = patient(0.31f);
     assert_int_equal(settings_store_save(&store, &first), SETTINGS_SAVE_OK);
     /* The header write of the next save stops after 6 bytes. */
@@ -180,7 +180,7 @@ static void test_invalid_settings_are_not_saved(void **state)
     (void)state;
     settings_store_t store;
     app_settings_t loaded;
-    settings_store_load(&store, &loaded);
+    assert_int_equal(settings_store_load(&store, &loaded), SETTINGS_SOURCE_DEFAULTS_EMPTY);
     app_settings_t bad = patient(-1.0f);
     assert_int_equal(settings_store_save(&store, &bad), SETTINGS_SAVE_INVALID);
     assert_int_equal(fake_storage.erases, 0);

@@ -22,6 +22,7 @@
 #include <stdint.h>
 
 #include "app_settings.h"
+#include "check_result.h"
 #include "estimator.h"
 #include "hal_sampling.h"
 #include "sensor_frontend.h"
@@ -97,6 +98,7 @@ typedef enum {
 
 /* Configures from validated settings; the state is BOOT until app_start. On error the
  * application is unusable (state BOOT, steps do nothing but count). */
+ARMPOSE_CHECK_RESULT
 app_error_t app_init(app_t *app, const app_settings_t *settings);
 void app_start(app_t *app);
 /* New settings at run time (a configuration request). A change of geometry or calibration

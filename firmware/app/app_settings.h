@@ -11,6 +11,7 @@
 
 #include <stdint.h>
 
+#include "check_result.h"
 #include "estimator.h"
 #include "sensor_frontend.h"
 
@@ -86,6 +87,7 @@ typedef enum {
 /* The reference board (docs/method.md) and its default rates: posture 100 Hz, status
  * 10 Hz, pose stale after 20 ms, fault after 500 ms. */
 void app_settings_default(app_settings_t *settings);
+ARMPOSE_CHECK_RESULT
 app_settings_error_t app_settings_validate(const app_settings_t *settings);
 const char *app_settings_error_string(app_settings_error_t error);
 
@@ -98,10 +100,12 @@ void app_settings_apply(const app_settings_t *settings, estimator_config_t *esti
 void app_settings_take_geometry(app_settings_t *settings, const estimator_config_t *estimator);
 
 /* One parameter as a float. */
+ARMPOSE_CHECK_RESULT
 app_settings_error_t app_settings_get(const app_settings_t *settings, uint32_t parameter,
                                       float *value);
 /* Changes one parameter if the settings stay valid with it; otherwise *settings is left as
  * it was and the error says why. */
+ARMPOSE_CHECK_RESULT
 app_settings_error_t app_settings_set(app_settings_t *settings, uint32_t parameter,
                                       float value);
 

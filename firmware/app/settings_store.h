@@ -15,6 +15,7 @@
 #include <stdint.h>
 
 #include "app_settings.h"
+#include "check_result.h"
 #include "hal_status.h"
 
 #define SETTINGS_STORE_MAGIC 0x31535041u
@@ -47,7 +48,9 @@ typedef enum {
 
 /* Reads both slots and fills *settings from the newest valid record, or with the defaults
  * (the return value says which and why). Never fails. */
+ARMPOSE_CHECK_RESULT
 settings_source_t settings_store_load(settings_store_t *store, app_settings_t *settings);
+ARMPOSE_CHECK_RESULT
 settings_save_result_t settings_store_save(settings_store_t *store,
                                            const app_settings_t *settings);
 

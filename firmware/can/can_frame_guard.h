@@ -12,6 +12,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "check_result.h"
 #include "hal_can.h"
 
 #define CAN_FRAME_DLC 8u
@@ -72,6 +73,7 @@ void can_counter_channel_init(can_counter_channel_t *channel, uint32_t id, uint8
 void can_counter_channel_resync(can_counter_channel_t *channel);
 /* Identifier, DLC, CRC, then counter; the channel's history changes only for a frame that
  * passed the CRC. CAN_REJECT_NONE when the frame may be decoded. */
+ARMPOSE_CHECK_RESULT
 can_reject_t can_frame_check(can_counter_channel_t *channel, const hal_can_frame_t *frame);
 
 #endif

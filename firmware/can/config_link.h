@@ -11,6 +11,7 @@
 #include <stdint.h>
 
 #include "can_frame_guard.h"
+#include "check_result.h"
 #include "hal_can.h"
 
 #define CONFIG_LINK_REQUEST_ID 0x080u
@@ -93,6 +94,7 @@ typedef struct {
 
 void config_link_init(config_link_t *link);
 /* CAN_REJECT_NONE and *request filled, or why the frame was dropped (*request untouched). */
+ARMPOSE_CHECK_RESULT
 can_reject_t config_link_receive(config_link_t *link, const hal_can_frame_t *frame,
                                  can_config_request_t *request);
 /* The answer to a request: operation, parameter and counter echoed. */

@@ -21,6 +21,7 @@
 #include <stdint.h>
 
 #include "can_frame_guard.h"
+#include "check_result.h"
 #include "hal_can.h"
 #include "quaternion.h"
 
@@ -72,8 +73,10 @@ hand_pose_link_result_t hand_pose_link_receive(hand_pose_link_t *link,
 /* The signal checks of one half's 8 data bytes, without CRC, counter or pairing:
  * CAN_REJECT_OUT_OF_RANGE for a component outside its DBC range (raw -32768) or an
  * orientation whose vector part is longer than a unit quaternion's can be. */
+ARMPOSE_CHECK_RESULT
 can_reject_t hand_pose_decode_wrist(const uint8_t data[HAL_CAN_MAX_DLC], vec3_t *wrist_m,
                                     uint8_t *counter);
+ARMPOSE_CHECK_RESULT
 can_reject_t hand_pose_decode_orientation(const uint8_t data[HAL_CAN_MAX_DLC], quat_t *hand,
                                           uint8_t *counter);
 

@@ -11,6 +11,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "check_result.h"
 #include "estimator_types.h"
 #include "fixed_attitude.h"
 #include "fixed_ekf.h"
@@ -120,9 +121,11 @@ typedef struct {
  * the humeral axis are compensated as in the float build (fixed_lever.h). Unlike the float
  * build, the gyro update renormalises the quaternion (its products need a unit one), so the
  * state check after a step catches the format's rails rather than a drift. */
+ARMPOSE_CHECK_RESULT
 estimator_error_t fx_estimator_config_check(const estimator_config_t *config,
                                             estimator_config_fault_t *fault);
 /* Validates the configuration (fx_estimator_config_check) and resets the state. */
+ARMPOSE_CHECK_RESULT
 estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_config_t *config);
 void fx_estimator_reset(fx_estimator_t *estimator);
 uint32_t fx_estimator_update(fx_estimator_t *estimator, const fx_estimator_sample_t *sample,
