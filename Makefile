@@ -83,7 +83,7 @@ FIXED_ESTIMATOR_TESTS := $(BUILD)/host-fixed-san/tests/test_estimator
 
 .SECONDARY:
 .DELETE_ON_ERROR:
-.PHONY: all help deps venv check check-results test demo bench clean firmware-emu test-target bench-target \
+.PHONY: all help deps venv check check-results test demo accuracy bench clean firmware-emu test-target bench-target \
         firmware flash flash-stlink firmware-m3 bench-m3
 all: $(SIM)
 
@@ -94,6 +94,7 @@ help:
 	@echo "make test       every test suite (C with ASan/UBSan, Python, emulated, VM); 'N passed, N failed'"
 	@echo "make demo       simulate a 20 s fast session, replay it, print accuracy, plots in $(BUILD)/demo/"
 	@echo "make bench      speed and memory figures, one 'name: value unit' per line"
+	@echo "make accuracy   the accuracy table of docs/benchmarks.md (seeds 1-5, worst of them)"
 	@echo "make firmware-emu  build $(EMU_ELF) (QEMU netduinoplus2), memory and stack figures"
 	@echo "make test-target   emulated Cortex-M4F output against the host build's (also in make test)"
 	@echo "make bench-target  Cortex-M4F instructions per step and per stage, stack (also in make bench)"
@@ -184,7 +185,7 @@ CHECK_PYTEST := $(addprefix tests/python/,test_session.py test_evaluate.py test_
                   test_can_codec.py test_can_codegen.py test_can_tools.py test_docs.py \
                   test_armpose_sim_cli.py test_armpose_sim_files.py test_hostile_sessions.py \
                   test_fuzz_corpus.py test_armpose_sim_can_file.py test_simulate.py \
-                  test_check_results.py)
+                  test_check_results.py test_format.py)
 
 check: venv
 	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL) $(FUZZ_REPLAY)
@@ -241,6 +242,10 @@ demo: deps $(SIM)
 	@echo "  MCAP recording  $(BUILD)/demo/demo.mcap (open in Foxglove)"
 	@echo "  clinical angles $(BUILD)/demo/clinical.csv"
 	@echo "  session report  $(BUILD)/demo/report.html"
+
+# The accuracy table of docs/benchmarks.md: five seeds of each scenario, worst of them.
+accuracy: deps $(SIM)
+	@$(PYENV) $(PYTHON) -m armpose.accuracy --sim $(SIM)
 
 bench: deps $(SIM) $(BENCH)
 	@$(PYENV) $(PYTHON) -m armpose.bench --sim $(SIM) --bench $(BENCH) --workdir $(BUILD)/bench
