@@ -63,7 +63,10 @@ FIXED_FIRMWARE_SRC := $(FIRMWARE_COMMON) $(ESTIMATOR_FIXED)
 FIRMWARE_SRC := $(if $(ARITH_DEFS),$(FIXED_FIRMWARE_SRC),$(FLOAT_FIRMWARE_SRC))
 # Platform-independent replay code that the target build (mk/target.mk) links as well.
 REPLAY_SRC   := $(wildcard replay/*.c)
-HOST_SIM_SRC := $(filter-out host_sim/armpose_sim.c,$(wildcard host_sim/*.c))
+# armpose-sim's own files (its main, command line and outputs), linked as objects; the
+# rest of host_sim/ goes into the library, for the tests and fuzz targets of its parsers.
+SIM_SRC      := host_sim/armpose_sim.c host_sim/sim_options.c host_sim/sim_output.c
+HOST_SIM_SRC := $(filter-out $(SIM_SRC),$(wildcard host_sim/*.c))
 TEST_SUPPORT := $(wildcard tests/support/*.c)
 TEST_SRC     := $(wildcard tests/test_*.c)
 LIB_SRC      := $(FIRMWARE_SRC) $(REPLAY_SRC) $(HOST_SIM_SRC)
@@ -134,7 +137,7 @@ $(SAN)/libarmpose.a: $(call host_objs,$(SAN),$(LIB_SRC))
 	@rm -f $@
 	$(AR) rcs $@ $^
 
-$(SIM): $(call host_objs,$(HOST),host_sim/armpose_sim.c) $(HOST)/libarmpose.a
+$(SIM): $(call host_objs,$(HOST),$(SIM_SRC)) $(HOST)/libarmpose.a
 	$(CC) $(RELEASE_CFLAGS) $(link_inputs) -o $@ $(LDLIBS)
 
 $(BENCH): $(call host_objs,$(HOST),tests/bench/bench_estimator.c) $(HOST)/libarmpose.a
@@ -145,7 +148,7 @@ $(SAN)/obj/%.o: %.c $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) -Itests/support -Itests/fakes $(TEST_DEFS) $(SAN_DEFS) $(CFLAGS) $(SANITIZE) -c $< -o $@
 
-$(SIM_SAN): $(call host_objs,$(SAN),host_sim/armpose_sim.c) $(SAN)/libarmpose.a
+$(SIM_SAN): $(call host_objs,$(SAN),$(SIM_SRC)) $(SAN)/libarmpose.a
 	$(CC) $(CFLAGS) $(SANITIZE) $(link_inputs) -o $@ $(LDLIBS)
 
 # A fake in tests/fakes/ stands in for one platform's implementation of a hal/*.h

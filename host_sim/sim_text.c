@@ -70,3 +70,21 @@ const char *sim_text_escape_string(char *out, size_t out_size, const char *text)
     }
     return sim_text_escape(out, out_size, text, strlen(text));
 }
+
+static const char *escaped_in_turn(const char *text, size_t length, size_t size)
+{
+    static char buffers[4][SIM_TEXT_PATH];
+    static unsigned next;
+    char *out = buffers[next++ % 4u];
+    return sim_text_escape(out, size < SIM_TEXT_PATH ? size : SIM_TEXT_PATH, text, length);
+}
+
+const char *sim_text_path(const char *path)
+{
+    return escaped_in_turn(path, strlen(path), SIM_TEXT_PATH);
+}
+
+const char *sim_text_item(const char *text)
+{
+    return escaped_in_turn(text, strlen(text), SIM_TEXT_SHORT);
+}

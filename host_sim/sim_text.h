@@ -23,4 +23,10 @@ const char *sim_text_escape(char *out, size_t out_size, const char *text, size_t
 /* The same for a terminated string; NULL is shown as "(null)". */
 const char *sim_text_escape_string(char *out, size_t out_size, const char *text);
 
+/* For messages: a path (bounded to SIM_TEXT_PATH) or a short item such as an option's
+ * value (SIM_TEXT_SHORT) escaped into one of four static buffers, used in turn, so that
+ * one message can show up to four of them. Not reentrant. */
+const char *sim_text_path(const char *path);
+const char *sim_text_item(const char *text);
+
 #endif

@@ -8,7 +8,7 @@
 # The port is kept out of LIB_SRC: the unit tests link fakes of the same hal/*.h functions
 # (tests/fakes/), the simulator links these.
 # Included from the Makefile; uses its BUILD, HOST, SAN, CC, RELEASE_CFLAGS, SANITIZE, LDLIBS,
-# host_objs and link_inputs.
+# SIM_SRC, host_objs and link_inputs.
 
 HOST_HAL_SRC := $(wildcard hal/host/*.c)
 SIM_STATIC   := $(BUILD)/host-static$(ARITH_SUFFIX)/armpose-sim
@@ -17,7 +17,7 @@ $(SIM): $(call host_objs,$(HOST),$(HOST_HAL_SRC))
 $(SIM_SAN): $(call host_objs,$(SAN),$(HOST_HAL_SRC))
 
 # The release build's objects: the VM then runs exactly the code of $(SIM).
-$(SIM_STATIC): $(call host_objs,$(HOST),host_sim/armpose_sim.c $(HOST_HAL_SRC)) \
+$(SIM_STATIC): $(call host_objs,$(HOST),$(SIM_SRC) $(HOST_HAL_SRC)) \
                $(HOST)/libarmpose.a
 	@mkdir -p $(dir $@)
 	$(CC) $(RELEASE_CFLAGS) -static $(link_inputs) -o $@ $(LDLIBS)
