@@ -63,7 +63,10 @@ FIXED_FIRMWARE_SRC := $(FIRMWARE_COMMON) $(ESTIMATOR_FIXED)
 FIRMWARE_SRC := $(if $(ARITH_DEFS),$(FIXED_FIRMWARE_SRC),$(FLOAT_FIRMWARE_SRC))
 # Platform-independent replay code that the target build (mk/target.mk) links as well.
 REPLAY_SRC   := $(wildcard replay/*.c)
-HOST_SIM_SRC := $(filter-out host_sim/armpose_sim.c,$(wildcard host_sim/*.c))
+# armpose-sim's own files (its main, command line and outputs), linked as objects; the
+# rest of host_sim/ goes into the library, for the tests and fuzz targets of its parsers.
+SIM_SRC      := host_sim/armpose_sim.c host_sim/sim_options.c host_sim/sim_output.c
+HOST_SIM_SRC := $(filter-out $(SIM_SRC),$(wildcard host_sim/*.c))
 # The host's HAL port: armpose-sim's board modes link it, the unit tests link fakes instead.
 HOST_HAL_SRC := $(wildcard hal/host/*.c)
 # The estimator.h suite looks inside an estimator through the probe of the build's arithmetic.
@@ -142,7 +145,7 @@ $(SAN)/libarmpose.a: $(call host_objs,$(SAN),$(LIB_SRC))
 	@rm -f $@
 	$(AR) rcs $@ $^
 
-$(SIM): $(call host_objs,$(HOST),host_sim/armpose_sim.c) $(HOST)/libarmpose.a
+$(SIM): $(call host_objs,$(HOST),$(SIM_SRC)) $(HOST)/libarmpose.a
 	$(CC) $(RELEASE_CFLAGS) $(link_inputs) -o $@ $(LDLIBS)
 
 $(BENCH): $(call host_objs,$(HOST),tests/bench/bench_estimator.c) $(HOST)/libarmpose.a
@@ -153,7 +156,7 @@ $(SAN)/obj/%.o: %.c $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(TEST_INCLUDES) $(TEST_DEFS) $(SAN_DEFS) $(CFLAGS) $(SANITIZE) -c $< -o $@
 
-$(SIM_SAN): $(call host_objs,$(SAN),host_sim/armpose_sim.c) $(SAN)/libarmpose.a
+$(SIM_SAN): $(call host_objs,$(SAN),$(SIM_SRC)) $(SAN)/libarmpose.a
 	$(CC) $(CFLAGS) $(SANITIZE) $(link_inputs) -o $@ $(LDLIBS)
 
 # A fake in tests/fakes/ stands in for one platform's implementation of a hal/*.h
@@ -200,7 +203,7 @@ CHECK_RESULTS_CC    ?= clang
 CHECK_RESULTS_FLAGS := -std=c99 -fsyntax-only -Wno-everything -Werror=unused-result \
                        $(filter-out -MMD -MP $(ARITH_DEFS),$(CPPFLAGS)) $(TEST_INCLUDES) $(TEST_DEFS)
 CHECK_RESULTS_SRC   := $(FLOAT_FIRMWARE_SRC) $(REPLAY_SRC) $(HOST_SIM_SRC) $(HOST_HAL_SRC) \
-                       host_sim/armpose_sim.c $(filter-out tests/test_stm32f4_%,$(TEST_SRC)) \
+                       $(SIM_SRC) $(filter-out tests/test_stm32f4_%,$(TEST_SRC)) \
                        $(wildcard tests/support/*.c tests/fakes/*.c tests/fuzz/*.c tests/can/*.c \
                                   tests/bench/*.c)
 
