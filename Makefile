@@ -86,7 +86,7 @@ FIXED_ESTIMATOR_TESTS := $(BUILD)/host-fixed-san/tests/test_estimator
 
 .SECONDARY:
 .DELETE_ON_ERROR:
-.PHONY: all help deps venv check check-results test demo accuracy bench clean firmware-emu test-target bench-target \
+.PHONY: all help deps venv check check-results test demo accuracy calibration-accuracy bench clean firmware-emu test-target bench-target \
         firmware flash flash-stlink firmware-m3 bench-m3
 all: $(SIM)
 
@@ -98,6 +98,7 @@ help:
 	@echo "make demo       simulate a 20 s fast session, replay it, print accuracy, plots in $(BUILD)/demo/"
 	@echo "make bench      speed and memory figures, one 'name: value unit' per line"
 	@echo "make accuracy   the accuracy table of docs/benchmarks.md (seeds 1-5, worst of them)"
+	@echo "make calibration-accuracy  calibration errors and calibrated tracking, 12 patients"
 	@echo "make firmware-emu  build $(EMU_ELF) (QEMU netduinoplus2), memory and stack figures"
 	@echo "make test-target   emulated Cortex-M4F output against the host build's (also in make test)"
 	@echo "make bench-target  Cortex-M4F instructions per step and per stage, stack (also in make bench)"
@@ -249,6 +250,11 @@ demo: deps $(SIM)
 # The accuracy table of docs/benchmarks.md: five seeds of each scenario, worst of them.
 accuracy: deps $(SIM)
 	@$(PYENV) $(PYTHON) -m armpose.accuracy --sim $(SIM)
+
+# The calibration on twelve simulated patients: each parameter's error, then the calibrated
+# tracking (docs/calibration.md).
+calibration-accuracy: deps $(SIM)
+	@$(PYENV) $(PYTHON) -m armpose.calibration_accuracy --sim $(SIM)
 
 bench: deps $(SIM) $(BENCH)
 	@$(PYENV) $(PYTHON) -m armpose.bench --sim $(SIM) --bench $(BENCH) --workdir $(BUILD)/bench
