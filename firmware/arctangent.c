@@ -11,8 +11,8 @@
 #include <math.h>
 
 #define TAN_PI_8 0.41421356237309503f
-#define PI_HI 3.14159274101257324f      /* float nearest pi */
-#define PI_LO (-8.74227766e-8f)         /* pi - PI_HI */
+#define PI_HI 3.14159274101257324f /* float nearest pi */
+#define PI_LO (-8.74227766e-8f)    /* pi - PI_HI */
 #define HALF_PI_HI 1.57079637050628662f
 #define HALF_PI_LO (-4.37113883e-8f)
 #define QUARTER_PI_HI 0.785398185253143311f

@@ -8,10 +8,10 @@
 #include "quaternion.h"
 
 typedef struct {
-    quat_t qs;       /* upper arm in base */
-    quat_t qe;       /* forearm in upper arm */
-    quat_t qw;       /* hand in forearm */
-    quat_t qh;       /* hand in base, qs * qe * qw */
+    quat_t qs; /* upper arm in base */
+    quat_t qe; /* forearm in upper arm */
+    quat_t qw; /* hand in forearm */
+    quat_t qh; /* hand in base, qs * qe * qw */
     vec3_t elbow_m;
     vec3_t wrist_m;
 } arm_pose_t;

@@ -3,20 +3,19 @@
 #include <math.h>
 
 typedef struct {
-    vec3_t gravity_residual;      /* g - g^, upper-arm axes */
-    vec3_t wrist_residual;        /* R^T (w - w^), upper-arm axes */
-    vec3_t predicted_gravity;     /* g^ */
+    vec3_t gravity_residual;  /* g - g^, upper-arm axes */
+    vec3_t wrist_residual;    /* R^T (w - w^), upper-arm axes */
+    vec3_t predicted_gravity; /* g^ */
 } residuals_t;
 
 static residuals_t residuals(const attitude_solver_t *solver,
                              const attitude_measurement_t *measurement, quat_t attitude)
 {
     residuals_t r;
-    r.predicted_gravity =
-        quat_rotate_inverse(attitude, (vec3_t){0.0f, 0.0f, solver->gravity_mps2});
+    r.predicted_gravity = quat_rotate_inverse(attitude, (vec3_t){0.0f, 0.0f, solver->gravity_mps2});
     r.gravity_residual = vec3_sub(measurement->gravity, r.predicted_gravity);
-    r.wrist_residual = vec3_sub(quat_rotate_inverse(attitude, measurement->wrist),
-                                measurement->wrist_upper_arm);
+    r.wrist_residual =
+        vec3_sub(quat_rotate_inverse(attitude, measurement->wrist), measurement->wrist_upper_arm);
     return r;
 }
 
@@ -93,10 +92,9 @@ attitude_fit_t attitude_gauss_newton(const attitude_solver_t *solver,
         for (int i = 0; i < 3; i++) {
             a[i][i] += damping;
         }
-        vec3_t gradient =
-            vec3_sub(vec3_scale(vec3_cross(r.predicted_gravity, r.gravity_residual), 2.0f * wg2),
-                     vec3_scale(vec3_cross(measurement->wrist_upper_arm, r.wrist_residual),
-                                2.0f * ww2));
+        vec3_t gradient = vec3_sub(
+            vec3_scale(vec3_cross(r.predicted_gravity, r.gravity_residual), 2.0f * wg2),
+            vec3_scale(vec3_cross(measurement->wrist_upper_arm, r.wrist_residual), 2.0f * ww2));
         vec3_t step;
         if (!solve3(a, gradient, &step)) {
             break;
@@ -125,10 +123,10 @@ attitude_fit_t attitude_global_fit(const attitude_solver_t *solver,
                                    uint32_t max_iterations)
 {
     static const quat_t starts[12] = {
-        {1.0f, 0.0f, 0.0f, 0.0f},    {0.0f, 1.0f, 0.0f, 0.0f},    {0.0f, 0.0f, 1.0f, 0.0f},
-        {0.0f, 0.0f, 0.0f, 1.0f},    {0.5f, 0.5f, 0.5f, 0.5f},    {0.5f, 0.5f, 0.5f, -0.5f},
-        {0.5f, 0.5f, -0.5f, 0.5f},   {0.5f, 0.5f, -0.5f, -0.5f},  {0.5f, -0.5f, 0.5f, 0.5f},
-        {0.5f, -0.5f, 0.5f, -0.5f},  {0.5f, -0.5f, -0.5f, 0.5f},  {0.5f, -0.5f, -0.5f, -0.5f},
+        {1.0f, 0.0f, 0.0f, 0.0f},   {0.0f, 1.0f, 0.0f, 0.0f},   {0.0f, 0.0f, 1.0f, 0.0f},
+        {0.0f, 0.0f, 0.0f, 1.0f},   {0.5f, 0.5f, 0.5f, 0.5f},   {0.5f, 0.5f, 0.5f, -0.5f},
+        {0.5f, 0.5f, -0.5f, 0.5f},  {0.5f, 0.5f, -0.5f, -0.5f}, {0.5f, -0.5f, 0.5f, 0.5f},
+        {0.5f, -0.5f, 0.5f, -0.5f}, {0.5f, -0.5f, -0.5f, 0.5f}, {0.5f, -0.5f, -0.5f, -0.5f},
     };
     attitude_fit_t best = attitude_gauss_newton(solver, measurement, starts[0], max_iterations);
     for (int i = 1; i < 12; i++) {

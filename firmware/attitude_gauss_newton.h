@@ -16,10 +16,10 @@
 #include "quaternion.h"
 
 typedef struct {
-    float gravity_weight;   /* 1 / sigma_g, s^2/m */
-    float wrist_weight;     /* 1 / sigma_w, 1/m */
-    float damping;          /* Levenberg term relative to trace(J^T W J) / 3 */
-    float step_tolerance;   /* |v| below which the fit has converged */
+    float gravity_weight; /* 1 / sigma_g, s^2/m */
+    float wrist_weight;   /* 1 / sigma_w, 1/m */
+    float damping;        /* Levenberg term relative to trace(J^T W J) / 3 */
+    float step_tolerance; /* |v| below which the fit has converged */
     float gravity_mps2;
 } attitude_solver_t;
 
@@ -31,7 +31,7 @@ typedef struct {
 
 typedef struct {
     quat_t attitude;
-    float cost;             /* 1/2 of the weighted squared residual at attitude */
+    float cost; /* 1/2 of the weighted squared residual at attitude */
     /* J^T W J (damped) of the last step, upper-arm axes, in Gibbs-vector units: with weights
      * of 1/noise it is the inverse covariance of the fit's rotation (Gibbs ~ half-angle). */
     float information[3][3];

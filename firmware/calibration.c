@@ -11,10 +11,19 @@
 /* The fitted parameters, in this order. The mounting is a small rotation (arm axes) applied
  * to the nominal one, and point B lies the board's own axial separation below A. */
 enum {
-    P_SHOULDER_X, P_SHOULDER_Y, P_SHOULDER_Z,
-    P_UPPER_ARM, P_FOREARM,
-    P_MOUNT_X, P_MOUNT_Y, P_MOUNT_Z,
-    P_A_X, P_A_Y, P_A_Z, P_B_X, P_B_Y,
+    P_SHOULDER_X,
+    P_SHOULDER_Y,
+    P_SHOULDER_Z,
+    P_UPPER_ARM,
+    P_FOREARM,
+    P_MOUNT_X,
+    P_MOUNT_Y,
+    P_MOUNT_Z,
+    P_A_X,
+    P_A_Y,
+    P_A_Z,
+    P_B_X,
+    P_B_Y,
     P_TIME_OFFSET,
     PARAMS
 };
@@ -71,7 +80,7 @@ enum {
 typedef struct {
     const calibration_t *calibration;
     quat_t mount_start;
-    float separation_z_m;         /* z_B - z_A, the board's geometry */
+    float separation_z_m; /* z_B - z_A, the board's geometry */
     vec3_t bias;
     float sigma[GROUPS];
     bool free[PARAMS];
@@ -81,18 +90,17 @@ typedef struct {
 
 /* Per window, from the data and the bias only (not the geometry). */
 typedef struct {
-    vec3_t accel_a_sum;           /* smoothed means of f_A and f_B, board axes at k */
+    vec3_t accel_a_sum; /* smoothed means of f_A and f_B, board axes at k */
     vec3_t accel_b_sum;
-    float lever_sum[3][3];        /* smoothed mean of alpha x + omega x omega x */
-    float lever_own[3][3];        /* this window's own */
-    float dynamic_scale;          /* how much the residuals' spread grows with alpha */
-    float alpha_variance;         /* of this window's angular acceleration, (rad/s^2)^2 */
+    float lever_sum[3][3]; /* smoothed mean of alpha x + omega x omega x */
+    float lever_own[3][3]; /* this window's own */
+    float dynamic_scale;   /* how much the residuals' spread grows with alpha */
+    float alpha_variance;  /* of this window's angular acceleration, (rad/s^2)^2 */
     vec3_t wrist_velocity;
 } window_terms_t;
 
-static const float step_size[PARAMS] = {1e-4f, 1e-4f, 1e-4f, 1e-4f, 1e-4f,
-                                        1e-4f, 1e-4f, 1e-4f, 1e-4f, 1e-4f,
-                                        1e-4f, 1e-4f, 1e-4f, 1e-5f};
+static const float step_size[PARAMS] = {1e-4f, 1e-4f, 1e-4f, 1e-4f, 1e-4f, 1e-4f, 1e-4f,
+                                        1e-4f, 1e-4f, 1e-4f, 1e-4f, 1e-4f, 1e-4f, 1e-5f};
 
 static bool vec3_finite(vec3_t v)
 {
@@ -183,9 +191,9 @@ static bool sample_usable(const estimator_config_t *n, const estimator_sample_t 
     size_t i;
     if ((s->sensor_flags & unusable) != 0u || !vec3_finite(s->gyro_radps) ||
         !vec3_finite(s->accel_a_mps2) || !vec3_finite(s->accel_b_mps2) ||
-        !vec3_finite(s->wrist_m) || vec3_norm(vec3_sub(s->wrist_m, n->shoulder_m)) >
-                                        n->upper_arm_m + n->forearm_m + n->wrist_reach_margin_m +
-                                            ESTIMATOR_MAX_SHOULDER_M) {
+        !vec3_finite(s->wrist_m) ||
+        vec3_norm(vec3_sub(s->wrist_m, n->shoulder_m)) >
+            n->upper_arm_m + n->forearm_m + n->wrist_reach_margin_m + ESTIMATOR_MAX_SHOULDER_M) {
         return false;
     }
     for (i = 0; i < 2; i++) {
@@ -213,9 +221,9 @@ static void close_window(calibration_t *c)
     w->accel_b_mps2 = vec3_scale(c->sum_accel_b, 1.0f / n);
     {
         /* The rotation vector of the integrated quaternion (shortest way round). */
-        quat_t q = c->rotation.w < 0.0f ? (quat_t){-c->rotation.w, -c->rotation.x,
-                                                   -c->rotation.y, -c->rotation.z}
-                                        : c->rotation;
+        quat_t q = c->rotation.w < 0.0f
+                       ? (quat_t){-c->rotation.w, -c->rotation.x, -c->rotation.y, -c->rotation.z}
+                       : c->rotation;
         float s = sqrtf(q.x * q.x + q.y * q.y + q.z * q.z);
         float k = s > 1e-12f ? 2.0f * atan2f(s, q.w) / s : 2.0f;
         w->rotation_rad = (vec3_t){k * q.x, k * q.y, k * q.z};
@@ -261,8 +269,8 @@ bool calibration_add(calibration_t *calibration, const estimator_sample_t *sampl
     c->sum_wrist = vec3_add(c->sum_wrist, sample->wrist_m);
     c->sum_accel_a = vec3_add(c->sum_accel_a, accel_a);
     c->sum_accel_b = vec3_add(c->sum_accel_b, accel_b);
-    c->rotation = quat_normalise(
-        quat_multiply(c->rotation, quat_from_rotation_vector(vec3_scale(rate, dt))));
+    c->rotation =
+        quat_normalise(quat_multiply(c->rotation, quat_from_rotation_vector(vec3_scale(rate, dt))));
     c->duration_s += dt;
     c->count++;
     if (c->duration_s >= CALIBRATION_WINDOW_S - 0.5f * dt) {
@@ -329,10 +337,9 @@ static float own_lever(const calibration_t *c, uint32_t k, vec3_t bias, float m[
 {
     const calibration_window_t *w = c->windows;
     vec3_t rate = window_rate(&w[k], bias);
-    vec3_t accel = vec3_scale(vec3_sub(window_rate(&w[k + 1u], bias),
-                                       window_rate(&w[k - 1u], bias)),
-                              1.0f / (w[k - 1u].duration_s * 0.5f + w[k].duration_s +
-                                      w[k + 1u].duration_s * 0.5f));
+    vec3_t accel = vec3_scale(
+        vec3_sub(window_rate(&w[k + 1u], bias), window_rate(&w[k - 1u], bias)),
+        1.0f / (w[k - 1u].duration_s * 0.5f + w[k].duration_s + w[k + 1u].duration_s * 0.5f));
     float growth = DYNAMIC_ANGLE_ERROR_S2 * vec3_norm(accel) / STILL_ANGLE_NOISE_RAD;
     if (alpha_variance != NULL) {
         float sigma = ALPHA_RELATIVE_ERROR * vec3_norm(accel);
@@ -392,15 +399,15 @@ static void window_terms(const calibration_t *c, uint32_t k, vec3_t bias, window
             t->lever_sum[i][j] /= count;
         }
     }
-    t->wrist_velocity = vec3_scale(vec3_sub(w[k + 1u].wrist_m, w[k - 1u].wrist_m),
-                                   1.0f / (w[k - 1u].duration_s * 0.5f + w[k].duration_s +
-                                           w[k + 1u].duration_s * 0.5f));
+    t->wrist_velocity = vec3_scale(
+        vec3_sub(w[k + 1u].wrist_m, w[k - 1u].wrist_m),
+        1.0f / (w[k - 1u].duration_s * 0.5f + w[k].duration_s + w[k + 1u].duration_s * 0.5f));
 }
 
 typedef struct {
     vec3_t shoulder;
     float upper_arm, forearm;
-    float mount[3][3];            /* R(mount): board to arm */
+    float mount[3][3]; /* R(mount): board to arm */
     vec3_t point_a, point_b;
     float time_offset;
 } geometry_t;
@@ -444,10 +451,10 @@ static vec3_t arm_up(geometry_t *g, window_terms_t *t, float *magnitude)
     float weight_a = point_a_weight(g, t);
     float weight_b = 1.0f - weight_a;
     vec3_t lever = vec3_add(vec3_scale(g->point_a, weight_a), vec3_scale(g->point_b, weight_b));
-    vec3_t combined = vec3_add(vec3_scale(t->accel_a_sum, weight_a),
-                               vec3_scale(t->accel_b_sum, weight_b));
-    vec3_t up_board = vec3_sub(combined,
-                               mat_apply(t->lever_sum, mat_apply_transpose(g->mount, lever)));
+    vec3_t combined =
+        vec3_add(vec3_scale(t->accel_a_sum, weight_a), vec3_scale(t->accel_b_sum, weight_b));
+    vec3_t up_board =
+        vec3_sub(combined, mat_apply(t->lever_sum, mat_apply_transpose(g->mount, lever)));
     float norm = vec3_norm(up_board);
     *magnitude = norm;
     return mat_apply(g->mount, vec3_scale(up_board, norm > 0.0f ? 1.0f / norm : 0.0f));
@@ -468,8 +475,8 @@ static vec3_t wrist_in_arm(const geometry_t *g, vec3_t wrist)
 }
 
 /* Unweighted residuals of window k. */
-static void residuals(const fit_t *fit, geometry_t *g, uint32_t k, window_terms_t *t,
-                      float gravity, float r[RESIDUALS])
+static void residuals(const fit_t *fit, geometry_t *g, uint32_t k, window_terms_t *t, float gravity,
+                      float r[RESIDUALS])
 {
     const calibration_window_t *w = &fit->calibration->windows[k];
     float magnitude;
@@ -478,8 +485,8 @@ static void residuals(const fit_t *fit, geometry_t *g, uint32_t k, window_terms_
     vec3_t arm = wrist_in_arm(g, wrist);
     float wrist_norm = vec3_norm(wrist), arm_norm = vec3_norm(arm);
     vec3_t difference = vec3_sub(w->accel_a_mps2, w->accel_b_mps2);
-    vec3_t predicted = mat_apply(t->lever_own,
-                                 mat_apply_transpose(g->mount, vec3_sub(g->point_a, g->point_b)));
+    vec3_t predicted =
+        mat_apply(t->lever_own, mat_apply_transpose(g->mount, vec3_sub(g->point_a, g->point_b)));
     /* The angle between up and the wrist direction is the same in both frames. */
     r[0] = arm_norm > 1e-6f && wrist_norm > 1e-6f
                ? vec3_dot(up, arm) / arm_norm - wrist.z / wrist_norm
@@ -516,7 +523,7 @@ typedef struct {
     float normal[PARAMS][PARAMS]; /* J^T W J over the free parameters */
     float gradient[PARAMS];       /* J^T W r */
     float cost;
-    float group_square[GROUPS];   /* unweighted sums, for the noise levels */
+    float group_square[GROUPS]; /* unweighted sums, for the noise levels */
     uint32_t rows;
 } normal_t;
 
@@ -723,8 +730,8 @@ static void reweigh(fit_t *fit, const float *x)
         return;
     }
     fit->sigma[0] = fmaxf(sqrtf(normal.group_square[0] / (float)normal.rows), floor_sigma[0]);
-    fit->sigma[1] = fmaxf(sqrtf(normal.group_square[1] / (3.0f * (float)normal.rows)),
-                          floor_sigma[1]);
+    fit->sigma[1] =
+        fmaxf(sqrtf(normal.group_square[1] / (3.0f * (float)normal.rows)), floor_sigma[1]);
     fit->sigma[2] = fmaxf(sqrtf(normal.group_square[2] / (float)normal.rows), floor_sigma[2]);
 }
 
@@ -732,8 +739,7 @@ static void reweigh(fit_t *fit, const float *x)
 
 /* The board's attitude (board to robot) in window k, from the gravity and wrist directions
  * (TRIAD: both pairs' frames, gravity first). */
-static bool board_attitude(const fit_t *fit, geometry_t *g, uint32_t k,
-                           float attitude[3][3])
+static bool board_attitude(const fit_t *fit, geometry_t *g, uint32_t k, float attitude[3][3])
 {
     window_terms_t t;
     float magnitude, world[3][3], arm[3][3], upper[3][3];
@@ -788,16 +794,15 @@ static quat_t gyro_rotation(const calibration_t *c, uint32_t k, uint32_t span, v
     quat_t q = half_rotation(&c->windows[k], bias);
     uint32_t j;
     for (j = k + 1u; j < k + span; j++) {
-        vec3_t turn = vec3_sub(c->windows[j].rotation_rad,
-                               vec3_scale(bias, c->windows[j].duration_s));
+        vec3_t turn =
+            vec3_sub(c->windows[j].rotation_rad, vec3_scale(bias, c->windows[j].duration_s));
         q = quat_multiply(q, quat_from_rotation_vector(turn));
     }
     return quat_multiply(q, half_rotation(&c->windows[k + span], bias));
 }
 
 /* The small-angle rotation vector of G^T D, G the gyro's and D the fitted relative rotation. */
-static vec3_t bias_residual(const calibration_t *c, uint32_t k, vec3_t bias,
-                            float fitted[3][3])
+static vec3_t bias_residual(const calibration_t *c, uint32_t k, vec3_t bias, float fitted[3][3])
 {
     float gm[3][3], e[3][3];
     size_t i, j, l;
@@ -954,8 +959,7 @@ static void covariance(fit_t *fit, const float *x, float sigma[PARAMS], float co
         sigma[p] = CORRELATION_SCALE * sqrtf(fmaxf(unit[p], 0.0f));
         if (p >= P_MOUNT_X && p <= P_MOUNT_Z) {
             for (q = P_MOUNT_X; q <= P_MOUNT_Z; q++) {
-                cov[p - P_MOUNT_X][q - P_MOUNT_X] =
-                    CORRELATION_SCALE * CORRELATION_SCALE * unit[q];
+                cov[p - P_MOUNT_X][q - P_MOUNT_X] = CORRELATION_SCALE * CORRELATION_SCALE * unit[q];
             }
         }
     }
@@ -1138,30 +1142,30 @@ bool calibration_good(const calibration_result_t *result)
 const char *calibration_reason_text(uint32_t reason)
 {
     switch (reason) {
-    case CALIBRATION_TOO_SHORT:
-        return "too little movement collected (at least 30 s of reaching are needed)";
-    case CALIBRATION_NOT_CONVERGED:
-        return "the fit did not converge";
-    case CALIBRATION_RESIDUAL_HIGH:
-        return "the measurements do not fit the arm model (a band slipping, a moving shoulder, "
-               "or a wrong minimum)";
-    case CALIBRATION_WEAK_SHOULDER:
-        return "shoulder_m poorly observed: reach in more directions";
-    case CALIBRATION_WEAK_UPPER_ARM:
-        return "upper_arm_m poorly observed: raise and lower the arm more";
-    case CALIBRATION_WEAK_FOREARM:
-        return "forearm_m poorly observed: the elbow barely moved";
-    case CALIBRATION_WEAK_MOUNT:
-        return "mount poorly observed: the elbow or the humeral rotation barely moved";
-    case CALIBRATION_WEAK_POINTS:
-        return "accelerometer positions poorly observed: too slow to show the lever arm";
-    case CALIBRATION_WEAK_BIAS:
-        return "gyro bias poorly observed";
-    case CALIBRATION_IMPLAUSIBLE:
-        return "the result is outside what the estimator accepts";
-    case CALIBRATION_TRUNCATED:
-        return "the session was longer than the store: only its start was used";
-    default:
-        return "unknown reason";
+        case CALIBRATION_TOO_SHORT:
+            return "too little movement collected (at least 30 s of reaching are needed)";
+        case CALIBRATION_NOT_CONVERGED:
+            return "the fit did not converge";
+        case CALIBRATION_RESIDUAL_HIGH:
+            return "the measurements do not fit the arm model (a band slipping, a moving shoulder, "
+                   "or a wrong minimum)";
+        case CALIBRATION_WEAK_SHOULDER:
+            return "shoulder_m poorly observed: reach in more directions";
+        case CALIBRATION_WEAK_UPPER_ARM:
+            return "upper_arm_m poorly observed: raise and lower the arm more";
+        case CALIBRATION_WEAK_FOREARM:
+            return "forearm_m poorly observed: the elbow barely moved";
+        case CALIBRATION_WEAK_MOUNT:
+            return "mount poorly observed: the elbow or the humeral rotation barely moved";
+        case CALIBRATION_WEAK_POINTS:
+            return "accelerometer positions poorly observed: too slow to show the lever arm";
+        case CALIBRATION_WEAK_BIAS:
+            return "gyro bias poorly observed";
+        case CALIBRATION_IMPLAUSIBLE:
+            return "the result is outside what the estimator accepts";
+        case CALIBRATION_TRUNCATED:
+            return "the session was longer than the store: only its start was used";
+        default:
+            return "unknown reason";
     }
 }

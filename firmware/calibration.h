@@ -21,7 +21,7 @@
 /* Samples are averaged over windows of this length; at 20 Hz a minute is 1,200 windows. */
 #define CALIBRATION_WINDOW_S 0.05f
 #ifndef CALIBRATION_CAPACITY
-#define CALIBRATION_CAPACITY 1280u  /* 64 s */
+#define CALIBRATION_CAPACITY 1280u /* 64 s */
 #endif
 /* Less movement than this is refused outright (the fit needs about 30 s). */
 #define CALIBRATION_MIN_DURATION_S 30.0f
@@ -31,9 +31,9 @@ typedef struct {
     vec3_t wrist_m;
     vec3_t accel_a_mps2;
     vec3_t accel_b_mps2;
-    vec3_t rotation_rad;          /* the gyro's rotation over the window, bias included */
+    vec3_t rotation_rad; /* the gyro's rotation over the window, bias included */
     float duration_s;
-    bool follows_previous;        /* no gap between this window and the one before */
+    bool follows_previous; /* no gap between this window and the one before */
 } calibration_window_t;
 
 typedef struct {
@@ -44,37 +44,37 @@ typedef struct {
     vec3_t accel_a_m;
     vec3_t accel_b_m;
     vec3_t gyro_bias_radps;
-    float time_offset_s;          /* how much later the IMU's readings are than the pose */
+    float time_offset_s; /* how much later the IMU's readings are than the pose */
 } calibration_parameters_t;
 
 /* Why a fit is not good enough to use (calibration_result_t.reasons). */
 enum {
-    CALIBRATION_TOO_SHORT = 1u << 0,          /* fewer than CALIBRATION_MIN_DURATION_S */
+    CALIBRATION_TOO_SHORT = 1u << 0, /* fewer than CALIBRATION_MIN_DURATION_S */
     CALIBRATION_NOT_CONVERGED = 1u << 1,
-    CALIBRATION_RESIDUAL_HIGH = 1u << 2,      /* the model does not fit the session */
+    CALIBRATION_RESIDUAL_HIGH = 1u << 2, /* the model does not fit the session */
     CALIBRATION_WEAK_SHOULDER = 1u << 3,
     CALIBRATION_WEAK_UPPER_ARM = 1u << 4,
     CALIBRATION_WEAK_FOREARM = 1u << 5,
     CALIBRATION_WEAK_MOUNT = 1u << 6,
     CALIBRATION_WEAK_POINTS = 1u << 7,
     CALIBRATION_WEAK_BIAS = 1u << 8,
-    CALIBRATION_IMPLAUSIBLE = 1u << 9,        /* the result breaks the estimator's rules */
-    CALIBRATION_TRUNCATED = 1u << 10          /* longer than the capacity: the rest unused */
+    CALIBRATION_IMPLAUSIBLE = 1u << 9, /* the result breaks the estimator's rules */
+    CALIBRATION_TRUNCATED = 1u << 10   /* longer than the capacity: the rest unused */
 };
 #define CALIBRATION_REASON_COUNT 11u
 
 typedef struct {
     calibration_parameters_t value;
-    calibration_parameters_t uncertainty;  /* one standard deviation of each */
-    uint32_t reasons;                       /* 0: good */
+    calibration_parameters_t uncertainty; /* one standard deviation of each */
+    uint32_t reasons;                     /* 0: good */
     uint32_t samples_used;
     uint32_t windows_used;
     uint32_t iterations;
-    float residual_rad;                     /* RMS of the angle consistency residual */
+    float residual_rad; /* RMS of the angle consistency residual */
 } calibration_result_t;
 
 typedef struct {
-    estimator_config_t nominal;   /* the start, and the limits and filters of the sensors */
+    estimator_config_t nominal; /* the start, and the limits and filters of the sensors */
     sensor_filter_inverse_t accel_a_filter;
     sensor_filter_inverse_t accel_b_filter;
     sensor_filter_inverse_t gyro_filter;
@@ -89,7 +89,7 @@ typedef struct {
     bool started;
     uint32_t samples_seen;
     uint32_t samples_used;
-    uint32_t samples_dropped;     /* arrived once the windows were full */
+    uint32_t samples_dropped; /* arrived once the windows were full */
     uint32_t window_count;
     calibration_window_t windows[CALIBRATION_CAPACITY];
 } calibration_t;

@@ -14,7 +14,8 @@
 #if defined(__clang__)
 #pragma STDC FP_CONTRACT OFF
 #elif defined(__GNUC__) && !defined(__STRICT_ANSI__)
-#error "ekf.c with EKF_VECTOR_WIDTH > 1 needs an ISO C mode (-std=c99): GNU modes fuse multiply-adds"
+#error \
+    "ekf.c with EKF_VECTOR_WIDTH > 1 needs an ISO C mode (-std=c99): GNU modes fuse multiply-adds"
 #endif
 #endif
 
@@ -68,7 +69,7 @@ void ekf_predict_rate(ekf_t *ekf, const ekf_process_noise_t *noise, float dt_s)
         cache_process_model(ekf, noise, dt_s);
     }
     float a = ekf->rate_decay;
-    float (*p)[W] = ekf->p;
+    float(*p)[W] = ekf->p;
     /* P' = A P A with A = diag(a, a, a, 1, ...): the rate columns, then the rate rows, whole
      * rows at a time (a rate-rate element is scaled twice, as it must be). */
     for (int r = 0; r < N; r++) {
@@ -95,7 +96,7 @@ void ekf_predict_rate(ekf_t *ekf, const ekf_process_noise_t *noise, float dt_s)
 void ekf_propagate_attitude(ekf_t *ekf, float dt_s)
 {
     float *x = ekf->x;
-    float (*p)[W] = ekf->p;
+    float(*p)[W] = ekf->p;
     quat_t q = {x[EKF_QUAT], x[EKF_QUAT + 1], x[EKF_QUAT + 2], x[EKF_QUAT + 3]};
     vec3_t rate = {x[EKF_RATE], x[EKF_RATE + 1], x[EKF_RATE + 2]};
     quat_t dq = quat_from_rotation_vector(vec3_scale(rate, dt_s));
@@ -234,7 +235,7 @@ static bool batch_update(ekf_t *ekf, const float ut[MAX_ROWS][W], float s[MAX_RO
             v[i][c] = 0.0f;
         }
     }
-    float (*p)[W] = ekf->p;
+    float(*p)[W] = ekf->p;
     /* Three rows is the common case (gyro, fitted attitude): a quarter less work than four. */
     if (m <= 3) {
         for (int c = 0; c < N; c++) {
@@ -264,7 +265,7 @@ static bool batch_update(ekf_t *ekf, const float ut[MAX_ROWS][W], float s[MAX_RO
 void ekf_update_gyro(ekf_t *ekf, vec3_t gyro_radps, float variance, const bool use_axis[3])
 {
     const float z[3] = {gyro_radps.x, gyro_radps.y, gyro_radps.z};
-    float (*p)[W] = ekf->p;
+    float(*p)[W] = ekf->p;
     float ut[MAX_ROWS][W], s[MAX_ROWS][MAX_ROWS], innovation[MAX_ROWS];
     int axes[3], m = 0;
     for (int i = 0; i < 3; i++) {
@@ -282,8 +283,8 @@ void ekf_update_gyro(ekf_t *ekf, vec3_t gyro_radps, float variance, const bool u
     }
     for (int r = 0; r < m; r++) {
         for (int c = 0; c < m; c++) {
-            s[r][c] = ut[c][EKF_RATE + axes[r]] + ut[c][EKF_BIAS + axes[r]] +
-                      (r == c ? variance : 0.0f);
+            s[r][c] =
+                ut[c][EKF_RATE + axes[r]] + ut[c][EKF_BIAS + axes[r]] + (r == c ? variance : 0.0f);
         }
     }
     (void)batch_update(ekf, (const float(*)[W])ut, s, innovation, m); /* S >= variance I > 0 */
@@ -293,7 +294,7 @@ void ekf_update_gyro(ekf_t *ekf, vec3_t gyro_radps, float variance, const bool u
 static bool quaternion_update(ekf_t *ekf, const float h[MAX_ROWS][4], const float z[MAX_ROWS],
                               float r[MAX_ROWS][MAX_ROWS], int m)
 {
-    float (*p)[W] = ekf->p;
+    float(*p)[W] = ekf->p;
     float ut[MAX_ROWS][W], s[MAX_ROWS][MAX_ROWS], innovation[MAX_ROWS];
     for (int i = 0; i < m; i++) {
         float predicted = 0.0f;
@@ -329,7 +330,8 @@ void ekf_update_attitude(ekf_t *ekf, quat_t attitude, float variance)
     }
     const float h[MAX_ROWS][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}};
     const float z[MAX_ROWS] = {attitude.w, attitude.x, attitude.y, attitude.z};
-    float r[MAX_ROWS][MAX_ROWS] = {{variance}, {0, variance}, {0, 0, variance}, {0, 0, 0, variance}};
+    float r[MAX_ROWS][MAX_ROWS] = {
+        {variance}, {0, variance}, {0, 0, variance}, {0, 0, 0, variance}};
     (void)quaternion_update(ekf, h, z, r, 4); /* S >= variance I > 0 */
 }
 

@@ -38,16 +38,15 @@ estimator_error_t estimator_init(estimator_t *estimator, const estimator_config_
     estimator->config.mount = quat_normalise(config->mount);
     (void)two_point_gravity_init(&estimator->gravity, config->accel_a_m, config->accel_b_m);
     /* The readings, and so the compensation, are in the board's axes. */
-    estimator->lever_board_m = quat_rotate_inverse(estimator->config.mount,
-                                                   estimator->gravity.lever_m);
+    estimator->lever_board_m =
+        quat_rotate_inverse(estimator->config.mount, estimator->gravity.lever_m);
     estimator->lever_length_m = vec3_norm(estimator->gravity.lever_m);
     estimator->gravity_variance = config->gn_gravity_sigma_mps2 * config->gn_gravity_sigma_mps2;
     estimator->max_wrist_distance_m =
         config->upper_arm_m + config->forearm_m + config->wrist_reach_margin_m;
     estimator->mismatch_rate = 1.0f / config->mismatch_time_constant_s;
     estimator->mismatch_clip = 3.0f * config->mismatch_cost_threshold;
-    angular_acceleration_init(&estimator->angular_acceleration,
-                              config->angular_accel_bandwidth_hz);
+    angular_acceleration_init(&estimator->angular_acceleration, config->angular_accel_bandwidth_hz);
     estimator->solver = (attitude_solver_t){
         .gravity_weight = 1.0f / config->gn_gravity_sigma_mps2,
         .wrist_weight = 1.0f / config->gn_wrist_sigma_m,
@@ -171,8 +170,8 @@ static void update_mismatch(estimator_t *estimator, float cost, float dt)
     float gain = fminf(dt * estimator->mismatch_rate, 1.0f);
     float clipped = fminf(cost, estimator->mismatch_clip);
     estimator->mismatch_level += (clipped - estimator->mismatch_level) * gain;
-    float threshold = estimator->mismatch ? 0.5f * c->mismatch_cost_threshold
-                                          : c->mismatch_cost_threshold;
+    float threshold =
+        estimator->mismatch ? 0.5f * c->mismatch_cost_threshold : c->mismatch_cost_threshold;
     estimator->mismatch = estimator->mismatch_level > threshold;
 }
 
@@ -209,11 +208,13 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
                                       fabsf(sample->gyro_radps.y) < gyro_limit,
                                       fabsf(sample->gyro_radps.z) < gyro_limit};
     bool gyro_usable[3];
-    flags |= supervision_gyro_axes(&estimator->supervision, sample->sensor_flags,
-                                   gyro_below_limit, gyro_usable);
+    flags |= supervision_gyro_axes(&estimator->supervision, sample->sensor_flags, gyro_below_limit,
+                                   gyro_usable);
 
-    vec3_t accel_a = sensor_filter_inverse_apply(&estimator->accel_a_filter, sample->accel_a_mps2, dt);
-    vec3_t accel_b = sensor_filter_inverse_apply(&estimator->accel_b_filter, sample->accel_b_mps2, dt);
+    vec3_t accel_a =
+        sensor_filter_inverse_apply(&estimator->accel_a_filter, sample->accel_a_mps2, dt);
+    vec3_t accel_b =
+        sensor_filter_inverse_apply(&estimator->accel_b_filter, sample->accel_b_mps2, dt);
     vec3_t gyro = sensor_filter_inverse_apply(&estimator->gyro_filter, sample->gyro_radps, dt);
 
     bool out_of_reach;
@@ -245,15 +246,15 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
             angular_acceleration_reset(motion);
         }
         angular_acceleration_update(motion, vec3_sub(gyro, bias), gyro_usable, dt);
-        measurement.gravity = vec3_sub(
-            measurement.gravity,
-            two_point_lever_acceleration(estimator->lever_board_m, motion->rate_radps,
-                                         motion->acceleration_radps2));
+        measurement.gravity =
+            vec3_sub(measurement.gravity,
+                     two_point_lever_acceleration(estimator->lever_board_m, motion->rate_radps,
+                                                  motion->acceleration_radps2));
         /* The estimate lags what changes fast (an impact rings at 10-20 Hz with hundreds
          * of rad/s^2): its error, a fraction of alpha x p_r, joins the gravity noise, so
          * that the fit leans on the wrist then and its cost stays a measure of the model. */
-        float lever_sigma = LEVER_ALPHA_ERROR * vec3_norm(motion->acceleration_radps2) *
-                            estimator->lever_length_m;
+        float lever_sigma =
+            LEVER_ALPHA_ERROR * vec3_norm(motion->acceleration_radps2) * estimator->lever_length_m;
         lever_weighted = estimator->solver;
         lever_weighted.gravity_weight =
             1.0f / sqrtf(estimator->gravity_variance + lever_sigma * lever_sigma);
@@ -284,9 +285,8 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
         if (gated) {
             flags |= ESTIMATOR_FLAG_GYRO_ONLY;
         } else {
-            attitude_fit_t fit = attitude_gauss_newton(solver, &measurement,
-                                                       ekf_attitude(&estimator->ekf),
-                                                       c->gn_iterations);
+            attitude_fit_t fit = attitude_gauss_newton(
+                solver, &measurement, ekf_attitude(&estimator->ekf), c->gn_iterations);
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_GAUSS_NEWTON);
             update_mismatch(estimator, fit.cost, dt);
             if (!c->attitude_noise_from_fit) {
@@ -308,8 +308,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
             estimator->time_since_start_s += dt;
             posture_compute(&estimator->posture,
                             quat_multiply(ekf_attitude(&estimator->ekf), estimator->mount_inverse),
-                            elbow_sine,
-                            hand, &estimator->posture, estimator->gimbal_sine);
+                            elbow_sine, hand, &estimator->posture, estimator->gimbal_sine);
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_POSTURE);
         } else {
             /* No input that passed the checks should get here; if one does, start again
@@ -325,8 +324,7 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
             /* No attitude to start from: wait for a sample the gate lets through. */
             return publish(estimator, supervision_waiting(flags), output);
         }
-        attitude_fit_t fit =
-            attitude_global_fit(solver, &measurement, c->gn_initial_iterations);
+        attitude_fit_t fit = attitude_global_fit(solver, &measurement, c->gn_initial_iterations);
         ekf_init(&estimator->ekf, fit.attitude, c->initial_rate_var, c->initial_bias_var,
                  c->initial_quat_var);
         estimator->started = true;
@@ -334,13 +332,11 @@ uint32_t estimator_update(estimator_t *estimator, const estimator_sample_t *samp
         estimator->mismatch_level = 0.0f;
         estimator->mismatch = false;
         posture_compute(&estimator->posture, quat_multiply(fit.attitude, estimator->mount_inverse),
-                        elbow_sine, hand, NULL,
-                        estimator->gimbal_sine);
+                        elbow_sine, hand, NULL, estimator->gimbal_sine);
     }
-    flags = supervision_accepted(&estimator->supervision, flags,
-                                 !(estimator->time_since_start_s < c->settle_time_s),
-                                 estimator->mismatch, estimator->posture.gimbal_shoulder,
-                                 estimator->posture.gimbal_wrist);
+    flags = supervision_accepted(
+        &estimator->supervision, flags, !(estimator->time_since_start_s < c->settle_time_s),
+        estimator->mismatch, estimator->posture.gimbal_shoulder, estimator->posture.gimbal_wrist);
     return publish(estimator, flags, output);
 }
 

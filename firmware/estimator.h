@@ -1,8 +1,9 @@
 /* armpose estimator: whole-arm posture from upper-arm gyros and two-point accelerometers
  * plus the robot's hand pose (Mihelj 2006 with the corrections of docs/method.md).
  *
- * Portable C99, float (or fixed point: ARMPOSE_ARITH_FIXED below), no allocation, no globals: the caller owns the state. One call of
- * estimator_update per sample (1 kHz on the board). */
+ * Portable C99, float (or fixed point: ARMPOSE_ARITH_FIXED below), no allocation, no
+ * globals: the caller owns the state. One call of estimator_update per sample (1 kHz on the
+ * board). */
 #ifndef ARMPOSE_ESTIMATOR_H
 #define ARMPOSE_ESTIMATOR_H
 
@@ -37,14 +38,14 @@ typedef struct {
     attitude_solver_t solver;
     ekf_process_noise_t process_noise;
     float gimbal_sine;
-    quat_t mount_inverse;         /* upper arm to board: Q_s = Q_board * mount_inverse */
-    vec3_t lever_board_m;         /* the points' offset from the axis, board axes */
-    float lever_length_m;         /* 0: the points on the axis, nothing to compensate */
-    float gravity_variance;       /* gn_gravity_sigma_mps2^2 */
-    float max_wrist_distance_m;   /* upper_arm_m + forearm_m + wrist_reach_margin_m */
-    float mismatch_rate;          /* 1 / mismatch_time_constant_s */
-    float mismatch_clip;          /* 3 * mismatch_cost_threshold */
-    float accel_saturation_mps2;  /* saturation_fraction of each range */
+    quat_t mount_inverse;        /* upper arm to board: Q_s = Q_board * mount_inverse */
+    vec3_t lever_board_m;        /* the points' offset from the axis, board axes */
+    float lever_length_m;        /* 0: the points on the axis, nothing to compensate */
+    float gravity_variance;      /* gn_gravity_sigma_mps2^2 */
+    float max_wrist_distance_m;  /* upper_arm_m + forearm_m + wrist_reach_margin_m */
+    float mismatch_rate;         /* 1 / mismatch_time_constant_s */
+    float mismatch_clip;         /* 3 * mismatch_cost_threshold */
+    float accel_saturation_mps2; /* saturation_fraction of each range */
     float gyro_saturation_radps;
     float gyro_variance;
     float attitude_variance;
@@ -54,14 +55,14 @@ typedef struct {
     sensor_filter_inverse_t accel_b_filter;
     sensor_filter_inverse_t gyro_filter;
     angular_acceleration_t angular_acceleration;
-    posture_t posture;            /* of the last good sample: the output while rejecting */
-    supervision_t supervision;    /* the last good sample's flags and gyro axes */
-    float pending_dt_s;           /* time of rejected samples, carried to the next good one */
-    vec3_t last_wrist_m;          /* of the last accepted fresh pose, for the speed bound */
-    float wrist_age_s;            /* time since it, over accepted stale poses */
+    posture_t posture;         /* of the last good sample: the output while rejecting */
+    supervision_t supervision; /* the last good sample's flags and gyro axes */
+    float pending_dt_s;        /* time of rejected samples, carried to the next good one */
+    vec3_t last_wrist_m;       /* of the last accepted fresh pose, for the speed bound */
+    float wrist_age_s;         /* time since it, over accepted stale poses */
     float gate_remaining_s;
     float time_since_start_s;
-    float mismatch_level;         /* low-passed fit cost */
+    float mismatch_level; /* low-passed fit cost */
     bool mismatch;
     bool started;
 } estimator_t;

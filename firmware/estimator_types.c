@@ -78,7 +78,10 @@ static bool rule(bool holds, estimator_error_t error, const char *field, const c
     return holds;
 }
 
-#define FINITE_FIELD(member) {#member, &c->member}
+#define FINITE_FIELD(member) \
+    {                        \
+#member, &c->member  \
+    }
 
 static void check_finite(const estimator_config_t *c, estimator_config_fault_t *fault)
 {
@@ -86,29 +89,58 @@ static void check_finite(const estimator_config_t *c, estimator_config_fault_t *
         const char *name;
         const float *value;
     } fields[] = {
-        FINITE_FIELD(upper_arm_m), FINITE_FIELD(forearm_m), FINITE_FIELD(accel_a_m.x),
-        FINITE_FIELD(accel_a_m.y), FINITE_FIELD(accel_a_m.z), FINITE_FIELD(accel_b_m.x),
-        FINITE_FIELD(accel_b_m.y), FINITE_FIELD(accel_b_m.z), FINITE_FIELD(gravity_mps2), FINITE_FIELD(handle_offset.w),
-        FINITE_FIELD(handle_offset.x), FINITE_FIELD(handle_offset.y),
-        FINITE_FIELD(handle_offset.z), FINITE_FIELD(shoulder_m.x), FINITE_FIELD(shoulder_m.y),
-        FINITE_FIELD(shoulder_m.z), FINITE_FIELD(mount.w), FINITE_FIELD(mount.x),
-        FINITE_FIELD(mount.y), FINITE_FIELD(mount.z), FINITE_FIELD(rate_time_constant_s),
-        FINITE_FIELD(rate_sigma_radps), FINITE_FIELD(bias_walk_radps_rthz),
-        FINITE_FIELD(quat_walk_rthz), FINITE_FIELD(gyro_sigma_radps),
-        FINITE_FIELD(attitude_sigma), FINITE_FIELD(initial_rate_var),
-        FINITE_FIELD(initial_bias_var), FINITE_FIELD(initial_quat_var),
-        FINITE_FIELD(gn_step_tolerance), FINITE_FIELD(gn_damping),
-        FINITE_FIELD(gn_gravity_sigma_mps2), FINITE_FIELD(gn_wrist_sigma_m),
-        FINITE_FIELD(accel_range_mps2), FINITE_FIELD(gyro_range_radps),
-        FINITE_FIELD(saturation_fraction), FINITE_FIELD(gravity_gate_mps2),
-        FINITE_FIELD(gate_holdoff_s), FINITE_FIELD(accel_filter_hz),
-        FINITE_FIELD(gyro_filter_hz), FINITE_FIELD(angular_accel_bandwidth_hz),
+        FINITE_FIELD(upper_arm_m),
+        FINITE_FIELD(forearm_m),
+        FINITE_FIELD(accel_a_m.x),
+        FINITE_FIELD(accel_a_m.y),
+        FINITE_FIELD(accel_a_m.z),
+        FINITE_FIELD(accel_b_m.x),
+        FINITE_FIELD(accel_b_m.y),
+        FINITE_FIELD(accel_b_m.z),
+        FINITE_FIELD(gravity_mps2),
+        FINITE_FIELD(handle_offset.w),
+        FINITE_FIELD(handle_offset.x),
+        FINITE_FIELD(handle_offset.y),
+        FINITE_FIELD(handle_offset.z),
+        FINITE_FIELD(shoulder_m.x),
+        FINITE_FIELD(shoulder_m.y),
+        FINITE_FIELD(shoulder_m.z),
+        FINITE_FIELD(mount.w),
+        FINITE_FIELD(mount.x),
+        FINITE_FIELD(mount.y),
+        FINITE_FIELD(mount.z),
+        FINITE_FIELD(rate_time_constant_s),
+        FINITE_FIELD(rate_sigma_radps),
+        FINITE_FIELD(bias_walk_radps_rthz),
+        FINITE_FIELD(quat_walk_rthz),
+        FINITE_FIELD(gyro_sigma_radps),
+        FINITE_FIELD(attitude_sigma),
+        FINITE_FIELD(initial_rate_var),
+        FINITE_FIELD(initial_bias_var),
+        FINITE_FIELD(initial_quat_var),
+        FINITE_FIELD(gn_step_tolerance),
+        FINITE_FIELD(gn_damping),
+        FINITE_FIELD(gn_gravity_sigma_mps2),
+        FINITE_FIELD(gn_wrist_sigma_m),
+        FINITE_FIELD(accel_range_mps2),
+        FINITE_FIELD(gyro_range_radps),
+        FINITE_FIELD(saturation_fraction),
+        FINITE_FIELD(gravity_gate_mps2),
+        FINITE_FIELD(gate_holdoff_s),
+        FINITE_FIELD(accel_filter_hz),
+        FINITE_FIELD(gyro_filter_hz),
+        FINITE_FIELD(angular_accel_bandwidth_hz),
         FINITE_FIELD(max_accel_mps2),
-        FINITE_FIELD(max_rate_radps), FINITE_FIELD(hand_norm_tolerance),
-        FINITE_FIELD(min_wrist_distance_m), FINITE_FIELD(wrist_reach_margin_m),
-        FINITE_FIELD(max_wrist_speed_mps), FINITE_FIELD(max_gap_s),
-        FINITE_FIELD(settle_time_s), FINITE_FIELD(gimbal_flag_rad),
-        FINITE_FIELD(mismatch_cost_threshold), FINITE_FIELD(mismatch_time_constant_s),
+        FINITE_FIELD(max_rate_radps),
+        FINITE_FIELD(hand_norm_tolerance),
+        FINITE_FIELD(min_wrist_distance_m),
+        FINITE_FIELD(wrist_reach_margin_m),
+        FINITE_FIELD(max_wrist_speed_mps),
+        FINITE_FIELD(max_gap_s),
+        FINITE_FIELD(settle_time_s),
+        FINITE_FIELD(gimbal_flag_rad),
+        FINITE_FIELD(mismatch_cost_threshold),
+        FINITE_FIELD(mismatch_time_constant_s),
     };
     for (size_t i = 0; i < sizeof fields / sizeof fields[0]; i++) {
         if (!rule(isfinite(*fields[i].value), ESTIMATOR_ERROR_NOT_FINITE, fields[i].name,
@@ -165,7 +197,8 @@ static void check_tuning(const estimator_config_t *c, estimator_config_fault_t *
     const estimator_error_t e = ESTIMATOR_ERROR_TUNING;
     (void)(rule(c->rate_time_constant_s > 0.0f, e, "rate_time_constant_s", "must be > 0", fault) &&
            rule(c->rate_sigma_radps > 0.0f, e, "rate_sigma_radps", "must be > 0", fault) &&
-           rule(c->bias_walk_radps_rthz >= 0.0f, e, "bias_walk_radps_rthz", "must be >= 0", fault) &&
+           rule(c->bias_walk_radps_rthz >= 0.0f, e, "bias_walk_radps_rthz", "must be >= 0",
+                fault) &&
            rule(c->quat_walk_rthz >= 0.0f, e, "quat_walk_rthz", "must be >= 0", fault) &&
            rule(c->gyro_sigma_radps > 0.0f, e, "gyro_sigma_radps", "must be > 0", fault) &&
            rule(c->attitude_sigma > 0.0f, e, "attitude_sigma", "must be > 0", fault) &&
@@ -222,8 +255,8 @@ static void check_limits(const estimator_config_t *c, estimator_config_fault_t *
                 "hand_norm_tolerance", "must be within (0, 1)", fault) &&
            rule(c->min_wrist_distance_m >= 0.0f, e, "min_wrist_distance_m", "must be >= 0",
                 fault) &&
-           rule(c->min_wrist_distance_m < c->upper_arm_m + c->forearm_m, e,
-                "min_wrist_distance_m", "must be below upper_arm_m + forearm_m", fault) &&
+           rule(c->min_wrist_distance_m < c->upper_arm_m + c->forearm_m, e, "min_wrist_distance_m",
+                "must be below upper_arm_m + forearm_m", fault) &&
            rule(within(c->wrist_reach_margin_m, 0.0f, 0.5f), e, "wrist_reach_margin_m",
                 "must be within [0, 0.5] m", fault) &&
            rule(within(c->angular_accel_bandwidth_hz, 1.0f, 200.0f), e,
@@ -235,8 +268,8 @@ static void check_limits(const estimator_config_t *c, estimator_config_fault_t *
            rule(c->settle_time_s >= 0.0f, e, "settle_time_s", "must be >= 0", fault) &&
            rule(within(c->mismatch_cost_threshold, 1.0f, 1e4f), e, "mismatch_cost_threshold",
                 "must be within [1, 10000]", fault) &&
-           rule(within(c->mismatch_time_constant_s, 1e-3f, 10.0f), e,
-                "mismatch_time_constant_s", "must be within [0.001, 10] s", fault) &&
+           rule(within(c->mismatch_time_constant_s, 1e-3f, 10.0f), e, "mismatch_time_constant_s",
+                "must be within [0.001, 10] s", fault) &&
            rule(c->gimbal_flag_rad >= 0.0f && c->gimbal_flag_rad < 1.5f, e, "gimbal_flag_rad",
                 "must be within [0, 1.5) rad", fault));
 }
@@ -248,8 +281,8 @@ estimator_error_t estimator_config_check(const estimator_config_t *c,
     estimator_config_fault_t *f = fault != NULL ? fault : &local;
     *f = (estimator_config_fault_t){.error = ESTIMATOR_OK, .field = NULL, .rule = NULL};
     if (c == NULL) {
-        *f = (estimator_config_fault_t){.error = ESTIMATOR_ERROR_NULL, .field = NULL,
-                                        .rule = "no configuration"};
+        *f = (estimator_config_fault_t){
+            .error = ESTIMATOR_ERROR_NULL, .field = NULL, .rule = "no configuration"};
         return f->error;
     }
     check_finite(c, f);
@@ -271,22 +304,22 @@ estimator_error_t estimator_config_validate(const estimator_config_t *c)
 const char *estimator_error_string(estimator_error_t error)
 {
     switch (error) {
-    case ESTIMATOR_OK:
-        return "ok";
-    case ESTIMATOR_ERROR_NULL:
-        return "null argument";
-    case ESTIMATOR_ERROR_NOT_FINITE:
-        return "a configuration value is not finite";
-    case ESTIMATOR_ERROR_GEOMETRY:
-        return "invalid geometry";
-    case ESTIMATOR_ERROR_TUNING:
-        return "invalid filter or Gauss-Newton tuning";
-    case ESTIMATOR_ERROR_GATE:
-        return "invalid saturation gate";
-    case ESTIMATOR_ERROR_FILTER:
-        return "invalid sensor filter corner";
-    case ESTIMATOR_ERROR_LIMITS:
-        return "invalid input limits";
+        case ESTIMATOR_OK:
+            return "ok";
+        case ESTIMATOR_ERROR_NULL:
+            return "null argument";
+        case ESTIMATOR_ERROR_NOT_FINITE:
+            return "a configuration value is not finite";
+        case ESTIMATOR_ERROR_GEOMETRY:
+            return "invalid geometry";
+        case ESTIMATOR_ERROR_TUNING:
+            return "invalid filter or Gauss-Newton tuning";
+        case ESTIMATOR_ERROR_GATE:
+            return "invalid saturation gate";
+        case ESTIMATOR_ERROR_FILTER:
+            return "invalid sensor filter corner";
+        case ESTIMATOR_ERROR_LIMITS:
+            return "invalid input limits";
     }
     return "unknown error";
 }

@@ -31,25 +31,25 @@ typedef struct {
     quat_t mount;
 
     /* Kalman filter (section 2.6, docs/method.md). */
-    float rate_time_constant_s;   /* tau of the Gauss-Markov rate model */
-    float rate_sigma_radps;       /* stationary standard deviation of the rate */
-    float bias_walk_radps_rthz;   /* gyro bias random walk, rad/s/sqrt(s) */
-    float quat_walk_rthz;         /* quaternion process noise per component, 1/sqrt(s) */
-    float gyro_sigma_radps;       /* gyro measurement noise */
+    float rate_time_constant_s; /* tau of the Gauss-Markov rate model */
+    float rate_sigma_radps;     /* stationary standard deviation of the rate */
+    float bias_walk_radps_rthz; /* gyro bias random walk, rad/s/sqrt(s) */
+    float quat_walk_rthz;       /* quaternion process noise per component, 1/sqrt(s) */
+    float gyro_sigma_radps;     /* gyro measurement noise */
     /* How the Gauss-Newton attitude enters the filter: with the fit's own covariance
      * (J^T W J)^-1, which needs gn_*_sigma to be the real measurement noise, or, as in the
      * paper's eq 39, as a quaternion with attitude_sigma on every component. */
     bool attitude_noise_from_fit;
-    float attitude_sigma;         /* Gauss-Newton quaternion noise per component */
+    float attitude_sigma; /* Gauss-Newton quaternion noise per component */
     float initial_rate_var;
     float initial_bias_var;
     float initial_quat_var;
 
     /* Gauss-Newton attitude (section 2.5). Rows are weighted by 1 / sigma. */
-    uint32_t gn_iterations;       /* per sample, from the filter's prediction */
+    uint32_t gn_iterations;         /* per sample, from the filter's prediction */
     uint32_t gn_initial_iterations; /* per start of the first-sample global fit */
-    float gn_step_tolerance;      /* stop when the Gibbs step is below this */
-    float gn_damping;             /* Levenberg term relative to the trace of J^T J */
+    float gn_step_tolerance;        /* stop when the Gibbs step is below this */
+    float gn_damping;               /* Levenberg term relative to the trace of J^T J */
     float gn_gravity_sigma_mps2;
     float gn_wrist_sigma_m;
 
@@ -59,7 +59,7 @@ typedef struct {
     bool gate_enabled;
     float accel_range_mps2;
     float gyro_range_radps;
-    float saturation_fraction;    /* of the range, where a reading counts as saturated */
+    float saturation_fraction; /* of the range, where a reading counts as saturated */
     float gravity_gate_mps2;
     float gate_holdoff_s;
 
@@ -73,7 +73,7 @@ typedef struct {
     /* Input rejection (per sample, the filter state is untouched). */
     float max_accel_mps2;
     float max_rate_radps;
-    float hand_norm_tolerance;    /* | |q| - 1 | above this rejects the sample */
+    float hand_norm_tolerance; /* | |q| - 1 | above this rejects the sample */
     float min_wrist_distance_m;
     /* A wrist no arm reaches, or a move no wrist makes, is a corrupt pose: such a sample is
      * rejected, never fitted. Farther than upper_arm_m + forearm_m + wrist_reach_margin_m
@@ -81,9 +81,9 @@ typedef struct {
      * ESTIMATOR_WRIST_SLACK_M since the previous accepted sample. */
     float wrist_reach_margin_m;
     float max_wrist_speed_mps;
-    float max_gap_s;              /* a longer gap between samples restarts the estimator */
+    float max_gap_s; /* a longer gap between samples restarts the estimator */
 
-    float settle_time_s;          /* INITIALISING for this long after the first fit */
+    float settle_time_s; /* INITIALISING for this long after the first fit */
     /* Model mismatch (a slipped band, a moved shoulder): the attitude fit's cost, 1/2 of
      * its weighted squared residual (about 1.5 when the model holds: three degrees of
      * freedom left of six measurements), each sample's clipped at three times the
@@ -91,7 +91,7 @@ typedef struct {
      * set, and cleared below half of it. */
     float mismatch_cost_threshold;
     float mismatch_time_constant_s;
-    float gimbal_flag_rad;        /* theta2 or theta6 within this of 0 or pi is flagged */
+    float gimbal_flag_rad; /* theta2 or theta6 within this of 0 or pi is flagged */
 } estimator_config_t;
 
 /* Samples closer together than this are rejected (their time is carried to the next): at
@@ -128,19 +128,19 @@ enum {
     ESTIMATOR_FLAG_WRIST_OUT_OF_REACH = 1u << 3, /* eq 12 argument clipped */
     ESTIMATOR_FLAG_GIMBAL_THETA2 = 1u << 4,
     ESTIMATOR_FLAG_GIMBAL_THETA6 = 1u << 5,
-    ESTIMATOR_FLAG_INPUT_REJECTED = 1u << 6,     /* output repeats the last good posture */
+    ESTIMATOR_FLAG_INPUT_REJECTED = 1u << 6, /* output repeats the last good posture */
     ESTIMATOR_FLAG_ACCEL_SATURATED = 1u << 7,
     ESTIMATOR_FLAG_GYRO_SATURATED = 1u << 8,
-    ESTIMATOR_FLAG_RESTARTED = 1u << 9,          /* gap longer than max_gap_s */
-    ESTIMATOR_FLAG_POSE_STALE = 1u << 10,        /* input said so: gyro-only, see below */
-    ESTIMATOR_FLAG_MODEL_MISMATCH = 1u << 11     /* the measurements stopped fitting */
+    ESTIMATOR_FLAG_RESTARTED = 1u << 9,      /* gap longer than max_gap_s */
+    ESTIMATOR_FLAG_POSE_STALE = 1u << 10,    /* input said so: gyro-only, see below */
+    ESTIMATOR_FLAG_MODEL_MISMATCH = 1u << 11 /* the measurements stopped fitting */
 };
 
 /* Stages of a step, for ESTIMATOR_PROFILE_STAGE (see estimator.c). */
 typedef enum {
-    ESTIMATOR_STAGE_INPUT = 0,    /* checks, filter inversion, eq 5, eq 12 */
-    ESTIMATOR_STAGE_PREDICT,      /* rate prediction and attitude propagation */
-    ESTIMATOR_STAGE_UPDATE,       /* gyro and attitude measurement updates */
+    ESTIMATOR_STAGE_INPUT = 0, /* checks, filter inversion, eq 5, eq 12 */
+    ESTIMATOR_STAGE_PREDICT,   /* rate prediction and attitude propagation */
+    ESTIMATOR_STAGE_UPDATE,    /* gyro and attitude measurement updates */
     ESTIMATOR_STAGE_GAUSS_NEWTON,
     ESTIMATOR_STAGE_POSTURE,
     ESTIMATOR_STAGE_COUNT
@@ -160,29 +160,29 @@ enum {
 };
 
 typedef struct {
-    float dt_s;                   /* time since the previous sample; ignored on the first */
-    vec3_t gyro_radps;            /* body rates, board axes */
-    vec3_t accel_a_mps2;          /* specific force at point A, board axes */
+    float dt_s;          /* time since the previous sample; ignored on the first */
+    vec3_t gyro_radps;   /* body rates, board axes */
+    vec3_t accel_a_mps2; /* specific force at point A, board axes */
     vec3_t accel_b_mps2;
-    vec3_t wrist_m;               /* wrist position, robot base frame */
-    quat_t hand;                  /* robot handle orientation, base frame */
-    uint32_t sensor_flags;        /* ESTIMATOR_FLAG_*_SATURATED, ESTIMATOR_INPUT_* from a front end */
+    vec3_t wrist_m;        /* wrist position, robot base frame */
+    quat_t hand;           /* robot handle orientation, base frame */
+    uint32_t sensor_flags; /* ESTIMATOR_FLAG_*_SATURATED, ESTIMATOR_INPUT_* from a front end */
 } estimator_sample_t;
 
 typedef struct {
-    quat_t qs;                    /* upper arm in base */
-    quat_t qe;                    /* forearm in upper arm, eq 40 */
-    quat_t qw;                    /* hand in forearm, eq 41 */
+    quat_t qs; /* upper arm in base */
+    quat_t qe; /* forearm in upper arm, eq 40 */
+    quat_t qw; /* hand in forearm, eq 41 */
     float theta_rad[7];
-    vec3_t gyro_bias_radps;       /* board axes */
+    vec3_t gyro_bias_radps; /* board axes */
     uint32_t flags;
 } estimator_output_t;
 
 /* The first rule a configuration breaks: which member, and the rule in words. */
 typedef struct {
     estimator_error_t error;
-    const char *field;            /* the estimator_config_t member; NULL when OK */
-    const char *rule;             /* e.g. "must be within [0.1, 0.6] m" */
+    const char *field; /* the estimator_config_t member; NULL when OK */
+    const char *rule;  /* e.g. "must be within [0.1, 0.6] m" */
 } estimator_config_fault_t;
 
 void estimator_config_default(estimator_config_t *config);

@@ -12,8 +12,8 @@ typedef struct {
     quat_t qe;
     quat_t qw;
     float theta_rad[7];
-    bool gimbal_shoulder;   /* theta2 near 0 or pi: only theta1 + theta3 (or -) is defined */
-    bool gimbal_wrist;      /* theta6 likewise */
+    bool gimbal_shoulder; /* theta2 near 0 or pi: only theta1 + theta3 (or -) is defined */
+    bool gimbal_wrist;    /* theta6 likewise */
 } posture_t;
 
 /* previous == NULL starts on the default branches. gimbal_sine flags a singular posture when

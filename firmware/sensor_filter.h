@@ -10,10 +10,10 @@
 #include "quaternion.h"
 
 typedef struct {
-    float time_constant_s;        /* 0: disabled, the output is the input */
-    float cached_dt_s;            /* dt of the cached coefficients */
-    float decay;                  /* a = exp(-dt/tau) */
-    float gain;                   /* 1 / (1 - a) */
+    float time_constant_s; /* 0: disabled, the output is the input */
+    float cached_dt_s;     /* dt of the cached coefficients */
+    float decay;           /* a = exp(-dt/tau) */
+    float gain;            /* 1 / (1 - a) */
     vec3_t previous;
     bool primed;
 } sensor_filter_inverse_t;

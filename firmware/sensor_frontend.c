@@ -59,27 +59,27 @@ void sensor_frontend_config_default(sensor_frontend_config_t *config)
 const char *sensor_frontend_error_string(sensor_frontend_error_t error)
 {
     switch (error) {
-    case SENSOR_FRONTEND_OK:
-        return "ok";
-    case SENSOR_FRONTEND_ERROR_NULL:
-        return "null argument";
-    case SENSOR_FRONTEND_ERROR_NOT_FINITE:
-        return "a configuration value is not finite";
-    case SENSOR_FRONTEND_ERROR_OVERSAMPLE:
-        return "oversample must be 1..64";
-    case SENSOR_FRONTEND_ERROR_CHANNEL_MAP:
-        return "the channel map must be a permutation of 0..13";
-    case SENSOR_FRONTEND_ERROR_SENSOR:
-        return "invalid ADC or sensor model: values must be positive, the REF tolerance in "
-               "(0, 1), the accelerometer zero and the REF window inside the ADC span";
-    case SENSOR_FRONTEND_ERROR_CALIBRATION:
-        return "invalid calibration: scales nonzero, offsets within the range, alignment "
-               "not singular";
-    case SENSOR_FRONTEND_ERROR_DETECTION:
-        return "invalid detection: saturation fraction in (0, 1], rail margin below 2048 "
-               "codes, windows 1..65535 samples";
-    case SENSOR_FRONTEND_ERROR_DECODE_RANGE:
-        return "some count would decode beyond +-1e6 SI units";
+        case SENSOR_FRONTEND_OK:
+            return "ok";
+        case SENSOR_FRONTEND_ERROR_NULL:
+            return "null argument";
+        case SENSOR_FRONTEND_ERROR_NOT_FINITE:
+            return "a configuration value is not finite";
+        case SENSOR_FRONTEND_ERROR_OVERSAMPLE:
+            return "oversample must be 1..64";
+        case SENSOR_FRONTEND_ERROR_CHANNEL_MAP:
+            return "the channel map must be a permutation of 0..13";
+        case SENSOR_FRONTEND_ERROR_SENSOR:
+            return "invalid ADC or sensor model: values must be positive, the REF tolerance in "
+                   "(0, 1), the accelerometer zero and the REF window inside the ADC span";
+        case SENSOR_FRONTEND_ERROR_CALIBRATION:
+            return "invalid calibration: scales nonzero, offsets within the range, alignment "
+                   "not singular";
+        case SENSOR_FRONTEND_ERROR_DETECTION:
+            return "invalid detection: saturation fraction in (0, 1], rail margin below 2048 "
+                   "codes, windows 1..65535 samples";
+        case SENSOR_FRONTEND_ERROR_DECODE_RANGE:
+            return "some count would decode beyond +-1e6 SI units";
     }
     return "unknown error";
 }
@@ -97,9 +97,9 @@ static bool all_finite(const float *values, size_t count)
 static bool floats_finite(const sensor_frontend_config_t *c)
 {
     const float model[] = {
-        c->adc_vref_v, c->accel_divider, c->gyro_divider, c->accel_zero_v, c->accel_v_per_g,
-        c->accel_range_g, c->gravity_mps2, c->gyro_ref_v, c->gyro_v_per_dps, c->gyro_range_dps,
-        c->gyro_ref_tolerance, c->saturation_fraction,
+        c->adc_vref_v,     c->accel_divider,  c->gyro_divider,       c->accel_zero_v,
+        c->accel_v_per_g,  c->accel_range_g,  c->gravity_mps2,       c->gyro_ref_v,
+        c->gyro_v_per_dps, c->gyro_range_dps, c->gyro_ref_tolerance, c->saturation_fraction,
     };
     const sensor_accel_calibration_t *points[2] = {&c->accel_a, &c->accel_b};
     for (size_t p = 0; p < 2; p++) {
@@ -140,8 +140,8 @@ static bool alignment_regular(const float (*alignment)[3][3])
     return fabsf(det) > 1e-3f * box;
 }
 
-static bool calibration_valid(const float *offset, const float *scale, size_t count,
-                              float range, const float (*alignment)[3][3])
+static bool calibration_valid(const float *offset, const float *scale, size_t count, float range,
+                              const float (*alignment)[3][3])
 {
     for (size_t i = 0; i < count; i++) {
         if (!(scale[i] != 0.0f) || !(fabsf(offset[i]) <= range)) {
@@ -170,8 +170,8 @@ typedef struct {
     float gyro_gain[3];
     float gyro_bias[3];
     uint32_t max_sum;
-    uint32_t rail_low_sum;        /* highest sum at the low rail */
-    uint32_t rail_high_sum;       /* lowest sum at the high rail */
+    uint32_t rail_low_sum;  /* highest sum at the low rail */
+    uint32_t rail_high_sum; /* lowest sum at the high rail */
     uint32_t ref_low_sum;
     uint32_t ref_high_sum;
 } derived_t;
@@ -212,8 +212,9 @@ static sensor_frontend_error_t derive(const sensor_frontend_config_t *c, derived
         float extreme = fmaxf(fabsf(zero), fabsf((float)d->max_sum - zero));
         accel_bound = fmaxf(accel_bound, fabsf(d->accel_gain[ch]) * extreme);
     }
-    if (!(accel_bound * fmaxf(alignment_gain(&c->accel_a.alignment),
-                              alignment_gain(&c->accel_b.alignment)) <= DECODE_BOUND)) {
+    if (!(accel_bound *
+              fmaxf(alignment_gain(&c->accel_a.alignment), alignment_gain(&c->accel_b.alignment)) <=
+          DECODE_BOUND)) {
         return SENSOR_FRONTEND_ERROR_DECODE_RANGE;
     }
 
@@ -284,9 +285,9 @@ static sensor_frontend_error_t validate(const sensor_frontend_config_t *c, deriv
         return SENSOR_FRONTEND_ERROR_CALIBRATION;
     }
     if (!(c->saturation_fraction > 0.0f) || !(c->saturation_fraction <= 1.0f) ||
-        c->rail_margin_codes >= SENSOR_FRONTEND_ADC_CODES / 2u ||
-        c->rail_window_samples < 1u || c->rail_window_samples > UINT16_MAX ||
-        c->constant_window_samples < 1u || c->constant_window_samples > UINT16_MAX) {
+        c->rail_margin_codes >= SENSOR_FRONTEND_ADC_CODES / 2u || c->rail_window_samples < 1u ||
+        c->rail_window_samples > UINT16_MAX || c->constant_window_samples < 1u ||
+        c->constant_window_samples > UINT16_MAX) {
         return SENSOR_FRONTEND_ERROR_DETECTION;
     }
     return derive(c, d);
@@ -479,8 +480,8 @@ static vec3_t convert_gyro(const sensor_frontend_t *fe, const uint32_t sums[SENS
             continue;
         }
         float difference = (float)((int32_t)sums[rate_ch] - (int32_t)ref);
-        rate[i] = fe->gyro_gain[i] * difference / ((float)ref + fe->half_oversample) -
-                  fe->gyro_bias[i];
+        rate[i] =
+            fe->gyro_gain[i] * difference / ((float)ref + fe->half_oversample) - fe->gyro_bias[i];
         if ((rails & (1u << rate_ch)) != 0 || fabsf(rate[i]) >= fe->gyro_limit_radps) {
             *status |= SENSOR_FRONTEND_GYRO_SATURATED;
         }

@@ -46,8 +46,8 @@ typedef enum {
 /* One accelerometer point: per chip axis in channel order (x, y, z, x2), then the triad. */
 typedef struct {
     float offset_mps2[4];
-    float scale[4];               /* nonzero; negative flips an axis */
-    float alignment[3][3];        /* row-major, chip axes -> upper-arm axes */
+    float scale[4];        /* nonzero; negative flips an axis */
+    float alignment[3][3]; /* row-major, chip axes -> upper-arm axes */
 } sensor_accel_calibration_t;
 
 typedef struct {
@@ -60,11 +60,11 @@ typedef struct {
     /* channel_map[sensor channel] = index into the counts[] array of a frame; a permutation
      * of 0..13, so that rewiring the ADC scan is a configuration change. */
     uint8_t channel_map[SENSOR_CHANNEL_COUNT];
-    uint32_t oversample;          /* conversions summed per sample, 1..64 */
+    uint32_t oversample; /* conversions summed per sample, 1..64 */
 
     float adc_vref_v;
-    float accel_divider;          /* ADC volts per sensor volt (2:3 on the reference board) */
-    float gyro_divider;           /* shared by rate and REF pins, so it cancels in the ratio */
+    float accel_divider; /* ADC volts per sensor volt (2:3 on the reference board) */
+    float gyro_divider;  /* shared by rate and REF pins, so it cancels in the ratio */
 
     /* ADXL203, ratiometric: give the zero and the sensitivity at the board's supply. */
     float accel_zero_v;
@@ -77,13 +77,13 @@ typedef struct {
     float gyro_ref_v;
     float gyro_v_per_dps;
     float gyro_range_dps;
-    float gyro_ref_tolerance;     /* REF outside ref_v (1 +- this) faults its axis, 0..1 */
+    float gyro_ref_tolerance; /* REF outside ref_v (1 +- this) faults its axis, 0..1 */
 
     /* Detection. A reading at saturation_fraction of its range counts as saturated: the chip
      * clips at the range and its output filter and noise keep a clipped reading just under
      * it (the estimator's gate uses the same fraction). */
-    float saturation_fraction;    /* (0, 1] */
-    uint32_t rail_margin_codes;   /* mean code <= this or >= 4095 - this is at a rail */
+    float saturation_fraction;        /* (0, 1] */
+    uint32_t rail_margin_codes;       /* mean code <= this or >= 4095 - this is at a rail */
     uint32_t rail_window_samples;     /* consecutive samples at a rail before a fault */
     uint32_t constant_window_samples; /* consecutive repeated sums before a fault */
 
@@ -98,11 +98,11 @@ typedef enum {
     SENSOR_FRONTEND_ERROR_NOT_FINITE,
     SENSOR_FRONTEND_ERROR_OVERSAMPLE,
     SENSOR_FRONTEND_ERROR_CHANNEL_MAP,
-    SENSOR_FRONTEND_ERROR_SENSOR,        /* ADC or sensor model: a non-positive value, ... */
-    SENSOR_FRONTEND_ERROR_CALIBRATION,   /* zero scale, offset beyond the range, singular
+    SENSOR_FRONTEND_ERROR_SENSOR,      /* ADC or sensor model: a non-positive value, ... */
+    SENSOR_FRONTEND_ERROR_CALIBRATION, /* zero scale, offset beyond the range, singular
                                           * alignment */
-    SENSOR_FRONTEND_ERROR_DETECTION,     /* fraction, margin or window out of bounds */
-    SENSOR_FRONTEND_ERROR_DECODE_RANGE   /* some count would decode beyond +-1e6 SI units */
+    SENSOR_FRONTEND_ERROR_DETECTION,   /* fraction, margin or window out of bounds */
+    SENSOR_FRONTEND_ERROR_DECODE_RANGE /* some count would decode beyond +-1e6 SI units */
 } sensor_frontend_error_t;
 
 /* Status word returned by sensor_frontend_convert. Bits 0..13: channel c is faulted
@@ -127,10 +127,10 @@ typedef struct {
     /* Derived at init: the per-sample path is integer compares and one multiply-add per
      * accelerometer axis, one division per gyro axis. */
     uint8_t channel_map[SENSOR_CHANNEL_COUNT];
-    uint32_t max_sum;             /* N * 4095 */
-    uint32_t live_low_sum;        /* off both rails: live_low <= sum < live_low + span */
+    uint32_t max_sum;      /* N * 4095 */
+    uint32_t live_low_sum; /* off both rails: live_low <= sum < live_low + span */
     uint32_t live_span;
-    uint32_t ref_low_sum;         /* plausible REF: low <= sum <= low + span */
+    uint32_t ref_low_sum; /* plausible REF: low <= sum <= low + span */
     uint32_t ref_span;
     uint16_t rail_window;
     uint16_t constant_window;
@@ -146,9 +146,9 @@ typedef struct {
     float gyro_bias[3];
     float half_oversample;
     float gyro_alignment[3][3];
-    uint8_t gyro_dependency[3];   /* bit j set: output axis i reads gyro axis j */
+    uint8_t gyro_dependency[3]; /* bit j set: output axis i reads gyro axis j */
     float gyro_limit_radps;
-    float gyro_fault_radps;       /* what an unusable gyro axis reads: its full range */
+    float gyro_fault_radps; /* what an unusable gyro axis reads: its full range */
     /* Run time. */
     uint32_t previous[SENSOR_CHANNEL_COUNT];
     uint16_t rail_run[SENSOR_CHANNEL_COUNT];

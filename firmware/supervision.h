@@ -17,7 +17,7 @@
 #include "estimator_types.h"
 
 typedef struct {
-    uint32_t last_flags;          /* of the last accepted sample */
+    uint32_t last_flags; /* of the last accepted sample */
     bool gyro_was_in_range[3];
 } supervision_t;
 
@@ -34,10 +34,10 @@ static inline void supervision_reset(supervision_t *supervision)
  * rejected sample says nothing against it. */
 static inline uint32_t supervision_rejected(const supervision_t *supervision, bool started)
 {
-    uint32_t kept = started ? supervision->last_flags & (ESTIMATOR_FLAG_INITIALISING |
-                                                         ESTIMATOR_FLAG_TRACKING |
-                                                         ESTIMATOR_FLAG_MODEL_MISMATCH)
-                            : ESTIMATOR_FLAG_INITIALISING;
+    uint32_t kept =
+        started ? supervision->last_flags & (ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_TRACKING |
+                                             ESTIMATOR_FLAG_MODEL_MISMATCH)
+                : ESTIMATOR_FLAG_INITIALISING;
     return kept | ESTIMATOR_FLAG_INPUT_REJECTED;
 }
 

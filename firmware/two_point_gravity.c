@@ -11,9 +11,9 @@ bool two_point_gravity_init(two_point_gravity_t *gravity, vec3_t accel_a_m, vec3
     gravity->weight_b = -distance_a / span;
     /* Along the axis the weighted sum is zero by construction; set so, not left to
      * rounding. */
-    gravity->lever_m = (vec3_t){gravity->weight_a * accel_a_m.x + gravity->weight_b * accel_b_m.x,
-                                gravity->weight_a * accel_a_m.y + gravity->weight_b * accel_b_m.y,
-                                0.0f};
+    gravity->lever_m =
+        (vec3_t){gravity->weight_a * accel_a_m.x + gravity->weight_b * accel_b_m.x,
+                 gravity->weight_a * accel_a_m.y + gravity->weight_b * accel_b_m.y, 0.0f};
     return true;
 }
 

@@ -16,7 +16,7 @@
 typedef struct {
     float weight_a;
     float weight_b;
-    vec3_t lever_m;               /* p_r, upper-arm axes; z exactly 0 */
+    vec3_t lever_m; /* p_r, upper-arm axes; z exactly 0 */
 } two_point_gravity_t;
 
 /* Positions in upper-arm axes. False when their distances along the axis coincide (the

@@ -9,12 +9,12 @@
 #include "hal_status.h"
 
 #define HAL_CAN_MAX_DLC 8u
-#define HAL_CAN_MAX_FILTERS 14u      /* bxCAN1's share of the 28 filter banks */
+#define HAL_CAN_MAX_FILTERS 14u /* bxCAN1's share of the 28 filter banks */
 #define HAL_CAN_STANDARD_ID_MASK 0x7ffu
 
 typedef struct {
-    uint32_t id;                     /* 11-bit standard identifier */
-    uint8_t dlc;                     /* 0..8 */
+    uint32_t id; /* 11-bit standard identifier */
+    uint8_t dlc; /* 0..8 */
     uint8_t data[HAL_CAN_MAX_DLC];
 } hal_can_frame_t;
 
@@ -25,13 +25,13 @@ typedef struct {
 } hal_can_filter_t;
 
 typedef struct {
-    uint32_t rx_overruns;            /* frames the controller dropped: receive FIFO full */
-    uint32_t tx_busy;                /* transmit calls refused: every mailbox full */
+    uint32_t rx_overruns; /* frames the controller dropped: receive FIFO full */
+    uint32_t tx_busy;     /* transmit calls refused: every mailbox full */
     uint32_t bus_off_events;
-    uint8_t tx_error_count;          /* the controller's TEC and REC */
+    uint8_t tx_error_count; /* the controller's TEC and REC */
     uint8_t rx_error_count;
     bool error_passive;
-    bool bus_off;                    /* recovers by itself after 128 x 11 recessive bits */
+    bool bus_off; /* recovers by itself after 128 x 11 recessive bits */
 } hal_can_status_t;
 
 /* bitrate in bit/s (1,000,000 on the board); 1..HAL_CAN_MAX_FILTERS filters, ids and masks

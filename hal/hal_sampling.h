@@ -13,7 +13,7 @@
 #include "check_result.h"
 #include "hal_status.h"
 
-#define HAL_ADC_CHANNELS 14u         /* in scan order: the front end's channel map applies */
+#define HAL_ADC_CHANNELS 14u /* in scan order: the front end's channel map applies */
 #define HAL_MAX_OVERSAMPLE 64u
 
 typedef struct {

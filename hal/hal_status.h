@@ -4,10 +4,10 @@
 
 typedef enum {
     HAL_OK = 0,
-    HAL_ERROR_ARGUMENT,   /* out of the interface's range: nothing was done */
-    HAL_ERROR_HARDWARE,   /* the peripheral did not respond (a ready flag timed out) */
-    HAL_ERROR_BUSY,       /* no room now (all CAN mailboxes full, ...): try again later */
-    HAL_ERROR_VERIFY      /* written, but reading back gave something else */
+    HAL_ERROR_ARGUMENT, /* out of the interface's range: nothing was done */
+    HAL_ERROR_HARDWARE, /* the peripheral did not respond (a ready flag timed out) */
+    HAL_ERROR_BUSY,     /* no room now (all CAN mailboxes full, ...): try again later */
+    HAL_ERROR_VERIFY    /* written, but reading back gave something else */
 } hal_status_t;
 
 #endif

@@ -22,7 +22,6 @@ ARMPOSE_CHECK_RESULT
 hal_status_t hal_storage_erase(uint32_t slot);
 /* Programs and reads back: HAL_ERROR_VERIFY if the flash does not hold what was written. */
 ARMPOSE_CHECK_RESULT
-hal_status_t hal_storage_write(uint32_t slot, uint32_t offset, const void *data,
-                               uint32_t size);
+hal_status_t hal_storage_write(uint32_t slot, uint32_t offset, const void *data, uint32_t size);
 
 #endif

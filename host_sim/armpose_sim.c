@@ -33,14 +33,15 @@
 
 enum {
     EXIT_SUCCESS_CODE = 0,
-    EXIT_DATA_ERROR = 1,          /* bad input file, I/O failure */
-    EXIT_USAGE_ERROR = 2          /* command line or configuration */
+    EXIT_DATA_ERROR = 1, /* bad input file, I/O failure */
+    EXIT_USAGE_ERROR = 2 /* command line or configuration */
 };
 
 #if defined(__GNUC__)
 __attribute__((format(printf, 1, 2)))
 #endif
-static int usage_error(const char *format, ...)
+static int
+usage_error(const char *format, ...)
 {
     va_list args;
     fputs(PROGRAM ": ", stderr);
@@ -79,9 +80,8 @@ static int refuse_output_on_input(const char *output_option, const char *output_
     if (!sim_output_is_input(output_path, fd)) {
         return EXIT_SUCCESS_CODE;
     }
-    return usage_error("%s %s is the same file as %s %s: it would be overwritten",
-                       output_option, sim_text_path(output_path), input_option,
-                       sim_text_path(input_path));
+    return usage_error("%s %s is the same file as %s %s: it would be overwritten", output_option,
+                       sim_text_path(output_path), input_option, sim_text_path(input_path));
 }
 
 typedef struct {
@@ -187,8 +187,8 @@ static int open_session(const sim_options_t *options, const char *output_option,
     }
     /* Before anything is read: an output file given as the input would otherwise fail for
      * its columns and hide that the session is about to be overwritten. */
-    status = refuse_output_on_input(output_option, output_path, "--input", options->input,
-                                    fileno(*in));
+    status =
+        refuse_output_on_input(output_option, output_path, "--input", options->input, fileno(*in));
     /* The header is read before the output is created: a wrong file fails without touching
      * the output directory. */
     if (status == EXIT_SUCCESS_CODE &&
@@ -250,8 +250,8 @@ typedef struct {
  * the storage's slot files (the session was compared before it was read). */
 static int refuse_can_out_on_inputs(const sim_options_t *options, const host_can_log_t *log)
 {
-    int status = refuse_output_on_input("--can-out", options->can_out, "--can-in",
-                                        options->can_in, host_can_log_input_fd(log));
+    int status = refuse_output_on_input("--can-out", options->can_out, "--can-in", options->can_in,
+                                        host_can_log_input_fd(log));
     for (uint32_t slot = 0; slot < HAL_STORAGE_SLOTS && status == EXIT_SUCCESS_CODE; slot++) {
         if (sim_output_is_input(options->can_out, host_storage_fd(slot))) {
             status = usage_error("--can-out %s is the same file as --storage %s (its "
@@ -300,8 +300,8 @@ static int open_bus(const sim_options_t *options, board_bus_t *bus)
 /* Completes the output log and closes the bus. Returns the final status. */
 static int close_bus(board_bus_t *bus, int status)
 {
-    status = output_close(&bus->out, status,
-                          bus->log != NULL ? host_can_log_write_error(bus->log) : 0);
+    status =
+        output_close(&bus->out, status, bus->log != NULL ? host_can_log_write_error(bus->log) : 0);
     host_can_log_close(bus->log);
     host_can_socket_close(bus->socket);
     return status;
@@ -317,8 +317,7 @@ static int run_board(const sim_options_t *options)
 
     FILE *in = fopen(options->adc_replay, "rb");
     if (in == NULL) {
-        fprintf(stderr, PROGRAM ": %s: %s\n", sim_text_path(options->adc_replay),
-                strerror(errno));
+        fprintf(stderr, PROGRAM ": %s: %s\n", sim_text_path(options->adc_replay), strerror(errno));
         return EXIT_DATA_ERROR;
     }
     if (!live) {
@@ -461,8 +460,8 @@ static int run_replay(const sim_options_t *options)
             fprintf(stderr,
                     PROGRAM ": %lu samples, %lu rejected, %lu gyro-only, %lu restarts"
                             " (%.2f s, %.0f samples/s)\n",
-                    counts.samples, counts.rejected, counts.gyro_only, counts.restarts,
-                    elapsed, elapsed > 0.0 ? (double)counts.samples / elapsed : 0.0);
+                    counts.samples, counts.rejected, counts.gyro_only, counts.restarts, elapsed,
+                    elapsed > 0.0 ? (double)counts.samples / elapsed : 0.0);
         }
     }
 #if defined(ARMPOSE_ARITH_FIXED) && defined(FX_COUNT_SATURATIONS)
@@ -494,8 +493,8 @@ static int run_calibrate(const sim_options_t *options)
     if (calibration_initialise(&calibration, &options->config) != ESTIMATOR_OK) {
         return usage_error("invalid configuration");
     }
-    status = open_session(options, "--calibration-out", options->calibration_out,
-                          SESSION_MODE_SI, &reader, &in);
+    status = open_session(options, "--calibration-out", options->calibration_out, SESSION_MODE_SI,
+                          &reader, &in);
     if (status != EXIT_SUCCESS_CODE) {
         return status;
     }

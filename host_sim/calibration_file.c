@@ -35,9 +35,10 @@ static int print_parameters(FILE *out, const calibration_parameters_t *p, const 
     float a[3] = {p->accel_a_m.x, p->accel_a_m.y, p->accel_a_m.z};
     float b[3] = {p->accel_b_m.x, p->accel_b_m.y, p->accel_b_m.z};
     float bias[3] = {p->gyro_bias_radps.x, p->gyro_bias_radps.y, p->gyro_bias_radps.z};
-    int ok = fprintf(out, "%s  \"upper_arm_m\": ", indent) > 0 && print_number(out, p->upper_arm_m) &&
-             fprintf(out, ",\n%s  \"forearm_m\": ", indent) > 0 && print_number(out, p->forearm_m) &&
-             fputs(",\n", out) >= 0;
+    int ok = fprintf(out, "%s  \"upper_arm_m\": ", indent) > 0 &&
+             print_number(out, p->upper_arm_m) &&
+             fprintf(out, ",\n%s  \"forearm_m\": ", indent) > 0 &&
+             print_number(out, p->forearm_m) && fputs(",\n", out) >= 0;
     ok = ok && fputs(indent, out) >= 0 && print_vector(out, "shoulder_m", shoulder, 3, ",");
     ok = ok && fputs(indent, out) >= 0 && print_vector(out, "mount", mount, 4, ",");
     ok = ok && fputs(indent, out) >= 0 && print_vector(out, "accel_a_m", a, 3, ",");
@@ -62,8 +63,8 @@ bool calibration_file_write(FILE *out, const calibration_result_t *result)
             first = false;
         }
     }
-    ok = ok && fprintf(out, "]},\n  \"samples_used\": %lu\n}\n",
-                       (unsigned long)result->samples_used) > 0;
+    ok = ok &&
+         fprintf(out, "]},\n  \"samples_used\": %lu\n}\n", (unsigned long)result->samples_used) > 0;
     return ok && !ferror(out);
 }
 
@@ -80,7 +81,8 @@ typedef struct {
 #if defined(__GNUC__)
 __attribute__((format(printf, 2, 3)))
 #endif
-static bool fail(parser_t *p, const char *format, ...)
+static bool
+fail(parser_t *p, const char *format, ...)
 {
     va_list args;
     size_t line = 1, i;
@@ -246,18 +248,18 @@ static bool skip_value(parser_t *p, unsigned depth)
         return fail(p, "expected a value");
     }
     switch (p->text[p->at]) {
-    case '{':
-        p->at++;
-        return skip_members(p, depth, '}', true);
-    case '[':
-        p->at++;
-        return skip_members(p, depth, ']', false);
-    case '"': {
-        size_t s, n;
-        return parse_string(p, &s, &n);
-    }
-    default:
-        break;
+        case '{':
+            p->at++;
+            return skip_members(p, depth, '}', true);
+        case '[':
+            p->at++;
+            return skip_members(p, depth, ']', false);
+        case '"': {
+            size_t s, n;
+            return parse_string(p, &s, &n);
+        }
+        default:
+            break;
     }
     for (i = 0; i < sizeof words / sizeof words[0]; i++) {
         size_t n = strlen(words[i]);
@@ -308,9 +310,11 @@ bool calibration_file_read(FILE *in, calibration_parameters_t *parameters, char 
     static const struct {
         const char *key;
         size_t count;
-    } keys[] = {{"upper_arm_m", 1}, {"forearm_m", 1}, {"shoulder_m", 3}, {"mount", 4},
+    } keys[] = {{"upper_arm_m", 1}, {"forearm_m", 1}, {"shoulder_m", 3},     {"mount", 4},
                 {"accel_a_m", 3},   {"accel_b_m", 3}, {"gyro_bias_radps", 3}};
-    enum { KEYS = sizeof keys / sizeof keys[0] };
+    enum {
+        KEYS = sizeof keys / sizeof keys[0]
+    };
     static char text[FILE_MAX + 1u];
     float values[KEYS][4];
     bool seen[KEYS] = {false};

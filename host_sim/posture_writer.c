@@ -43,15 +43,11 @@ size_t posture_format_row(char *out, double t, const estimator_output_t *output,
     n += put_quat(out + n, output->qe, nonfinite);
     n += put_quat(out + n, output->qw, nonfinite);
     for (i = 0; i < 7; i++) {
-        n += put_value(out + n, (double)output->theta_rad[i], POSTURE_VALUE_DECIMALS,
-                       nonfinite);
+        n += put_value(out + n, (double)output->theta_rad[i], POSTURE_VALUE_DECIMALS, nonfinite);
     }
-    n += put_value(out + n, (double)output->gyro_bias_radps.x, POSTURE_VALUE_DECIMALS,
-                   nonfinite);
-    n += put_value(out + n, (double)output->gyro_bias_radps.y, POSTURE_VALUE_DECIMALS,
-                   nonfinite);
-    n += put_value(out + n, (double)output->gyro_bias_radps.z, POSTURE_VALUE_DECIMALS,
-                   nonfinite);
+    n += put_value(out + n, (double)output->gyro_bias_radps.x, POSTURE_VALUE_DECIMALS, nonfinite);
+    n += put_value(out + n, (double)output->gyro_bias_radps.y, POSTURE_VALUE_DECIMALS, nonfinite);
+    n += put_value(out + n, (double)output->gyro_bias_radps.z, POSTURE_VALUE_DECIMALS, nonfinite);
     out[n++] = ',';
     n += number_text_format_unsigned(out + n, output->flags);
     out[n++] = '\n';
@@ -109,8 +105,8 @@ bool posture_writer_write(posture_writer_t *writer, double t, const estimator_ou
     if (writer->capacity - writer->used < POSTURE_ROW_MAX && !drain(writer)) {
         return false;
     }
-    writer->used += posture_format_row(writer->buffer + writer->used, t, output,
-                                       &writer->nonfinite_values);
+    writer->used +=
+        posture_format_row(writer->buffer + writer->used, t, output, &writer->nonfinite_values);
     writer->rows++;
     return true;
 }

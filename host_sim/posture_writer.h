@@ -18,8 +18,8 @@
 #include "estimator.h"
 #include "number_text.h"
 
-#define POSTURE_HEADER                                                                     \
-    "t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3,"                                 \
+#define POSTURE_HEADER                                   \
+    "t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3," \
     "theta1,theta2,theta3,theta4,theta5,theta6,theta7,bias_x,bias_y,bias_z,flags\n"
 
 #define POSTURE_TIME_DECIMALS 6u
@@ -32,12 +32,12 @@
 #define POSTURE_ROW_MAX (24u * POSTURE_FIELD_MAX + 16u)
 
 typedef struct {
-    FILE *file;                   /* not owned */
+    FILE *file; /* not owned */
     char *buffer;
     size_t used;
     size_t capacity;
     bool failed;
-    int error_number;             /* errno of the first failure (EIO when unknown) */
+    int error_number; /* errno of the first failure (EIO when unknown) */
     unsigned long rows;
     unsigned long nonfinite_values;
 } posture_writer_t;

@@ -31,11 +31,16 @@ static setter_t setter_of(const char *field)
         const char *member;
         setter_t setter;
     } table[] = {
-        {"upper_arm_m", SETTER_UPPER_ARM},         {"forearm_m", SETTER_FOREARM},
-        {"accel_a_m", SETTER_ACCEL_A},             {"accel_b_m", SETTER_ACCEL_B},
-        {"shoulder_m", SETTER_SHOULDER},           {"mount", SETTER_MOUNT},
-        {"handle_offset", SETTER_HANDLE_OFFSET},   {"accel_filter_hz", SETTER_SENSOR_FILTER},
-        {"gyro_filter_hz", SETTER_SENSOR_FILTER},  {"gate_enabled", SETTER_NO_GATE},
+        {"upper_arm_m", SETTER_UPPER_ARM},
+        {"forearm_m", SETTER_FOREARM},
+        {"accel_a_m", SETTER_ACCEL_A},
+        {"accel_b_m", SETTER_ACCEL_B},
+        {"shoulder_m", SETTER_SHOULDER},
+        {"mount", SETTER_MOUNT},
+        {"handle_offset", SETTER_HANDLE_OFFSET},
+        {"accel_filter_hz", SETTER_SENSOR_FILTER},
+        {"gyro_filter_hz", SETTER_SENSOR_FILTER},
+        {"gate_enabled", SETTER_NO_GATE},
     };
     size_t i;
     if (field == NULL) {
@@ -81,41 +86,49 @@ static void format_values(char *out, size_t size, setter_t setter, const estimat
     size_t used = 0;
     size_t i;
     switch (setter) {
-    case SETTER_UPPER_ARM: values[0] = c->upper_arm_m; break;
-    case SETTER_FOREARM: values[0] = c->forearm_m; break;
-    case SETTER_ACCEL_A: values[0] = -c->accel_a_m.z; break;
-    case SETTER_ACCEL_B: values[0] = -c->accel_b_m.z; break;
-    case SETTER_ACCEL_A_POS:
-    case SETTER_ACCEL_B_POS:
-    case SETTER_SHOULDER: {
-        const vec3_t *v = setter == SETTER_ACCEL_A_POS   ? &c->accel_a_m
-                          : setter == SETTER_ACCEL_B_POS ? &c->accel_b_m
-                                                         : &c->shoulder_m;
-        values[0] = v->x;
-        values[1] = v->y;
-        values[2] = v->z;
-        count = 3;
-        break;
-    }
-    case SETTER_MOUNT:
-    case SETTER_HANDLE_OFFSET: {
-        const quat_t *q = setter == SETTER_MOUNT ? &c->mount : &c->handle_offset;
-        values[0] = q->w;
-        values[1] = q->x;
-        values[2] = q->y;
-        values[3] = q->z;
-        count = 4;
-        break;
-    }
-    case SETTER_SENSOR_FILTER:
-        values[0] = c->accel_filter_hz;
-        values[1] = c->gyro_filter_hz;
-        count = 2;
-        break;
-    case SETTER_NO_GATE:
-    case SETTER_NONE:
-        out[0] = '\0';           /* a flag: no value */
-        return;
+        case SETTER_UPPER_ARM:
+            values[0] = c->upper_arm_m;
+            break;
+        case SETTER_FOREARM:
+            values[0] = c->forearm_m;
+            break;
+        case SETTER_ACCEL_A:
+            values[0] = -c->accel_a_m.z;
+            break;
+        case SETTER_ACCEL_B:
+            values[0] = -c->accel_b_m.z;
+            break;
+        case SETTER_ACCEL_A_POS:
+        case SETTER_ACCEL_B_POS:
+        case SETTER_SHOULDER: {
+            const vec3_t *v = setter == SETTER_ACCEL_A_POS   ? &c->accel_a_m
+                              : setter == SETTER_ACCEL_B_POS ? &c->accel_b_m
+                                                             : &c->shoulder_m;
+            values[0] = v->x;
+            values[1] = v->y;
+            values[2] = v->z;
+            count = 3;
+            break;
+        }
+        case SETTER_MOUNT:
+        case SETTER_HANDLE_OFFSET: {
+            const quat_t *q = setter == SETTER_MOUNT ? &c->mount : &c->handle_offset;
+            values[0] = q->w;
+            values[1] = q->x;
+            values[2] = q->y;
+            values[3] = q->z;
+            count = 4;
+            break;
+        }
+        case SETTER_SENSOR_FILTER:
+            values[0] = c->accel_filter_hz;
+            values[1] = c->gyro_filter_hz;
+            count = 2;
+            break;
+        case SETTER_NO_GATE:
+        case SETTER_NONE:
+            out[0] = '\0'; /* a flag: no value */
+            return;
     }
     out[0] = '\0';
     for (i = 0; i < count && used + 1 < size; i++) {
@@ -165,24 +178,46 @@ const char *sim_config_fault(const estimator_config_t *config, const sim_options
         setter = SETTER_ACCEL_B_POS;
     }
     if (setter == SETTER_NONE || config == NULL) {
-        (void)snprintf(out, SIM_CONFIG_FAULT_MAX, "%s%s%s",
-                       fault.field != NULL ? fault.field : "", fault.field != NULL ? " " : "",
-                       rule);
+        (void)snprintf(out, SIM_CONFIG_FAULT_MAX, "%s%s%s", fault.field != NULL ? fault.field : "",
+                       fault.field != NULL ? " " : "", rule);
         return out;
     }
     switch (setter) {
-    case SETTER_UPPER_ARM: was_given = given->upper_arm; break;
-    case SETTER_FOREARM: was_given = given->forearm; break;
-    case SETTER_ACCEL_A: was_given = given->accel_a; break;
-    case SETTER_ACCEL_B: was_given = given->accel_b; break;
-    case SETTER_ACCEL_A_POS: was_given = given->accel_a_pos; break;
-    case SETTER_ACCEL_B_POS: was_given = given->accel_b_pos; break;
-    case SETTER_SHOULDER: was_given = given->shoulder; break;
-    case SETTER_MOUNT: was_given = given->mount; break;
-    case SETTER_HANDLE_OFFSET: was_given = given->handle_offset; break;
-    case SETTER_SENSOR_FILTER: was_given = given->sensor_filter; break;
-    case SETTER_NO_GATE: was_given = given->no_gate; break;
-    case SETTER_NONE: break;
+        case SETTER_UPPER_ARM:
+            was_given = given->upper_arm;
+            break;
+        case SETTER_FOREARM:
+            was_given = given->forearm;
+            break;
+        case SETTER_ACCEL_A:
+            was_given = given->accel_a;
+            break;
+        case SETTER_ACCEL_B:
+            was_given = given->accel_b;
+            break;
+        case SETTER_ACCEL_A_POS:
+            was_given = given->accel_a_pos;
+            break;
+        case SETTER_ACCEL_B_POS:
+            was_given = given->accel_b_pos;
+            break;
+        case SETTER_SHOULDER:
+            was_given = given->shoulder;
+            break;
+        case SETTER_MOUNT:
+            was_given = given->mount;
+            break;
+        case SETTER_HANDLE_OFFSET:
+            was_given = given->handle_offset;
+            break;
+        case SETTER_SENSOR_FILTER:
+            was_given = given->sensor_filter;
+            break;
+        case SETTER_NO_GATE:
+            was_given = given->no_gate;
+            break;
+        case SETTER_NONE:
+            break;
     }
     if (!was_given && given->calibration_file != NULL &&
         (setter == SETTER_UPPER_ARM || setter == SETTER_FOREARM || setter == SETTER_ACCEL_A ||
@@ -193,10 +228,9 @@ const char *sim_config_fault(const estimator_config_t *config, const sim_options
                          : setter == SETTER_ACCEL_B ? SETTER_ACCEL_B_POS
                                                     : setter;
         format_values(values, sizeof values, shown, config);
-        (void)snprintf(out, SIM_CONFIG_FAULT_MAX, "%s (from %s, %s): %s %s",
-                       option_names[shown], sim_text_escape_string(file, sizeof file,
-                                                                   given->calibration_file),
-                       values, fault.field, rule);
+        (void)snprintf(out, SIM_CONFIG_FAULT_MAX, "%s (from %s, %s): %s %s", option_names[shown],
+                       sim_text_escape_string(file, sizeof file, given->calibration_file), values,
+                       fault.field, rule);
         return out;
     }
     format_values(values, sizeof values, setter, config);
@@ -204,9 +238,8 @@ const char *sim_config_fault(const estimator_config_t *config, const sim_options
         (void)snprintf(out, SIM_CONFIG_FAULT_MAX, "%s%s%s: %s %s", option_names[setter],
                        values[0] != '\0' ? " " : "", values, fault.field, rule);
     } else {
-        (void)snprintf(out, SIM_CONFIG_FAULT_MAX, "%s (not given%s%s): %s %s",
-                       option_names[setter], values[0] != '\0' ? ", " : "", values,
-                       fault.field, rule);
+        (void)snprintf(out, SIM_CONFIG_FAULT_MAX, "%s (not given%s%s): %s %s", option_names[setter],
+                       values[0] != '\0' ? ", " : "", values, fault.field, rule);
     }
     return out;
 }

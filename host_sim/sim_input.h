@@ -1,8 +1,9 @@
 /* What the end of an input file means. A regular file's end is its end: a last line without
  * a newline is the file's last line. A pipe, FIFO, socket or terminal ends when its writers
- * close (a terminal at Ctrl-D), and a writer that stopped mid-line (a killed producer, a second writer that never
- * came) looks the same, so a stream's last line counts only with its newline: otherwise the
- * value cut in half would be read as a shorter, plausible number. */
+ * close (a terminal at Ctrl-D), and a writer that stopped mid-line (a killed producer, a
+ * second writer that never came) looks the same, so a stream's last line counts only with
+ * its newline: otherwise the value cut in half would be read as a shorter, plausible
+ * number. */
 #ifndef ARMPOSE_SIM_INPUT_H
 #define ARMPOSE_SIM_INPUT_H
 

@@ -105,7 +105,8 @@ void sim_options_print_help(FILE *out)
           "  rejects that sample, repeats the last posture and sets flag 64.\n"
           "\n"
           "Posture file (output): CSV header\n"
-          "  " "t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3,theta1,...,theta7,\n"
+          "  "
+          "t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3,theta1,...,theta7,\n"
           "  bias_x,bias_y,bias_z,flags\n"
           "  t with 6 decimals; quaternions (upper arm in base, forearm in upper arm, hand\n"
           "  in forearm), joint angles (rad) and gyro bias (rad/s) with 9; flags is the\n"
@@ -215,7 +216,8 @@ void sim_options_print_help(FILE *out)
 #if defined(__GNUC__)
 __attribute__((format(printf, 3, 4)))
 #endif
-static bool fail(sim_options_error_t *error, bool usage, const char *format, ...)
+static bool
+fail(sim_options_error_t *error, bool usage, const char *format, ...)
 {
     va_list args;
     error->usage = usage;
@@ -350,14 +352,17 @@ static bool check_board_options(const sim_options_t *options, const bool seen[OP
     size_t i;
     for (i = 0; i < sizeof other_modes / sizeof other_modes[0]; i++) {
         if (seen[other_modes[i]]) {
-            return fail(error, true, "%s cannot be used with --adc-replay: the board modes "
+            return fail(error, true,
+                        "%s cannot be used with --adc-replay: the board modes "
                         "read the session given to --adc-replay and send CAN frames, no "
-                        "posture CSV", option_table[other_modes[i]].name);
+                        "posture CSV",
+                        option_table[other_modes[i]].name);
         }
     }
     for (i = 0; i < sizeof not_in_app / sizeof not_in_app[0]; i++) {
         if (seen[not_in_app[i]]) {
-            return fail(error, true, "%s cannot be used with --adc-replay: the application always "
+            return fail(error, true,
+                        "%s cannot be used with --adc-replay: the application always "
                         "runs the estimator's own filter inversion and gate",
                         option_table[not_in_app[i]].name);
         }
@@ -365,15 +370,18 @@ static bool check_board_options(const sim_options_t *options, const bool seen[OP
     bool live = seen[OPT_CAN];
     bool log = seen[OPT_CAN_IN] || seen[OPT_CAN_OUT];
     if (live && log) {
-        return fail(error, true, "--can (live bus) and --can-in/--can-out (log files) exclude each "
+        return fail(error, true,
+                    "--can (live bus) and --can-in/--can-out (log files) exclude each "
                     "other");
     }
     if (!live && !log) {
-        return fail(error, true, "--adc-replay needs a bus: --can-in LOG --can-out LOG, or --can "
+        return fail(error, true,
+                    "--adc-replay needs a bus: --can-in LOG --can-out LOG, or --can "
                     "IFACE");
     }
     if (log && options->can_in == NULL) {
-        return fail(error, true, "--can-out needs --can-in: the log of the frames the board "
+        return fail(error, true,
+                    "--can-out needs --can-in: the log of the frames the board "
                     "receives");
     }
     if (log && options->can_out == NULL) {
@@ -383,9 +391,9 @@ static bool check_board_options(const sim_options_t *options, const bool seen[OP
         return fail(error, true, "--can-in: a file, not standard input (the log is read twice)");
     }
     if (!live && (seen[OPT_PACE_TIMEOUT] || seen[OPT_START_TIMEOUT])) {
-        return fail(error, true, "%s applies to the live mode (--can) only",
-                    option_table[seen[OPT_PACE_TIMEOUT] ? OPT_PACE_TIMEOUT
-                                                        : OPT_START_TIMEOUT].name);
+        return fail(
+            error, true, "%s applies to the live mode (--can) only",
+            option_table[seen[OPT_PACE_TIMEOUT] ? OPT_PACE_TIMEOUT : OPT_START_TIMEOUT].name);
     }
     return true;
 }
@@ -517,130 +525,132 @@ bool sim_options_parse(int argc, char **argv, sim_options_t *options, sim_option
         }
 
         switch ((option_id_t)id) {
-        case OPT_INPUT:
-        case OPT_OUTPUT:
-            if (value[0] == '\0') {
-                return fail(error, true, "%s: empty path", option_table[id].name);
+            case OPT_INPUT:
+            case OPT_OUTPUT:
+                if (value[0] == '\0') {
+                    return fail(error, true, "%s: empty path", option_table[id].name);
+                }
+                if (id == OPT_INPUT) {
+                    options->input = value;
+                } else {
+                    options->output = value;
+                }
+                break;
+            case OPT_UPPER_ARM:
+            case OPT_FOREARM:
+            case OPT_ACCEL_A:
+            case OPT_ACCEL_B:
+                if (!parse_floats(value, numbers, 1)) {
+                    return fail(error, true, "%s: not a finite number: '%s'", option_table[id].name,
+                                sim_text_item(value));
+                }
+                if (id == OPT_UPPER_ARM) {
+                    options->config.upper_arm_m = numbers[0];
+                } else if (id == OPT_FOREARM) {
+                    options->config.forearm_m = numbers[0];
+                } else if (id == OPT_ACCEL_A) {
+                    options->config.accel_a_m = (vec3_t){0.0f, 0.0f, -numbers[0]};
+                } else {
+                    options->config.accel_b_m = (vec3_t){0.0f, 0.0f, -numbers[0]};
+                }
+                break;
+            case OPT_ACCEL_A_POS:
+            case OPT_ACCEL_B_POS:
+            case OPT_SHOULDER:
+                if (!parse_floats(value, numbers, 3)) {
+                    return fail(error, true, "%s: expected three finite numbers X,Y,Z, got '%s'",
+                                option_table[id].name, sim_text_item(value));
+                }
+                *(id == OPT_ACCEL_A_POS   ? &options->config.accel_a_m
+                  : id == OPT_ACCEL_B_POS ? &options->config.accel_b_m
+                                          : &options->config.shoulder_m) =
+                    (vec3_t){numbers[0], numbers[1], numbers[2]};
+                break;
+            case OPT_MOUNT:
+                if (!parse_floats(value, numbers, 4)) {
+                    return fail(error, true,
+                                "%s: expected four finite numbers Q0,Q1,Q2,Q3, got '%s'",
+                                option_table[id].name, sim_text_item(value));
+                }
+                options->config.mount = (quat_t){numbers[0], numbers[1], numbers[2], numbers[3]};
+                break;
+            case OPT_SENSOR_FILTER:
+                if (!parse_floats(value, numbers, 2)) {
+                    return fail(error, true, "%s: expected two finite numbers ACC,GYRO, got '%s'",
+                                option_table[id].name, sim_text_item(value));
+                }
+                options->config.accel_filter_hz = numbers[0];
+                options->config.gyro_filter_hz = numbers[1];
+                break;
+            case OPT_HANDLE_OFFSET:
+                if (!parse_floats(value, numbers, 4)) {
+                    return fail(error, true,
+                                "%s: expected four finite numbers Q0,Q1,Q2,Q3, got '%s'",
+                                option_table[id].name, sim_text_item(value));
+                }
+                options->config.handle_offset =
+                    (quat_t){numbers[0], numbers[1], numbers[2], numbers[3]};
+                break;
+            case OPT_NO_GATE:
+                options->config.gate_enabled = false;
+                break;
+            case OPT_ADC:
+                options->adc = true;
+                break;
+            case OPT_ADC_REPLAY:
+            case OPT_CAN_IN:
+            case OPT_CAN_OUT:
+            case OPT_STORAGE:
+                if (value[0] == '\0') {
+                    return fail(error, true, "%s: empty path", option_table[id].name);
+                }
+                if (id == OPT_ADC_REPLAY) {
+                    options->adc_replay = value;
+                } else if (id == OPT_CAN_IN) {
+                    options->can_in = value;
+                } else if (id == OPT_CAN_OUT) {
+                    options->can_out = value;
+                } else {
+                    options->storage = value;
+                }
+                break;
+            case OPT_CAN:
+                if (value[0] == '\0' || strlen(value) >= HOST_CAN_IFACE_MAX) {
+                    return fail(error, true,
+                                "--can: an interface name has 1 to %u characters, got '%s'",
+                                HOST_CAN_IFACE_MAX - 1u, sim_text_item(value));
+                }
+                options->can_iface = value;
+                break;
+            case OPT_PACE_TIMEOUT:
+            case OPT_START_TIMEOUT: {
+                uint32_t *ms =
+                    id == OPT_PACE_TIMEOUT ? &options->pace_timeout_ms : &options->start_timeout_ms;
+                if (!parse_milliseconds(value, ms)) {
+                    return fail(error, true, "%s: expected whole milliseconds 1..%u, got '%s'",
+                                option_table[id].name, MAX_TIMEOUT_MS, sim_text_item(value));
+                }
+                break;
             }
-            if (id == OPT_INPUT) {
-                options->input = value;
-            } else {
-                options->output = value;
-            }
-            break;
-        case OPT_UPPER_ARM:
-        case OPT_FOREARM:
-        case OPT_ACCEL_A:
-        case OPT_ACCEL_B:
-            if (!parse_floats(value, numbers, 1)) {
-                return fail(error, true, "%s: not a finite number: '%s'", option_table[id].name,
-                            sim_text_item(value));
-            }
-            if (id == OPT_UPPER_ARM) {
-                options->config.upper_arm_m = numbers[0];
-            } else if (id == OPT_FOREARM) {
-                options->config.forearm_m = numbers[0];
-            } else if (id == OPT_ACCEL_A) {
-                options->config.accel_a_m = (vec3_t){0.0f, 0.0f, -numbers[0]};
-            } else {
-                options->config.accel_b_m = (vec3_t){0.0f, 0.0f, -numbers[0]};
-            }
-            break;
-        case OPT_ACCEL_A_POS:
-        case OPT_ACCEL_B_POS:
-        case OPT_SHOULDER:
-            if (!parse_floats(value, numbers, 3)) {
-                return fail(error, true, "%s: expected three finite numbers X,Y,Z, got '%s'",
-                            option_table[id].name, sim_text_item(value));
-            }
-            *(id == OPT_ACCEL_A_POS   ? &options->config.accel_a_m
-              : id == OPT_ACCEL_B_POS ? &options->config.accel_b_m
-                                      : &options->config.shoulder_m) =
-                (vec3_t){numbers[0], numbers[1], numbers[2]};
-            break;
-        case OPT_MOUNT:
-            if (!parse_floats(value, numbers, 4)) {
-                return fail(error, true, "%s: expected four finite numbers Q0,Q1,Q2,Q3, got '%s'",
-                            option_table[id].name, sim_text_item(value));
-            }
-            options->config.mount = (quat_t){numbers[0], numbers[1], numbers[2], numbers[3]};
-            break;
-        case OPT_SENSOR_FILTER:
-            if (!parse_floats(value, numbers, 2)) {
-                return fail(error, true, "%s: expected two finite numbers ACC,GYRO, got '%s'",
-                            option_table[id].name, sim_text_item(value));
-            }
-            options->config.accel_filter_hz = numbers[0];
-            options->config.gyro_filter_hz = numbers[1];
-            break;
-        case OPT_HANDLE_OFFSET:
-            if (!parse_floats(value, numbers, 4)) {
-                return fail(error, true, "%s: expected four finite numbers Q0,Q1,Q2,Q3, got '%s'",
-                            option_table[id].name, sim_text_item(value));
-            }
-            options->config.handle_offset =
-                (quat_t){numbers[0], numbers[1], numbers[2], numbers[3]};
-            break;
-        case OPT_NO_GATE:
-            options->config.gate_enabled = false;
-            break;
-        case OPT_ADC:
-            options->adc = true;
-            break;
-        case OPT_ADC_REPLAY:
-        case OPT_CAN_IN:
-        case OPT_CAN_OUT:
-        case OPT_STORAGE:
-            if (value[0] == '\0') {
-                return fail(error, true, "%s: empty path", option_table[id].name);
-            }
-            if (id == OPT_ADC_REPLAY) {
-                options->adc_replay = value;
-            } else if (id == OPT_CAN_IN) {
-                options->can_in = value;
-            } else if (id == OPT_CAN_OUT) {
-                options->can_out = value;
-            } else {
-                options->storage = value;
-            }
-            break;
-        case OPT_CAN:
-            if (value[0] == '\0' || strlen(value) >= HOST_CAN_IFACE_MAX) {
-                return fail(error, true,
-                            "--can: an interface name has 1 to %u characters, got '%s'",
-                            HOST_CAN_IFACE_MAX - 1u, sim_text_item(value));
-            }
-            options->can_iface = value;
-            break;
-        case OPT_PACE_TIMEOUT:
-        case OPT_START_TIMEOUT: {
-            uint32_t *ms = id == OPT_PACE_TIMEOUT ? &options->pace_timeout_ms
-                                                  : &options->start_timeout_ms;
-            if (!parse_milliseconds(value, ms)) {
-                return fail(error, true, "%s: expected whole milliseconds 1..%u, got '%s'",
-                            option_table[id].name, MAX_TIMEOUT_MS, sim_text_item(value));
-            }
-            break;
-        }
-        case OPT_CALIBRATE:
-            options->calibrate = true;
-            break;
-        case OPT_CALIBRATION_OUT:
-        case OPT_CALIBRATION:
-            if (value[0] == '\0') {
-                return fail(error, true, "%s: empty path", option_table[id].name);
-            }
-            *(id == OPT_CALIBRATION ? &options->calibration_in : &options->calibration_out) =
-                value;
-            break;
-        case OPT_QUIET:
-            options->quiet = true;
-            break;
-        case OPT_HELP:
-            options->help = true;
-            break;
-        case OPT_COUNT:
-            break;
+            case OPT_CALIBRATE:
+                options->calibrate = true;
+                break;
+            case OPT_CALIBRATION_OUT:
+            case OPT_CALIBRATION:
+                if (value[0] == '\0') {
+                    return fail(error, true, "%s: empty path", option_table[id].name);
+                }
+                *(id == OPT_CALIBRATION ? &options->calibration_in : &options->calibration_out) =
+                    value;
+                break;
+            case OPT_QUIET:
+                options->quiet = true;
+                break;
+            case OPT_HELP:
+                options->help = true;
+                break;
+            case OPT_COUNT:
+                break;
         }
     }
     options->given = (sim_options_given_t){
@@ -663,8 +673,10 @@ bool sim_options_parse(int argc, char **argv, sim_options_t *options, sim_option
     if ((seen[OPT_ACCEL_A] && seen[OPT_ACCEL_A_POS]) ||
         (seen[OPT_ACCEL_B] && seen[OPT_ACCEL_B_POS])) {
         bool a_clash = seen[OPT_ACCEL_A] && seen[OPT_ACCEL_A_POS];
-        return fail(error, true, "%s and %s exclude each other: a distance down the axis, or a "
-                    "position", a_clash ? "--accel-a" : "--accel-b",
+        return fail(error, true,
+                    "%s and %s exclude each other: a distance down the axis, or a "
+                    "position",
+                    a_clash ? "--accel-a" : "--accel-b",
                     a_clash ? "--accel-a-pos" : "--accel-b-pos");
     }
     if (options->calibration_in != NULL && !apply_calibration_file(options, seen, error)) {
@@ -673,14 +685,14 @@ bool sim_options_parse(int argc, char **argv, sim_options_t *options, sim_option
     fill_geometry(options, seen);
     if (options->adc_replay != NULL) {
         if (seen[OPT_CALIBRATE] || seen[OPT_CALIBRATION_OUT]) {
-            return fail(error, true, "%s cannot be used with --adc-replay",
-                        option_table[seen[OPT_CALIBRATE] ? OPT_CALIBRATE
-                                                         : OPT_CALIBRATION_OUT].name);
+            return fail(
+                error, true, "%s cannot be used with --adc-replay",
+                option_table[seen[OPT_CALIBRATE] ? OPT_CALIBRATE : OPT_CALIBRATION_OUT].name);
         }
         return check_board_options(options, seen, error);
     }
-    static const option_id_t board_only[] = {OPT_CAN_IN, OPT_CAN_OUT, OPT_CAN, OPT_STORAGE,
-                                             OPT_PACE_TIMEOUT, OPT_START_TIMEOUT};
+    static const option_id_t board_only[] = {OPT_CAN_IN,  OPT_CAN_OUT,      OPT_CAN,
+                                             OPT_STORAGE, OPT_PACE_TIMEOUT, OPT_START_TIMEOUT};
     for (i = 0; i < (int)(sizeof board_only / sizeof board_only[0]); i++) {
         if (seen[board_only[i]]) {
             return fail(error, true, "%s needs --adc-replay SESSION.csv (the board modes)",
@@ -693,7 +705,8 @@ bool sim_options_parse(int argc, char **argv, sim_options_t *options, sim_option
         static const option_id_t not_with_adc[] = {OPT_SENSOR_FILTER, OPT_NO_GATE};
         for (i = 0; i < (int)(sizeof not_with_adc / sizeof not_with_adc[0]); i++) {
             if (seen[not_with_adc[i]]) {
-                return fail(error, true, "%s cannot be used with --adc: the application "
+                return fail(error, true,
+                            "%s cannot be used with --adc: the application "
                             "always runs the estimator's own filter inversion and gate",
                             option_table[not_with_adc[i]].name);
             }
@@ -704,11 +717,14 @@ bool sim_options_parse(int argc, char **argv, sim_options_t *options, sim_option
             return fail(error, true, "--calibration-out needs --calibrate");
         }
         if (options->adc || seen[OPT_OUTPUT]) {
-            return fail(error, true, "--calibrate writes a calibration, not postures: %s cannot be "
-                        "used with it", options->adc ? "--adc" : "--output");
+            return fail(error, true,
+                        "--calibrate writes a calibration, not postures: %s cannot be "
+                        "used with it",
+                        options->adc ? "--adc" : "--output");
         }
         if (options->input == NULL || options->calibration_out == NULL) {
-            return fail(error, true, "--calibrate needs --input SESSION.csv and --calibration-out "
+            return fail(error, true,
+                        "--calibrate needs --input SESSION.csv and --calibration-out "
                         "FILE.json");
         }
         return true;

@@ -34,8 +34,8 @@ typedef struct {
     bool calibrate;
     const char *calibration_out;
     const char *calibration_in;
-    host_geometry_t geometry;     /* which geometry options were given */
-    sim_options_given_t given;    /* which configuration options were given */
+    host_geometry_t geometry;  /* which geometry options were given */
+    sim_options_given_t given; /* which configuration options were given */
 } sim_options_t;
 
 /* The longest message: a path and what reading it said. */
@@ -45,7 +45,7 @@ typedef struct {
     /* true: the command line breaks a rule (exit status 2, and a pointer to --help);
      * false: the --calibration file cannot be read (exit status 1). */
     bool usage;
-    char message[SIM_OPTIONS_ERROR_MAX];    /* without the program's name */
+    char message[SIM_OPTIONS_ERROR_MAX]; /* without the program's name */
 } sim_options_error_t;
 
 /* argv[1, argc) into *options (argv's strings stay referenced). With --help, true without

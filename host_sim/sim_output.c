@@ -210,8 +210,8 @@ bool sim_output_close(sim_output_t *out, bool ok, int write_errno)
         const char *final = out->target != NULL ? out->target : out->path;
         if (ok) {
             if (rename(temp_path, final) != 0) {
-                fprintf(stderr, PROGRAM ": cannot rename %s to %s: %s\n",
-                        sim_text_path(temp_path), sim_text_path(final), strerror(errno));
+                fprintf(stderr, PROGRAM ": cannot rename %s to %s: %s\n", sim_text_path(temp_path),
+                        sim_text_path(final), strerror(errno));
                 ok = false;
             } else {
                 temp_exists = 0;
@@ -230,9 +230,8 @@ bool sim_output_is_input(const char *path, int fd)
 {
     struct stat output;
     struct stat input;
-    bool exists = strcmp(path, "-") == 0 ? fstat(STDOUT_FILENO, &output) == 0
-                                         : stat(path, &output) == 0;
+    bool exists =
+        strcmp(path, "-") == 0 ? fstat(STDOUT_FILENO, &output) == 0 : stat(path, &output) == 0;
     return exists && fd >= 0 && fstat(fd, &input) == 0 && output.st_dev == input.st_dev &&
-           output.st_ino == input.st_ino && !S_ISCHR(output.st_mode) &&
-           !S_ISSOCK(output.st_mode);
+           output.st_ino == input.st_ino && !S_ISCHR(output.st_mode) && !S_ISSOCK(output.st_mode);
 }

@@ -21,14 +21,17 @@ typedef enum {
 } sim_output_kind_t;
 
 typedef struct {
-    const char *path;             /* as given */
-    char *target;                 /* SIM_OUTPUT_REPLACE through a symbolic link: the file */
+    const char *path; /* as given */
+    char *target;     /* SIM_OUTPUT_REPLACE through a symbolic link: the file */
     sim_output_kind_t kind;
-    FILE *file;                   /* NULL: not open */
+    FILE *file; /* NULL: not open */
 } sim_output_t;
 
 /* An output not opened: sim_output_close does nothing with it. */
-#define SIM_OUTPUT_NONE {NULL, NULL, SIM_OUTPUT_STDOUT, NULL}
+#define SIM_OUTPUT_NONE                     \
+    {                                       \
+        NULL, NULL, SIM_OUTPUT_STDOUT, NULL \
+    }
 
 /* Opens the output for path ('-': standard output): true, or false with the message
  * printed. Only one replaced file may be open at a time (the signal handler's). */

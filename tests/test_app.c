@@ -20,7 +20,7 @@ typedef struct {
     app_t app;
     app_step_result_t result;
     arm_pose_t pose;
-    estimator_sample_t reading;   /* what the sensors measure at rest */
+    estimator_sample_t reading; /* what the sensors measure at rest */
     uint32_t sequence;
     uint64_t time_us;
     uint32_t postures;
@@ -77,8 +77,16 @@ static void track(fixture_t *f, int n)
 static void assert_result_finite(const app_step_result_t *r)
 {
     const estimator_output_t *o = &r->output;
-    const float values[] = {o->qs.w, o->qs.x, o->qs.y, o->qs.z, o->qw.w, o->qw.x, o->qw.y,
-                            o->qw.z, o->gyro_bias_radps.x, o->gyro_bias_radps.y,
+    const float values[] = {o->qs.w,
+                            o->qs.x,
+                            o->qs.y,
+                            o->qs.z,
+                            o->qw.w,
+                            o->qw.x,
+                            o->qw.y,
+                            o->qw.z,
+                            o->gyro_bias_radps.x,
+                            o->gyro_bias_radps.y,
                             o->gyro_bias_radps.z};
     for (size_t i = 0; i < sizeof values / sizeof values[0]; i++) {
         assert_true(isfinite(values[i]));
@@ -358,14 +366,12 @@ int main(void)
                                         teardown),
         cmocka_unit_test_setup_teardown(test_lost_and_out_of_order_frames_are_counted, setup,
                                         teardown),
-        cmocka_unit_test_setup_teardown(test_absurd_pose_is_rejected_and_counted, setup,
-                                        teardown),
+        cmocka_unit_test_setup_teardown(test_absurd_pose_is_rejected_and_counted, setup, teardown),
         cmocka_unit_test_setup_teardown(test_rail_stuck_channel_faults_then_recovers, setup,
                                         teardown),
-        cmocka_unit_test_setup_teardown(test_ref_pin_at_zero_is_a_fault_at_once, setup,
+        cmocka_unit_test_setup_teardown(test_ref_pin_at_zero_is_a_fault_at_once, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_saturated_channel_is_gyro_saturated_not_a_fault, setup,
                                         teardown),
-        cmocka_unit_test_setup_teardown(test_saturated_channel_is_gyro_saturated_not_a_fault,
-                                        setup, teardown),
         cmocka_unit_test_setup_teardown(test_reconfigure, setup, teardown),
         cmocka_unit_test_setup_teardown(test_counters_saturate, setup, teardown),
         cmocka_unit_test(test_invalid_settings_are_refused),

@@ -11,7 +11,7 @@
 
 #define DEG 0.01745329251994329577f
 
-static calibration_t store;       /* ~70 KiB: not on the stack */
+static calibration_t store; /* ~70 KiB: not on the stack */
 
 static const float resting_theta[7] = {20.0f * DEG, 45.0f * DEG, 10.0f * DEG, 5.0f * DEG,
                                        10.0f * DEG, 40.0f * DEG, -10.0f * DEG};
@@ -92,7 +92,7 @@ static void test_collection_reaches_its_target(void **state)
     app_calibration_t c;
     app_calibration_init(&c, &store);
     app_settings_t s = defaults();
-    add_samples(&c, 100u);                    /* idle: ignored */
+    add_samples(&c, 100u); /* idle: ignored */
     assert_int_equal(app_calibration_start(&c, &s, 30.0f), APP_CALIBRATION_OK);
     assert_true(app_calibration_collected_s(&c) == 0.0f);
     add_samples(&c, 10000u);
@@ -140,7 +140,7 @@ static void test_finish_early_and_reject(void **state)
     app_settings_t s = defaults();
     assert_int_equal(app_calibration_finish(&c), APP_CALIBRATION_WRONG_STATE);
     assert_int_equal(app_calibration_accept(&c, &s), APP_CALIBRATION_WRONG_STATE);
-    assert_int_equal(app_calibration_reject(&c), APP_CALIBRATION_OK);   /* idle stays idle */
+    assert_int_equal(app_calibration_reject(&c), APP_CALIBRATION_OK); /* idle stays idle */
     assert_int_equal(app_calibration_start(&c, &s, 0.0f), APP_CALIBRATION_OK);
     add_samples(&c, 2000u);
     assert_int_equal(app_calibration_finish(&c), APP_CALIBRATION_OK);
@@ -182,7 +182,7 @@ static void test_accept_lays_the_geometry_over_the_settings(void **state)
         .accel_b_m = {-0.05f, -0.012f, -0.25f},
         .gyro_bias_radps = {0.03f, 0.0f, 0.0f},
     };
-    c.result.reasons = CALIBRATION_TRUNCATED;         /* still good */
+    c.result.reasons = CALIBRATION_TRUNCATED; /* still good */
     assert_true(app_calibration_result_good(&c));
     app_settings_t accepted = s;
     assert_int_equal(app_calibration_accept(&c, &accepted), APP_CALIBRATION_OK);
@@ -195,7 +195,7 @@ static void test_accept_lays_the_geometry_over_the_settings(void **state)
     assert_int_equal(accepted.posture_rate_hz, 50);
     assert_memory_equal(&accepted.handle_offset, &s.handle_offset, sizeof(quat_t));
     assert_memory_equal(&accepted.gyro, &s.gyro, sizeof s.gyro);
-    assert_int_equal(c.state, APP_CALIBRATION_RESULT);   /* until the caller has stored it */
+    assert_int_equal(c.state, APP_CALIBRATION_RESULT); /* until the caller has stored it */
 
     /* Geometry the settings refuse, whatever the fit said: nothing changes. */
     c.result.value.upper_arm_m = 5.0f;

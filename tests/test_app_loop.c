@@ -31,7 +31,7 @@ typedef struct {
     uint8_t pose_counter;
     uint8_t request_counter;
     uint32_t sequence;
-    uint32_t sent_before;       /* fake_board.tx_count when the last check started */
+    uint32_t sent_before; /* fake_board.tx_count when the last check started */
 } fixture_t;
 
 static int setup(void **state)
@@ -226,8 +226,8 @@ static void test_full_mailboxes_never_block_and_drops_are_counted(void **state)
     for (int i = 0; i < 30; i++) {
         fake_board.now_us += 1000u;
         robot_sends_pose(f);
-        fake_board.frame = (hal_adc_frame_t){.sequence = ++f->sequence,
-                                             .time_us = fake_board.now_us};
+        fake_board.frame =
+            (hal_adc_frame_t){.sequence = ++f->sequence, .time_us = fake_board.now_us};
         test_adc_encode(&f->reading, 4u, f->sequence & 1u, fake_board.frame.sums);
         fake_board.frame_pending = true;
         fake_board.tx_room = 0u;
@@ -451,8 +451,8 @@ static void test_calibration_poor_result_changes_nothing(void **state)
     bool told_solving = false;
     for (uint32_t i = first; i < fake_board.tx_count; i++) {
         if (fake_board.tx[i].id == CALIBRATION_LINK_STATUS_ID) {
-            told_solving |= calibration_status(&fake_board.tx[i]).calibration_state ==
-                            CAN_CALIBRATION_SOLVING;
+            told_solving |=
+                calibration_status(&fake_board.tx[i]).calibration_state == CAN_CALIBRATION_SOLVING;
         }
     }
     assert_true(told_solving);
@@ -514,10 +514,12 @@ static void test_calibration_accepted_is_stored(void **state)
     app_calibration_t *c = &f->loop.calibration;
     c->state = APP_CALIBRATION_RESULT;
     memset(&c->result, 0, sizeof c->result);
-    c->result.value = (calibration_parameters_t){
-        .upper_arm_m = 0.31f, .forearm_m = 0.28f, .shoulder_m = {0.02f, -0.06f, 0.04f},
-        .mount = {1.0f, 0.0f, 0.0f, 0.0f}, .accel_a_m = {-0.03f, -0.007f, -0.13f},
-        .accel_b_m = {-0.05f, -0.012f, -0.25f}};
+    c->result.value = (calibration_parameters_t){.upper_arm_m = 0.31f,
+                                                 .forearm_m = 0.28f,
+                                                 .shoulder_m = {0.02f, -0.06f, 0.04f},
+                                                 .mount = {1.0f, 0.0f, 0.0f, 0.0f},
+                                                 .accel_a_m = {-0.03f, -0.007f, -0.13f},
+                                                 .accel_b_m = {-0.05f, -0.012f, -0.25f}};
     uint32_t restarts = f->loop.app.counters.restarts;
     assert_int_equal(request(f, CAN_CONFIG_OP_ACCEPT_CALIBRATION, 0u, 0.0f).result,
                      CAN_CONFIG_RESULT_OK);
@@ -528,7 +530,7 @@ static void test_calibration_accepted_is_stored(void **state)
     assert_int_equal(f->loop.settings_source, SETTINGS_SOURCE_FLASH);
     assert_int_equal(f->loop.counters.config_saves, 1);
     assert_int_equal(f->loop.counters.calibration_accepts, 1);
-    assert_int_equal(f->loop.app.counters.restarts, restarts + 1u);   /* new geometry */
+    assert_int_equal(f->loop.app.counters.restarts, restarts + 1u); /* new geometry */
     assert_int_equal(request(f, CAN_CONFIG_OP_ACCEPT_CALIBRATION, 0u, 0.0f).result,
                      CAN_CONFIG_RESULT_BAD_REQUEST);
     /* Read back over the bus, and after a restart. */
@@ -555,7 +557,7 @@ static void test_geometry_parameters_over_the_bus(void **state)
     r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_MOUNT_Q3, 0.6f);
     assert_int_equal(r.result, CAN_CONFIG_RESULT_OK);
     assert_near(f->loop.app.settings.mount.w, 0.8f, 1e-6f);
-    r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_MOUNT_Q1, 0.9f);   /* |v| > 1 */
+    r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_MOUNT_Q1, 0.9f); /* |v| > 1 */
     assert_int_equal(r.result, CAN_CONFIG_RESULT_OUT_OF_RANGE);
     assert_true(r.value == 0.0f);
     r = request(f, CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_ACCEL_A_DISTANCE, -0.1f);
@@ -601,8 +603,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_configuration_requests, setup, teardown),
         cmocka_unit_test_setup_teardown(test_saves_are_rate_limited, setup, teardown),
         cmocka_unit_test_setup_teardown(test_storage_failure_is_reported, setup, teardown),
-        cmocka_unit_test_setup_teardown(test_corrupt_storage_boots_on_defaults, setup,
-                                        teardown),
+        cmocka_unit_test_setup_teardown(test_corrupt_storage_boots_on_defaults, setup, teardown),
         cmocka_unit_test_setup_teardown(test_robot_silence_is_a_fault_with_the_led, setup,
                                         teardown),
         cmocka_unit_test_setup_teardown(test_corrupted_frames_are_counted_in_the_status, setup,
@@ -611,8 +612,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_calibration_poor_result_changes_nothing, setup,
                                         teardown),
         cmocka_unit_test_setup_teardown(test_calibration_accepted_is_stored, setup, teardown),
-        cmocka_unit_test_setup_teardown(test_geometry_parameters_over_the_bus, setup,
-                                        teardown),
+        cmocka_unit_test_setup_teardown(test_geometry_parameters_over_the_bus, setup, teardown),
         cmocka_unit_test_setup_teardown(test_calibration_fit_keeps_the_watchdog_fed, setup,
                                         teardown),
     };

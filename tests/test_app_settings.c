@@ -23,8 +23,7 @@ static void test_defaults_are_the_reference_board(void **state)
     assert_true(s.accel_a_m.z == -0.10f && s.accel_b_m.z == -0.22f);
     assert_true(s.accel_a_m.x == 0.0f && s.accel_a_m.y == 0.0f);
     assert_true(s.shoulder_m.x == 0.0f && s.shoulder_m.y == 0.0f && s.shoulder_m.z == 0.0f);
-    assert_true(s.mount.w == 1.0f && s.mount.x == 0.0f && s.mount.y == 0.0f &&
-                s.mount.z == 0.0f);
+    assert_true(s.mount.w == 1.0f && s.mount.x == 0.0f && s.mount.y == 0.0f && s.mount.z == 0.0f);
     assert_int_equal(s.posture_rate_hz, 100);
     assert_int_equal(s.status_rate_hz, 10);
     assert_int_equal(s.pose_stale_ms, 20);
@@ -112,11 +111,9 @@ static void test_parameters(void **state)
     assert_true(value == 0.27f);
     assert_int_equal(app_settings_set(&s, APP_PARAMETER_FOREARM_M, 0.25f), APP_SETTINGS_OK);
     assert_true(s.forearm_m == 0.25f);
-    assert_int_equal(app_settings_set(&s, APP_PARAMETER_POSTURE_RATE_HZ, 200.0f),
-                     APP_SETTINGS_OK);
+    assert_int_equal(app_settings_set(&s, APP_PARAMETER_POSTURE_RATE_HZ, 200.0f), APP_SETTINGS_OK);
     assert_int_equal(s.posture_rate_hz, 200);
-    assert_int_equal(app_settings_get(&s, APP_PARAMETER_POSTURE_RATE_HZ, &value),
-                     APP_SETTINGS_OK);
+    assert_int_equal(app_settings_get(&s, APP_PARAMETER_POSTURE_RATE_HZ, &value), APP_SETTINGS_OK);
     assert_true(value == 200.0f);
 
     /* Refusals leave the settings exactly as they were. */

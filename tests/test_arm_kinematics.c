@@ -71,11 +71,13 @@ static void test_forward_chain(void **state)
         random_angles(&rng, t);
         arm_pose_t pose = arm_forward(t, LU, LF);
         /* The segments from elementary rotations built here, not with zxz_to_quat. */
-        quat_t qs = quat_multiply(quat_multiply(axis_angle(0, 0, 1, t[0]), axis_angle(1, 0, 0, t[1])),
-                                  axis_angle(0, 0, 1, t[2]));
+        quat_t qs =
+            quat_multiply(quat_multiply(axis_angle(0, 0, 1, t[0]), axis_angle(1, 0, 0, t[1])),
+                          axis_angle(0, 0, 1, t[2]));
         quat_t qe = axis_angle(0, 1, 0, t[3]);
-        quat_t qw = quat_multiply(quat_multiply(axis_angle(0, 0, 1, t[4]), axis_angle(1, 0, 0, t[5])),
-                                  axis_angle(0, 0, 1, t[6]));
+        quat_t qw =
+            quat_multiply(quat_multiply(axis_angle(0, 0, 1, t[4]), axis_angle(1, 0, 0, t[5])),
+                          axis_angle(0, 0, 1, t[6]));
         assert_quat_near(pose.qs, qs, TOL_QUAT);
         assert_quat_near(pose.qe, qe, TOL_QUAT);
         assert_quat_near(pose.qw, qw, TOL_QUAT);
@@ -84,8 +86,8 @@ static void test_forward_chain(void **state)
         /* Elbow at R(qs) [0, 0, -lu]. */
         assert_vec3_near(pose.elbow_m, quat_rotate(qs, ((vec3_t){0.0f, 0.0f, -LU})), TOL_POS);
         /* Wrist = elbow + R(qs qe) [lf, 0, 0]: the forearm along x of the elbow frame. */
-        vec3_t wrist = vec3_add(pose.elbow_m,
-                                quat_rotate(quat_multiply(qs, qe), ((vec3_t){LF, 0.0f, 0.0f})));
+        vec3_t wrist =
+            vec3_add(pose.elbow_m, quat_rotate(quat_multiply(qs, qe), ((vec3_t){LF, 0.0f, 0.0f})));
         assert_vec3_near(pose.wrist_m, wrist, TOL_POS);
         /* Segment lengths and the elbow's interior angle: cos = -sin(theta4) (theta4 = 0 is a
          * right angle, pi/2 straight). */
@@ -157,8 +159,7 @@ static void test_wrist_in_upper_arm_closed_form(void **state)
     /* Exact points: s = 0 (right angle), 1 (straight), -1 (folded onto the upper arm). */
     assert_vec3_near(arm_wrist_in_upper_arm(0.0f, LU, LF), ((vec3_t){LF, 0.0f, -LU}), 0.0f);
     assert_vec3_near(arm_wrist_in_upper_arm(1.0f, LU, LF), ((vec3_t){0.0f, 0.0f, -LU - LF}), 0.0f);
-    assert_vec3_near(arm_wrist_in_upper_arm(-1.0f, LU, LF), ((vec3_t){0.0f, 0.0f, -LU + LF}),
-                     0.0f);
+    assert_vec3_near(arm_wrist_in_upper_arm(-1.0f, LU, LF), ((vec3_t){0.0f, 0.0f, -LU + LF}), 0.0f);
     /* s = 0.6: cos = 0.8, both exact to an ulp. */
     assert_vec3_near(arm_wrist_in_upper_arm(0.6f, LU, LF),
                      ((vec3_t){LF * 0.8f, 0.0f, -LU - LF * 0.6f}), 1e-7f);

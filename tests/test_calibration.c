@@ -114,9 +114,9 @@ static void test_unusable_samples_break_the_window(void **state)
     bad[0].wrist_m.x = NAN;
     bad[1].accel_a_mps2.y = INFINITY;
     bad[2].sensor_flags = ESTIMATOR_INPUT_POSE_STALE;
-    bad[3].gyro_radps.z = 100.0f;              /* beyond the gyro's range */
-    bad[4].dt_s = 1.0f;                        /* a gap longer than max_gap_s */
-    bad[5].dt_s = 1e-5f;                       /* closer than ESTIMATOR_MIN_DT_S */
+    bad[3].gyro_radps.z = 100.0f; /* beyond the gyro's range */
+    bad[4].dt_s = 1.0f;           /* a gap longer than max_gap_s */
+    bad[5].dt_s = 1e-5f;          /* closer than ESTIMATOR_MIN_DT_S */
     for (i = 0; i < 6; i++) {
         start();
         add(&s, 30);
@@ -153,7 +153,7 @@ static void test_too_little_movement_is_poor_without_a_fit(void **state)
     estimator_sample_t s = resting();
     calibration_result_t result;
     start();
-    add(&s, 1u + 50u * 200u);                  /* 10 s */
+    add(&s, 1u + 50u * 200u); /* 10 s */
     calibration_solve(calibration, &result);
     assert_int_equal(result.reasons, CALIBRATION_TOO_SHORT);
     assert_int_equal(result.iterations, 0);
@@ -183,8 +183,7 @@ static void test_every_reason_has_a_text(void **state)
     for (bit = 0; bit < CALIBRATION_REASON_COUNT; bit++) {
         assert_string_not_equal(calibration_reason_text(1u << bit), "unknown reason");
     }
-    assert_string_equal(calibration_reason_text(1u << CALIBRATION_REASON_COUNT),
-                        "unknown reason");
+    assert_string_equal(calibration_reason_text(1u << CALIBRATION_REASON_COUNT), "unknown reason");
 }
 
 static void test_apply_sets_the_geometry_only(void **state)

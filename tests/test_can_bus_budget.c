@@ -21,8 +21,7 @@ static void test_rates_follow_the_dbc(void **state)
     (void)state;
     assert_int_equal(1000u / ARMPOSE_CAN_POSTURE_SHOULDER_QUAT_CYCLE_TIME_MS,
                      CAN_BUS_DEFAULT_POSTURE_RATE_HZ);
-    assert_int_equal(1000u / ARMPOSE_CAN_STATUS_BIAS_CYCLE_TIME_MS,
-                     CAN_BUS_DEFAULT_STATUS_RATE_HZ);
+    assert_int_equal(1000u / ARMPOSE_CAN_STATUS_BIAS_CYCLE_TIME_MS, CAN_BUS_DEFAULT_STATUS_RATE_HZ);
     /* The hand pose, the configuration pair at 100 Hz, the calibration pair at 10 Hz. */
     assert_int_equal(1000u / ARMPOSE_CAN_HAND_POSE_WRIST_CYCLE_TIME_MS +
                          1000u / ARMPOSE_CAN_HAND_POSE_ORIENTATION_CYCLE_TIME_MS + 2u * 100u +

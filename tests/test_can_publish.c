@@ -44,13 +44,12 @@ static void test_limits_are_the_dbc_ranges(void **state)
     float b = CAN_PUBLISH_BIAS_LIMIT_RADPS;
     assert_true(armpose_can_posture_shoulder_quat_shoulder_q1_is_in_phys_range(q));
     assert_true(armpose_can_posture_shoulder_quat_shoulder_q1_is_in_phys_range(-q));
-    assert_false(armpose_can_posture_shoulder_quat_shoulder_q1_is_in_phys_range(
-        nextafterf(q, INFINITY)));
+    assert_false(
+        armpose_can_posture_shoulder_quat_shoulder_q1_is_in_phys_range(nextafterf(q, INFINITY)));
     assert_true(armpose_can_posture_angles123_theta1_is_in_phys_range(a));
     assert_true(armpose_can_posture_angles123_theta1_is_in_phys_range(-a));
     assert_false(armpose_can_posture_angles123_theta1_is_in_phys_range(nextafterf(a, INFINITY)));
-    assert_false(
-        armpose_can_posture_angles123_theta1_is_in_phys_range(nextafterf(-a, -INFINITY)));
+    assert_false(armpose_can_posture_angles123_theta1_is_in_phys_range(nextafterf(-a, -INFINITY)));
     assert_true(armpose_can_status_bias_gyro_bias_x_is_in_phys_range(b));
     assert_false(armpose_can_status_bias_gyro_bias_x_is_in_phys_range(nextafterf(b, INFINITY)));
     /* The front end's word: channel faults in 0..13, flags in 16..23. */
@@ -93,11 +92,11 @@ static void test_posture_frames(void **state)
     struct armpose_can_posture_angles456_t a456;
     assert_int_equal(armpose_can_posture_angles456_unpack(&a456, frames[3].data, 8), 0);
     assert_int_equal(a456.theta4, -18000);
-    assert_int_equal(a456.theta5, 573);    /* 5.7296 deg */
-    assert_int_equal(a456.theta6, -1719);  /* -17.1887 deg */
+    assert_int_equal(a456.theta5, 573);   /* 5.7296 deg */
+    assert_int_equal(a456.theta6, -1719); /* -17.1887 deg */
     struct armpose_can_posture_angle7_flags_t a7;
     assert_int_equal(armpose_can_posture_angle7_flags_unpack(&a7, frames[4].data, 8), 0);
-    assert_int_equal(a7.theta7, 5730);     /* 57.2958 deg */
+    assert_int_equal(a7.theta7, 5730); /* 57.2958 deg */
     assert_int_equal(a7.estimator_flags, 0x2345);
     assert_int_equal(a7.app_state, 3);
 }
@@ -121,12 +120,12 @@ static void test_posture_limits(void **state)
 {
     (void)state;
     can_posture_t p = posture_example();
-    p.theta_rad[0] = 3.5f;           /* 200.5 deg */
+    p.theta_rad[0] = 3.5f; /* 200.5 deg */
     p.theta_rad[1] = -INFINITY;
     p.theta_rad[6] = NAN;
     p.shoulder = (quat_t){0.0f, 0.0f, 0.0f, 0.0f};
     p.wrist = (quat_t){1.0f, NAN, 0.0f, 0.0f};
-    p.app_state = 7;                 /* past the DBC table (0..4): sent as Fault */
+    p.app_state = 7; /* past the DBC table (0..4): sent as Fault */
     hal_can_frame_t frames[CAN_PUBLISH_POSTURE_FRAMES];
     assert_int_equal(can_publish_posture(&p, 0, frames), 6);
     struct armpose_can_posture_shoulder_quat_t qs;
@@ -146,7 +145,7 @@ static void test_posture_limits(void **state)
 
     p = posture_example();
     p.app_state = 200;
-    p.theta_rad[2] = -3.15f;         /* -180.48 deg: more than half an LSB past */
+    p.theta_rad[2] = -3.15f; /* -180.48 deg: more than half an LSB past */
     assert_int_equal(can_publish_posture(&p, 0, frames), 2);
     assert_int_equal(armpose_can_posture_angle7_flags_unpack(&a7, frames[4].data, 8), 0);
     assert_int_equal(a7.app_state, 4);

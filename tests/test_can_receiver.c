@@ -53,8 +53,7 @@ static void test_events_and_counters(void **state)
     /* Config: a Read of parameter 5 (PostureRate). */
     const uint8_t read[6] = {ARMPOSE_CAN_CONFIG_REQUEST_OPERATION_READ_CHOICE, 5, 0, 0, 0, 0};
     hal_can_frame_t c = sealed(0x080u, read, 2);
-    assert_int_equal(can_receiver_process(&rx, &c, &pose, &request),
-                     CAN_RECEIVER_CONFIG_REQUEST);
+    assert_int_equal(can_receiver_process(&rx, &c, &pose, &request), CAN_RECEIVER_CONFIG_REQUEST);
     assert_int_equal(request.parameter_id, 5);
     assert_int_equal(request.counter, 2);
     assert_int_equal(request.result, CAN_CONFIG_RESULT_OK);
@@ -71,7 +70,7 @@ static void test_events_and_counters(void **state)
     assert_int_equal(can_receiver_process(&rx, &c, &pose, &request), CAN_RECEIVER_NOTHING);
     f = sealed(0x101u, zero, 9);
     assert_int_equal(can_receiver_process(&rx, &f, &pose, &request), CAN_RECEIVER_NOTHING);
-    const uint8_t out_of_range[6] = {0x00, 0x80, 0, 0, 0, 0};  /* WristX raw -32768 */
+    const uint8_t out_of_range[6] = {0x00, 0x80, 0, 0, 0, 0}; /* WristX raw -32768 */
     f = sealed(0x100u, out_of_range, 2);
     assert_int_equal(can_receiver_process(&rx, &f, &pose, &request), CAN_RECEIVER_NOTHING);
     /* An orphan: the wrist of 3 waits, the wrist of 4 drops it. */

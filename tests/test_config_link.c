@@ -72,8 +72,10 @@ static void test_enums_are_the_dbc_tables(void **state)
                      ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_SHOULDER_X_CHOICE);
     assert_int_equal(CAN_CONFIG_PARAM_SHOULDER_Z,
                      ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_SHOULDER_Z_CHOICE);
-    assert_int_equal(CAN_CONFIG_PARAM_MOUNT_Q1, ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_MOUNT_Q1_CHOICE);
-    assert_int_equal(CAN_CONFIG_PARAM_MOUNT_Q3, ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_MOUNT_Q3_CHOICE);
+    assert_int_equal(CAN_CONFIG_PARAM_MOUNT_Q1,
+                     ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_MOUNT_Q1_CHOICE);
+    assert_int_equal(CAN_CONFIG_PARAM_MOUNT_Q3,
+                     ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_MOUNT_Q3_CHOICE);
     assert_int_equal(CAN_CONFIG_PARAM_ACCEL_A_X,
                      ARMPOSE_CAN_CONFIG_REQUEST_PARAMETER_ID_ACCEL_AX_CHOICE);
     assert_int_equal(CAN_CONFIG_PARAM_ACCEL_B_Z,
@@ -104,8 +106,8 @@ static void test_request_fields(void **state)
     (void)state;
     config_link_t link;
     config_link_init(&link);
-    hal_can_frame_t frame = request_frame(CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_FOREARM_LENGTH,
-                                          0.275f, 6);
+    hal_can_frame_t frame =
+        request_frame(CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_FOREARM_LENGTH, 0.275f, 6);
     can_config_request_t request;
     assert_int_equal(config_link_receive(&link, &frame, &request), CAN_REJECT_NONE);
     assert_int_equal(request.operation, CAN_CONFIG_OP_WRITE);
@@ -136,8 +138,7 @@ static void test_screening(void **state)
      * duration). */
     assert_int_equal(screened(CAN_CONFIG_OP_START_CALIBRATION, 0, 60.0f), CAN_CONFIG_RESULT_OK);
     assert_int_equal(screened(CAN_CONFIG_OP_REJECT_CALIBRATION, 7, NAN), CAN_CONFIG_RESULT_OK);
-    assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 255, 1.0f),
-                     CAN_CONFIG_RESULT_UNKNOWN_PARAMETER);
+    assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 255, 1.0f), CAN_CONFIG_RESULT_UNKNOWN_PARAMETER);
     assert_int_equal(screened(CAN_CONFIG_OP_READ, 1, 0.0f), CAN_CONFIG_RESULT_OK);
     assert_int_equal(screened(CAN_CONFIG_OP_READ, 8, 0.0f), CAN_CONFIG_RESULT_OK);
     /* A read ignores its value. */
@@ -150,8 +151,7 @@ static void test_screening(void **state)
     assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 7, -1e-30f), CAN_CONFIG_RESULT_OUT_OF_RANGE);
     assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 7, NAN), CAN_CONFIG_RESULT_OUT_OF_RANGE);
     assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 7, INFINITY), CAN_CONFIG_RESULT_OUT_OF_RANGE);
-    assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 7, -INFINITY),
-                     CAN_CONFIG_RESULT_OUT_OF_RANGE);
+    assert_int_equal(screened(CAN_CONFIG_OP_WRITE, 7, -INFINITY), CAN_CONFIG_RESULT_OUT_OF_RANGE);
     /* The other operations ignore parameter and value. */
     assert_int_equal(screened(CAN_CONFIG_OP_SAVE_TO_FLASH, 0, NAN), CAN_CONFIG_RESULT_OK);
     assert_int_equal(screened(CAN_CONFIG_OP_RESET_FILTER, 200, 0.0f), CAN_CONFIG_RESULT_OK);
@@ -169,8 +169,7 @@ static void test_guard(void **state)
     assert_int_equal(config_link_receive(&link, &frame, &request), CAN_REJECT_NONE);
     /* The same request again is a duplicate: it must not act twice. */
     request.counter = 99;
-    assert_int_equal(config_link_receive(&link, &frame, &request),
-                     CAN_REJECT_COUNTER_REPEATED);
+    assert_int_equal(config_link_receive(&link, &frame, &request), CAN_REJECT_COUNTER_REPEATED);
     assert_int_equal(request.counter, 99);
     /* Any other counter is a new request. */
     frame = request_frame(CAN_CONFIG_OP_READ, 1, 0.0f, 2);
@@ -190,8 +189,8 @@ static void test_guard(void **state)
 static void test_response_frame(void **state)
 {
     (void)state;
-    can_config_request_t request = {CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_POSTURE_RATE, 500.0f,
-                                    9, CAN_CONFIG_RESULT_OK};
+    can_config_request_t request = {CAN_CONFIG_OP_WRITE, CAN_CONFIG_PARAM_POSTURE_RATE, 500.0f, 9,
+                                    CAN_CONFIG_RESULT_OK};
     can_config_response_t response =
         config_link_answer(&request, CAN_CONFIG_RESULT_OUT_OF_RANGE, 250.0f);
     assert_int_equal(response.operation, CAN_CONFIG_OP_WRITE);

@@ -158,8 +158,8 @@ static void discrete_noise(const ekf_process_noise_t *noise, double rate_half_qd
     }
 }
 
-static void assert_covariance_near(float actual[N][EKF_ROW_STRIDE], double expected[N][N], double tolerance,
-                                   int which)
+static void assert_covariance_near(float actual[N][EKF_ROW_STRIDE], double expected[N][N],
+                                   double tolerance, int which)
 {
     for (int i = 0; i < N; i++) {
         for (int j = 0; j < N; j++) {
@@ -246,7 +246,8 @@ static void test_predict_covariance_is_fd_jacobian(void **state)
         for (int i = 0; i < N; i++) {
             for (int j = 0; j < N; j++) {
                 double rate_expected = i == j ? (i < EKF_BIAS ? a : 1.0) : 0.0;
-                assert_near((float)f_rate[i][j], (float)rate_expected, j < EKF_QUAT ? 1e-6f : 1e-4f);
+                assert_near((float)f_rate[i][j], (float)rate_expected,
+                            j < EKF_QUAT ? 1e-6f : 1e-4f);
                 if (i < EKF_QUAT || (j >= EKF_BIAS && j < EKF_QUAT)) {
                     assert_near((float)f_attitude[i][j], i == j ? 1.0f : 0.0f,
                                 j < EKF_QUAT ? 1e-6f : 1e-4f);
@@ -279,7 +280,8 @@ static void test_process_noise_discretisation(void **state)
                 for (int j = 0; j < N; j++) {
                     double expected = 0.0;
                     if (i == j && i < EKF_QUAT) {
-                        expected = i < EKF_BIAS ? sr * sr * (1.0 - a * a) : sb * sb * (double)dts[d];
+                        expected =
+                            i < EKF_BIAS ? sr * sr * (1.0 - a * a) : sb * sb * (double)dts[d];
                     }
                     assert_near(ekf.p[i][j], (float)expected, (float)(3e-5 * expected));
                 }
@@ -522,8 +524,8 @@ static void test_attitude_update_sign_alignment(void **state)
             predict(&ekf, &TUNING, DT);
         }
         /* A measurement 0.05 rad from the state, given with either sign. */
-        quat_t measured = quat_multiply(
-            ekf_attitude(&ekf), test_quat_axis_angle(test_random_unit_vec3(&rng), 0.05));
+        quat_t measured = quat_multiply(ekf_attitude(&ekf),
+                                        test_quat_axis_angle(test_random_unit_vec3(&rng), 0.05));
         ekf_t positive = ekf, negative = ekf;
         ekf_update_attitude(&positive, measured, ATTITUDE_VAR);
         ekf_update_attitude(&negative, (quat_t){-measured.w, -measured.x, -measured.y, -measured.z},
@@ -596,12 +598,14 @@ static void test_covariance_stays_spd_long_run(void **state)
     for (int k = 0; k < 100000; k++) {
         /* Rate: a mean-reverting random walk; attitude integrated with the true body rate. */
         rate = vec3_add(vec3_scale(rate, 0.9995f), test_random_vec3(&rng, -0.1f, 0.1f));
-        truth = quat_normalise(quat_multiply(truth, quat_from_rotation_vector(vec3_scale(rate, DT))));
+        truth =
+            quat_normalise(quat_multiply(truth, quat_from_rotation_vector(vec3_scale(rate, DT))));
         bias = vec3_add(bias, test_random_vec3(&rng, -1e-6f, 1e-6f));
 
         /* The pipeline's order (ekf.h). */
         ekf_predict_rate(&ekf, &TUNING, DT);
-        vec3_t gyro = vec3_add(vec3_add(rate, bias), test_random_vec3(&rng, -gyro_noise, gyro_noise));
+        vec3_t gyro =
+            vec3_add(vec3_add(rate, bias), test_random_vec3(&rng, -gyro_noise, gyro_noise));
         const bool axes[3] = {k % 997 != 0, k % 1009 != 0, true};
         ekf_update_gyro(&ekf, gyro, GYRO_VAR, axes);
         ekf_propagate_attitude(&ekf, DT);
@@ -630,7 +634,8 @@ static void test_covariance_stays_spd_long_run(void **state)
                 assert_true(ekf.p[i][i] > 0.0f);
             }
             if (k > 5000) {
-                worst_tracking = fmaxf(worst_tracking, quat_angle_between(ekf_attitude(&ekf), truth));
+                worst_tracking =
+                    fmaxf(worst_tracking, quat_angle_between(ekf_attitude(&ekf), truth));
             }
         }
     }
@@ -729,11 +734,13 @@ static void test_attitude_information_update_matches_batch_kalman(void **state)
             }
         }
         quat_t q = ekf_attitude(&ekf);
-        quat_t measured = quat_multiply(q, quat_from_rotation_vector(test_random_vec3(&rng, -0.05f, 0.05f)));
+        quat_t measured =
+            quat_multiply(q, quat_from_rotation_vector(test_random_vec3(&rng, -0.05f, 0.05f)));
 
         /* Reference in double. */
         double h[3][N] = {{0.0}};
-        const double m[3][4] = {{-q.x, q.w, q.z, -q.y}, {-q.y, -q.z, q.w, q.x}, {-q.z, q.y, -q.x, q.w}};
+        const double m[3][4] = {
+            {-q.x, q.w, q.z, -q.y}, {-q.y, -q.z, q.w, q.x}, {-q.z, q.y, -q.x, q.w}};
         for (int i = 0; i < 3; i++) {
             for (int j = 0; j < 4; j++) {
                 h[i][EKF_QUAT + j] = m[i][j];
@@ -811,7 +818,8 @@ static void test_attitude_information_update_matches_batch_kalman(void **state)
                 p_ref[k][j] = (double)ekf.p[k][j] - sum;
             }
         }
-        double norm = sqrt(x_ref[6] * x_ref[6] + x_ref[7] * x_ref[7] + x_ref[8] * x_ref[8] + x_ref[9] * x_ref[9]);
+        double norm = sqrt(x_ref[6] * x_ref[6] + x_ref[7] * x_ref[7] + x_ref[8] * x_ref[8] +
+                           x_ref[9] * x_ref[9]);
         for (int j = 0; j < 4; j++) {
             x_ref[EKF_QUAT + j] /= norm;
         }
@@ -853,7 +861,8 @@ static void test_attitude_information_update_sign_and_zero_innovation(void **sta
     quat_t measured = quat_multiply(q, quat_from_rotation_vector((vec3_t){0.01f, -0.02f, 0.005f}));
     b = a;
     assert_true(ekf_update_attitude_information(&a, measured, info));
-    assert_true(ekf_update_attitude_information(&b, (quat_t){-measured.w, -measured.x, -measured.y, -measured.z}, info));
+    assert_true(ekf_update_attitude_information(
+        &b, (quat_t){-measured.w, -measured.x, -measured.y, -measured.z}, info));
     assert_memory_equal(a.x, b.x, sizeof a.x);
     /* The state's own attitude moves nothing but shrinks P: with sigma 1e-4 on all three
      * axes against 1e-2 before, the quaternion block keeps only the variance along Q itself

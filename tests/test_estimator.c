@@ -22,10 +22,20 @@
 
 static void assert_output_finite(const estimator_output_t *out)
 {
-    const float *values[] = {&out->qs.w, &out->qs.x, &out->qs.y, &out->qs.z,
-                             &out->qe.w, &out->qe.x, &out->qe.y, &out->qe.z,
-                             &out->qw.w, &out->qw.x, &out->qw.y, &out->qw.z,
-                             &out->gyro_bias_radps.x, &out->gyro_bias_radps.y,
+    const float *values[] = {&out->qs.w,
+                             &out->qs.x,
+                             &out->qs.y,
+                             &out->qs.z,
+                             &out->qe.w,
+                             &out->qe.x,
+                             &out->qe.y,
+                             &out->qe.z,
+                             &out->qw.w,
+                             &out->qw.x,
+                             &out->qw.y,
+                             &out->qw.z,
+                             &out->gyro_bias_radps.x,
+                             &out->gyro_bias_radps.y,
                              &out->gyro_bias_radps.z};
     for (size_t i = 0; i < sizeof values / sizeof values[0]; i++) {
         assert_true(isfinite(*values[i]));
@@ -36,7 +46,7 @@ static void assert_output_finite(const estimator_output_t *out)
 }
 
 static uint32_t estimator_step(void *estimator, const estimator_sample_t *sample,
-                           estimator_output_t *out)
+                               estimator_output_t *out)
 {
     return estimator_update(estimator, sample, out);
 }
@@ -77,36 +87,120 @@ static void test_default_config_is_valid(void **state)
 }
 
 typedef void (*config_change_t)(estimator_config_t *c);
-static void zero_upper_arm(estimator_config_t *c) { c->upper_arm_m = 0.0f; }
-static void negative_forearm(estimator_config_t *c) { c->forearm_m = -0.27f; }
-static void coincident_accelerometers(estimator_config_t *c) { c->accel_b_m = c->accel_a_m; }
-static void accelerometer_past_elbow(estimator_config_t *c) { c->accel_b_m.z = -0.35f; }
-static void accelerometer_above_shoulder(estimator_config_t *c) { c->accel_a_m.z = 0.01f; }
-static void accelerometer_far_off_axis(estimator_config_t *c) { c->accel_a_m.x = 0.16f; }
-static void bandwidth_beyond_200hz(estimator_config_t *c) { c->angular_accel_bandwidth_hz = 300.0f; }
-static void non_unit_offset(estimator_config_t *c) { c->handle_offset.w = 2.0f; }
-static void nan_length(estimator_config_t *c) { c->accel_a_m.y = NAN; }
-static void infinite_sigma(estimator_config_t *c) { c->gyro_sigma_radps = INFINITY; }
-static void zero_gyro_sigma(estimator_config_t *c) { c->gyro_sigma_radps = 0.0f; }
-static void zero_iterations(estimator_config_t *c) { c->gn_iterations = 0; }
-static void zero_time_constant(estimator_config_t *c) { c->rate_time_constant_s = 0.0f; }
-static void fraction_above_one(estimator_config_t *c) { c->saturation_fraction = 1.5f; }
-static void negative_holdoff(estimator_config_t *c) { c->gate_holdoff_s = -1.0f; }
-static void negative_corner(estimator_config_t *c) { c->accel_filter_hz = -1.0f; }
-static void zero_norm_tolerance(estimator_config_t *c) { c->hand_norm_tolerance = 0.0f; }
-static void zero_gap(estimator_config_t *c) { c->max_gap_s = 0.0f; }
+static void zero_upper_arm(estimator_config_t *c)
+{
+    c->upper_arm_m = 0.0f;
+}
+static void negative_forearm(estimator_config_t *c)
+{
+    c->forearm_m = -0.27f;
+}
+static void coincident_accelerometers(estimator_config_t *c)
+{
+    c->accel_b_m = c->accel_a_m;
+}
+static void accelerometer_past_elbow(estimator_config_t *c)
+{
+    c->accel_b_m.z = -0.35f;
+}
+static void accelerometer_above_shoulder(estimator_config_t *c)
+{
+    c->accel_a_m.z = 0.01f;
+}
+static void accelerometer_far_off_axis(estimator_config_t *c)
+{
+    c->accel_a_m.x = 0.16f;
+}
+static void bandwidth_beyond_200hz(estimator_config_t *c)
+{
+    c->angular_accel_bandwidth_hz = 300.0f;
+}
+static void non_unit_offset(estimator_config_t *c)
+{
+    c->handle_offset.w = 2.0f;
+}
+static void nan_length(estimator_config_t *c)
+{
+    c->accel_a_m.y = NAN;
+}
+static void infinite_sigma(estimator_config_t *c)
+{
+    c->gyro_sigma_radps = INFINITY;
+}
+static void zero_gyro_sigma(estimator_config_t *c)
+{
+    c->gyro_sigma_radps = 0.0f;
+}
+static void zero_iterations(estimator_config_t *c)
+{
+    c->gn_iterations = 0;
+}
+static void zero_time_constant(estimator_config_t *c)
+{
+    c->rate_time_constant_s = 0.0f;
+}
+static void fraction_above_one(estimator_config_t *c)
+{
+    c->saturation_fraction = 1.5f;
+}
+static void negative_holdoff(estimator_config_t *c)
+{
+    c->gate_holdoff_s = -1.0f;
+}
+static void negative_corner(estimator_config_t *c)
+{
+    c->accel_filter_hz = -1.0f;
+}
+static void zero_norm_tolerance(estimator_config_t *c)
+{
+    c->hand_norm_tolerance = 0.0f;
+}
+static void zero_gap(estimator_config_t *c)
+{
+    c->max_gap_s = 0.0f;
+}
 /* 0x10 m, as a command line once let through: 16 m is no upper arm. */
-static void sixteen_metre_upper_arm(estimator_config_t *c) { c->upper_arm_m = 16.0f; }
-static void child_sized_forearm(estimator_config_t *c) { c->forearm_m = 0.05f; }
-static void lunar_gravity(estimator_config_t *c) { c->gravity_mps2 = 1.62f; }
+static void sixteen_metre_upper_arm(estimator_config_t *c)
+{
+    c->upper_arm_m = 16.0f;
+}
+static void child_sized_forearm(estimator_config_t *c)
+{
+    c->forearm_m = 0.05f;
+}
+static void lunar_gravity(estimator_config_t *c)
+{
+    c->gravity_mps2 = 1.62f;
+}
 /* Its inversion's gain 1 / (1 - exp(-2 pi f dt)) is infinite in float. */
-static void vanishing_corner(estimator_config_t *c) { c->accel_filter_hz = 1e-30f; }
-static void sub_hertz_corner(estimator_config_t *c) { c->gyro_filter_hz = 0.5f; }
-static void corner_beyond_10khz(estimator_config_t *c) { c->gyro_filter_hz = 2e4f; }
-static void negative_reach_margin(estimator_config_t *c) { c->wrist_reach_margin_m = -0.01f; }
-static void zero_wrist_speed(estimator_config_t *c) { c->max_wrist_speed_mps = 0.0f; }
-static void unreachable_min_wrist(estimator_config_t *c) { c->min_wrist_distance_m = 0.6f; }
-static void gap_below_shortest_sample(estimator_config_t *c) { c->max_gap_s = 5e-5f; }
+static void vanishing_corner(estimator_config_t *c)
+{
+    c->accel_filter_hz = 1e-30f;
+}
+static void sub_hertz_corner(estimator_config_t *c)
+{
+    c->gyro_filter_hz = 0.5f;
+}
+static void corner_beyond_10khz(estimator_config_t *c)
+{
+    c->gyro_filter_hz = 2e4f;
+}
+static void negative_reach_margin(estimator_config_t *c)
+{
+    c->wrist_reach_margin_m = -0.01f;
+}
+static void zero_wrist_speed(estimator_config_t *c)
+{
+    c->max_wrist_speed_mps = 0.0f;
+}
+static void unreachable_min_wrist(estimator_config_t *c)
+{
+    c->min_wrist_distance_m = 0.6f;
+}
+static void gap_below_shortest_sample(estimator_config_t *c)
+{
+    c->max_gap_s = 5e-5f;
+}
 
 static void test_config_errors(void **state)
 {
@@ -247,10 +341,22 @@ static void test_isotropic_attitude_noise_converges_at_rest(void **state)
 
 /* Beyond the rejection rules (resting_arm.h), values no Q format of the fixed build holds:
  * both builds refuse them, by their limits or by their formats. */
-static void accel_beyond_format(estimator_sample_t *s) { s->accel_a_mps2.x = 1e6f; }
-static void rate_beyond_format(estimator_sample_t *s) { s->gyro_radps.z = -40.0f; }
-static void hand_beyond_format(estimator_sample_t *s) { s->hand.x = 3.0f; }
-static void wrist_beyond_format(estimator_sample_t *s) { s->wrist_m.y = 20.0f; }
+static void accel_beyond_format(estimator_sample_t *s)
+{
+    s->accel_a_mps2.x = 1e6f;
+}
+static void rate_beyond_format(estimator_sample_t *s)
+{
+    s->gyro_radps.z = -40.0f;
+}
+static void hand_beyond_format(estimator_sample_t *s)
+{
+    s->hand.x = 3.0f;
+}
+static void wrist_beyond_format(estimator_sample_t *s)
+{
+    s->wrist_m.y = 20.0f;
+}
 
 static void assert_rejected_leaves_state_untouched(estimator_t *est, sample_change_t change)
 {
@@ -519,9 +625,9 @@ static void test_stale_pose_does_not_start(void **state)
     estimator_sample_t sample = resting_sample(resting_theta);
     sample.sensor_flags = ESTIMATOR_INPUT_POSE_STALE;
     estimator_output_t out;
-    assert_int_equal(estimator_update(&est, &sample, &out),
-                     ESTIMATOR_FLAG_INITIALISING | ESTIMATOR_FLAG_GYRO_ONLY |
-                         ESTIMATOR_FLAG_POSE_STALE);
+    assert_int_equal(estimator_update(&est, &sample, &out), ESTIMATOR_FLAG_INITIALISING |
+                                                                ESTIMATOR_FLAG_GYRO_ONLY |
+                                                                ESTIMATOR_FLAG_POSE_STALE);
     assert_false(estimator_started(&est));
 }
 
@@ -715,8 +821,8 @@ int main(void)
         cmocka_unit_test(test_mounted_board_converges_at_rest),
         cmocka_unit_test_setup_teardown(test_slipped_board_is_flagged, setup_tracking, teardown),
         cmocka_unit_test(test_isotropic_attitude_noise_converges_at_rest),
-        cmocka_unit_test_setup_teardown(test_rejected_inputs_leave_state_untouched,
-                                        setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_rejected_inputs_leave_state_untouched, setup_tracking,
+                                        teardown),
         cmocka_unit_test_setup_teardown(test_rejected_time_is_carried_over, setup_tracking,
                                         teardown),
         cmocka_unit_test(test_rejected_before_start),
@@ -726,10 +832,8 @@ int main(void)
                                         teardown),
         cmocka_unit_test(test_unchecked_dt_before_the_first_fit_stays_out_of_the_lever),
         cmocka_unit_test_setup_teardown(test_gap_restarts, setup_tracking, teardown),
-        cmocka_unit_test_setup_teardown(test_gyro_only_steps_stay_unit, setup_tracking,
-                                        teardown),
-        cmocka_unit_test_setup_teardown(test_saturation_gate_and_holdoff, setup_tracking,
-                                        teardown),
+        cmocka_unit_test_setup_teardown(test_gyro_only_steps_stay_unit, setup_tracking, teardown),
+        cmocka_unit_test_setup_teardown(test_saturation_gate_and_holdoff, setup_tracking, teardown),
         cmocka_unit_test(test_gate_can_be_disabled),
         cmocka_unit_test(test_first_sample_waits_for_the_gate),
         cmocka_unit_test_setup_teardown(test_stale_pose_is_gyro_only, setup_tracking, teardown),

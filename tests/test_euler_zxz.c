@@ -102,8 +102,7 @@ static void test_round_trip_default_branch(void **state)
         float out[3];
         bool gimbal = zxz_from_quat(zxz_to_quat(l), NULL, out);
         assert_false(gimbal);
-        double conditioning =
-            fmin(fabs(sin(0.5 * (double)l[1])), fabs(cos(0.5 * (double)l[1])));
+        double conditioning = fmin(fabs(sin(0.5 * (double)l[1])), fabs(cos(0.5 * (double)l[1])));
         float tol = (float)(1e-6 / conditioning);
         /* Default branch: l2 in [0, pi], l1, l3 in [-pi, pi] (pi itself may come out as
          * either end), the same angles as the input modulo 2 pi. */
@@ -123,8 +122,7 @@ static void test_round_trip_negative_l2_is_the_other_branch(void **state)
     for (int n = 0; n < 1000; n++) {
         float l[3] = {test_uniform(&rng, -PI_F, PI_F), test_uniform(&rng, -PI_F + 0.02f, -0.02f),
                       test_uniform(&rng, -PI_F, PI_F)};
-        double conditioning =
-            fmin(fabs(sin(0.5 * (double)l[1])), fabs(cos(0.5 * (double)l[1])));
+        double conditioning = fmin(fabs(sin(0.5 * (double)l[1])), fabs(cos(0.5 * (double)l[1])));
         float tol = (float)(1e-6 / conditioning);
         float out[3];
         assert_false(zxz_from_quat(zxz_to_quat(l), NULL, out));
@@ -210,7 +208,8 @@ static void test_gimbal_threshold(void **state)
     (void)state;
     /* The flag follows ZXZ_GIMBAL_EPSILON on sin(l2/2) and cos(l2/2): inside by a factor 2
      * and outside by a factor 2. */
-    const float inside = 2.0f * 0.5f * ZXZ_GIMBAL_EPSILON, outside = 2.0f * 2.0f * ZXZ_GIMBAL_EPSILON;
+    const float inside = 2.0f * 0.5f * ZXZ_GIMBAL_EPSILON,
+                outside = 2.0f * 2.0f * ZXZ_GIMBAL_EPSILON;
     float out[3];
     float a[3] = {0.3f, inside, 0.2f}, b[3] = {0.3f, outside, 0.2f};
     float c[3] = {0.3f, PI_F - inside, 0.2f}, d[3] = {0.3f, PI_F - outside, 0.2f};
@@ -331,7 +330,9 @@ static void test_continuity_when_l1_and_l3_wrap(void **state)
     (void)state;
     /* l1 from 2.5 to 2.5 + 4 pi (two turns past +-pi), l3 from -2.5 down by 2 turns, l2 = 1.
      * The outputs follow with 2 pi shifts instead of wrapping back to (-pi, pi]. */
-    enum { STEPS = 1000 };
+    enum {
+        STEPS = 1000
+    };
     static float path[STEPS][3];
     for (int k = 0; k < STEPS; k++) {
         float t = (float)k / (float)(STEPS - 1);
@@ -355,7 +356,9 @@ static void test_random_continuous_path_is_tracked(void **state)
      * Starting from the truth, the recovered angles must equal the true path (not only modulo
      * 2 pi or the other branch) wherever the posture is not near-singular. */
     test_rng_t rng = test_rng_seeded(206);
-    enum { STEPS = 20000 };
+    enum {
+        STEPS = 20000
+    };
     float truth[3] = {0.3f, 0.5f, -0.2f};
     float velocity[3] = {0.0f, 0.0f, 0.0f};
     float previous[3] = {truth[0], truth[1], truth[2]};

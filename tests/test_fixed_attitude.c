@@ -72,8 +72,8 @@ static void cross_d(const double a[3], const double b[3], double c[3])
 }
 
 /* g^, g - g^ and R^T w - w0' at a unit q. */
-static void ref_residuals(const ref_solver_t *s, const ref_measurement_t *m, quat_d q,
-                          double gh[3], double rg[3], double rw[3])
+static void ref_residuals(const ref_solver_t *s, const ref_measurement_t *m, quat_d q, double gh[3],
+                          double rg[3], double rw[3])
 {
     double r[3][3];
     dq_matrix(q, r);
@@ -128,8 +128,8 @@ static bool solve3_d(double a[3][3], const double b[3], double x[3])
     return true;
 }
 
-static ref_fit_t ref_gauss_newton(const ref_solver_t *s, const ref_measurement_t *m,
-                                  quat_d start, uint32_t max_iterations)
+static ref_fit_t ref_gauss_newton(const ref_solver_t *s, const ref_measurement_t *m, quat_d start,
+                                  uint32_t max_iterations)
 {
     ref_fit_t fit = {quat_d_normalise(start), 0.0, {{0.0}}, 0, false};
     double gh[3], rg[3], rw[3];
@@ -169,9 +169,9 @@ static ref_fit_t ref_gauss_newton(const ref_solver_t *s, const ref_measurement_t
 }
 
 static const quat_d REF_STARTS[12] = {
-    {1, 0, 0, 0},         {0, 1, 0, 0},          {0, 0, 1, 0},          {0, 0, 0, 1},
-    {.5, .5, .5, .5},     {.5, .5, .5, -.5},     {.5, .5, -.5, .5},     {.5, .5, -.5, -.5},
-    {.5, -.5, .5, .5},    {.5, -.5, .5, -.5},    {.5, -.5, -.5, .5},    {.5, -.5, -.5, -.5},
+    {1, 0, 0, 0},      {0, 1, 0, 0},       {0, 0, 1, 0},       {0, 0, 0, 1},
+    {.5, .5, .5, .5},  {.5, .5, .5, -.5},  {.5, .5, -.5, .5},  {.5, .5, -.5, -.5},
+    {.5, -.5, .5, .5}, {.5, -.5, .5, -.5}, {.5, -.5, -.5, .5}, {.5, -.5, -.5, -.5},
 };
 
 static ref_fit_t ref_global_fit(const ref_solver_t *s, const ref_measurement_t *m,
@@ -198,7 +198,7 @@ static fx_quat_t fx_from_dq(quat_d q)
 static quat_d dq_from_fx(fx_quat_t q)
 {
     return (quat_d){fx_to_double(q.w, 30), fx_to_double(q.x, 30), fx_to_double(q.y, 30),
-                     fx_to_double(q.z, 30)};
+                    fx_to_double(q.z, 30)};
 }
 
 static quat_d dq_from_f(quat_t q)
@@ -229,8 +229,8 @@ static quat_d dq_offset(test_rng_t *rng, quat_d q, double angle)
 {
     vec3_t axis = test_random_unit_vec3(rng);
     double s = sin(0.5 * angle);
-    return quat_d_multiply(q, (quat_d){cos(0.5 * angle), s * (double)axis.x, s * (double)axis.y,
-                                    s * (double)axis.z});
+    return quat_d_multiply(
+        q, (quat_d){cos(0.5 * angle), s * (double)axis.x, s * (double)axis.y, s * (double)axis.z});
 }
 
 typedef struct {
@@ -248,11 +248,10 @@ static solvers_t make_solvers(double gravity_weight, double wrist_weight)
                                c.gn_step_tolerance, c.gravity_mps2};
     fx_attitude_solver_from_float(&s.fx, &s.fl);
     /* The double twin solves the fixed code's problem: its weights, dequantised. */
-    s.ref = (ref_solver_t){fx_scaled_to_double(s.fx.gravity_weight_sq),
-                           fx_scaled_to_double(s.fx.wrist_weight_sq),
-                           fx_scaled_to_double(s.fx.damping),
-                           fx_scaled_to_double(s.fx.step_tolerance_sq),
-                           fx_to_double(s.fx.gravity, FX_ACCEL_FRAC)};
+    s.ref = (ref_solver_t){
+        fx_scaled_to_double(s.fx.gravity_weight_sq), fx_scaled_to_double(s.fx.wrist_weight_sq),
+        fx_scaled_to_double(s.fx.damping), fx_scaled_to_double(s.fx.step_tolerance_sq),
+        fx_to_double(s.fx.gravity, FX_ACCEL_FRAC)};
     return s;
 }
 
@@ -278,10 +277,12 @@ static case_t case_from(quat_d truth, const double g[3], const double w[3], cons
     c.fl.gravity = (vec3_t){(float)g[0], (float)g[1], (float)g[2]};
     c.fl.wrist = (vec3_t){(float)w[0], (float)w[1], (float)w[2]};
     c.fl.wrist_upper_arm = (vec3_t){(float)u[0], (float)u[1], (float)u[2]};
-    c.fx.gravity = (fx_vec3_t){fx_from_double(g[0], FX_ACCEL_FRAC), fx_from_double(g[1], FX_ACCEL_FRAC),
-                               fx_from_double(g[2], FX_ACCEL_FRAC)};
-    c.fx.wrist = (fx_vec3_t){fx_from_double(w[0], FX_LENGTH_FRAC), fx_from_double(w[1], FX_LENGTH_FRAC),
-                             fx_from_double(w[2], FX_LENGTH_FRAC)};
+    c.fx.gravity =
+        (fx_vec3_t){fx_from_double(g[0], FX_ACCEL_FRAC), fx_from_double(g[1], FX_ACCEL_FRAC),
+                    fx_from_double(g[2], FX_ACCEL_FRAC)};
+    c.fx.wrist =
+        (fx_vec3_t){fx_from_double(w[0], FX_LENGTH_FRAC), fx_from_double(w[1], FX_LENGTH_FRAC),
+                    fx_from_double(w[2], FX_LENGTH_FRAC)};
     c.fx.wrist_upper_arm =
         (fx_vec3_t){fx_from_double(u[0], FX_LENGTH_FRAC), fx_from_double(u[1], FX_LENGTH_FRAC),
                     fx_from_double(u[2], FX_LENGTH_FRAC)};
@@ -380,7 +381,8 @@ static void check_fit_form(const fx_attitude_fit_t *fit)
     for (int i = 0; i < 3; i++) {
         for (int j = 0; j < 3; j++) {
             assert_int_equal(fit->information[i][j], fit->information[j][i]);
-            int32_t a = fit->information[i][j] < 0 ? -fit->information[i][j] : fit->information[i][j];
+            int32_t a =
+                fit->information[i][j] < 0 ? -fit->information[i][j] : fit->information[i][j];
             top = a > top ? a : top;
         }
     }
@@ -453,7 +455,8 @@ static void test_one_step_against_float(void **state)
         test_rng_t rng = test_rng_seeded(7100 + (uint64_t)config);
         double fx_ref = 0.0, fl_ref = 0.0, fx_fl = 0.0, near_fx_ref = 0.0, near_fl_ref = 0.0;
         double scaled = 0.0, scaled_fl = 0.0, cond_max = 0.0;
-        double info_fx_ref = 0.0, info_fl_ref = 0.0, info_fx_fl = 0.0, cost_far = 0.0, cost_near = 0.0;
+        double info_fx_ref = 0.0, info_fl_ref = 0.0, info_fx_fl = 0.0, cost_far = 0.0,
+               cost_near = 0.0;
         double step_min = 1.0, step_max = 0.0, near_step_max = 0.0;
         int fixed_closer = 0, cholesky_refused = 0;
         uint32_t saturated = saturations();
@@ -510,7 +513,8 @@ static void test_one_step_against_float(void **state)
             /* The cost at the attitude the fixed step reached: relative where the start was
              * far, absolute near the minimum (costs there are 0.01 .. 5, and the Q1.30
              * rotation matrix's rounding moves the wrist residual by ~5e-10 m, ~1e-6). */
-            double exact = ref_cost(&s.ref, &c.ref, qx), cost_error = fabs(fx_scaled_to_double(fx.cost) - exact);
+            double exact = ref_cost(&s.ref, &c.ref, qx),
+                   cost_error = fabs(fx_scaled_to_double(fx.cost) - exact);
             if (near) {
                 cost_near = fmax(cost_near, cost_error);
             } else {
@@ -526,8 +530,8 @@ static void test_one_step_against_float(void **state)
                     a[i][j] = fx.information[i][j];
                 }
             }
-            if (!fx_cholesky(3, (const int32_t(*)[FX_SOLVE_MAX])a, fx.information_exp, l,
-                             inv_pivot, &l_exp)) {
+            if (!fx_cholesky(3, (const int32_t(*)[FX_SOLVE_MAX])a, fx.information_exp, l, inv_pivot,
+                             &l_exp)) {
                 cholesky_refused++;
             }
         }
@@ -546,9 +550,12 @@ static void test_one_step_against_float(void **state)
         report("  fixed vs float", fx_fl, b_fx_fl[config], "rad");
         report("  information fixed vs double (of largest entry)", info_fx_ref, b_info[config], "");
         note("  information float vs double (of largest entry)", info_fl_ref, "");
-        report("  information fixed vs float (of largest entry)", info_fx_fl, b_info_fl[config], "");
-        report("  cost fixed vs double, 0.01-5 deg starts (relative)", cost_far, b_cost_far[config], "");
-        report("  cost fixed vs double, off the minimum (absolute)", cost_near, b_cost_near[config], "");
+        report("  information fixed vs float (of largest entry)", info_fx_fl, b_info_fl[config],
+               "");
+        report("  cost fixed vs double, 0.01-5 deg starts (relative)", cost_far, b_cost_far[config],
+               "");
+        report("  cost fixed vs double, off the minimum (absolute)", cost_near, b_cost_near[config],
+               "");
         assert_int_equal(cholesky_refused, 0);
         assert_int_equal(saturations(), saturated);
     }
@@ -607,8 +614,8 @@ static void test_global_fit_against_float(void **state)
         assert_int_equal(again.e, fx.cost.e);
     }
     print_message("global fit, default weights, %d cases, %u iterations per start (fixed took "
-                  "up to %u, float %u):\n", n, (unsigned)iterations, (unsigned)fx_iterations,
-                  (unsigned)fl_iterations);
+                  "up to %u, float %u):\n",
+                  n, (unsigned)iterations, (unsigned)fx_iterations, (unsigned)fl_iterations);
     note("  fixed vs truth (the noise's)", fx_truth, "rad");
     note("  float vs truth (the noise's)", fl_truth, "rad");
     report("  |fixed vs truth - double vs truth|", truth_vs_ref, 6e-8, "rad");
@@ -635,13 +642,14 @@ static void test_cost(void **state)
         case_t c = random_case(&rng, (double)s.fl.gravity_mps2, 0.05, 1e-4);
         for (int where = 0; where < 2; where++) {
             quat_d q = where == 0 ? quat_d_normalise(dq_from_f(test_random_quat(&rng)))
-                                   : ref_gauss_newton(&s.ref, &c.ref, c.truth, 30).q;
+                                  : ref_gauss_newton(&s.ref, &c.ref, c.truth, 30).q;
             fx_quat_t qx = fx_from_dq(q);
             double exact = ref_cost(&s.ref, &c.ref, dq_from_fx(qx));
             double got = fx_scaled_to_double(fx_attitude_cost(&s.fx, &c.fx, qx));
             double e = fabs(got - exact) / exact;
             double ef = fabs((double)attitude_cost(&s.fl, &c.fl, f_from_dq(q)) -
-                             ref_cost(&s.ref, &c.ref, q)) / exact;
+                             ref_cost(&s.ref, &c.ref, q)) /
+                        exact;
             if (where == 0) {
                 anywhere = fmax(anywhere, e);
                 fl_anywhere = fmax(fl_anywhere, ef);
@@ -651,7 +659,8 @@ static void test_cost(void **state)
             }
             /* The double cover: -q is the same rotation. */
             fx_quat_t neg = {-qx.w, -qx.x, -qx.y, -qx.z};
-            fx_scaled_t a = fx_attitude_cost(&s.fx, &c.fx, neg), b = fx_attitude_cost(&s.fx, &c.fx, qx);
+            fx_scaled_t a = fx_attitude_cost(&s.fx, &c.fx, neg),
+                        b = fx_attitude_cost(&s.fx, &c.fx, qx);
             cover = fmax(cover, fabs(fx_scaled_to_double(a) - fx_scaled_to_double(b)) / exact);
         }
     }
@@ -660,7 +669,8 @@ static void test_cost(void **state)
     fx_quat_t q = fx_from_dq(quat_d_normalise((quat_d){0.2, 0.4, -0.6, 0.5}));
     fx_quat_t big = {q.w + q.w / 2, q.x + q.x / 2, q.y + q.y / 2, q.z + q.z / 2};
     double unit = fx_scaled_to_double(fx_attitude_cost(&s.fx, &c.fx, q));
-    assert_true(fabs(fx_scaled_to_double(fx_attitude_cost(&s.fx, &c.fx, big)) - unit) < 1e-6 * unit);
+    assert_true(fabs(fx_scaled_to_double(fx_attitude_cost(&s.fx, &c.fx, big)) - unit) <
+                1e-6 * unit);
     print_message("cost, default weights, 5000 cases:\n");
     report("  fixed vs double, any attitude (relative)", anywhere, 1e-8, "");
     note("  float vs double, any attitude (relative)", fl_anywhere, "");
@@ -768,18 +778,18 @@ static int32_t random_int32(test_rng_t *rng)
 static int32_t edge_int32(test_rng_t *rng)
 {
     switch ((int)test_uniform(rng, 0.0f, 8.0f)) {
-    case 0:
-        return 0;
-    case 1:
-        return INT32_MAX;
-    case 2:
-        return INT32_MIN;
-    case 3:
-        return test_uniform(rng, 0.0f, 1.0f) < 0.5f ? 1 : -1;
-    case 4:
-        return random_int32(rng) >> (int)test_uniform(rng, 0.0f, 31.0f);
-    default:
-        return random_int32(rng);
+        case 0:
+            return 0;
+        case 1:
+            return INT32_MAX;
+        case 2:
+            return INT32_MIN;
+        case 3:
+            return test_uniform(rng, 0.0f, 1.0f) < 0.5f ? 1 : -1;
+        case 4:
+            return random_int32(rng) >> (int)test_uniform(rng, 0.0f, 31.0f);
+        default:
+            return random_int32(rng);
     }
 }
 
@@ -799,8 +809,10 @@ static void test_any_input_no_wrap(void **state)
         };
         fx_attitude_solver_t s = base.fx;
         if (k % 2) {
-            s.gravity_weight_sq = fx_scaled_from_double(ldexp(1.0, (int)test_uniform(&rng, -60.0f, 60.0f)));
-            s.wrist_weight_sq = fx_scaled_from_double(ldexp(1.0, (int)test_uniform(&rng, -60.0f, 60.0f)));
+            s.gravity_weight_sq =
+                fx_scaled_from_double(ldexp(1.0, (int)test_uniform(&rng, -60.0f, 60.0f)));
+            s.wrist_weight_sq =
+                fx_scaled_from_double(ldexp(1.0, (int)test_uniform(&rng, -60.0f, 60.0f)));
             double damping = ldexp(1.0, (int)test_uniform(&rng, -60.0f, 60.0f));
             s.damping = fx_scaled_from_double(k % 10 == 1 ? -damping : k % 10 == 3 ? 0.0 : damping);
             s.gravity = edge_int32(&rng);

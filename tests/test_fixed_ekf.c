@@ -141,8 +141,7 @@ static void update_information_d(ekf_d *e, quat_d a, const double info[3][3])
     cholesky_d(info, c);
     quat_d q = quat_of_d(e);
     a = align_d(a, q);
-    const double m[3][4] = {{-q.x, q.w, q.z, -q.y}, {-q.y, -q.z, q.w, q.x},
-                            {-q.z, q.y, -q.x, q.w}};
+    const double m[3][4] = {{-q.x, q.w, q.z, -q.y}, {-q.y, -q.z, q.w, q.x}, {-q.z, q.y, -q.x, q.w}};
     const double z[4] = {a.w, a.x, a.y, a.z};
     for (int i = 0; i < 3; i++) {
         double h[N] = {0};
@@ -249,7 +248,11 @@ static double step_dt(double t, long k)
     return 1e-3;
 }
 
-typedef enum { ATTITUDE_INFORMATION, ATTITUDE_ISOTROPIC, ATTITUDE_GATED } attitude_mode_t;
+typedef enum {
+    ATTITUDE_INFORMATION,
+    ATTITUDE_ISOTROPIC,
+    ATTITUDE_GATED
+} attitude_mode_t;
 
 static attitude_mode_t attitude_mode(double t)
 {
@@ -503,7 +506,9 @@ static void test_side_by_side(void **state)
             worst_norm_updated = fmax(worst_norm_updated, norm);
         }
         quat_d qf = from_float_quat(ekf_attitude(&flt)), qx = from_fx_quat(fx.q);
-        worst_norm_float = fmax(worst_norm_float, fabs(sqrt(qf.w * qf.w + qf.x * qf.x + qf.y * qf.y + qf.z * qf.z) - 1.0));
+        worst_norm_float =
+            fmax(worst_norm_float,
+                 fabs(sqrt(qf.w * qf.w + qf.x * qf.x + qf.y * qf.y + qf.z * qf.z) - 1.0));
         double rate_f[3], bias_f[3], rate_x[3], bias_x[3];
         for (int i = 0; i < 3; i++) {
             rate_f[i] = (double)flt.x[EKF_RATE + i];
@@ -584,8 +589,7 @@ static void test_side_by_side(void **state)
      * Q formats, rotation vector and rows, and fx_cov_update's dx). */
     report("fixed - hybrid: attitude angle", fx_vs_hybrid.angle, 1.2e-6, "rad");
     report("fixed - hybrid: rate, gyro axis used", fx_vs_hybrid.rate, 2.5e-6, "rad/s");
-    report("fixed - hybrid: rate, gyro axis unused", fx_vs_hybrid.rate_unobserved, 4e-5,
-           "rad/s");
+    report("fixed - hybrid: rate, gyro axis unused", fx_vs_hybrid.rate_unobserved, 4e-5, "rad/s");
     report("fixed - hybrid: bias", fx_vs_hybrid.bias, 2.5e-6, "rad/s");
     /* One step from the same state and covariance: ~20 Q1.30 LSB of attitude, the scale of
      * fx_cov_update's dx precision (README.md: 1.9e-7 of sqrt(P_ii), and the quaternion
@@ -598,8 +602,7 @@ static void test_side_by_side(void **state)
     /* Fixed against float: float's own distance from double (above) dominates it. */
     report("fixed - float: attitude angle", fx_vs_float.angle, 7.5e-5, "rad");
     report("fixed - float: rate, gyro axis used", fx_vs_float.rate, 4.2e-5, "rad/s");
-    report("fixed - float: rate, gyro axis unused", fx_vs_float.rate_unobserved, 4.8e-4,
-           "rad/s");
+    report("fixed - float: rate, gyro axis unused", fx_vs_float.rate_unobserved, 4.8e-4, "rad/s");
     report("fixed - float: bias", fx_vs_float.bias, 4.2e-5, "rad/s");
     /* After an attitude update: fx_quat_normalise's own bound (README.md, 4e-9). Without
      * updates (gated, 0.3 s) the norm drifts by the rounding of dq's cosine, which is the
@@ -648,11 +651,14 @@ static void test_process_model(void **state)
         worst_rate_var = fmax(worst_rate_var, fabs(rate_var / (sigma * sigma * (1 - a * a)) - 1));
         double exact = -expm1(-2 * d / tau) * sigma * sigma;
         worst_stationary = fmax(worst_stationary, fabs(rate_var / exact - 1));
-        worst_walk = fmax(worst_walk, fabs(fx_scaled_to_double(fx.bias_var) / (walk * walk * d) - 1));
-        worst_walk = fmax(worst_walk, fabs(fx_scaled_to_double(fx.quat_var) / (qwalk * qwalk * d) - 1));
+        worst_walk =
+            fmax(worst_walk, fabs(fx_scaled_to_double(fx.bias_var) / (walk * walk * d) - 1));
+        worst_walk =
+            fmax(worst_walk, fabs(fx_scaled_to_double(fx.quat_var) / (qwalk * qwalk * d) - 1));
     }
     print_message("rate_var against sigma^2 (1 - exp(-2 dt / tau)): %.3g relative (dt 1e-5 to 0.1;"
-                  " the decay's rounding over 1 - a^2)\n", worst_stationary);
+                  " the decay's rounding over 1 - a^2)\n",
+                  worst_stationary);
     report("decay exp(-dt / tau)", worst_decay, 1.1e-8, "");
     report("rate_var / sigma^2 (1 - a^2) - 1", worst_rate_var, 1.6e-9, "");
     report("bias_var, quat_var (relative)", worst_walk, 2e-9, "");
@@ -715,7 +721,8 @@ static void test_refuses_non_positive_definite(void **state)
         {{1 << 29, 0, 0}, {0, -(1 << 10), 0}, {0, 0, 1 << 29}},
         {{1 << 29, 1 << 28, 0}, {1 << 28, 1 << 29, 0}, {0, 0, -1}},
     };
-    const fx_quat_t attitude = to_fx_quat(quat_d_normalise(quat_d_multiply(q_true, (quat_d){1, 1e-3, 0, 0})));
+    const fx_quat_t attitude =
+        to_fx_quat(quat_d_normalise(quat_d_multiply(q_true, (quat_d){1, 1e-3, 0, 0})));
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
         fx_ekf_t before = fx;
         assert_false(fx_ekf_update_attitude_information(&fx, attitude, bad[i], -4));

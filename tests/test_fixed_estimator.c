@@ -44,13 +44,34 @@ static uint32_t float_step(void *estimator, const estimator_sample_t *sample,
  * Configuration: the Q formats' limits, checked after the common rules */
 
 typedef void (*config_change_t)(estimator_config_t *c);
-static void long_upper_arm(estimator_config_t *c) { c->upper_arm_m = 5.0f; }
-static void close_accelerometers(estimator_config_t *c) { c->accel_b_m.z = c->accel_a_m.z - 0.005f; }
-static void long_holdoff(estimator_config_t *c) { c->gate_holdoff_s = 2.5f; }
-static void long_gap(estimator_config_t *c) { c->max_gap_s = 3.0f; }
-static void accel_limit_beyond_format(estimator_config_t *c) { c->max_accel_mps2 = 300.0f; }
-static void rate_limit_beyond_format(estimator_config_t *c) { c->max_rate_radps = 40.0f; }
-static void vanishing_corner(estimator_config_t *c) { c->accel_filter_hz = 1e-30f; }
+static void long_upper_arm(estimator_config_t *c)
+{
+    c->upper_arm_m = 5.0f;
+}
+static void close_accelerometers(estimator_config_t *c)
+{
+    c->accel_b_m.z = c->accel_a_m.z - 0.005f;
+}
+static void long_holdoff(estimator_config_t *c)
+{
+    c->gate_holdoff_s = 2.5f;
+}
+static void long_gap(estimator_config_t *c)
+{
+    c->max_gap_s = 3.0f;
+}
+static void accel_limit_beyond_format(estimator_config_t *c)
+{
+    c->max_accel_mps2 = 300.0f;
+}
+static void rate_limit_beyond_format(estimator_config_t *c)
+{
+    c->max_rate_radps = 40.0f;
+}
+static void vanishing_corner(estimator_config_t *c)
+{
+    c->accel_filter_hz = 1e-30f;
+}
 
 static void test_format_limits(void **state)
 {
@@ -280,7 +301,8 @@ static void test_off_axis_swing_follows_the_float_build(void **state)
         worst_rms = fmax(worst_rms, sqrt(sum_sq[i] / rows));
     }
     printf("off-axis swing: fixed vs float worst joint RMS %.3g rad, max %.3g rad; flag "
-           "mismatches %d\n", worst_rms, worst, flag_mismatch);
+           "mismatches %d\n",
+           worst_rms, worst, flag_mismatch);
     assert_true(worst_rms <= 5e-5);
     assert_true(worst <= 1e-4);
     assert_in_range(flag_mismatch, 0, 4);
@@ -329,8 +351,8 @@ static void run_golden(const char *name)
     }
     printf("%s: fixed vs twin worst joint RMS %.3g rad, Q_s max %.3g rad; fixed vs float "
            "worst joint RMS %.3g rad, max %.3g rad; flag mismatches %d of %d\n",
-           name, twin.worst_joint_rms_rad, twin.worst_qs_rad, worst_float,
-           both->worst_joint_float, twin.flag_mismatches, twin.rows);
+           name, twin.worst_joint_rms_rad, twin.worst_qs_rad, worst_float, both->worst_joint_float,
+           twin.flag_mismatches, twin.rows);
     free(both);
     /* Measured 3.4e-7 (fast) and 1.4e-6 rad (wall) against the twin, Q_s max 1.0e-6 and
      * 8.7e-6: nearer the twin than the float build (4.0e-6, 1.3e-5), since the quaternion,

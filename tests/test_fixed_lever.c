@@ -104,8 +104,8 @@ static void run_against_double(float bandwidth_hz, double rate_bound, double acc
             exact[i] = component(measured, i, FX_RATE_FRAC);
         }
         fx_angular_acceleration_update(&obs, measured, usable, dt);
-        angular_acceleration_update(&float_obs, (vec3_t){(float)exact[0], (float)exact[1],
-                                                         (float)exact[2]},
+        angular_acceleration_update(&float_obs,
+                                    (vec3_t){(float)exact[0], (float)exact[1], (float)exact[2]},
                                     usable, (float)dt_exact);
         if (!primed) {
             for (int i = 0; i < 3; i++) {
@@ -125,16 +125,17 @@ static void run_against_double(float bandwidth_hz, double rate_bound, double acc
                              float_obs.acceleration_radps2.z};
         for (int i = 0; i < 3; i++) {
             worst_rate = fmax(worst_rate, fabs(component(obs.rate, i, FX_RATE_FRAC) - ref.rate[i]));
-            worst_accel = fmax(worst_accel, fabs(component(obs.acceleration, i,
-                                                           FX_ANGULAR_ACCEL_FRAC) -
-                                                 ref.acceleration[i]));
+            worst_accel =
+                fmax(worst_accel, fabs(component(obs.acceleration, i, FX_ANGULAR_ACCEL_FRAC) -
+                                       ref.acceleration[i]));
             float_rate = fmax(float_rate, fabs((double)fr[i] - ref.rate[i]));
             float_accel = fmax(float_accel, fabs((double)fa[i] - ref.acceleration[i]));
         }
     }
     printf("observer at %g Hz against double: rate %.2g rad/s, acceleration %.2g rad/s^2 "
-           "(float: %.2g, %.2g; bounds %.2g, %.2g)\n", (double)bandwidth_hz, worst_rate,
-           worst_accel, float_rate, float_accel, rate_bound, accel_bound);
+           "(float: %.2g, %.2g; bounds %.2g, %.2g)\n",
+           (double)bandwidth_hz, worst_rate, worst_accel, float_rate, float_accel, rate_bound,
+           accel_bound);
     assert_true(worst_rate <= rate_bound);
     assert_true(worst_accel <= accel_bound);
 }
@@ -208,7 +209,8 @@ static void test_largest_rates_stay_within_the_formats(void **state)
         full = fmax(full, alternating_peak(50.0f, INT32_MAX, half));
     }
     printf("largest acceleration from +-20 rad/s inputs: %.0f rad/s^2 (50 Hz), %.0f (200 Hz); "
-           "from +-32 rad/s at 50 Hz: %.0f\n", at_50, at_200, full);
+           "from +-32 rad/s at 50 Hz: %.0f\n",
+           at_50, at_200, full);
     assert_true(at_200 < 24200.0);
     assert_true(full < 10600.0);
 }
@@ -279,8 +281,8 @@ static void test_lever_acceleration_against_double(void **state)
         for (int i = 0; i < 3; i++) {
             worst_lsb = fmax(worst_lsb, fabs(ldexp((double)out[i], -FX_ACCEL_FRAC) - exact[i]) *
                                             ldexp(1.0, FX_ACCEL_FRAC));
-            worst_float = fmax(worst_float, fabs((double)fv[i] - exact[i]) *
-                                                ldexp(1.0, FX_ACCEL_FRAC));
+            worst_float =
+                fmax(worst_float, fabs((double)fv[i] - exact[i]) * ldexp(1.0, FX_ACCEL_FRAC));
         }
     }
     printf("lever acceleration against double: %.2f LSB of Q8.23 (float: %.1f LSB; bound 7.5)\n",
@@ -301,8 +303,7 @@ static void test_lever_acceleration_at_the_formats_extremes(void **state)
         assert_in_range(lever.cross_frac, 21, 52);
         for (int m = 0; m < 27 * 27; m++) {
             fx_vec3_t w = {extremes[m % 3], extremes[(m / 3) % 3], extremes[(m / 9) % 3]};
-            fx_vec3_t a = {extremes[(m / 27) % 3], extremes[(m / 81) % 3],
-                           extremes[(m / 243) % 3]};
+            fx_vec3_t a = {extremes[(m / 27) % 3], extremes[(m / 81) % 3], extremes[(m / 243) % 3]};
             int64_t out[3];
             fx_lever_acceleration(&lever, w, a, out);
             for (int i = 0; i < 3; i++) {

@@ -226,8 +226,8 @@ static void test_exp_neg(void **state)
 
 static fx_quat_t to_fx_quat(quat_d q)
 {
-    return (fx_quat_t){fx_from_double(q.w, 30), fx_from_double(q.x, 30),
-                       fx_from_double(q.y, 30), fx_from_double(q.z, 30)};
+    return (fx_quat_t){fx_from_double(q.w, 30), fx_from_double(q.x, 30), fx_from_double(q.y, 30),
+                       fx_from_double(q.z, 30)};
 }
 
 static quat_d from_fx_quat(fx_quat_t q)
@@ -257,7 +257,8 @@ static void test_quaternion_algebra(void **state)
     for (int i = 0; i < 200000; i++) {
         fx_quat_t p = to_fx_quat(random_quat_d(&rng)), q = to_fx_quat(random_quat_d(&rng));
         quat_d pd = from_fx_quat(p), qd = from_fx_quat(q);
-        worst_mul = fmax(worst_mul, quat_diff(from_fx_quat(fx_quat_multiply(p, q)), quat_d_multiply(pd, qd)));
+        worst_mul = fmax(worst_mul,
+                         quat_diff(from_fx_quat(fx_quat_multiply(p, q)), quat_d_multiply(pd, qd)));
 
         /* Normalisation of anything from 1e-4 to 1.9 in norm (a drifted or a raw sum). */
         double scale = exp(uniform_d(&rng, log(1e-4), log(1.9)));
@@ -269,21 +270,26 @@ static void test_quaternion_algebra(void **state)
         quat_d expected = {rd.w / n, rd.x / n, rd.y / n, rd.z / n};
         quat_d got = from_fx_quat(fx_quat_normalise(r));
         worst_norm = fmax(worst_norm, quat_diff(got, expected));
-        worst_unit = fmax(worst_unit, fabs(sqrt(got.w * got.w + got.x * got.x + got.y * got.y +
-                                                got.z * got.z) - 1.0));
+        worst_unit =
+            fmax(worst_unit,
+                 fabs(sqrt(got.w * got.w + got.x * got.x + got.y * got.y + got.z * got.z) - 1.0));
         /* Near unit, the series path (| |q|^2 - 1 | < 2^-10, what the filter renormalises):
          * norms from 1 - 2^-11.5 to 1 + 2^-11.5, in LSB of Q1.30. */
         double near_scale = 1.0 + uniform_d(&rng, -3.4e-4, 3.4e-4);
-        fx_quat_t nq = {fx_from_double(raw.w * near_scale, 30), fx_from_double(raw.x * near_scale, 30),
-                        fx_from_double(raw.y * near_scale, 30), fx_from_double(raw.z * near_scale, 30)};
+        fx_quat_t nq = {
+            fx_from_double(raw.w * near_scale, 30), fx_from_double(raw.x * near_scale, 30),
+            fx_from_double(raw.y * near_scale, 30), fx_from_double(raw.z * near_scale, 30)};
         quat_d nd = from_fx_quat(nq);
         double nn = sqrt(nd.w * nd.w + nd.x * nd.x + nd.y * nd.y + nd.z * nd.z);
-        worst_near = fmax(worst_near, quat_diff(from_fx_quat(fx_quat_normalise(nq)),
-                                                (quat_d){nd.w / nn, nd.x / nn, nd.y / nn, nd.z / nn}) * Q30);
+        worst_near =
+            fmax(worst_near, quat_diff(from_fx_quat(fx_quat_normalise(nq)),
+                                       (quat_d){nd.w / nn, nd.x / nn, nd.y / nn, nd.z / nn}) *
+                                 Q30);
 
         /* Rotation of a length vector (Q4.27, up to 8 m per axis), against R(q) in double. */
         double v[3] = {uniform_d(&rng, -8, 8), uniform_d(&rng, -8, 8), uniform_d(&rng, -8, 8)};
-        fx_vec3_t fv = {fx_from_double(v[0], 27), fx_from_double(v[1], 27), fx_from_double(v[2], 27)};
+        fx_vec3_t fv = {fx_from_double(v[0], 27), fx_from_double(v[1], 27),
+                        fx_from_double(v[2], 27)};
         double vd[3] = {fv.x / 134217728.0, fv.y / 134217728.0, fv.z / 134217728.0};
         quat_d vq = {0.0, vd[0], vd[1], vd[2]};
         quat_d rot = quat_d_multiply(quat_d_multiply(qd, vq), (quat_d){qd.w, -qd.x, -qd.y, -qd.z});
@@ -301,13 +307,15 @@ static void test_quaternion_algebra(void **state)
         double mag = i % 2 == 0 ? uniform_d(&rng, 0, 0.05) : uniform_d(&rng, 0, 3.4);
         double axis[3] = {uniform_d(&rng, -1, 1), uniform_d(&rng, -1, 1), uniform_d(&rng, -1, 1)};
         double an = sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
-        fx_vec3_t rv = {fx_from_double(axis[0] / an * mag, 29), fx_from_double(axis[1] / an * mag, 29),
+        fx_vec3_t rv = {fx_from_double(axis[0] / an * mag, 29),
+                        fx_from_double(axis[1] / an * mag, 29),
                         fx_from_double(axis[2] / an * mag, 29)};
         double rvd[3] = {rv.x * LSB29, rv.y * LSB29, rv.z * LSB29};
         double angle = sqrt(rvd[0] * rvd[0] + rvd[1] * rvd[1] + rvd[2] * rvd[2]);
         double sc = angle > 0 ? sin(0.5 * angle) / angle : 0.5;
         quat_d expected_rv = {cos(0.5 * angle), rvd[0] * sc, rvd[1] * sc, rvd[2] * sc};
-        worst_rv = fmax(worst_rv, quat_diff(from_fx_quat(fx_quat_from_rotation_vector(rv)), expected_rv));
+        worst_rv =
+            fmax(worst_rv, quat_diff(from_fx_quat(fx_quat_from_rotation_vector(rv)), expected_rv));
     }
     fx_quat_t zero = {0, 0, 0, 0};
     assert_int_equal(fx_quat_normalise(zero).w, 1 << 30);
@@ -548,8 +556,8 @@ static void run_covariance(long steps)
     quat_d q = {0.8, 0.2, -0.4, 0.4};
     double qn = sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z);
     q = (quat_d){q.w / qn, q.x / qn, q.y / qn, q.z / qn};
-    ekf_init(&ekf, (quat_t){(float)q.w, (float)q.x, (float)q.y, (float)q.z}, 1.0f,
-             0.03f * 0.03f, 1e-4f);
+    ekf_init(&ekf, (quat_t){(float)q.w, (float)q.x, (float)q.y, (float)q.z}, 1.0f, 0.03f * 0.03f,
+             1e-4f);
     const ekf_process_noise_t noise = {(float)TAU, (float)RATE_SIGMA, (float)BIAS_WALK,
                                        (float)QUAT_WALK};
     const bool all_axes[3] = {true, true, true};
@@ -649,8 +657,8 @@ static void run_covariance(long steps)
                 c_d[i][j] = i == j ? sqrt(s) : s / c_d[j][j];
             }
         }
-        const double mqd[3][4] = {{-q.x, q.w, q.z, -q.y}, {-q.y, -q.z, q.w, q.x},
-                                  {-q.z, q.y, -q.x, q.w}};
+        const double mqd[3][4] = {
+            {-q.x, q.w, q.z, -q.y}, {-q.y, -q.z, q.w, q.x}, {-q.z, q.y, -q.x, q.w}};
         for (int i = 0; i < 3; i++) {
             int32_t h[N] = {0};
             double hd[N] = {0};
@@ -679,8 +687,8 @@ static void run_covariance(long steps)
         }
         double mp = min_pivot(pf);
         if (!(mp > 0)) {
-            print_message("step %ld: fixed-point P lost positive definiteness (pivot %g)\n",
-                          step, mp);
+            print_message("step %ld: fixed-point P lost positive definiteness (pivot %g)\n", step,
+                          mp);
             fail();
         }
         min_pivot_fx = fmin(min_pivot_fx, mp);
@@ -718,8 +726,8 @@ static void run_covariance(long steps)
                   worst_float);
     print_message("  worst fixed at P[%d][%d] (t = %d s), float at P[%d][%d]\n", worst_at[0],
                   worst_at[1], worst_at[2], worst_at[3], worst_at[4]);
-    print_message("  diagonal relative error:      fixed %.3g, float build %.3g\n",
-                  worst_diag_fx, worst_diag_float);
+    print_message("  diagonal relative error:      fixed %.3g, float build %.3g\n", worst_diag_fx,
+                  worst_diag_float);
     print_message("  smallest LDL pivot of the correlation matrix: fixed %.3g\n", min_pivot_fx);
     print_message("  final sigmas: rate %.3g, bias %.3g, quat %.3g (double reference)\n",
                   sqrt(ref.p[0][0]), sqrt(ref.p[3][3]), sqrt(ref.p[7][7]));
@@ -749,8 +757,8 @@ static void test_covariance_update_row(void **state)
             sig[i] = exp(uniform_d(&rng, log(1e-6), log(3.0)));
         }
         fx_cov_t fx;
-        fx_cov_init(&fx, fx_scaled_from_double(sig[0] * sig[0]), fx_scaled_from_double(sig[3] * sig[3]),
-                    fx_scaled_from_double(sig[6] * sig[6]));
+        fx_cov_init(&fx, fx_scaled_from_double(sig[0] * sig[0]),
+                    fx_scaled_from_double(sig[3] * sig[3]), fx_scaled_from_double(sig[6] * sig[6]));
         /* Correlate it by a few random updates first, in fixed point. */
         fx_scaled_t dx[N];
         for (int k = 0; k < 4; k++) {
@@ -769,7 +777,8 @@ static void test_covariance_update_row(void **state)
             /* Noise from 1e-5 to 1e3 of the prior h P h^T: a reduction beyond 1e-5 in one
              * row is more than any of the estimator's (gyro 5e-5, attitude 3e-4). */
             double r = hph * exp(uniform_d(&rng, log(1e-5), log(1e3)));
-            (void)fx_cov_update(&fx, h, e, fx_scaled_from_double(r), fx_scaled_from_double(0.0), dx);
+            (void)fx_cov_update(&fx, h, e, fx_scaled_from_double(r), fx_scaled_from_double(0.0),
+                                dx);
         }
         double p[N][N];
         for (int i = 0; i < N; i++) {
@@ -842,8 +851,10 @@ static void test_covariance_update_row(void **state)
     int32_t zero[N] = {0};
     fx_scaled_t dx[N];
     fx_cov_t fx;
-    fx_cov_init(&fx, fx_scaled_from_double(1.0), fx_scaled_from_double(1.0), fx_scaled_from_double(1.0));
-    assert_false(fx_cov_update(&fx, zero, 0, fx_scaled_from_double(1.0), fx_scaled_from_double(1.0), dx));
+    fx_cov_init(&fx, fx_scaled_from_double(1.0), fx_scaled_from_double(1.0),
+                fx_scaled_from_double(1.0));
+    assert_false(
+        fx_cov_update(&fx, zero, 0, fx_scaled_from_double(1.0), fx_scaled_from_double(1.0), dx));
     print_message("cov row update: the same row in float: %.3g\n", worst_float);
     /* Rows along a near-singular direction of a strongly correlated P cancel in h P h^T:
      * both builds lose digits there, the fixed one 2^6 fewer (30 bits against 24). */

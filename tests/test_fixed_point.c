@@ -160,12 +160,12 @@ static void test_q_format_limits(void **state)
         int frac;
         double max_needed; /* the largest magnitude the pipeline must hold */
     } formats[] = {
-        {FX_UNIT_FRAC, 1.0},        /* quaternion components, unit vectors */
+        {FX_UNIT_FRAC, 1.0},               /* quaternion components, unit vectors */
         {FX_ANGLE_FRAC, 3.14159265358979}, /* atan2 output */
-        {FX_RATE_FRAC, 20.0},       /* max_rate_radps */
-        {FX_ACCEL_FRAC, 20.0 * 9.81}, /* max_accel_mps2 */
-        {FX_LENGTH_FRAC, 8.0},      /* wrist distances, with margin over the 0.57 m reach */
-        {FX_TIME_FRAC, 1.0},        /* dt, max_gap_s = 0.1 */
+        {FX_RATE_FRAC, 20.0},              /* max_rate_radps */
+        {FX_ACCEL_FRAC, 20.0 * 9.81},      /* max_accel_mps2 */
+        {FX_LENGTH_FRAC, 8.0},             /* wrist distances, with margin over the 0.57 m reach */
+        {FX_TIME_FRAC, 1.0},               /* dt, max_gap_s = 0.1 */
     };
     for (size_t i = 0; i < sizeof formats / sizeof formats[0]; i++) {
         int f = formats[i].frac;
@@ -183,7 +183,8 @@ static void test_q_format_limits(void **state)
         assert_int_equal(fx_from_double(-0.5 * lsb, f), 0);
         assert_int_equal(fx_from_double(0.49 * lsb, f), 0);
         assert_true(fx_to_double(fx_from_double(formats[i].max_needed, f), f) -
-                        formats[i].max_needed <= 0.5 * lsb);
+                        formats[i].max_needed <=
+                    0.5 * lsb);
     }
     assert_int_equal(fx_from_double(NAN, 30), 0);
     assert_int_equal(fx_from_double(INFINITY, 30), INT32_MAX);
@@ -230,7 +231,8 @@ static void test_scaled_relative_precision(void **state)
         double rc = fx_scaled_to_double(sc);
         fx_scaled_t s = fx_scaled_add(fx_scaled_from_double(fabs(ra)), sc);
         assert_normalised(s);
-        worst_add = fmax(worst_add, fabs(fx_scaled_to_double(s) - (fabs(ra) + rc)) / (fabs(ra) + rc));
+        worst_add =
+            fmax(worst_add, fabs(fx_scaled_to_double(s) - (fabs(ra) + rc)) / (fabs(ra) + rc));
     }
     print_message("scaled: conversion %.3g, mul %.3g, add %.3g (relative; bound 2^-30 = %.3g)\n",
                   worst_conv, worst_mul, worst_add, ldexp(1.0, -30));

@@ -37,14 +37,15 @@ static double angle_of(int32_t raw)
 
 static fx_quat_t to_fixed(quat_t q)
 {
-    return (fx_quat_t){fx_from_double((double)q.w, FX_UNIT_FRAC), fx_from_double((double)q.x, FX_UNIT_FRAC),
-                       fx_from_double((double)q.y, FX_UNIT_FRAC), fx_from_double((double)q.z, FX_UNIT_FRAC)};
+    return (fx_quat_t){
+        fx_from_double((double)q.w, FX_UNIT_FRAC), fx_from_double((double)q.x, FX_UNIT_FRAC),
+        fx_from_double((double)q.y, FX_UNIT_FRAC), fx_from_double((double)q.z, FX_UNIT_FRAC)};
 }
 
 static quat_d from_fixed(fx_quat_t q)
 {
     return (quat_d){fx_to_double(q.w, FX_UNIT_FRAC), fx_to_double(q.x, FX_UNIT_FRAC),
-                      fx_to_double(q.y, FX_UNIT_FRAC), fx_to_double(q.z, FX_UNIT_FRAC)};
+                    fx_to_double(q.y, FX_UNIT_FRAC), fx_to_double(q.z, FX_UNIT_FRAC)};
 }
 
 static quat_d to_double(quat_t q)
@@ -98,8 +99,8 @@ static void report(const char *what, double worst, double bound, const char *uni
 /* Angles: in degrees, the unit of the 0.05 deg bar, with radians beside. */
 static void report_angle(const char *what, double worst_rad, double bound_rad)
 {
-    print_message("%-52s max error %.3g deg = %.3g rad (bound %.3g rad)\n", what,
-                  worst_rad * DEG, worst_rad, bound_rad);
+    print_message("%-52s max error %.3g deg = %.3g rad (bound %.3g rad)\n", what, worst_rad * DEG,
+                  worst_rad, bound_rad);
     assert_true(worst_rad <= bound_rad);
 }
 
@@ -153,7 +154,8 @@ static bool zxz_d(quat_d q, const double previous[3], double angles[3], double *
                       nearest_turn_d(l3, reference[2])};
     *margin = HUGE_VAL;
     if (previous != NULL && !gimbal) {
-        double flipped[3] = {nearest_turn_d(l1 + PI, reference[0]), nearest_turn_d(-l2, reference[1]),
+        double flipped[3] = {nearest_turn_d(l1 + PI, reference[0]),
+                             nearest_turn_d(-l2, reference[1]),
                              nearest_turn_d(l3 + PI, reference[2])};
         double df = distance_d(flipped, reference), db = distance_d(best, reference);
         *margin = fabs(df - db);
@@ -186,23 +188,24 @@ static void check_elbow_sine_geometry(float lu, float lf, uint64_t seed, double 
         double reach = (double)(lu + lf), fold = fabs((double)(lu - lf));
         double radius;
         switch (n % 4) {
-        case 0:
-            radius = uniform_d(&rng, 0.0, 1.3 * reach);
-            break;
-        case 1:
-            radius = reach + uniform_d(&rng, -1e-4, 1e-4);
-            break;
-        case 2:
-            radius = fold + uniform_d(&rng, -1e-4, 1e-4);
-            break;
-        default:
-            radius = uniform_d(&rng, fold, reach);
-            break;
+            case 0:
+                radius = uniform_d(&rng, 0.0, 1.3 * reach);
+                break;
+            case 1:
+                radius = reach + uniform_d(&rng, -1e-4, 1e-4);
+                break;
+            case 2:
+                radius = fold + uniform_d(&rng, -1e-4, 1e-4);
+                break;
+            default:
+                radius = uniform_d(&rng, fold, reach);
+                break;
         }
         vec3_t wrist = vec3_scale(test_random_unit_vec3(&rng), (float)radius);
         bool float_out;
         float expected = arm_elbow_sine(wrist, lu, lf, &float_out);
-        fx_vec3_t w = {fx_from_double((double)wrist.x, FX_LENGTH_FRAC), fx_from_double((double)wrist.y, FX_LENGTH_FRAC),
+        fx_vec3_t w = {fx_from_double((double)wrist.x, FX_LENGTH_FRAC),
+                       fx_from_double((double)wrist.y, FX_LENGTH_FRAC),
                        fx_from_double((double)wrist.z, FX_LENGTH_FRAC)};
         bool out;
         fx_unit_t sine = fx_arm_elbow_sine(&arm, w, &out);
@@ -221,7 +224,8 @@ static void check_elbow_sine_geometry(float lu, float lf, uint64_t seed, double 
         }
         if (float_out != out) {
             /* Only where the float build's own rounding decides. */
-            assert_true(fabs(fabs((double)expected) - 1.0) < 1e-6 || fabs(fabs(exact) - 1.0) < 1e-6);
+            assert_true(fabs(fabs((double)expected) - 1.0) < 1e-6 ||
+                        fabs(fabs(exact) - 1.0) < 1e-6);
             (*borderline)++;
         }
         *worst_double = fmax(*worst_double, fabs(got - clipped));
@@ -239,7 +243,8 @@ static void test_elbow_sine(void **state)
     check_elbow_sine_geometry(0.05f, 0.04f, 303, &worst_float, &worst_double, &borderline);
     check_elbow_sine_geometry(1.6f, 1.9f, 304, &worst_float, &worst_double, &borderline);
     print_message("elbow sine: %d of 800000 wrists within float rounding of +-1 flagged "
-                  "differently by the float build\n", borderline);
+                  "differently by the float build\n",
+                  borderline);
     report("elbow sine vs double (4 geometries)", worst_double * Q30, 1.5, "LSB");
     report("elbow sine vs float", worst_float, 7e-7, "");
 
@@ -259,21 +264,29 @@ static void test_elbow_sine(void **state)
     assert_true(out);
     /* One LSB inside: unflagged, 1 - 2 (lu + lf) 2^-27 / (2 lu lf) (56 LSB below 1 here)
      * and -1 + 2 (lu - lf) 2^-27 / (2 lu lf), to the rounding. */
-    double lu = fx_to_double(arm.upper_arm, FX_LENGTH_FRAC), lf = fx_to_double(arm.forearm, FX_LENGTH_FRAC);
+    double lu = fx_to_double(arm.upper_arm, FX_LENGTH_FRAC),
+           lf = fx_to_double(arm.forearm, FX_LENGTH_FRAC);
     double lsb = ldexp(1.0, -FX_LENGTH_FRAC);
     fx_unit_t s = fx_arm_elbow_sine(&arm, (fx_vec3_t){reach - 1, 0, 0}, &out);
     assert_false(out);
-    assert_true(fabs(fx_to_double(s, FX_UNIT_FRAC) - (1.0 - (2.0 * (lu + lf) - lsb) * lsb / (2.0 * lu * lf))) * Q30 < 1.0);
+    assert_true(fabs(fx_to_double(s, FX_UNIT_FRAC) -
+                     (1.0 - (2.0 * (lu + lf) - lsb) * lsb / (2.0 * lu * lf))) *
+                    Q30 <
+                1.0);
     s = fx_arm_elbow_sine(&arm, (fx_vec3_t){0, fold + 1, 0}, &out);
     assert_false(out);
-    assert_true(fabs(fx_to_double(s, FX_UNIT_FRAC) - (-1.0 + (2.0 * (lu - lf) + lsb) * lsb / (2.0 * lu * lf))) * Q30 < 1.0);
+    assert_true(fabs(fx_to_double(s, FX_UNIT_FRAC) -
+                     (-1.0 + (2.0 * (lu - lf) + lsb) * lsb / (2.0 * lu * lf))) *
+                    Q30 <
+                1.0);
     /* The shoulder itself, and the largest wrists the format holds (|w|^2 near 3 2^62). */
     assert_int_equal(fx_arm_elbow_sine(&arm, (fx_vec3_t){0, 0, 0}, &out), -FX_ONE_UNIT);
     assert_true(out);
     assert_int_equal(fx_arm_elbow_sine(&arm, (fx_vec3_t){INT32_MIN, INT32_MIN, INT32_MIN}, &out),
                      FX_ONE_UNIT);
     assert_true(out);
-    assert_int_equal(fx_arm_elbow_sine(&arm, (fx_vec3_t){INT32_MAX, 0, INT32_MIN}, &out), FX_ONE_UNIT);
+    assert_int_equal(fx_arm_elbow_sine(&arm, (fx_vec3_t){INT32_MAX, 0, INT32_MIN}, &out),
+                     FX_ONE_UNIT);
     assert_true(out);
     /* Half way between the limits, sin = 0 exactly: |w|^2 = lu^2 + lf^2. */
     double middle = sqrt((double)LU * (double)LU + (double)LF * (double)LF);
@@ -310,7 +323,8 @@ static void test_wrist_in_upper_arm(void **state)
     (void)state;
     fx_arm_geometry_t arm;
     fx_arm_geometry_init(&arm, LU, LF);
-    double lu = fx_to_double(arm.upper_arm, FX_LENGTH_FRAC), lf = fx_to_double(arm.forearm, FX_LENGTH_FRAC);
+    double lu = fx_to_double(arm.upper_arm, FX_LENGTH_FRAC),
+           lf = fx_to_double(arm.forearm, FX_LENGTH_FRAC);
     test_rng_t rng = test_rng_seeded(311);
     double worst_float = 0.0, worst_double = 0.0;
     const int count = 200000;
@@ -379,31 +393,31 @@ static void test_arctangent_whole_range(void **state)
     for (int n = 0; n < 600000; n++) {
         int32_t a, b;
         switch (n % 4) {
-        case 0:
-            a = random_int32(&rng);
-            b = random_int32(&rng);
-            break;
-        case 1: {
-            /* Directions at radii 2^3 .. 2^31. */
-            double angle = uniform_d(&rng, -PI, PI);
-            double radius = ldexp(1.0, 3 + n % 28) * uniform_d(&rng, 1.0, 1.999);
-            a = (int32_t)(radius * sin(angle));
-            b = (int32_t)(radius * cos(angle));
-            break;
-        }
-        case 2: {
-            /* Near the axes and the diagonals, and across the cut at pi. */
-            int32_t big = random_int32(&rng) | 0x40000000;
-            int32_t small = (int32_t)(test_uniform(&rng, -64.0f, 64.0f));
-            int pick = (n / 4) % 4;
-            a = pick == 0 ? small : (pick == 1 ? big : big + small);
-            b = pick == 0 ? -abs(big) : (pick == 1 ? small : big);
-            break;
-        }
-        default:
-            a = random_int32(&rng) >> (n % 31);
-            b = random_int32(&rng) >> ((n / 31) % 31);
-            break;
+            case 0:
+                a = random_int32(&rng);
+                b = random_int32(&rng);
+                break;
+            case 1: {
+                /* Directions at radii 2^3 .. 2^31. */
+                double angle = uniform_d(&rng, -PI, PI);
+                double radius = ldexp(1.0, 3 + n % 28) * uniform_d(&rng, 1.0, 1.999);
+                a = (int32_t)(radius * sin(angle));
+                b = (int32_t)(radius * cos(angle));
+                break;
+            }
+            case 2: {
+                /* Near the axes and the diagonals, and across the cut at pi. */
+                int32_t big = random_int32(&rng) | 0x40000000;
+                int32_t small = (int32_t)(test_uniform(&rng, -64.0f, 64.0f));
+                int pick = (n / 4) % 4;
+                a = pick == 0 ? small : (pick == 1 ? big : big + small);
+                b = pick == 0 ? -abs(big) : (pick == 1 ? small : big);
+                break;
+            }
+            default:
+                a = random_int32(&rng) >> (n % 31);
+                b = random_int32(&rng) >> ((n / 31) % 31);
+                break;
         }
         double exact = (a == 0 && b == 0) ? 0.0 : atan2((double)a, (double)b);
         int32_t angles[3];
@@ -421,7 +435,8 @@ static void test_arctangent_whole_range(void **state)
         /* 2 atan2 is defined modulo 2 pi; the angle modulo pi. */
         double e = fabs(wrapped(2.0 * got, 2.0 * exact)) / 2.0;
         worst = fmax(worst, e);
-        worst_cordic = fmax(worst_cordic, fabs(wrapped(fx_to_double(fx_atan2(a, b), FX_ANGLE_FRAC), exact)));
+        worst_cordic =
+            fmax(worst_cordic, fabs(wrapped(fx_to_double(fx_atan2(a, b), FX_ANGLE_FRAC), exact)));
     }
     print_message("(fx_atan2, the CORDIC, on the same inputs: %.3g rad)\n", worst_cordic);
     /* Includes the Q5.26 output's rounding, 0.5 LSB = 7.5e-9 rad of 2 atan2. */
@@ -507,7 +522,8 @@ static void track_step(const float truth[3], float previous_f[3], int32_t previo
         print_error("gimbal lock: fixed %d, float %d, double %d at [%.9g %.9g %.9g], |sin(l2/2)| "
                     "%.9g, |cos(l2/2)| %.9g\n",
                     gimbal_x, gimbal_f, gimbal_d, (double)truth[0], (double)truth[1],
-                    (double)truth[2], sqrt(qd.x * qd.x + qd.y * qd.y), sqrt(qd.w * qd.w + qd.z * qd.z));
+                    (double)truth[2], sqrt(qd.x * qd.x + qd.y * qd.y),
+                    sqrt(qd.w * qd.w + qd.z * qd.z));
         fail();
     }
     st->steps++;
@@ -534,7 +550,8 @@ static void track_step(const float truth[3], float previous_f[3], int32_t previo
         if (i == 1 || cond >= CONDITIONED) {
             st->worst_float[i] = fmax(st->worst_float[i], ef);
             st->worst_double[i] = fmax(st->worst_double[i], ed);
-            st->float_double[i] = fmax(st->float_double[i], fabs(wrapped((double)out_f[i], out_d[i])));
+            st->float_double[i] =
+                fmax(st->float_double[i], fabs(wrapped((double)out_f[i], out_d[i])));
         }
         if (i != 1 && !gimbal_x) {
             st->worst_float_scaled = fmax(st->worst_float_scaled, ef * cond);
@@ -627,7 +644,8 @@ static void test_zxz_gimbal_rules(void **state)
     /* euler_zxz.c's cases in fixed point: at l2 = 0 l1 is held exactly, l3 = sum - l1. */
     float l[3] = {0.7f, 0.0f, -0.4f};
     fx_quat_t q = to_fixed(zxz_to_quat(l));
-    int32_t previous[3] = {fx_from_double(1.2, 26), fx_from_double(0.1, 26), fx_from_double(0.5, 26)};
+    int32_t previous[3] = {fx_from_double(1.2, 26), fx_from_double(0.1, 26),
+                           fx_from_double(0.5, 26)};
     int32_t out[3];
     assert_true(fx_zxz_from_quat(q, previous, out));
     assert_int_equal(out[0], previous[0]);
@@ -640,13 +658,15 @@ static void test_zxz_gimbal_rules(void **state)
     /* At l2 = pi only l1 - l3 = 1.1 is defined; l3 on the turn nearest previous[2]. */
     float m[3] = {0.7f, (float)PI, -0.4f};
     q = to_fixed(zxz_to_quat(m));
-    int32_t previous_pi[3] = {fx_from_double(-2.0, 26), fx_from_double(3.0, 26), fx_from_double(-3.0, 26)};
+    int32_t previous_pi[3] = {fx_from_double(-2.0, 26), fx_from_double(3.0, 26),
+                              fx_from_double(-3.0, 26)};
     assert_true(fx_zxz_from_quat(q, previous_pi, out));
     assert_int_equal(out[0], previous_pi[0]);
     assert_true(fabs(angle_of(out[1]) - PI) < 1e-6);
     assert_true(fabs(angle_of(out[2]) - (-2.0 - 1.1)) < 2e-6);
     /* The threshold on |sin(l2/2)|: inside and outside by a factor 2, as the float test. */
-    const float inside = 2.0f * 0.5f * ZXZ_GIMBAL_EPSILON, outside = 2.0f * 2.0f * ZXZ_GIMBAL_EPSILON;
+    const float inside = 2.0f * 0.5f * ZXZ_GIMBAL_EPSILON,
+                outside = 2.0f * 2.0f * ZXZ_GIMBAL_EPSILON;
     float a[3] = {0.3f, inside, 0.2f}, b[3] = {0.3f, outside, 0.2f};
     float c[3] = {0.3f, (float)PI - inside, 0.2f}, d[3] = {0.3f, (float)PI - outside, 0.2f};
     assert_true(fx_zxz_from_quat(to_fixed(zxz_to_quat(a)), NULL, out));
@@ -655,7 +675,8 @@ static void test_zxz_gimbal_rules(void **state)
     assert_false(fx_zxz_from_quat(to_fixed(zxz_to_quat(d)), NULL, out));
     /* The true branch when the history says so: l2 < 0 comes out as it went in. */
     float n[3] = {0.4f, -1.0f, 2.0f};
-    int32_t history[3] = {fx_from_double(0.4, 26), fx_from_double(-1.0, 26), fx_from_double(2.0, 26)};
+    int32_t history[3] = {fx_from_double(0.4, 26), fx_from_double(-1.0, 26),
+                          fx_from_double(2.0, 26)};
     assert_false(fx_zxz_from_quat(to_fixed(zxz_to_quat(n)), history, out));
     assert_true(fabs(angle_of(out[0]) - 0.4) < 1e-6 && fabs(angle_of(out[1]) + 1.0) < 1e-6 &&
                 fabs(angle_of(out[2]) - 2.0) < 1e-6);
@@ -676,7 +697,9 @@ static void test_turns_and_limit(void **state)
     assert_true(fabs(limit - 8.0 * PI) < 1e-7);
     /* One more turn still fits Q5.26's 32 rad. */
     assert_true(limit + TWO_PI < 32.0);
-    enum { STEPS = 6000 };
+    enum {
+        STEPS = 6000
+    };
     int wraps[3] = {0, 0, 0};
     double worst_same = 0.0, worst_modulo = 0.0;
     for (int pattern = 0; pattern < 3; pattern++) {
@@ -719,7 +742,8 @@ static void test_turns_and_limit(void **state)
         /* The float build kept going: 6 turns from 2.5 rad. */
         assert_true(fabs((double)pf[0] - (2.5 + (pattern == 2 ? -1.0 : 1.0) * 12.0 * PI)) < 1e-3);
     }
-    print_message("turns: l1, l2, l3 brought back %d, %d, %d times\n", wraps[0], wraps[1], wraps[2]);
+    print_message("turns: l1, l2, l3 brought back %d, %d, %d times\n", wraps[0], wraps[1],
+                  wraps[2]);
     assert_true(wraps[0] >= 3 && wraps[1] >= 1 && wraps[2] >= 3);
     /* The float angles reach 40 rad, where its ulp is 3.8e-6 and its accumulated
      * nearest_turn shifts carry as much. */
@@ -745,8 +769,8 @@ static void test_turns_and_limit(void **state)
         }
         /* Same rotation: the angles modulo 2 pi per angle (a turn of l1 or l3 alone negates
          * the quaternion). */
-        quat_d got = to_double(zxz_to_quat((float[3]){(float)angle_of(out[0]), (float)angle_of(out[1]),
-                                                        (float)angle_of(out[2])}));
+        quat_d got = to_double(zxz_to_quat(
+            (float[3]){(float)angle_of(out[0]), (float)angle_of(out[1]), (float)angle_of(out[2])}));
         quat_d qd = to_double(q);
         double sign = got.w * qd.w + got.x * qd.x + got.y * qd.y + got.z * qd.z < 0.0 ? -1.0 : 1.0;
         quat_d signed_got = {sign * got.w, sign * got.x, sign * got.y, sign * got.z};
@@ -771,8 +795,9 @@ static void posture_d(posture_d_t *p, quat_d qs, double sine, quat_d hand,
     quat_d qe = {half_cosine, 0.0, 0.5 * sine / half_cosine, 0.0};
     quat_d a = quat_d_multiply(qs, qe);
     quat_d qw = quat_d_multiply((quat_d){a.w, -a.x, -a.y, -a.z}, hand);
-    if (previous != NULL &&
-        qw.w * previous->qw.w + qw.x * previous->qw.x + qw.y * previous->qw.y + qw.z * previous->qw.z < 0.0) {
+    if (previous != NULL && qw.w * previous->qw.w + qw.x * previous->qw.x + qw.y * previous->qw.y +
+                                    qw.z * previous->qw.z <
+                                0.0) {
         qw = (quat_d){-qw.w, -qw.x, -qw.y, -qw.z};
     }
     double m1, m2;
@@ -820,10 +845,12 @@ static void compare_posture(const fx_posture_t *x, const posture_t *f, const pos
         /* Modulo 2 pi, as in track_step. */
         double got = angle_of(x->theta[j]);
         assert_true(abs(x->theta[j]) <= FX_POSTURE_ANGLE_LIMIT);
-        double ef = fabs(wrapped(got, (double)f->theta_rad[j])), ed = fabs(wrapped(got, d->theta[j]));
+        double ef = fabs(wrapped(got, (double)f->theta_rad[j])),
+               ed = fabs(wrapped(got, d->theta[j]));
         if (!(ef <= branch_tolerance)) {
             print_error("theta%d: fixed %.9g, float %.9g, double %.9g (conditioning %.3g, %.3g)\n",
-                        j + 1, got, (double)f->theta_rad[j], d->theta[j], cond_shoulder, cond_wrist);
+                        j + 1, got, (double)f->theta_rad[j], d->theta[j], cond_shoulder,
+                        cond_wrist);
             fail();
         }
         bool ill = (j == 0 || j == 2) ? cond_shoulder < CONDITIONED
@@ -831,12 +858,15 @@ static void compare_posture(const fx_posture_t *x, const posture_t *f, const pos
         if (!ill) {
             st->worst_float[j] = fmax(st->worst_float[j], ef);
             st->worst_double[j] = fmax(st->worst_double[j], ed);
-            st->float_double[j] = fmax(st->float_double[j], fabs(wrapped((double)f->theta_rad[j], d->theta[j])));
+            st->float_double[j] =
+                fmax(st->float_double[j], fabs(wrapped((double)f->theta_rad[j], d->theta[j])));
         }
     }
-    st->worst_qw_float = fmax(st->worst_qw_float, quat_difference(from_fixed(x->qw), to_double(f->qw)));
+    st->worst_qw_float =
+        fmax(st->worst_qw_float, quat_difference(from_fixed(x->qw), to_double(f->qw)));
     st->worst_qw_double = fmax(st->worst_qw_double, quat_difference(from_fixed(x->qw), d->qw));
-    st->worst_qe_float = fmax(st->worst_qe_float, quat_difference(from_fixed(x->qe), to_double(f->qe)));
+    st->worst_qe_float =
+        fmax(st->worst_qe_float, quat_difference(from_fixed(x->qe), to_double(f->qe)));
     /* The flags: the float build's, except within its rounding of the threshold. */
     quat_d qs = d->qs, qw = d->qw;
     double ms = 2.0 * sqrt((qs.x * qs.x + qs.y * qs.y) * (qs.w * qs.w + qs.z * qs.z));
@@ -864,13 +894,14 @@ static void test_posture_random(void **state)
         float theta[7];
         random_joints(&rng, theta);
         arm_pose_t pose = arm_forward(theta, LU, LF);
-        quat_t hand = n % 2 == 0 ? pose.qh : (quat_t){-pose.qh.w, -pose.qh.x, -pose.qh.y, -pose.qh.z};
+        quat_t hand =
+            n % 2 == 0 ? pose.qh : (quat_t){-pose.qh.w, -pose.qh.x, -pose.qh.y, -pose.qh.z};
         float sine = sinf(theta[3]);
         posture_t f;
         posture_compute(&f, pose.qs, sine, hand, NULL, gimbal_sine);
         fx_posture_t x;
-        fx_posture_compute(&x, to_fixed(pose.qs), fx_from_double((double)sine, FX_UNIT_FRAC), to_fixed(hand),
-                           NULL, fx_gimbal_sine);
+        fx_posture_compute(&x, to_fixed(pose.qs), fx_from_double((double)sine, FX_UNIT_FRAC),
+                           to_fixed(hand), NULL, fx_gimbal_sine);
         posture_d_t d;
         double margin;
         posture_d(&d, to_double(pose.qs), (double)sine, to_double(hand), NULL, &margin);
@@ -944,7 +975,8 @@ static void test_posture_walk(void **state)
                 posture_compute(&f, pose.qs, sine, hand, &f, gimbal_sine);
                 fx_posture_compute(&x, fqs, fsine, fhand, &x, fx_gimbal_sine);
                 posture_d_t previous = d;
-                posture_d(&d, to_double(pose.qs), (double)sine, to_double(hand), &previous, &margin);
+                posture_d(&d, to_double(pose.qs), (double)sine, to_double(hand), &previous,
+                          &margin);
             }
             if (margin < 1e-4) {
                 st.near_ties++;

@@ -80,8 +80,7 @@ static void test_constants_match_the_dbc(void **state)
     assert_true(armpose_can_hand_pose_orientation_hand_q1_is_in_range(-32767));
     assert_false(armpose_can_hand_pose_orientation_hand_q1_is_in_range(-32768));
     /* ceil(32767 sqrt(3) + 3/4) */
-    assert_int_equal(HAND_POSE_LINK_QUAT_TOLERANCE,
-                     (uint32_t)ceil(32767.0 * sqrt(3.0) + 0.75));
+    assert_int_equal(HAND_POSE_LINK_QUAT_TOLERANCE, (uint32_t)ceil(32767.0 * sqrt(3.0) + 0.75));
     assert_true(hand_pose_link_handles(0x100u));
     assert_true(hand_pose_link_handles(0x101u));
     assert_false(hand_pose_link_handles(0x080u));
@@ -95,16 +94,16 @@ static void test_wrist_then_orientation(void **state)
     hand_pose_link_init(&link);
     hand_pose_t pose;
     memset(&pose, 0, sizeof pose);
-    assert_result(receive(&link, wrist_frame(20000, -10000, 123, 4), &pose), CAN_REJECT_NONE,
-                  false, false);
+    assert_result(receive(&link, wrist_frame(20000, -10000, 123, 4), &pose), CAN_REJECT_NONE, false,
+                  false);
     /* 90 degrees about z: round(32767 sqrt(1/2)) = 23170. */
-    assert_result(receive(&link, orientation_frame(0, 0, 23170, 4), &pose), CAN_REJECT_NONE,
-                  false, true);
+    assert_result(receive(&link, orientation_frame(0, 0, 23170, 4), &pose), CAN_REJECT_NONE, false,
+                  true);
     assert_int_equal(pose.counter, 4);
     assert_vec3_near(pose.wrist_m, ((vec3_t){1.0f, -0.5f, 0.00615f}), 2e-7f);
     assert_quat_near(pose.hand, expected_hand(0, 0, 23170), 2e-7f);
     assert_near(quat_norm(pose.hand), 1.0f, 2e-7f);
-    assert_near(pose.hand.w, 0.70710678f, 2e-5f);   /* within the rounding of 23170 */
+    assert_near(pose.hand.w, 0.70710678f, 2e-5f); /* within the rounding of 23170 */
     assert_int_equal(link.pending, HAND_POSE_HALF_NONE);
 }
 
@@ -115,17 +114,16 @@ static void test_orientation_then_wrist(void **state)
     hand_pose_link_init(&link);
     hand_pose_t pose;
     memset(&pose, 0, sizeof pose);
-    assert_result(receive(&link, orientation_frame(-1000, 2000, -3000, 15), &pose),
-                  CAN_REJECT_NONE, false, false);
-    assert_result(receive(&link, wrist_frame(-32767, 32767, 0, 15), &pose), CAN_REJECT_NONE,
-                  false, true);
+    assert_result(receive(&link, orientation_frame(-1000, 2000, -3000, 15), &pose), CAN_REJECT_NONE,
+                  false, false);
+    assert_result(receive(&link, wrist_frame(-32767, 32767, 0, 15), &pose), CAN_REJECT_NONE, false,
+                  true);
     assert_int_equal(pose.counter, 15);
     /* The range edges: +-32767 LSB of 0.05 mm. */
     assert_vec3_near(pose.wrist_m, ((vec3_t){-1.63835f, 1.63835f, 0.0f}), 2e-7f);
     assert_quat_near(pose.hand, expected_hand(-1000, 2000, -3000), 2e-7f);
     /* The next sample, in the other order. */
-    assert_result(receive(&link, wrist_frame(1, 2, 3, 0), &pose), CAN_REJECT_NONE, false,
-                  false);
+    assert_result(receive(&link, wrist_frame(1, 2, 3, 0), &pose), CAN_REJECT_NONE, false, false);
     assert_result(receive(&link, orientation_frame(0, 0, 0, 0), &pose), CAN_REJECT_NONE, false,
                   true);
     assert_int_equal(pose.counter, 0);
@@ -140,10 +138,8 @@ static void test_orphan_halves(void **state)
     hand_pose_t pose;
     memset(&pose, 0, sizeof pose);
     /* The orientation of 1 was lost: the wrist of 1 goes when the wrist of 2 arrives. */
-    assert_result(receive(&link, wrist_frame(100, 0, 0, 1), &pose), CAN_REJECT_NONE, false,
-                  false);
-    assert_result(receive(&link, wrist_frame(200, 0, 0, 2), &pose), CAN_REJECT_NONE, true,
-                  false);
+    assert_result(receive(&link, wrist_frame(100, 0, 0, 1), &pose), CAN_REJECT_NONE, false, false);
+    assert_result(receive(&link, wrist_frame(200, 0, 0, 2), &pose), CAN_REJECT_NONE, true, false);
     assert_result(receive(&link, orientation_frame(0, 0, 0, 2), &pose), CAN_REJECT_NONE, false,
                   true);
     assert_int_equal(pose.counter, 2);
@@ -154,18 +150,15 @@ static void test_orphan_halves(void **state)
                   false);
     assert_result(receive(&link, orientation_frame(0, 0, 2, 4), &pose), CAN_REJECT_NONE, true,
                   false);
-    assert_result(receive(&link, wrist_frame(400, 0, 0, 4), &pose), CAN_REJECT_NONE, false,
-                  true);
+    assert_result(receive(&link, wrist_frame(400, 0, 0, 4), &pose), CAN_REJECT_NONE, false, true);
     assert_quat_near(pose.hand, expected_hand(0, 0, 2), 1e-7f);
 
     /* Halves of different samples do not pair: the wrist of 5 goes when the orientation of
      * 6 arrives, which then waits for its own wrist. */
-    assert_result(receive(&link, wrist_frame(500, 0, 0, 5), &pose), CAN_REJECT_NONE, false,
-                  false);
+    assert_result(receive(&link, wrist_frame(500, 0, 0, 5), &pose), CAN_REJECT_NONE, false, false);
     assert_result(receive(&link, orientation_frame(0, 0, 6, 6), &pose), CAN_REJECT_NONE, true,
                   false);
-    assert_result(receive(&link, wrist_frame(600, 0, 0, 6), &pose), CAN_REJECT_NONE, false,
-                  true);
+    assert_result(receive(&link, wrist_frame(600, 0, 0, 6), &pose), CAN_REJECT_NONE, false, true);
     assert_near(pose.wrist_m.x, 600.0f * 5e-5f, 1e-9f);
     assert_int_equal(pose.counter, 6);
 }
@@ -207,30 +200,27 @@ static void test_repeated_and_jumping_counters(void **state)
     hand_pose_link_init(&link);
     hand_pose_t pose;
     memset(&pose, 0, sizeof pose);
-    assert_result(receive(&link, wrist_frame(1, 1, 1, 7), &pose), CAN_REJECT_NONE, false,
-                  false);
+    assert_result(receive(&link, wrist_frame(1, 1, 1, 7), &pose), CAN_REJECT_NONE, false, false);
     assert_result(receive(&link, orientation_frame(0, 0, 0, 7), &pose), CAN_REJECT_NONE, false,
                   true);
     /* A stuck robot repeating its last frames makes no new pose. */
     assert_result(receive(&link, wrist_frame(1, 1, 1, 7), &pose), CAN_REJECT_COUNTER_REPEATED,
                   false, false);
-    assert_result(receive(&link, orientation_frame(0, 0, 0, 7), &pose),
-                  CAN_REJECT_COUNTER_REPEATED, false, false);
+    assert_result(receive(&link, orientation_frame(0, 0, 0, 7), &pose), CAN_REJECT_COUNTER_REPEATED,
+                  false, false);
     assert_int_equal(link.pending, HAND_POSE_HALF_NONE);
     /* Seven steps on (six samples lost) still pairs. */
-    assert_result(receive(&link, wrist_frame(2, 2, 2, 14), &pose), CAN_REJECT_NONE, false,
-                  false);
-    assert_result(receive(&link, orientation_frame(0, 0, 0, 14), &pose), CAN_REJECT_NONE,
-                  false, true);
+    assert_result(receive(&link, wrist_frame(2, 2, 2, 14), &pose), CAN_REJECT_NONE, false, false);
+    assert_result(receive(&link, orientation_frame(0, 0, 0, 14), &pose), CAN_REJECT_NONE, false,
+                  true);
     /* Eight steps: both halves rejected, and both streams resynchronised by them. */
-    assert_result(receive(&link, wrist_frame(3, 3, 3, 6), &pose), CAN_REJECT_COUNTER_JUMP,
+    assert_result(receive(&link, wrist_frame(3, 3, 3, 6), &pose), CAN_REJECT_COUNTER_JUMP, false,
+                  false);
+    assert_result(receive(&link, orientation_frame(0, 0, 0, 6), &pose), CAN_REJECT_COUNTER_JUMP,
                   false, false);
-    assert_result(receive(&link, orientation_frame(0, 0, 0, 6), &pose),
-                  CAN_REJECT_COUNTER_JUMP, false, false);
     assert_result(receive(&link, orientation_frame(0, 0, 0, 7), &pose), CAN_REJECT_NONE, false,
                   false);
-    assert_result(receive(&link, wrist_frame(4, 4, 4, 7), &pose), CAN_REJECT_NONE, false,
-                  true);
+    assert_result(receive(&link, wrist_frame(4, 4, 4, 7), &pose), CAN_REJECT_NONE, false, true);
     assert_int_equal(pose.counter, 7);
 }
 
@@ -240,14 +230,11 @@ static void test_wrist_range(void **state)
     vec3_t wrist = {9.0f, 9.0f, 9.0f};
     uint8_t counter = 99;
     hal_can_frame_t frame = wrist_frame(-32768, 0, 0, 3);
-    assert_int_equal(hand_pose_decode_wrist(frame.data, &wrist, &counter),
-                     CAN_REJECT_OUT_OF_RANGE);
+    assert_int_equal(hand_pose_decode_wrist(frame.data, &wrist, &counter), CAN_REJECT_OUT_OF_RANGE);
     frame = wrist_frame(0, -32768, 0, 3);
-    assert_int_equal(hand_pose_decode_wrist(frame.data, &wrist, &counter),
-                     CAN_REJECT_OUT_OF_RANGE);
+    assert_int_equal(hand_pose_decode_wrist(frame.data, &wrist, &counter), CAN_REJECT_OUT_OF_RANGE);
     frame = wrist_frame(0, 0, -32768, 3);
-    assert_int_equal(hand_pose_decode_wrist(frame.data, &wrist, &counter),
-                     CAN_REJECT_OUT_OF_RANGE);
+    assert_int_equal(hand_pose_decode_wrist(frame.data, &wrist, &counter), CAN_REJECT_OUT_OF_RANGE);
     assert_int_equal(counter, 99);
     frame = wrist_frame(-32767, 32767, -1, 3);
     assert_int_equal(hand_pose_decode_wrist(frame.data, &wrist, &counter), CAN_REJECT_NONE);
@@ -297,8 +284,7 @@ static void test_orientation_range(void **state)
                         (int16_t)lround(32767.0 * (double)truth.y),
                         (int16_t)lround(32767.0 * (double)truth.z)};
         frame = orientation_frame(r[0], r[1], r[2], 1);
-        assert_int_equal(hand_pose_decode_orientation(frame.data, &q, &counter),
-                         CAN_REJECT_NONE);
+        assert_int_equal(hand_pose_decode_orientation(frame.data, &q, &counter), CAN_REJECT_NONE);
         assert_quat_near(q, expected_hand(r[0], r[1], r[2]), 2e-7f);
         assert_same_rotation(q, truth, 5e-3f);
     }
@@ -311,14 +297,12 @@ static void test_out_of_range_half_leaves_the_waiting_one(void **state)
     hand_pose_link_init(&link);
     hand_pose_t pose;
     memset(&pose, 0, sizeof pose);
-    assert_result(receive(&link, wrist_frame(1, 2, 3, 9), &pose), CAN_REJECT_NONE, false,
-                  false);
+    assert_result(receive(&link, wrist_frame(1, 2, 3, 9), &pose), CAN_REJECT_NONE, false, false);
     assert_result(receive(&link, orientation_frame(32767, 32767, 0, 9), &pose),
                   CAN_REJECT_OUT_OF_RANGE, false, false);
     assert_int_equal(link.pending, HAND_POSE_HALF_WRIST);
     /* ... until the next sample's half drops it. */
-    assert_result(receive(&link, wrist_frame(1, 2, 3, 10), &pose), CAN_REJECT_NONE, true,
-                  false);
+    assert_result(receive(&link, wrist_frame(1, 2, 3, 10), &pose), CAN_REJECT_NONE, true, false);
 }
 
 static void test_reset(void **state)
@@ -329,15 +313,13 @@ static void test_reset(void **state)
     hand_pose_t pose;
     memset(&pose, 0, sizeof pose);
     assert_false(hand_pose_link_reset(&link));
-    assert_result(receive(&link, wrist_frame(1, 2, 3, 5), &pose), CAN_REJECT_NONE, false,
-                  false);
+    assert_result(receive(&link, wrist_frame(1, 2, 3, 5), &pose), CAN_REJECT_NONE, false, false);
     assert_true(hand_pose_link_reset(&link));
     /* The waiting wrist is gone; and a restarted robot may begin with any counter, even
      * the last one seen. */
     assert_result(receive(&link, orientation_frame(0, 0, 0, 5), &pose), CAN_REJECT_NONE, false,
                   false);
-    assert_result(receive(&link, wrist_frame(1, 2, 3, 5), &pose), CAN_REJECT_NONE, false,
-                  true);
+    assert_result(receive(&link, wrist_frame(1, 2, 3, 5), &pose), CAN_REJECT_NONE, false, true);
 }
 
 int main(void)

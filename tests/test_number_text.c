@@ -67,8 +67,8 @@ static void expect_like_printf(double value, unsigned decimals)
     out[length] = '\0';
     snprintf(expected, sizeof expected, "%.*f", (int)decimals, value);
     if (strcmp(out, expected) != 0) {
-        fail_msg("%a (%.17g) with %u decimals: got %s, printf gives %s", value, value,
-                 decimals, out, expected);
+        fail_msg("%a (%.17g) with %u decimals: got %s, printf gives %s", value, value, decimals,
+                 out, expected);
     }
 }
 
@@ -100,18 +100,18 @@ static void test_fixed_exact_strings(void **state)
     expect_fixed(0.0000004, 6, "0.000000");
     expect_fixed(0.0000006, 6, "0.000001");
     expect_fixed(42.0, 0, "42");
-    expect_fixed(0.9999999996, 9, "1.000000000");   /* the fraction carries */
+    expect_fixed(0.9999999996, 9, "1.000000000"); /* the fraction carries */
     expect_fixed(-9.9999996, 6, "-10.000000");
     /* Exact binary ties round half to even, like printf. */
-    expect_fixed(0.0009765625, 9, "0.000976562");  /* 2^-10 */
-    expect_fixed(0.0029296875, 9, "0.002929688");  /* 3 * 2^-10 */
+    expect_fixed(0.0009765625, 9, "0.000976562"); /* 2^-10 */
+    expect_fixed(0.0029296875, 9, "0.002929688"); /* 3 * 2^-10 */
     expect_fixed(2.5, 0, "2");
     expect_fixed(3.5, 0, "4");
     expect_fixed(-2.5, 0, "-2");
     expect_fixed(0.5, 0, "0");
     expect_fixed(-0.5, 0, "-0");
     expect_fixed(4503599627370495.5, 0, "4503599627370496"); /* 2^52 - 0.5 */
-    expect_fixed(0.0000005, 6, "0.000000");        /* 5e-7 is just below the tie */
+    expect_fixed(0.0000005, 6, "0.000000");                  /* 5e-7 is just below the tie */
     /* Scaled beyond 2^53: the digits of the exact value (the old formatters printed
      * 8999999999.000000512 here, the rounding error of value * 10^9). */
     expect_fixed(8999999999.0, 9, "8999999999.000000000");
@@ -120,10 +120,9 @@ static void test_fixed_exact_strings(void **state)
     /* Beyond 2^64 and up to DBL_MAX. */
     expect_fixed(1e10, 9, "10000000000.000000000");
     expect_fixed(-1e19, 6, "-10000000000000000000.000000");
-    expect_fixed(18446744073709551616.0, 0, "18446744073709551616"); /* 2^64 */
+    expect_fixed(18446744073709551616.0, 0, "18446744073709551616");   /* 2^64 */
     expect_fixed(18446744073709549568.0, 1, "18446744073709549568.0"); /* 2^64 - 2^11 */
-    expect_fixed((double)FLT_MAX, 9,
-                 "340282346638528859811704183484516925440.000000000");
+    expect_fixed((double)FLT_MAX, 9, "340282346638528859811704183484516925440.000000000");
 }
 
 static void test_fixed_non_finite_is_nan(void **state)
@@ -314,20 +313,78 @@ static void expect_like_strtod(const char *text)
 static void test_parse_matches_strtod_exactly(void **state)
 {
     static const char *const cases[] = {
-        "0", "-0", "+0", "0.0", "-0.000", "1", "-1", "+3", "1.5", "-1.5", "0.001", "9.81",
-        "1e-5", "1E3", "1e+3", "-2.5e-3", "1.23456789e+02", "-0.00844684453", "7.74525366",
-        "0.130398008", "00001.2500", ".5", "5.", "-.25", "5.e3", "123456789012345",
-        "9007199254740991", "9007199254740992", "9007199254740993", "0.9007199254740991",
-        "1e22", "1e-22", "1e23", "12e30", "4.5e37", "1e-23", "4.9e-324",
-        "2.2250738585072014e-308", "1.7976931348623157e308", "1e400", "-1e400", "1e-400",
-        "0x1p-3", "-0X1.8P1", "inf", "-inf", "INF", "Infinity", "-iNfInItY", "nan", "-nan",
-        "NaN", "nan()", "nan(0x1f_Z)", "1234567890123456789012", "0.000000000000000000001",
-        "3.141592653589793", "100000000000000000000000", "1e0000000000000000000000003",
-        "1e-99999999999999", "1e99999999999999", "0e99999999999999",
+        "0",
+        "-0",
+        "+0",
+        "0.0",
+        "-0.000",
+        "1",
+        "-1",
+        "+3",
+        "1.5",
+        "-1.5",
+        "0.001",
+        "9.81",
+        "1e-5",
+        "1E3",
+        "1e+3",
+        "-2.5e-3",
+        "1.23456789e+02",
+        "-0.00844684453",
+        "7.74525366",
+        "0.130398008",
+        "00001.2500",
+        ".5",
+        "5.",
+        "-.25",
+        "5.e3",
+        "123456789012345",
+        "9007199254740991",
+        "9007199254740992",
+        "9007199254740993",
+        "0.9007199254740991",
+        "1e22",
+        "1e-22",
+        "1e23",
+        "12e30",
+        "4.5e37",
+        "1e-23",
+        "4.9e-324",
+        "2.2250738585072014e-308",
+        "1.7976931348623157e308",
+        "1e400",
+        "-1e400",
+        "1e-400",
+        "0x1p-3",
+        "-0X1.8P1",
+        "inf",
+        "-inf",
+        "INF",
+        "Infinity",
+        "-iNfInItY",
+        "nan",
+        "-nan",
+        "NaN",
+        "nan()",
+        "nan(0x1f_Z)",
+        "1234567890123456789012",
+        "0.000000000000000000001",
+        "3.141592653589793",
+        "100000000000000000000000",
+        "1e0000000000000000000000003",
+        "1e-99999999999999",
+        "1e99999999999999",
+        "0e99999999999999",
         /* 17 to 19 significant digits: beyond 2^53 the old fast path rounded twice. */
-        "0.12345678901234567", "0.1234567890123456789", "9999999999999999999",
-        "1.7976931348623157e300", "-8.9884656743115795e-10", "0.30000000000000004",
-        "2.7182818284590452353", "9007199254740993e-5", "18446744073709551615",
+        "0.12345678901234567",
+        "0.1234567890123456789",
+        "9999999999999999999",
+        "1.7976931348623157e300",
+        "-8.9884656743115795e-10",
+        "0.30000000000000004",
+        "2.7182818284590452353",
+        "9007199254740993e-5",
+        "18446744073709551615",
         "18446744073709551617e3",
     };
     size_t i;
@@ -343,15 +400,21 @@ static void test_parse_boundaries_like_strtod(void **state)
      * the subnormal-normal boundary, the overflow threshold 2^1024 - 2^970
      * (1.797693134862315807937...e308, a tie that goes to inf). */
     static const char *const cases[] = {
-        "2.4703282292062327e-324", "2.4703282292062328e-324",
+        "2.4703282292062327e-324",
+        "2.4703282292062328e-324",
         "2.47032822920623272088284396434110686182529901307162382212792841250337753635104375932"
         "6497571622e-324",
         "2.47032822920623272088284396434110686182529901307162382212792841250337753635104375932"
         "6497571623e-324",
-        "4.9406564584124654e-324", "7.4109846876186982e-324", "7.4109846876186981e-324",
-        "2.2250738585072011e-308", "2.2250738585072012e-308", "2.2250738585072009e-308",
+        "4.9406564584124654e-324",
+        "7.4109846876186982e-324",
+        "7.4109846876186981e-324",
+        "2.2250738585072011e-308",
+        "2.2250738585072012e-308",
+        "2.2250738585072009e-308",
         "2.225073858507201136057409796709131975934819546351645648e-308",
-        "1.7976931348623158e308", "1.7976931348623159e308",
+        "1.7976931348623158e308",
+        "1.7976931348623159e308",
         "179769313486231580793728971405303415079934132710037826936173778980444968292764750946"
         "649017977587207096330286416692887910946555547851940402630657488671505820681908902000"
         "708383676273854845817711531764475730270069855571366959622842914819860834936475292719"
@@ -360,7 +423,14 @@ static void test_parse_boundaries_like_strtod(void **state)
         "649017977587207096330286416692887910946555547851940402630657488671505820681908902000"
         "708383676273854845817711531764475730270069855571366959622842914819860834936475292719"
         "074168444365510704342711559699508093042880177904174497792",
-        "1e-324", "1e-325", "9e-324", "1e309", "1e308", "5e-324", "-5e-324", "3e-324",
+        "1e-324",
+        "1e-325",
+        "9e-324",
+        "1e309",
+        "1e308",
+        "5e-324",
+        "-5e-324",
+        "3e-324",
     };
     size_t i;
     (void)state;
@@ -435,7 +505,7 @@ static void test_parse_digit_limit(void **state)
     memset(text, '7', NUMBER_TEXT_DIGITS_MAX);
     memcpy(text + NUMBER_TEXT_DIGITS_MAX, "e-250", 6);
     expect_like_strtod(text);
-    text[0] = '0';                     /* 399 significant digits */
+    text[0] = '0'; /* 399 significant digits */
     expect_like_strtod(text);
     memset(text, '7', NUMBER_TEXT_DIGITS_MAX + 1);
     text[NUMBER_TEXT_DIGITS_MAX + 1] = '\0';
@@ -445,7 +515,7 @@ static void test_parse_digit_limit(void **state)
         text[i] = '0';
     }
     memcpy(text + 1100, "123", 4);
-    expect_like_strtod(text);          /* 1.23e-1098: zero, from 3 significant digits */
+    expect_like_strtod(text); /* 1.23e-1098: zero, from 3 significant digits */
     memcpy(text + 1100, "123e1100", 9);
     expect_like_strtod(text);
 }
@@ -453,13 +523,30 @@ static void test_parse_digit_limit(void **state)
 static void test_parse_hex_like_strtod(void **state)
 {
     static const char *const cases[] = {
-        "0x1p0", "0x1.8", "0x.8p1", "0X1P-1074", "0x1p-1075", "0x1.8p-1075",
-        "0x1.0000000000001p-1075", "0x1p-1076", "0x0.0000000000001p-1022",
-        "0x0.fffffffffffffp-1022", "0x1.fffffffffffffp1023", "0x1.fffffffffffff8p1023",
-        "0x1.fffffffffffff7ffffp1023", "0x1p1024", "0x123456789abcdef0123",
-        "0x1.00000000000008p0", "0x1.00000000000008000000000000000001p0", "0x1.00000000000018p0",
-        "0x1.00000000000007ffffffffffffffffffp0", "0x0000000000000000000001p4", "-0x0p99",
-        "0x.0000000000000000000000000001p100", "0x1p99999999999", "0x1p-99999999999",
+        "0x1p0",
+        "0x1.8",
+        "0x.8p1",
+        "0X1P-1074",
+        "0x1p-1075",
+        "0x1.8p-1075",
+        "0x1.0000000000001p-1075",
+        "0x1p-1076",
+        "0x0.0000000000001p-1022",
+        "0x0.fffffffffffffp-1022",
+        "0x1.fffffffffffffp1023",
+        "0x1.fffffffffffff8p1023",
+        "0x1.fffffffffffff7ffffp1023",
+        "0x1p1024",
+        "0x123456789abcdef0123",
+        "0x1.00000000000008p0",
+        "0x1.00000000000008000000000000000001p0",
+        "0x1.00000000000018p0",
+        "0x1.00000000000007ffffffffffffffffffp0",
+        "0x0000000000000000000001p4",
+        "-0x0p99",
+        "0x.0000000000000000000000000001p100",
+        "0x1p99999999999",
+        "0x1p-99999999999",
     };
     uint64_t rng = 29;
     char text[64];
@@ -477,10 +564,10 @@ static void test_parse_hex_like_strtod(void **state)
 static void test_parse_rejects(void **state)
 {
     static const char *const cases[] = {
-        "", "abc", "1e", "1e+", "1e-", "e5", "1.2.3", "--1", "+-1", "+", "-", ".", "1,2",
-        " 1", "1 ", "\t1", "\v1", "0x", "1e5x", "1x", "nan(", "nan(1", "nan(a b)", "inf5",
-        "infinit", "1..", "1_000", "\xd9\xa1", "0x.p1", "0xg", "0x1p", "0x1p+", "-.e1",
-        ".e1", "1e5.5",
+        "",         "abc",   "1e",   "1e+",   "1e-",      "e5",   "1.2.3",   "--1",   "+-1",
+        "+",        "-",     ".",    "1,2",   " 1",       "1 ",   "\t1",     "\v1",   "0x",
+        "1e5x",     "1x",    "nan(", "nan(1", "nan(a b)", "inf5", "infinit", "1..",   "1_000",
+        "\xd9\xa1", "0x.p1", "0xg",  "0x1p",  "0x1p+",    "-.e1", ".e1",     "1e5.5",
     };
     size_t i;
     (void)state;
@@ -497,9 +584,10 @@ static void test_scan_stops_where_strtod_stops(void **state)
 {
     /* The scan is strtod's end pointer (without its leading white space). */
     static const char *const cases[] = {
-        "1.5,2", "1e5x", "1e", "1e+", "inf5", "infinit", "infinity!", "nan(abc)x", "nan(",
-        "nan(a b)", "0x", "0x1p", "0x.p1", "0x1.8p1z", "1.2.3", "12abc", "+.5e-3,", "-0,",
-        "5.e", "7e-", "0xg", "0x1P+3;", "NAN", "1_000", "00.00e00x",
+        "1.5,2",     "1e5x",  "1e",       "1e+",       "inf5", "infinit", "infinity!",
+        "nan(abc)x", "nan(",  "nan(a b)", "0x",        "0x1p", "0x.p1",   "0x1.8p1z",
+        "1.2.3",     "12abc", "+.5e-3,",  "-0,",       "5.e",  "7e-",     "0xg",
+        "0x1P+3;",   "NAN",   "1_000",    "00.00e00x",
     };
     size_t i;
     (void)state;
@@ -509,8 +597,7 @@ static void test_scan_stops_where_strtod_stops(void **state)
         double actual = 0.0;
         size_t taken = number_text_scan_double(cases[i], strlen(cases[i]), &actual);
         if (taken != (size_t)(end - cases[i])) {
-            fail_msg("'%s': took %zu characters, strtod %td", cases[i], taken,
-                     end - cases[i]);
+            fail_msg("'%s': took %zu characters, strtod %td", cases[i], taken, end - cases[i]);
         }
         if (!isnan(expected) && memcmp(&actual, &expected, sizeof actual) != 0) {
             fail_msg("'%s': got %a, expected %a", cases[i], actual, expected);
@@ -537,7 +624,9 @@ static void test_parse_uses_length_not_terminator(void **state)
     assert_true(value == 12.0);
     assert_true(number_text_parse_double("0x1p3", 3, &value));
     assert_true(value == 1.0);
-    assert_false(number_text_parse_double("1.25\0" "5", 6, &value));
+    assert_false(number_text_parse_double("1.25\0"
+                                          "5",
+                                          6, &value));
     assert_false(number_text_parse_double("1.25", 0, &value));
     /* Over the digit limit: not a number any writer produces. */
     {

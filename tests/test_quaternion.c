@@ -216,8 +216,8 @@ static void test_rotate_matches_sandwich_and_matrix(void **state)
         /* R^T v by the inverse equals q* v q and the transposed matrix. */
         vec3_t back = quat_rotate_inverse(q, v);
         quat_t inverse_sandwich = quat_multiply(quat_multiply(quat_conjugate(q), pure(v)), q);
-        assert_vec3_near(back, ((vec3_t){inverse_sandwich.x, inverse_sandwich.y,
-                                         inverse_sandwich.z}), tol);
+        assert_vec3_near(
+            back, ((vec3_t){inverse_sandwich.x, inverse_sandwich.y, inverse_sandwich.z}), tol);
         vec3_t by_transpose = {m[0][0] * v.x + m[1][0] * v.y + m[2][0] * v.z,
                                m[0][1] * v.x + m[1][1] * v.y + m[2][1] * v.z,
                                m[0][2] * v.x + m[1][2] * v.y + m[2][2] * v.z};
@@ -246,8 +246,8 @@ static void test_rotation_vector_large_angles(void **state)
 {
     (void)state;
     test_rng_t rng = test_rng_seeded(108);
-    const double angles[] = {1.0000001e-3, 2e-3, 0.1, 0.5, 1.0, 2.0, 3.0, 3.14159, 4.0, 6.0,
-                             6.28, 9.0};
+    const double angles[] = {1.0000001e-3, 2e-3,    0.1, 0.5, 1.0,  2.0,
+                             3.0,          3.14159, 4.0, 6.0, 6.28, 9.0};
     for (size_t a = 0; a < sizeof angles / sizeof angles[0]; a++) {
         for (int n = 0; n < 20; n++) {
             vec3_t axis = test_random_unit_vec3(&rng);
@@ -272,7 +272,7 @@ static void test_rotation_vector_small_angle_series(void **state)
      * error, < 4e-13, is far below float resolution: the result must match the exact form
      * to 1 ulp of the components (w ~1, ulp 1.2e-7; x ~angle/2, ulp ~angle * 6e-8); 0.0501
      * checks the switch to cosf/sinf. */
-    const double angles[] = {0.0,  1e-30, 1e-12, 1e-8, 1e-6,   1e-4,  5e-4,
+    const double angles[] = {0.0,  1e-30, 1e-12, 1e-8,   1e-6, 1e-4,  5e-4,
                              1e-3, 1e-2,  0.03,  0.0499, 0.05, 0.0501};
     for (size_t a = 0; a < sizeof angles / sizeof angles[0]; a++) {
         for (int n = 0; n < 20; n++) {
@@ -330,14 +330,14 @@ static void test_angle_between(void **state)
             assert_near(quat_angle_between(q, p), (float)angles[a], 2e-6f);
             assert_near(quat_angle_between(p, scaled(q, -1.0f)), (float)angles[a], 2e-6f);
             /* A turn by 2 pi - t is a turn by t the other way. */
-            quat_t far = quat_multiply(p, test_quat_axis_angle(test_random_unit_vec3(&rng),
-                                                               2.0 * PI_D - angles[a]));
+            quat_t far = quat_multiply(
+                p, test_quat_axis_angle(test_random_unit_vec3(&rng), 2.0 * PI_D - angles[a]));
             assert_near(quat_angle_between(p, far), (float)angles[a], 2e-6f);
         }
     }
     /* Exactly opposite: pi. */
-    assert_near(quat_angle_between(QUAT_IDENTITY, (quat_t){0.0f, 0.0f, 1.0f, 0.0f}),
-                (float)PI_D, 2.4e-7f);
+    assert_near(quat_angle_between(QUAT_IDENTITY, (quat_t){0.0f, 0.0f, 1.0f, 0.0f}), (float)PI_D,
+                2.4e-7f);
 }
 
 static void test_normalise(void **state)

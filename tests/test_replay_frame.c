@@ -31,7 +31,7 @@ static bool reference_time_us(double t, uint64_t *out)
     u128 product = (u128)m * 1000000u;
     u128 value;
     if (k >= 0) {
-        return false;             /* t >= 2^52 s */
+        return false; /* t >= 2^52 s */
     } else if (k < -100) {
         value = 0;
     } else {
@@ -86,7 +86,7 @@ static void test_rounding_and_halves(void **state)
     /* 2^-21 s = 0.476837... us; 2^-20 s = 0.953674... us. */
     expect_time(ldexp(1.0, -21), true, 0);
     expect_time(ldexp(1.0, -20), true, 1);
-    expect_time(4.9e-324, true, 0);       /* the smallest subnormal */
+    expect_time(4.9e-324, true, 0); /* the smallest subnormal */
     expect_time(2.2250738585072014e-308, true, 0);
     expect_time(12345.678901, true, 12345678901u);
 }
@@ -163,15 +163,19 @@ static void test_counts(void **state)
     count = 7;
     /* Numbers, but not counts: a double would make some of them whole. */
     static const char *const refused[] = {
-        "", "4294967296", "99999999999999999999999", "-1", "-0", "+5", "0.5", "2048.0",
-        "2048.0000000000001", "1e3", "1e-400", "0x10", "nan", "inf", " 5", "5 ", "5x",
+        "",    "4294967296", "99999999999999999999999",
+        "-1",  "-0",         "+5",
+        "0.5", "2048.0",     "2048.0000000000001",
+        "1e3", "1e-400",     "0x10",
+        "nan", "inf",        " 5",
+        "5 ",  "5x",
     };
     for (size_t i = 0; i < sizeof refused / sizeof refused[0]; i++) {
         if (count_of(refused[i], &count)) {
             fail_msg("accepted \"%s\"", refused[i]);
         }
     }
-    assert_int_equal(count, 7);           /* left alone */
+    assert_int_equal(count, 7); /* left alone */
     /* The length bounds the text: no terminator needed. */
     assert_true(replay_frame_count("123456", 3, &count) && count == 123);
 }

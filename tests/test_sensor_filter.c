@@ -96,8 +96,8 @@ static void test_filtered_output_is_not_the_input(void **state)
     sensor_filter_inverse_t filter;
     sensor_filter_inverse_init(&filter, 50.0f);
     (void)sensor_filter_inverse_apply(&filter, (vec3_t){0.0f, 0.0f, 0.0f}, 1e-3f);
-    assert_vec3_near(sensor_filter_inverse_apply(&filter, y, 1e-3f), ((vec3_t){10.0f, 10.0f, 10.0f}),
-                     tolerance(50.0, 1e-3, 10.0f));
+    assert_vec3_near(sensor_filter_inverse_apply(&filter, y, 1e-3f),
+                     ((vec3_t){10.0f, 10.0f, 10.0f}), tolerance(50.0, 1e-3, 10.0f));
 }
 
 static void test_corner_zero_passes_through(void **state)

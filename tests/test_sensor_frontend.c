@@ -24,9 +24,9 @@
 #include "sensor_frontend.h"
 
 /* What a front end that cannot convert reports: both sensors saturated, no gyro axis usable. */
-#define ALL_UNUSABLE                                                                        \
-    (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED |                      \
-     ESTIMATOR_INPUT_GYRO_X_UNUSABLE | ESTIMATOR_INPUT_GYRO_Y_UNUSABLE |                   \
+#define ALL_UNUSABLE                                                     \
+    (ESTIMATOR_FLAG_ACCEL_SATURATED | ESTIMATOR_FLAG_GYRO_SATURATED |    \
+     ESTIMATOR_INPUT_GYRO_X_UNUSABLE | ESTIMATOR_INPUT_GYRO_Y_UNUSABLE | \
      ESTIMATOR_INPUT_GYRO_Z_UNUSABLE)
 
 #define GOLDEN_PATH TEST_SOURCE_DIR "/golden/frontend.csv"
@@ -39,7 +39,10 @@
 #define LIMIT_GYRO_D (0.97 * 150.0 * PI_D / 180.0)
 #define FAULT_RATE_F (150.0f * 0.01745329251994329577f)
 
-enum { N_DEFAULT = 4, WINDOW = 50 };
+enum {
+    N_DEFAULT = 4,
+    WINDOW = 50
+};
 
 /* --- double references ------------------------------------------------------------------ */
 
@@ -64,8 +67,8 @@ static double gyro_tol(double expected)
     return GYRO_TOL_ABS + GYRO_TOL_REL * fabs(expected);
 }
 
-static void check_close(double actual, double expected, double tolerance, const char *what,
-                        int row, const char *file, int line)
+static void check_close(double actual, double expected, double tolerance, const char *what, int row,
+                        const char *file, int line)
 {
     if (!(fabs(actual - expected) <= tolerance)) {
         print_error("%s (row %d) = %.9g, expected %.9g within %.3g (off by %.3g)\n", what, row,
@@ -174,8 +177,8 @@ static void test_decode_known_counts(void **state)
 {
     (void)state;
     sensor_frontend_t fe = frontend_default();
-    const uint32_t sums[SENSOR_CHANNEL_COUNT] = {8275, 11000, 0,    8301, 16380, 5000, 8274,
-                                                 16380, 8275, 10000, 6000, 8275,  8276, 8100};
+    const uint32_t sums[SENSOR_CHANNEL_COUNT] = {8275,  11000, 0,     8301, 16380, 5000, 8274,
+                                                 16380, 8275,  10000, 6000, 8275,  8276, 8100};
     estimator_sample_t out;
     uint32_t status = convert(&fe, sums, &out);
     assert_near(out.accel_a_mps2.x, 0.0452059937f, (float)accel_tol(0.045));
@@ -207,7 +210,7 @@ typedef struct {
     int case_index;
     uint32_t oversample;
     uint32_t sums[SENSOR_CHANNEL_COUNT];
-    double si[9];                 /* acc_a xyz, acc_b xyz, gyro xyz */
+    double si[9]; /* acc_a xyz, acc_b xyz, gyro xyz */
 } golden_row_t;
 
 static bool parse_golden_row(const char *line, golden_row_t *row)
@@ -233,8 +236,7 @@ static bool parse_golden_row(const char *line, golden_row_t *row)
 
 /* Whether some used chip axis decodes (in double) beyond the saturation limit. None of the
  * golden values lies within 1e-4 m/s^2 of it (checked below), so float and double agree. */
-static bool ref_accel_saturated(const uint32_t sums[SENSOR_CHANNEL_COUNT], double n,
-                                int *ambiguous)
+static bool ref_accel_saturated(const uint32_t sums[SENSOR_CHANNEL_COUNT], double n, int *ambiguous)
 {
     bool saturated = false;
     for (int c = 0; c < 8; c++) {
@@ -440,8 +442,8 @@ static void test_custom_calibration(void **state)
     (void)state;
     sensor_frontend_config_t config;
     sensor_frontend_config_default(&config);
-    const float offsets[4] = {0.12f, -0.31f, 0.05f, -0.08f}, scales[4] = {1.02f, 0.97f, -1.01f,
-                                                                           0.995f};
+    const float offsets[4] = {0.12f, -0.31f, 0.05f, -0.08f},
+                scales[4] = {1.02f, 0.97f, -1.01f, 0.995f};
     for (int i = 0; i < 4; i++) {
         config.accel_a.offset_mps2[i] = offsets[i];
         config.accel_a.scale[i] = scales[i];
@@ -642,8 +644,8 @@ static void test_saturation_at_count_rails(void **state)
     const struct {
         uint32_t sum;
         bool rail;
-    } cases[] = {{128, true}, {129, false}, {16251, false}, {16252, true}, {0, true},
-                 {16380, true}};
+    } cases[] = {{128, true},   {129, false}, {16251, false},
+                 {16252, true}, {0, true},    {16380, true}};
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         uint32_t sums[SENSOR_CHANNEL_COUNT];
         estimator_sample_t out;
@@ -768,7 +770,8 @@ static void test_rail_stuck_channel_faults_and_recovers(void **state)
     }
     assert_int_equal(status, SENSOR_FRONTEND_CHANNEL_FAULT(SENSOR_CHANNEL_GYRO_Y) |
                                  SENSOR_FRONTEND_GYRO_FAULT);
-    assert_int_equal(out.sensor_flags, ESTIMATOR_FLAG_GYRO_SATURATED | ESTIMATOR_INPUT_GYRO_Y_UNUSABLE);
+    assert_int_equal(out.sensor_flags,
+                     ESTIMATOR_FLAG_GYRO_SATURATED | ESTIMATOR_INPUT_GYRO_Y_UNUSABLE);
     assert_true(out.gyro_radps.y == FAULT_RATE_F);
     double x = ref_gyro(sums[SENSOR_CHANNEL_GYRO_X], sums[SENSOR_CHANNEL_GYRO_REF_X], 4);
     CHECK_CLOSE(out.gyro_radps.x, x, gyro_tol(x), 0);
@@ -798,7 +801,8 @@ static void test_constant_channel_faults_and_recovers(void **state)
     assert_int_equal(status, SENSOR_FRONTEND_CHANNEL_FAULT(SENSOR_CHANNEL_GYRO_Z) |
                                  SENSOR_FRONTEND_GYRO_FAULT);
     assert_true(out.gyro_radps.z == FAULT_RATE_F);
-    assert_int_equal(out.sensor_flags, ESTIMATOR_FLAG_GYRO_SATURATED | ESTIMATOR_INPUT_GYRO_Z_UNUSABLE);
+    assert_int_equal(out.sensor_flags,
+                     ESTIMATOR_FLAG_GYRO_SATURATED | ESTIMATOR_INPUT_GYRO_Z_UNUSABLE);
     /* Still constant: still faulted. */
     live_frame(sums, N_DEFAULT, k++);
     sums[SENSOR_CHANNEL_GYRO_Z] = 4 * 2100;
@@ -883,9 +887,9 @@ static void test_ref_at_zero_never_divides(void **state)
         sums[SENSOR_CHANNEL_GYRO_REF_X] = 0;
         uint32_t status = convert(&fe, sums, &out);
         assert_int_equal(status, SENSOR_FRONTEND_CHANNEL_FAULT(SENSOR_CHANNEL_GYRO_REF_X) |
-                                     SENSOR_FRONTEND_GYRO_FAULT |
-                                     SENSOR_FRONTEND_REF_IMPLAUSIBLE);
-        assert_int_equal(out.sensor_flags, ESTIMATOR_FLAG_GYRO_SATURATED | ESTIMATOR_INPUT_GYRO_X_UNUSABLE);
+                                     SENSOR_FRONTEND_GYRO_FAULT | SENSOR_FRONTEND_REF_IMPLAUSIBLE);
+        assert_int_equal(out.sensor_flags,
+                         ESTIMATOR_FLAG_GYRO_SATURATED | ESTIMATOR_INPUT_GYRO_X_UNUSABLE);
         assert_true(out.gyro_radps.x == FAULT_RATE_F);
         double y = ref_gyro(sums[SENSOR_CHANNEL_GYRO_Y], sums[SENSOR_CHANNEL_GYRO_REF_Y], 4);
         double z = ref_gyro(sums[SENSOR_CHANNEL_GYRO_Z], sums[SENSOR_CHANNEL_GYRO_REF_Z], 4);
@@ -920,8 +924,8 @@ static void test_ref_window(void **state)
     const struct {
         uint32_t ref;
         bool plausible;
-    } cases[] = {{7445, false}, {7446, true}, {9100, true}, {9101, false}, {16380, false},
-                 {8275, true}};
+    } cases[] = {{7445, false}, {7446, true},   {9100, true},
+                 {9101, false}, {16380, false}, {8275, true}};
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         uint32_t sums[SENSOR_CHANNEL_COUNT];
         live_frame(sums, N_DEFAULT, (uint32_t)i);
@@ -948,7 +952,7 @@ static void test_unusable_gyro_axis_spreads_through_alignment(void **state)
     (void)state;
     sensor_frontend_config_t config;
     sensor_frontend_config_default(&config);
-    config.gyro.alignment[1][0] = 0.02f;   /* out y reads sensor x */
+    config.gyro.alignment[1][0] = 0.02f; /* out y reads sensor x */
     sensor_frontend_t fe;
     assert_int_equal(sensor_frontend_init(&fe, &config), SENSOR_FRONTEND_OK);
     uint32_t sums[SENSOR_CHANNEL_COUNT];
@@ -974,10 +978,10 @@ static void test_unusable_gyro_axis_spreads_through_alignment(void **state)
 
 typedef void (*mutation_t)(sensor_frontend_config_t *c);
 
-#define MUTATION(name, body)                           \
-    static void name(sensor_frontend_config_t *c)      \
-    {                                                  \
-        body;                                          \
+#define MUTATION(name, body)                      \
+    static void name(sensor_frontend_config_t *c) \
+    {                                             \
+        body;                                     \
     }
 
 MUTATION(vref_nan, c->adc_vref_v = NAN)
@@ -994,7 +998,7 @@ MUTATION(sensitivity_zero, c->accel_v_per_g = 0.0f)
 MUTATION(gyro_sensitivity_negative, c->gyro_v_per_dps = -12.5e-3f)
 MUTATION(ref_tolerance_zero, c->gyro_ref_tolerance = 0.0f)
 MUTATION(ref_tolerance_one, c->gyro_ref_tolerance = 1.0f)
-MUTATION(accel_zero_off_scale, c->accel_zero_v = 5.0f)       /* 3.33 V at a 3.3 V ADC */
+MUTATION(accel_zero_off_scale, c->accel_zero_v = 5.0f) /* 3.33 V at a 3.3 V ADC */
 MUTATION(ref_off_scale, c->gyro_ref_v = 5.5f)
 MUTATION(ref_window_empty, c->gyro_ref_tolerance = 1e-6f; c->oversample = 1)
 MUTATION(scale_zero, c->accel_b.scale[1] = 0.0f)
@@ -1070,8 +1074,7 @@ static void test_config_errors(void **state)
         live_frame(sums, N_DEFAULT, 0);
         estimator_sample_t out;
         assert_int_equal(convert(&fe, sums, &out), SENSOR_FRONTEND_NOT_READY);
-        assert_int_equal(out.sensor_flags,
-                         ALL_UNUSABLE);
+        assert_int_equal(out.sensor_flags, ALL_UNUSABLE);
     }
     /* The bounds themselves are valid. */
     sensor_frontend_config_t config;

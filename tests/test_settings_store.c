@@ -9,7 +9,7 @@
 #include "fake_hal_storage.h"
 #include "settings_store.h"
 
-#define HEADER_OFFSET 288u  /* the payload's size: the header follows it */
+#define HEADER_OFFSET 288u /* the payload's size: the header follows it */
 #define V1_HEADER_OFFSET 244u
 
 static int setup(void **state)
@@ -32,8 +32,7 @@ static void test_crc32_check_value(void **state)
     (void)state;
     assert_int_equal(crc32_update(CRC32_INITIAL, "123456789", 9), 0xCBF43926u);
     /* In pieces, the same. */
-    assert_int_equal(crc32_update(crc32_update(CRC32_INITIAL, "1234", 4), "56789", 5),
-                     0xCBF43926u);
+    assert_int_equal(crc32_update(crc32_update(CRC32_INITIAL, "1234", 4), "56789", 5), 0xCBF43926u);
     assert_int_equal(crc32_update(CRC32_INITIAL, "", 0), 0u);
 }
 
@@ -230,8 +229,8 @@ static void put_word(v1_image_t *image, uint32_t value)
     put(image, &value, sizeof value);
 }
 
-static void write_v1_record(uint32_t slot, uint32_t sequence, float upper_arm_m,
-                            float accel_a_m, float accel_b_m, uint32_t posture_rate_hz)
+static void write_v1_record(uint32_t slot, uint32_t sequence, float upper_arm_m, float accel_a_m,
+                            float accel_b_m, uint32_t posture_rate_hz)
 {
     app_settings_t d;
     app_settings_default(&d);

@@ -32,7 +32,7 @@ static int setup_started(void **state)
 
 static uint32_t btr(uint32_t brp, uint32_t bs1, uint32_t bs2)
 {
-    return (brp - 1u) | (bs1 - 1u) << 16 | (bs2 - 1u) << 20;   /* SJW 1: field 0 */
+    return (brp - 1u) | (bs1 - 1u) << 16 | (bs2 - 1u) << 20; /* SJW 1: field 0 */
 }
 
 static void test_1mbit_at_42mhz(void **state)
@@ -98,15 +98,15 @@ static void test_filter_banks(void **state)
 {
     (void)state;
     const hal_can_filter_t filters[3] = {{0x123u, 0x7FFu}, {0x200u, 0x700u}, {0x7FFu, 0x0F0u}};
-    fake_regs.can1.FA1R = 0x0FFFFFFFu;           /* banks 14-27 belong to CAN2: kept */
+    fake_regs.can1.FA1R = 0x0FFFFFFFu; /* banks 14-27 belong to CAN2: kept */
     fake_regs.can1.FM1R = 0x0FFFFFFFu;
     fake_regs.can1.FFA1R = 0x0FFFFFFFu;
     assert_int_equal(hal_can_start(1000000u, filters, 3u), HAL_OK);
-    assert_int_equal(fake_regs.can1.FMR, 0x2A1C0E00u);     /* CAN2SB 14, FINIT left */
+    assert_int_equal(fake_regs.can1.FMR, 0x2A1C0E00u); /* CAN2SB 14, FINIT left */
     assert_int_equal(fake_regs.can1.FA1R, 0x0FFFC007u);
-    assert_int_equal(fake_regs.can1.FM1R, 0x0FFFC000u);    /* 0-13 mask mode */
-    assert_int_equal(fake_regs.can1.FS1R & 0x3FFFu, 0x3FFFu);   /* 32-bit */
-    assert_int_equal(fake_regs.can1.FFA1R, 0x0FFFC000u);   /* FIFO 0 */
+    assert_int_equal(fake_regs.can1.FM1R, 0x0FFFC000u);       /* 0-13 mask mode */
+    assert_int_equal(fake_regs.can1.FS1R & 0x3FFFu, 0x3FFFu); /* 32-bit */
+    assert_int_equal(fake_regs.can1.FFA1R, 0x0FFFC000u);      /* FIFO 0 */
     /* Identifier in bits 21-31; mask also requires IDE = 0 (bit 2) and RTR = 0 (bit 1). */
     assert_int_equal(fake_regs.can1.FB[0].FR1, 0x24600000u);
     assert_int_equal(fake_regs.can1.FB[0].FR2, 0xFFE00006u);
@@ -125,8 +125,7 @@ static void test_filter_arguments(void **state)
     }
     assert_int_equal(hal_can_start(1000000u, many, 0u), HAL_ERROR_ARGUMENT);
     assert_int_equal(hal_can_start(1000000u, NULL, 1u), HAL_ERROR_ARGUMENT);
-    assert_int_equal(hal_can_start(1000000u, many, HAL_CAN_MAX_FILTERS + 1u),
-                     HAL_ERROR_ARGUMENT);
+    assert_int_equal(hal_can_start(1000000u, many, HAL_CAN_MAX_FILTERS + 1u), HAL_ERROR_ARGUMENT);
     const hal_can_filter_t wide_id = {0x800u, 0x7FFu};
     const hal_can_filter_t wide_mask = {0x1u, 0xFFFu};
     assert_int_equal(hal_can_start(1000000u, &wide_id, 1u), HAL_ERROR_ARGUMENT);
@@ -139,7 +138,7 @@ static void test_filter_arguments(void **state)
 static void test_init_mode_timeouts(void **state)
 {
     (void)state;
-    fake.can_mode_stuck = true;                  /* INAK never set */
+    fake.can_mode_stuck = true; /* INAK never set */
     assert_int_equal(hal_can_start(1000000u, &accept_all, 1u), HAL_ERROR_HARDWARE);
     hal_can_frame_t frame = {0x10u, 0u, {0}};
     assert_int_equal(hal_can_transmit(&frame), HAL_ERROR_HARDWARE);
@@ -160,9 +159,9 @@ static void test_transmit_into_free_mailbox(void **state)
     assert_int_equal(fake_regs.can1.TX[0].TIR, 0x321u << 21 | STM32F4_CAN_ID_TXRQ);
     assert_int_equal(fake_regs.can1.TX[0].TDTR, 5u);
     assert_int_equal(fake_regs.can1.TX[0].TDLR, 0x04030201u);
-    assert_int_equal(fake_regs.can1.TX[0].TDHR, 0x00000005u);   /* beyond the DLC: zero */
+    assert_int_equal(fake_regs.can1.TX[0].TDHR, 0x00000005u); /* beyond the DLC: zero */
 
-    fake_regs.can1.TSR = STM32F4_CAN_TSR_TME0 << 2;             /* only mailbox 2 empty */
+    fake_regs.can1.TSR = STM32F4_CAN_TSR_TME0 << 2; /* only mailbox 2 empty */
     frame.id = 0x7FFu;
     frame.dlc = 8u;
     assert_int_equal(hal_can_transmit(&frame), HAL_OK);
@@ -176,11 +175,11 @@ static void test_transmit_busy_counted(void **state)
 {
     (void)state;
     hal_can_frame_t frame = {0x100u, 1u, {0xAA}};
-    fake_regs.can1.TSR = 0u;                                    /* all three pending */
+    fake_regs.can1.TSR = 0u; /* all three pending */
     uint32_t polls = fake.polls;
     assert_int_equal(hal_can_transmit(&frame), HAL_ERROR_BUSY);
     assert_int_equal(hal_can_transmit(&frame), HAL_ERROR_BUSY);
-    assert_int_equal(fake.polls, polls);                        /* never waited */
+    assert_int_equal(fake.polls, polls); /* never waited */
     hal_can_status_t status;
     hal_can_get_status(&status);
     assert_int_equal(status.tx_busy, 2u);
@@ -223,7 +222,7 @@ static void test_receive_drains_fifo(void **state)
     assert_false(hal_can_receive(&frame));
     push_data_frame(0x101u, 8u, 0x44332211u, 0x88776655u);
     push_data_frame(0x102u, 2u, 0x0000BBAAu, 0u);
-    push_data_frame(0x103u, 12u, 0x01010101u, 0x02020202u);    /* DLC 12 means 8 */
+    push_data_frame(0x103u, 12u, 0x01010101u, 0x02020202u); /* DLC 12 means 8 */
     rx_interrupt();
     assert_int_equal(fake.can_fifo_count, 0u);
 
@@ -262,12 +261,12 @@ static void test_remote_and_extended_not_delivered(void **state)
 static void test_fifo_overrun_counted(void **state)
 {
     (void)state;
-    for (uint32_t i = 0; i < 5u; i++) {          /* the controller keeps 3, drops 2 */
+    for (uint32_t i = 0; i < 5u; i++) { /* the controller keeps 3, drops 2 */
         push_data_frame(0x200u + i, 0u, 0u, 0u);
     }
     assert_true(fake_regs.can1.RF0R & STM32F4_CAN_RF0R_FOVR);
     rx_interrupt();
-    assert_false(fake_regs.can1.RF0R & STM32F4_CAN_RF0R_FOVR);  /* cleared by the handler */
+    assert_false(fake_regs.can1.RF0R & STM32F4_CAN_RF0R_FOVR); /* cleared by the handler */
     hal_can_status_t status;
     hal_can_get_status(&status);
     /* One flag for however many it dropped. */
@@ -278,7 +277,7 @@ static void test_fifo_overrun_counted(void **state)
         assert_int_equal(frame.id, 0x200u + i);
     }
     assert_false(hal_can_receive(&frame));
-    rx_interrupt();                              /* nothing new: no count */
+    rx_interrupt(); /* nothing new: no count */
     hal_can_get_status(&status);
     assert_int_equal(status.rx_overruns, 1u);
 }
@@ -316,7 +315,7 @@ static void error_interrupt(uint32_t esr)
     fake_regs.can1.ESR = esr;
     fake_regs.can1.MSR |= STM32F4_CAN_MSR_ERRI;
     stm32f4_can1_sce_irq_handler();
-    assert_true(fake_regs.can1.MSR & STM32F4_CAN_MSR_ERRI);     /* written 1: cleared */
+    assert_true(fake_regs.can1.MSR & STM32F4_CAN_MSR_ERRI); /* written 1: cleared */
     assert_false(fake.irq_masked);
 }
 
@@ -336,7 +335,7 @@ static void test_bus_off_counting(void **state)
     assert_int_equal(status.rx_error_count, 5u);
 
     error_interrupt(off);
-    error_interrupt(off);                        /* the same bus-off, seen again */
+    error_interrupt(off); /* the same bus-off, seen again */
     hal_can_get_status(&status);
     assert_int_equal(status.bus_off_events, 1u);
     assert_true(status.bus_off);

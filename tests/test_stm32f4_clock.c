@@ -56,7 +56,7 @@ static void test_peripheral_clocks(void **state)
 
 static void assert_on_hsi(void)
 {
-    assert_int_equal(fake_regs.rcc.CFGR & 0xFFFFu, 0u);   /* SW, SWS HSI; buses /1 */
+    assert_int_equal(fake_regs.rcc.CFGR & 0xFFFFu, 0u); /* SW, SWS HSI; buses /1 */
     assert_false(fake_regs.rcc.CR & (STM32F4_RCC_CR_HSEON | STM32F4_RCC_CR_PLLON));
     assert_int_equal(stm32f4_sysclk_hz(), 16000000u);
     assert_int_equal(stm32f4_pclk1_hz(), 16000000u);
@@ -74,7 +74,7 @@ static void test_hse_timeout_stays_on_hsi(void **state)
     assert_int_equal(hal_board_init(), HAL_ERROR_HARDWARE);
     assert_on_hsi();
     assert_false(fake_regs.rcc.CR & STM32F4_RCC_CR_PLLON);
-    assert_true(fake.polls >= 500000u);         /* bounded, and not given up at once */
+    assert_true(fake.polls >= 500000u); /* bounded, and not given up at once */
     assert_true(fake.polls < 1000000u);
 }
 
@@ -139,7 +139,7 @@ static void test_time_base_configuration(void **state)
 {
     (void)state;
     assert_int_equal(hal_board_init(), HAL_OK);
-    assert_int_equal(fake_regs.tim5.PSC, 83u);              /* 84 MHz / 84 = 1 MHz */
+    assert_int_equal(fake_regs.tim5.PSC, 83u); /* 84 MHz / 84 = 1 MHz */
     assert_int_equal(fake_regs.tim5.ARR, 0xFFFFFFFFu);
     assert_int_equal(fake_regs.tim5.CR1, STM32F4_TIM_CR1_URS | STM32F4_TIM_CR1_CEN);
     assert_int_equal(fake_regs.tim5.DIER, STM32F4_TIM_DIER_UIE);

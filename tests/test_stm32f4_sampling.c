@@ -99,7 +99,7 @@ static void test_configuration_1khz_x8(void **state)
     for (uint32_t c = 0; c < CH; c++) {
         assert_int_equal(smp_field(c), 6u);
     }
-    assert_int_equal(fake_regs.adc1.SMPR1 >> 12, 0u);   /* channels 14-18 left alone */
+    assert_int_equal(fake_regs.adc1.SMPR1 >> 12, 0u); /* channels 14-18 left alone */
 
     /* DMA2 stream 0: channel 0, from ADC1_DR into the buffer, 2 frames x 8 x 14. */
     assert_ptr_equal(fake_stm32f4_pointer(fake_regs.dma2.S[0].PAR), &fake_regs.adc1.DR);
@@ -107,7 +107,7 @@ static void test_configuration_1khz_x8(void **state)
     assert_int_equal(fake_regs.dma2.S[0].NDTR, 2u * 8u * CH);
     /* CHSEL 0, PL high, MSIZE/PSIZE 16, MINC, CIRC, P2M, TCIE, HTIE, TEIE, EN. */
     assert_int_equal(fake_regs.dma2.S[0].CR, 0x00022D1Du);
-    assert_false(fake_regs.dma2.S[0].FCR & (1u << 2));   /* direct mode */
+    assert_false(fake_regs.dma2.S[0].FCR & (1u << 2)); /* direct mode */
     assert_int_equal(fake_regs.dma2.LIFCR, STM32F4_DMA_S0_ALL);
 
     assert_int_equal(fake_regs.nvic.ISER[1] & (1u << (56 - 32)), 1u << (56 - 32));
@@ -145,7 +145,7 @@ static void test_refused_combinations(void **state)
     assert_int_equal(hal_sampling_start(10000u, 60u), HAL_ERROR_ARGUMENT);
     /* 100 kHz exactly: 840 clocks = 210 ADC cycles, just short of 3-cycle scan + margin. */
     assert_int_equal(hal_sampling_start(1000u * 100u, 1u), HAL_ERROR_ARGUMENT);
-    assert_false(fake_regs.tim2.CR1 & STM32F4_TIM_CR1_CEN);  /* nothing was started */
+    assert_false(fake_regs.tim2.CR1 & STM32F4_TIM_CR1_CEN); /* nothing was started */
 }
 
 static void test_frames_from_both_halves(void **state)
@@ -163,7 +163,7 @@ static void test_frames_from_both_halves(void **state)
     assert_frame(&frame, 0u, n);
     assert_int_equal(frame.sequence, 1u);
     assert_int_equal(frame.time_us, 1500u);
-    assert_false(hal_sampling_take(&frame));     /* taken once only */
+    assert_false(hal_sampling_take(&frame)); /* taken once only */
 
     fill_half(1u, n);
     fake_regs.tim5.CNT = 2500u;
@@ -200,11 +200,11 @@ static void test_untaken_frame_counts_overrun(void **state)
     fill_half(0u, n);
     fill_half(1u, n);
     dma_interrupt(STM32F4_DMA_S0_HTIF);
-    dma_interrupt(STM32F4_DMA_S0_TCIF);          /* the first was never taken */
+    dma_interrupt(STM32F4_DMA_S0_TCIF); /* the first was never taken */
     dma_interrupt(STM32F4_DMA_S0_HTIF);
     assert_int_equal(hal_sampling_overruns(), 2u);
     hal_adc_frame_t frame;
-    assert_true(hal_sampling_take(&frame));      /* the newest */
+    assert_true(hal_sampling_take(&frame)); /* the newest */
     assert_int_equal(frame.sequence, 3u);
     assert_frame(&frame, 0u, n);
     dma_interrupt(STM32F4_DMA_S0_TCIF);

@@ -43,9 +43,9 @@ static void test_erase_sector(void **state)
 {
     (void)state;
     fake_flash_fill(0x00u);
-    fake_regs.flash_if.ACR = 0x705u;             /* as hal_board_init leaves it */
+    fake_regs.flash_if.ACR = 0x705u; /* as hal_board_init leaves it */
     assert_int_equal(hal_storage_erase(1u), HAL_OK);
-    assert_int_equal(fake.erases[2], 1u);        /* slot 1 = sector 2 */
+    assert_int_equal(fake.erases[2], 1u); /* slot 1 = sector 2 */
     assert_int_equal(fake.erases[1], 0u);
     for (uint32_t i = 0; i < SLOT_SIZE; i++) {
         assert_int_equal(slot_bytes(1u)[i], 0xFFu);
@@ -84,7 +84,7 @@ static void test_unaligned_write(void **state)
     (void)state;
     const uint8_t first[7] = {1, 2, 3, 4, 5, 6, 7};
     assert_int_equal(hal_storage_write(1u, 5u, first, sizeof first), HAL_OK);
-    const uint8_t expected[16] = {0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 1, 2, 3,
+    const uint8_t expected[16] = {0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 1,    2,    3,
                                   4,    5,    6,    7,    0xFF, 0xFF, 0xFF, 0xFF};
     assert_memory_equal(slot_bytes(1u), expected, sizeof expected);
     assert_int_equal(fake.words_programmed, 2u);
@@ -129,7 +129,7 @@ static void test_write_over_written_fails_verify(void **state)
     const uint8_t ones[4] = {0xF0, 0xF0, 0xF0, 0xF0};
     assert_int_equal(hal_storage_write(0u, 0u, zeros, 4u), HAL_OK);
     assert_int_equal(hal_storage_write(0u, 0u, ones, 4u), HAL_ERROR_VERIFY);
-    assert_int_equal(slot_bytes(0u)[0], 0x00u);  /* what flash does: old AND new */
+    assert_int_equal(slot_bytes(0u)[0], 0x00u); /* what flash does: old AND new */
     assert_int_equal(hal_storage_erase(0u), HAL_OK);
     assert_int_equal(hal_storage_write(0u, 0u, ones, 4u), HAL_OK);
 }
@@ -140,7 +140,7 @@ static void test_hardware_errors(void **state)
     const uint8_t data[8] = {1, 2, 3, 4, 5, 6, 7, 8};
     fake.flash_error = STM32F4_FLASH_SR_PGSERR;
     assert_int_equal(hal_storage_write(0u, 0u, data, sizeof data), HAL_ERROR_HARDWARE);
-    assert_int_equal(fake.words_programmed, 1u);           /* stopped at the first */
+    assert_int_equal(fake.words_programmed, 1u); /* stopped at the first */
     assert_locked_and_idle();
     fake.flash_error = STM32F4_FLASH_SR_WRPERR;
     assert_int_equal(hal_storage_erase(1u), HAL_ERROR_HARDWARE);
@@ -148,8 +148,7 @@ static void test_hardware_errors(void **state)
     /* The flags of a failed operation do not fail the next. */
     fake.flash_error = 0u;
     assert_int_equal(hal_storage_erase(0u), HAL_OK);
-    assert_int_equal(fake_regs.flash_if.SR & STM32F4_FLASH_SR_ERRORS,
-                     0u);
+    assert_int_equal(fake_regs.flash_if.SR & STM32F4_FLASH_SR_ERRORS, 0u);
     assert_int_equal(hal_storage_write(0u, 0u, data, sizeof data), HAL_OK);
 }
 
@@ -168,7 +167,7 @@ static void test_bounds(void **state)
     assert_int_equal(hal_storage_read(1u, 0u, NULL, 4u), HAL_ERROR_ARGUMENT);
     assert_int_equal(hal_storage_write(1u, 0u, NULL, 4u), HAL_ERROR_ARGUMENT);
     assert_int_equal(fake.words_programmed, 0u);
-    assert_true(fake_regs.flash_if.CR & STM32F4_FLASH_CR_LOCK);   /* never unlocked */
+    assert_true(fake_regs.flash_if.CR & STM32F4_FLASH_CR_LOCK); /* never unlocked */
     /* The last bytes and empty transfers are fine. */
     assert_int_equal(hal_storage_write(1u, SLOT_SIZE - 3u, data, 3u), HAL_OK);
     assert_int_equal(hal_storage_read(1u, SLOT_SIZE, data, 0u), HAL_OK);

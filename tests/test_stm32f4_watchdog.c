@@ -24,7 +24,7 @@ static void assert_timeout(uint32_t timeout_ms, uint32_t pr, uint32_t rlr)
     assert_int_equal(fake_regs.iwdg.RLR, rlr);
     /* (RLR + 1) x 4 << PR LSI periods of 1/32 ms. */
     assert_int_equal((rlr + 1u) * (4u << pr) / 32u, timeout_ms);
-    assert_int_equal(fake_regs.iwdg.KR, STM32F4_IWDG_KEY_RELOAD);   /* reloaded last */
+    assert_int_equal(fake_regs.iwdg.KR, STM32F4_IWDG_KEY_RELOAD); /* reloaded last */
 }
 
 static void test_prescaler_and_reload(void **state)
@@ -46,7 +46,7 @@ static void test_out_of_range(void **state)
     (void)state;
     assert_int_equal(hal_watchdog_start(0u), HAL_ERROR_ARGUMENT);
     assert_int_equal(hal_watchdog_start(4001u), HAL_ERROR_ARGUMENT);
-    assert_int_equal(fake_regs.iwdg.KR, 0u);     /* not started */
+    assert_int_equal(fake_regs.iwdg.KR, 0u); /* not started */
 }
 
 static void test_update_timeout(void **state)
@@ -73,7 +73,7 @@ static void test_reset_cause_read_once_and_cleared(void **state)
     fake_regs.rcc.CSR = STM32F4_RCC_CSR_IWDGRSTF | (1u << 26) | STM32F4_RCC_CSR_LSION;
     assert_true(hal_watchdog_caused_reset());
     assert_true(fake_regs.rcc.CSR & STM32F4_RCC_CSR_RMVF);
-    assert_true(fake_regs.rcc.CSR & STM32F4_RCC_CSR_LSION);   /* left running */
+    assert_true(fake_regs.rcc.CSR & STM32F4_RCC_CSR_LSION); /* left running */
     /* The hardware cleared the flags; the answer stays. */
     fake_regs.rcc.CSR = STM32F4_RCC_CSR_LSION;
     assert_true(hal_watchdog_caused_reset());

@@ -43,8 +43,7 @@ static void test_a_gyro_axis_stays_out_one_sample_after_it_returns(void **state)
     assert_int_equal(supervision_gyro_axes(&s, 0, ALL_BELOW, usable), 0);
     assert_true(usable[0] && usable[1] && usable[2]);
     const bool y_beyond[3] = {true, false, true};
-    assert_int_equal(supervision_gyro_axes(&s, 0, y_beyond, usable),
-                     ESTIMATOR_FLAG_GYRO_SATURATED);
+    assert_int_equal(supervision_gyro_axes(&s, 0, y_beyond, usable), ESTIMATOR_FLAG_GYRO_SATURATED);
     assert_true(usable[0] && !usable[1] && usable[2]);
     /* Back in range: not saturated, but the filter inversion still differences against the
      * saturated reading. */
@@ -92,9 +91,9 @@ static void test_the_gate(void **state)
 static void test_restart_and_waiting_words(void **state)
 {
     (void)state;
-    assert_int_equal(supervision_restarted(ESTIMATOR_FLAG_GYRO_ONLY |
-                                           ESTIMATOR_FLAG_ACCEL_SATURATED),
-                     ESTIMATOR_FLAG_RESTARTED | ESTIMATOR_FLAG_ACCEL_SATURATED);
+    assert_int_equal(
+        supervision_restarted(ESTIMATOR_FLAG_GYRO_ONLY | ESTIMATOR_FLAG_ACCEL_SATURATED),
+        ESTIMATOR_FLAG_RESTARTED | ESTIMATOR_FLAG_ACCEL_SATURATED);
     assert_int_equal(supervision_waiting(ESTIMATOR_FLAG_POSE_STALE),
                      ESTIMATOR_FLAG_POSE_STALE | ESTIMATOR_FLAG_INITIALISING |
                          ESTIMATOR_FLAG_GYRO_ONLY);

@@ -183,7 +183,8 @@ static void test_off_axis_points_leave_the_lever(void **state)
     test_rng_t rng = test_rng_seeded(77);
     for (int n = 0; n < 2000; n++) {
         quat_t attitude = test_random_quat(&rng);
-        vec3_t w = test_random_vec3(&rng, -6.0f, 6.0f), alpha = test_random_vec3(&rng, -60.0f, 60.0f);
+        vec3_t w = test_random_vec3(&rng, -6.0f, 6.0f),
+               alpha = test_random_vec3(&rng, -60.0f, 60.0f);
         vec3_t f[2];
         const vec3_t p[2] = {pa, pb};
         for (int i = 0; i < 2; i++) {

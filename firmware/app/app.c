@@ -125,8 +125,7 @@ static bool accept_frame(app_t *app, const hal_adc_frame_t *frame)
         uint32_t gap = gap_us > UINT32_MAX ? UINT32_MAX : (uint32_t)gap_us;
         uint32_t periods = gap / APP_FRAME_PERIOD_US +
                            (gap % APP_FRAME_PERIOD_US >= APP_FRAME_PERIOD_US / 2u ? 1u : 0u);
-        saturating_add(&app->counters.frames_lost,
-                       periods > advance ? periods - 1u : advance - 1u);
+        saturating_add(&app->counters.frames_lost, periods > advance ? periods - 1u : advance - 1u);
     }
     app->have_frame = true;
     app->frame_sequence = frame->sequence;
@@ -226,16 +225,16 @@ void app_step(app_t *app, const hal_adc_frame_t *frame, app_step_result_t *resul
 const char *app_state_name(app_state_t state)
 {
     switch (state) {
-    case APP_STATE_BOOT:
-        return "boot";
-    case APP_STATE_WAITING_POSE:
-        return "waiting-pose";
-    case APP_STATE_INITIALISING:
-        return "initialising";
-    case APP_STATE_TRACKING:
-        return "tracking";
-    case APP_STATE_FAULT:
-        return "fault";
+        case APP_STATE_BOOT:
+            return "boot";
+        case APP_STATE_WAITING_POSE:
+            return "waiting-pose";
+        case APP_STATE_INITIALISING:
+            return "initialising";
+        case APP_STATE_TRACKING:
+            return "tracking";
+        case APP_STATE_FAULT:
+            return "fault";
     }
     return "unknown";
 }

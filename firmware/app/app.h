@@ -14,7 +14,8 @@
  *                 out and the gate holds a faulted accelerometer back), and the output says
  *                 FAULT until the fault clears. A pose loss stops the estimator; the next
  *                 fresh pose restarts it.
- * A pose older than pose_stale_ms still drives the joints, gyro-only (ESTIMATOR_INPUT_POSE_STALE). */
+ * A pose older than pose_stale_ms still drives the joints, gyro-only
+ * (ESTIMATOR_INPUT_POSE_STALE). */
 #ifndef ARMPOSE_APP_H
 #define ARMPOSE_APP_H
 
@@ -37,36 +38,36 @@ typedef enum {
 
 /* Why the state is FAULT (app_t.faults). */
 enum {
-    APP_FAULT_SENSOR = 1u << 0,       /* a front-end channel fault (ACCEL_FAULT, GYRO_FAULT) */
-    APP_FAULT_POSE_LOST = 1u << 1     /* no robot pose for pose_fault_ms */
+    APP_FAULT_SENSOR = 1u << 0,   /* a front-end channel fault (ACCEL_FAULT, GYRO_FAULT) */
+    APP_FAULT_POSE_LOST = 1u << 1 /* no robot pose for pose_fault_ms */
 };
 
 /* Every input the application dropped or could not use, by reason. Saturating: a counter
  * stops at its maximum instead of wrapping to a small, misleading number. */
 typedef struct {
-    uint32_t frames;                  /* frames processed */
-    uint32_t frames_lost;             /* gaps in the frame sequence or in time: frames the
+    uint32_t frames;              /* frames processed */
+    uint32_t frames_lost;         /* gaps in the frame sequence or in time: frames the
                                        * loop was late for or the sampling chain dropped */
-    uint32_t frames_out_of_order;     /* a sequence or time not after the previous: dropped */
-    uint32_t samples_rejected;        /* the estimator refused the sample (INPUT_REJECTED) */
+    uint32_t frames_out_of_order; /* a sequence or time not after the previous: dropped */
+    uint32_t samples_rejected;    /* the estimator refused the sample (INPUT_REJECTED) */
     uint32_t samples_pose_stale;
     uint32_t samples_sensor_fault;
     uint32_t poses_received;
-    uint32_t poses_out_of_order;      /* time before the pose already held: dropped */
-    uint32_t pose_losses;             /* entries into the pose-lost fault */
-    uint32_t restarts;                /* estimator restarts (pose loss, gap) */
-    uint32_t model_mismatches;        /* entries into MODEL_MISMATCH: a band slipped? */
+    uint32_t poses_out_of_order; /* time before the pose already held: dropped */
+    uint32_t pose_losses;        /* entries into the pose-lost fault */
+    uint32_t restarts;           /* estimator restarts (pose loss, gap) */
+    uint32_t model_mismatches;   /* entries into MODEL_MISMATCH: a band slipped? */
 } app_counters_t;
 
 typedef struct {
     app_state_t state;
     uint32_t faults;
-    uint32_t frontend_status;         /* sensor_frontend_convert's word for this frame */
-    estimator_output_t output;        /* the posture; repeats the last one while waiting */
-    bool estimated;                   /* the estimator ran on this frame */
-    estimator_sample_t sample;        /* what it was given (when estimated) */
-    bool publish_posture;             /* at posture_rate_hz */
-    bool publish_status;              /* at status_rate_hz */
+    uint32_t frontend_status;  /* sensor_frontend_convert's word for this frame */
+    estimator_output_t output; /* the posture; repeats the last one while waiting */
+    bool estimated;            /* the estimator ran on this frame */
+    estimator_sample_t sample; /* what it was given (when estimated) */
+    bool publish_posture;      /* at posture_rate_hz */
+    bool publish_status;       /* at status_rate_hz */
 } app_step_result_t;
 
 typedef struct {
@@ -92,8 +93,8 @@ typedef struct {
 
 typedef enum {
     APP_OK = 0,
-    APP_ERROR_SETTINGS,               /* app_settings_validate refused them */
-    APP_ERROR_INTERNAL                /* estimator or front end refused the derived config */
+    APP_ERROR_SETTINGS, /* app_settings_validate refused them */
+    APP_ERROR_INTERNAL  /* estimator or front end refused the derived config */
 } app_error_t;
 
 /* Configures from validated settings; the state is BOOT until app_start. On error the

@@ -59,8 +59,7 @@ app_calibration_error_t app_calibration_finish(app_calibration_t *calibration)
     return APP_CALIBRATION_OK;
 }
 
-void app_calibration_solve(app_calibration_t *calibration, calibration_tick_t tick,
-                           void *context)
+void app_calibration_solve(app_calibration_t *calibration, calibration_tick_t tick, void *context)
 {
     if (calibration->state != APP_CALIBRATION_SOLVING) {
         return;

@@ -37,18 +37,18 @@ typedef enum {
 
 typedef enum {
     APP_CALIBRATION_OK = 0,
-    APP_CALIBRATION_UNAVAILABLE,      /* no store on this platform */
-    APP_CALIBRATION_BUSY,             /* collecting or solving already */
-    APP_CALIBRATION_WRONG_STATE,      /* nothing to finish or accept */
-    APP_CALIBRATION_BAD_DURATION,     /* outside [minimum, capacity] seconds */
-    APP_CALIBRATION_POOR              /* the result is not good, or the settings refuse it */
+    APP_CALIBRATION_UNAVAILABLE,  /* no store on this platform */
+    APP_CALIBRATION_BUSY,         /* collecting or solving already */
+    APP_CALIBRATION_WRONG_STATE,  /* nothing to finish or accept */
+    APP_CALIBRATION_BAD_DURATION, /* outside [minimum, capacity] seconds */
+    APP_CALIBRATION_POOR          /* the result is not good, or the settings refuse it */
 } app_calibration_error_t;
 
 typedef struct {
     calibration_t *store;
     app_calibration_state_t state;
     float target_s;
-    calibration_result_t result;      /* in RESULT */
+    calibration_result_t result; /* in RESULT */
 } app_calibration_t;
 
 void app_calibration_init(app_calibration_t *calibration, calibration_t *store);
@@ -61,8 +61,7 @@ void app_calibration_add(app_calibration_t *calibration, const estimator_sample_
 /* COLLECTING -> SOLVING with what was collected. */
 app_calibration_error_t app_calibration_finish(app_calibration_t *calibration);
 /* In SOLVING: the fit (tick as calibration_solve_ticking), then RESULT. */
-void app_calibration_solve(app_calibration_t *calibration, calibration_tick_t tick,
-                           void *context);
+void app_calibration_solve(app_calibration_t *calibration, calibration_tick_t tick, void *context);
 /* In RESULT with a good result: *settings with the fitted geometry laid over it, if the
  * settings stay valid; the state stays RESULT until app_calibration_reject (the caller
  * stores first). Otherwise *settings is untouched. */

@@ -97,12 +97,12 @@ static void feed_mailboxes(app_loop_t *loop)
 static uint8_t config_result_of(app_settings_error_t error)
 {
     switch (error) {
-    case APP_SETTINGS_OK:
-        return CAN_CONFIG_RESULT_OK;
-    case APP_SETTINGS_ERROR_UNKNOWN_PARAMETER:
-        return CAN_CONFIG_RESULT_UNKNOWN_PARAMETER;
-    default:
-        return CAN_CONFIG_RESULT_OUT_OF_RANGE;
+        case APP_SETTINGS_OK:
+            return CAN_CONFIG_RESULT_OK;
+        case APP_SETTINGS_ERROR_UNKNOWN_PARAMETER:
+            return CAN_CONFIG_RESULT_UNKNOWN_PARAMETER;
+        default:
+            return CAN_CONFIG_RESULT_OUT_OF_RANGE;
     }
 }
 
@@ -117,8 +117,8 @@ static bool rested(const app_loop_t *loop)
  * patient is tracked (before the first robot pose, or after it was lost). */
 static bool may_save(const app_loop_t *loop)
 {
-    bool idle = loop->app.state == APP_STATE_WAITING_POSE ||
-                (loop->app.faults & APP_FAULT_POSE_LOST) != 0u;
+    bool idle =
+        loop->app.state == APP_STATE_WAITING_POSE || (loop->app.faults & APP_FAULT_POSE_LOST) != 0u;
     return idle && rested(loop);
 }
 
@@ -142,16 +142,16 @@ static uint8_t save_settings(app_loop_t *loop)
 static uint8_t calibration_result_of(app_calibration_error_t error)
 {
     switch (error) {
-    case APP_CALIBRATION_OK:
-        return CAN_CONFIG_RESULT_OK;
-    case APP_CALIBRATION_BUSY:
-        return CAN_CONFIG_RESULT_BUSY;
-    case APP_CALIBRATION_BAD_DURATION:
-    case APP_CALIBRATION_POOR:
-        return CAN_CONFIG_RESULT_OUT_OF_RANGE;
-    case APP_CALIBRATION_UNAVAILABLE:
-    case APP_CALIBRATION_WRONG_STATE:
-        break;
+        case APP_CALIBRATION_OK:
+            return CAN_CONFIG_RESULT_OK;
+        case APP_CALIBRATION_BUSY:
+            return CAN_CONFIG_RESULT_BUSY;
+        case APP_CALIBRATION_BAD_DURATION:
+        case APP_CALIBRATION_POOR:
+            return CAN_CONFIG_RESULT_OUT_OF_RANGE;
+        case APP_CALIBRATION_UNAVAILABLE:
+        case APP_CALIBRATION_WRONG_STATE:
+            break;
     }
     return CAN_CONFIG_RESULT_BAD_REQUEST;
 }
@@ -196,64 +196,64 @@ static can_config_response_t serve_request(app_loop_t *loop, const can_config_re
     float value = req->value;
     uint8_t result = CAN_CONFIG_RESULT_OK;
     switch (req->operation) {
-    case CAN_CONFIG_OP_READ:
-        result = config_result_of(app_settings_get(&app->settings, req->parameter_id, &value));
-        break;
-    case CAN_CONFIG_OP_WRITE: {
-        app_settings_t candidate = app->settings;
-        result = config_result_of(app_settings_set(&candidate, req->parameter_id, req->value));
-        if (result == CAN_CONFIG_RESULT_OK && app_reconfigure(app, &candidate) != APP_OK) {
-            result = CAN_CONFIG_RESULT_OUT_OF_RANGE;
-        }
-        (void)app_settings_get(&app->settings, req->parameter_id, &value);
-        break;
-    }
-    case CAN_CONFIG_OP_SAVE_TO_FLASH:
-        if (!may_save(loop)) {
-            result = CAN_CONFIG_RESULT_BUSY;
+        case CAN_CONFIG_OP_READ:
+            result = config_result_of(app_settings_get(&app->settings, req->parameter_id, &value));
+            break;
+        case CAN_CONFIG_OP_WRITE: {
+            app_settings_t candidate = app->settings;
+            result = config_result_of(app_settings_set(&candidate, req->parameter_id, req->value));
+            if (result == CAN_CONFIG_RESULT_OK && app_reconfigure(app, &candidate) != APP_OK) {
+                result = CAN_CONFIG_RESULT_OUT_OF_RANGE;
+            }
+            (void)app_settings_get(&app->settings, req->parameter_id, &value);
             break;
         }
-        result = save_settings(loop);
-        break;
-    case CAN_CONFIG_OP_RESET_FILTER:
-        app_reset_filter(app);
-        break;
-    case CAN_CONFIG_OP_RESTORE_DEFAULTS: {
-        app_settings_t defaults;
-        app_settings_default(&defaults);
-        if (app_reconfigure(app, &defaults) != APP_OK) {
+        case CAN_CONFIG_OP_SAVE_TO_FLASH:
+            if (!may_save(loop)) {
+                result = CAN_CONFIG_RESULT_BUSY;
+                break;
+            }
+            result = save_settings(loop);
+            break;
+        case CAN_CONFIG_OP_RESET_FILTER:
+            app_reset_filter(app);
+            break;
+        case CAN_CONFIG_OP_RESTORE_DEFAULTS: {
+            app_settings_t defaults;
+            app_settings_default(&defaults);
+            if (app_reconfigure(app, &defaults) != APP_OK) {
+                result = CAN_CONFIG_RESULT_BAD_REQUEST;
+            } else {
+                loop->settings_source = SETTINGS_SOURCE_DEFAULTS_EMPTY;
+            }
+            break;
+        }
+        case CAN_CONFIG_OP_START_CALIBRATION:
+            result = calibration_result_of(
+                app_calibration_start(&loop->calibration, &app->settings, req->value));
+            if (result == CAN_CONFIG_RESULT_OK) {
+                value = loop->calibration.target_s;
+                loop->calibration_page = 0u;
+                loop->calibration_idle_report = false;
+                loop->calibration_solving_told = false;
+            }
+            break;
+        case CAN_CONFIG_OP_FINISH_CALIBRATION:
+            result = calibration_result_of(app_calibration_finish(&loop->calibration));
+            value = app_calibration_collected_s(&loop->calibration);
+            break;
+        case CAN_CONFIG_OP_ACCEPT_CALIBRATION:
+            result = accept_calibration(loop);
+            break;
+        case CAN_CONFIG_OP_REJECT_CALIBRATION:
+            result = calibration_result_of(app_calibration_reject(&loop->calibration));
+            if (result == CAN_CONFIG_RESULT_OK) {
+                calibration_ended(loop);
+            }
+            break;
+        default:
             result = CAN_CONFIG_RESULT_BAD_REQUEST;
-        } else {
-            loop->settings_source = SETTINGS_SOURCE_DEFAULTS_EMPTY;
-        }
-        break;
-    }
-    case CAN_CONFIG_OP_START_CALIBRATION:
-        result = calibration_result_of(
-            app_calibration_start(&loop->calibration, &app->settings, req->value));
-        if (result == CAN_CONFIG_RESULT_OK) {
-            value = loop->calibration.target_s;
-            loop->calibration_page = 0u;
-            loop->calibration_idle_report = false;
-            loop->calibration_solving_told = false;
-        }
-        break;
-    case CAN_CONFIG_OP_FINISH_CALIBRATION:
-        result = calibration_result_of(app_calibration_finish(&loop->calibration));
-        value = app_calibration_collected_s(&loop->calibration);
-        break;
-    case CAN_CONFIG_OP_ACCEPT_CALIBRATION:
-        result = accept_calibration(loop);
-        break;
-    case CAN_CONFIG_OP_REJECT_CALIBRATION:
-        result = calibration_result_of(app_calibration_reject(&loop->calibration));
-        if (result == CAN_CONFIG_RESULT_OK) {
-            calibration_ended(loop);
-        }
-        break;
-    default:
-        result = CAN_CONFIG_RESULT_BAD_REQUEST;
-        break;
+            break;
     }
     return config_link_answer(req, result, value);
 }
@@ -270,19 +270,19 @@ static void receive(app_loop_t *loop)
         hand_pose_t pose = {0};
         can_config_request_t request;
         switch (can_receiver_process(&loop->can, &frame, &pose, &request)) {
-        case CAN_RECEIVER_HAND_POSE:
-            app_set_hand_pose(&loop->app, pose.wrist_m, pose.hand, hal_time_us());
-            break;
-        case CAN_RECEIVER_CONFIG_REQUEST: {
-            saturating_add(&loop->counters.config_requests, 1u);
-            can_config_response_t response = serve_request(loop, &request);
-            hal_can_frame_t out;
-            config_link_encode_response(&response, &out);
-            queue_frames(loop, &out, 1u);
-            break;
-        }
-        case CAN_RECEIVER_NOTHING:
-            break;
+            case CAN_RECEIVER_HAND_POSE:
+                app_set_hand_pose(&loop->app, pose.wrist_m, pose.hand, hal_time_us());
+                break;
+            case CAN_RECEIVER_CONFIG_REQUEST: {
+                saturating_add(&loop->counters.config_requests, 1u);
+                can_config_response_t response = serve_request(loop, &request);
+                hal_can_frame_t out;
+                config_link_encode_response(&response, &out);
+                queue_frames(loop, &out, 1u);
+                break;
+            }
+            case CAN_RECEIVER_NOTHING:
+                break;
         }
     }
 }
@@ -305,8 +305,7 @@ static void publish_status(app_loop_t *loop, const app_step_result_t *result)
     hal_can_status_t bus;
     hal_can_get_status(&bus);
     can_status_t status = app_status_message(&loop->app, result, &loop->can.rejects,
-                                             loop->settings_source == SETTINGS_SOURCE_FLASH,
-                                             &bus);
+                                             loop->settings_source == SETTINGS_SOURCE_FLASH, &bus);
     hal_can_frame_t frames[CAN_PUBLISH_STATUS_FRAMES];
     saturating_add(&loop->counters.tx_clamped_values,
                    can_publish_status(&status, loop->status_counter, frames));
@@ -328,9 +327,9 @@ static void publish_calibration(app_loop_t *loop)
         interval_passed(loop->calibration_status_sent, loop->calibration_status_us)) {
         can_calibration_status_t status = app_calibration_status_message(calibration);
         hal_can_frame_t frame;
-        saturating_add(&loop->counters.tx_clamped_values,
-                       calibration_link_encode_status(&status, loop->calibration_status_counter,
-                                                      &frame));
+        saturating_add(
+            &loop->counters.tx_clamped_values,
+            calibration_link_encode_status(&status, loop->calibration_status_counter, &frame));
         loop->calibration_status_counter = can_counter_next(loop->calibration_status_counter);
         queue_frames(loop, &frame, 1u);
         loop->calibration_status_sent = true;

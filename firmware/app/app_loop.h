@@ -36,22 +36,22 @@
 /* Frames received per poll at most: a flood of frames cannot starve the sample path (two
  * hand pose halves arrive per millisecond; the controller's ring holds more). */
 #define APP_LOOP_RX_PER_POLL 16u
-#define APP_LOOP_TX_QUEUE 16u       /* a posture sample, a status cycle and a response fit */
+#define APP_LOOP_TX_QUEUE 16u /* a posture sample, a status cycle and a response fit */
 #define APP_LOOP_SAVE_INTERVAL_US 1000000u
 
 typedef enum {
     APP_LOOP_BOOT_OK = 0,
-    APP_LOOP_BOOT_CLOCK,            /* the clock tree failed: running on the internal clock */
-    APP_LOOP_BOOT_SETTINGS,         /* settings refused even as defaults (a build error) */
+    APP_LOOP_BOOT_CLOCK,    /* the clock tree failed: running on the internal clock */
+    APP_LOOP_BOOT_SETTINGS, /* settings refused even as defaults (a build error) */
     APP_LOOP_BOOT_CAN,
     APP_LOOP_BOOT_WATCHDOG,
     APP_LOOP_BOOT_SAMPLING
 } app_loop_boot_t;
 
 typedef struct {
-    uint32_t tx_dropped;            /* frames not sent: flushed from a full queue, refused by
+    uint32_t tx_dropped;        /* frames not sent: flushed from a full queue, refused by
                                      * the controller, or no controller */
-    uint32_t tx_clamped_values;     /* values sent as their signal's limit (can_publish) */
+    uint32_t tx_clamped_values; /* values sent as their signal's limit (can_publish) */
     uint32_t config_requests;
     uint32_t config_saves;
     uint32_t storage_errors;
@@ -66,7 +66,7 @@ typedef struct {
     settings_source_t settings_source;
     bool after_watchdog_reset;
     app_loop_boot_t boot;
-    app_step_result_t last;         /* the last step's result */
+    app_step_result_t last; /* the last step's result */
     bool saved_once;
     uint64_t last_save_us;
     bool pose_lost_seen;
@@ -84,8 +84,8 @@ typedef struct {
     bool calibration_page_sent;
     uint64_t calibration_page_us;
     uint32_t calibration_page;
-    bool calibration_idle_report;   /* one status saying Idle after a calibration ends */
-    bool calibration_solving_told;  /* the Solving status is queued: the fit may start */
+    bool calibration_idle_report;  /* one status saying Idle after a calibration ends */
+    bool calibration_solving_told; /* the Solving status is queued: the fit may start */
     uint8_t calibration_status_counter;
     uint8_t calibration_result_counter;
 } app_loop_t;

@@ -61,10 +61,10 @@ can_calibration_status_t app_calibration_status_message(const app_calibration_t 
 static void parameter_values(const calibration_parameters_t *p, float v[CALIBRATION_LINK_VALUES])
 {
     const float values[CALIBRATION_LINK_VALUES] = {
-        p->upper_arm_m,       p->forearm_m,         p->shoulder_m.x,      p->shoulder_m.y,
-        p->shoulder_m.z,      p->mount.w,           p->mount.x,           p->mount.y,
-        p->mount.z,           p->accel_a_m.x,       p->accel_a_m.y,       p->accel_a_m.z,
-        p->accel_b_m.x,       p->accel_b_m.y,       p->accel_b_m.z,       p->gyro_bias_radps.x,
+        p->upper_arm_m,       p->forearm_m,         p->shoulder_m.x,  p->shoulder_m.y,
+        p->shoulder_m.z,      p->mount.w,           p->mount.x,       p->mount.y,
+        p->mount.z,           p->accel_a_m.x,       p->accel_a_m.y,   p->accel_a_m.z,
+        p->accel_b_m.x,       p->accel_b_m.y,       p->accel_b_m.z,   p->gyro_bias_radps.x,
         p->gyro_bias_radps.y, p->gyro_bias_radps.z, p->time_offset_s,
     };
     memcpy(v, values, sizeof values);

@@ -7,8 +7,8 @@
 #include "estimator.h"
 
 /* Every field 4 bytes, no padding: see app_settings.h. */
-typedef char app_settings_all_words[(sizeof(app_settings_t) % 4u == 0u &&
-                                     sizeof(float) == 4u) ? 1 : -1];
+typedef char
+    app_settings_all_words[(sizeof(app_settings_t) % 4u == 0u && sizeof(float) == 4u) ? 1 : -1];
 
 void app_settings_default(app_settings_t *settings)
 {
@@ -104,22 +104,22 @@ app_settings_error_t app_settings_validate(const app_settings_t *settings)
 const char *app_settings_error_string(app_settings_error_t error)
 {
     switch (error) {
-    case APP_SETTINGS_OK:
-        return "ok";
-    case APP_SETTINGS_ERROR_NULL:
-        return "null settings";
-    case APP_SETTINGS_ERROR_GEOMETRY:
-        return "arm geometry refused by the estimator";
-    case APP_SETTINGS_ERROR_CALIBRATION:
-        return "calibration refused by the sensor front end";
-    case APP_SETTINGS_ERROR_RATE:
-        return "output rate does not divide the frame rate or exceeds its bound";
-    case APP_SETTINGS_ERROR_TIMEOUT:
-        return "pose timeouts out of range (need 1 <= stale < fault)";
-    case APP_SETTINGS_ERROR_UNKNOWN_PARAMETER:
-        return "unknown parameter";
-    case APP_SETTINGS_ERROR_NOT_INTEGER:
-        return "parameter needs a whole number";
+        case APP_SETTINGS_OK:
+            return "ok";
+        case APP_SETTINGS_ERROR_NULL:
+            return "null settings";
+        case APP_SETTINGS_ERROR_GEOMETRY:
+            return "arm geometry refused by the estimator";
+        case APP_SETTINGS_ERROR_CALIBRATION:
+            return "calibration refused by the sensor front end";
+        case APP_SETTINGS_ERROR_RATE:
+            return "output rate does not divide the frame rate or exceeds its bound";
+        case APP_SETTINGS_ERROR_TIMEOUT:
+            return "pose timeouts out of range (need 1 <= stale < fault)";
+        case APP_SETTINGS_ERROR_UNKNOWN_PARAMETER:
+            return "unknown parameter";
+        case APP_SETTINGS_ERROR_NOT_INTEGER:
+            return "parameter needs a whole number";
     }
     return "unknown error";
 }
@@ -127,30 +127,30 @@ const char *app_settings_error_string(app_settings_error_t error)
 static float *float_field(app_settings_t *settings, uint32_t parameter)
 {
     switch (parameter) {
-    case APP_PARAMETER_UPPER_ARM_M:
-        return &settings->upper_arm_m;
-    case APP_PARAMETER_FOREARM_M:
-        return &settings->forearm_m;
-    case APP_PARAMETER_SHOULDER_X_M:
-        return &settings->shoulder_m.x;
-    case APP_PARAMETER_SHOULDER_Y_M:
-        return &settings->shoulder_m.y;
-    case APP_PARAMETER_SHOULDER_Z_M:
-        return &settings->shoulder_m.z;
-    case APP_PARAMETER_ACCEL_A_X_M:
-        return &settings->accel_a_m.x;
-    case APP_PARAMETER_ACCEL_A_Y_M:
-        return &settings->accel_a_m.y;
-    case APP_PARAMETER_ACCEL_A_Z_M:
-        return &settings->accel_a_m.z;
-    case APP_PARAMETER_ACCEL_B_X_M:
-        return &settings->accel_b_m.x;
-    case APP_PARAMETER_ACCEL_B_Y_M:
-        return &settings->accel_b_m.y;
-    case APP_PARAMETER_ACCEL_B_Z_M:
-        return &settings->accel_b_m.z;
-    default:
-        return NULL;
+        case APP_PARAMETER_UPPER_ARM_M:
+            return &settings->upper_arm_m;
+        case APP_PARAMETER_FOREARM_M:
+            return &settings->forearm_m;
+        case APP_PARAMETER_SHOULDER_X_M:
+            return &settings->shoulder_m.x;
+        case APP_PARAMETER_SHOULDER_Y_M:
+            return &settings->shoulder_m.y;
+        case APP_PARAMETER_SHOULDER_Z_M:
+            return &settings->shoulder_m.z;
+        case APP_PARAMETER_ACCEL_A_X_M:
+            return &settings->accel_a_m.x;
+        case APP_PARAMETER_ACCEL_A_Y_M:
+            return &settings->accel_a_m.y;
+        case APP_PARAMETER_ACCEL_A_Z_M:
+            return &settings->accel_a_m.z;
+        case APP_PARAMETER_ACCEL_B_X_M:
+            return &settings->accel_b_m.x;
+        case APP_PARAMETER_ACCEL_B_Y_M:
+            return &settings->accel_b_m.y;
+        case APP_PARAMETER_ACCEL_B_Z_M:
+            return &settings->accel_b_m.z;
+        default:
+            return NULL;
     }
 }
 
@@ -158,12 +158,12 @@ static float *float_field(app_settings_t *settings, uint32_t parameter)
 static vec3_t *distance_field(app_settings_t *settings, uint32_t parameter)
 {
     switch (parameter) {
-    case APP_PARAMETER_ACCEL_A_M:
-        return &settings->accel_a_m;
-    case APP_PARAMETER_ACCEL_B_M:
-        return &settings->accel_b_m;
-    default:
-        return NULL;
+        case APP_PARAMETER_ACCEL_A_M:
+            return &settings->accel_a_m;
+        case APP_PARAMETER_ACCEL_B_M:
+            return &settings->accel_b_m;
+        default:
+            return NULL;
     }
 }
 
@@ -171,14 +171,14 @@ static vec3_t *distance_field(app_settings_t *settings, uint32_t parameter)
 static int mount_component(uint32_t parameter)
 {
     switch (parameter) {
-    case APP_PARAMETER_MOUNT_Q1:
-        return 0;
-    case APP_PARAMETER_MOUNT_Q2:
-        return 1;
-    case APP_PARAMETER_MOUNT_Q3:
-        return 2;
-    default:
-        return -1;
+        case APP_PARAMETER_MOUNT_Q1:
+            return 0;
+        case APP_PARAMETER_MOUNT_Q2:
+            return 1;
+        case APP_PARAMETER_MOUNT_Q3:
+            return 2;
+        default:
+            return -1;
     }
 }
 
@@ -193,16 +193,16 @@ static void mount_vector(quat_t q, float v[3])
 static uint32_t *integer_field(app_settings_t *settings, uint32_t parameter)
 {
     switch (parameter) {
-    case APP_PARAMETER_POSTURE_RATE_HZ:
-        return &settings->posture_rate_hz;
-    case APP_PARAMETER_STATUS_RATE_HZ:
-        return &settings->status_rate_hz;
-    case APP_PARAMETER_POSE_STALE_MS:
-        return &settings->pose_stale_ms;
-    case APP_PARAMETER_POSE_FAULT_MS:
-        return &settings->pose_fault_ms;
-    default:
-        return NULL;
+        case APP_PARAMETER_POSTURE_RATE_HZ:
+            return &settings->posture_rate_hz;
+        case APP_PARAMETER_STATUS_RATE_HZ:
+            return &settings->status_rate_hz;
+        case APP_PARAMETER_POSE_STALE_MS:
+            return &settings->pose_stale_ms;
+        case APP_PARAMETER_POSE_FAULT_MS:
+            return &settings->pose_fault_ms;
+        default:
+            return NULL;
     }
 }
 
@@ -233,8 +233,7 @@ app_settings_error_t app_settings_get(const app_settings_t *settings, uint32_t p
     return APP_SETTINGS_OK;
 }
 
-app_settings_error_t app_settings_set(app_settings_t *settings, uint32_t parameter,
-                                      float value)
+app_settings_error_t app_settings_set(app_settings_t *settings, uint32_t parameter, float value)
 {
     if (settings == NULL) {
         return APP_SETTINGS_ERROR_NULL;

@@ -28,17 +28,17 @@ typedef struct {
      * calibration finds them off the axis too. */
     vec3_t accel_a_m;
     vec3_t accel_b_m;
-    vec3_t shoulder_m;            /* shoulder centre, robot base frame */
-    quat_t mount;                 /* board frame to upper-arm frame */
+    vec3_t shoulder_m; /* shoulder centre, robot base frame */
+    quat_t mount;      /* board frame to upper-arm frame */
     quat_t handle_offset;
     sensor_accel_calibration_t accel_a;
     sensor_accel_calibration_t accel_b;
     sensor_gyro_calibration_t gyro;
-    uint32_t posture_rate_hz;     /* divides APP_FRAME_RATE_HZ; with the status rate within
+    uint32_t posture_rate_hz; /* divides APP_FRAME_RATE_HZ; with the status rate within
                                    * the CAN bus budget (can_bus_budget.h) */
-    uint32_t status_rate_hz;      /* divides APP_FRAME_RATE_HZ, <= APP_MAX_STATUS_RATE_HZ */
-    uint32_t pose_stale_ms;       /* an older robot pose: gyro-only */
-    uint32_t pose_fault_ms;       /* an older robot pose: fault, restart when poses return */
+    uint32_t status_rate_hz;  /* divides APP_FRAME_RATE_HZ, <= APP_MAX_STATUS_RATE_HZ */
+    uint32_t pose_stale_ms;   /* an older robot pose: gyro-only */
+    uint32_t pose_fault_ms;   /* an older robot pose: fault, restart when poses return */
 } app_settings_t;
 
 /* The settings a configuration request can read and write one at a time. The numbers are
@@ -76,12 +76,12 @@ typedef enum {
 typedef enum {
     APP_SETTINGS_OK = 0,
     APP_SETTINGS_ERROR_NULL,
-    APP_SETTINGS_ERROR_GEOMETRY,      /* the estimator refuses it */
-    APP_SETTINGS_ERROR_CALIBRATION,   /* the front end refuses it */
+    APP_SETTINGS_ERROR_GEOMETRY,    /* the estimator refuses it */
+    APP_SETTINGS_ERROR_CALIBRATION, /* the front end refuses it */
     APP_SETTINGS_ERROR_RATE,
     APP_SETTINGS_ERROR_TIMEOUT,
     APP_SETTINGS_ERROR_UNKNOWN_PARAMETER,
-    APP_SETTINGS_ERROR_NOT_INTEGER    /* a rate or timeout parameter given a fraction */
+    APP_SETTINGS_ERROR_NOT_INTEGER /* a rate or timeout parameter given a fraction */
 } app_settings_error_t;
 
 /* The reference board (docs/method.md) and its default rates: posture 100 Hz, status
@@ -106,7 +106,6 @@ app_settings_error_t app_settings_get(const app_settings_t *settings, uint32_t p
 /* Changes one parameter if the settings stay valid with it; otherwise *settings is left as
  * it was and the error says why. */
 ARMPOSE_CHECK_RESULT
-app_settings_error_t app_settings_set(app_settings_t *settings, uint32_t parameter,
-                                      float value);
+app_settings_error_t app_settings_set(app_settings_t *settings, uint32_t parameter, float value);
 
 #endif

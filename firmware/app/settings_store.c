@@ -37,7 +37,7 @@ typedef struct {
     uint32_t version;
     uint32_t payload_size;
     uint32_t sequence;
-    uint32_t crc;                     /* over the four fields above, then the payload */
+    uint32_t crc; /* over the four fields above, then the payload */
 } record_header_t;
 
 /* The header follows the payload, so each version's header has its own offset. */
@@ -68,12 +68,16 @@ static void upgrade_v1(const settings_v1_t *old, app_settings_t *settings)
     settings->pose_fault_ms = old->pose_fault_ms;
 }
 
-typedef enum { SLOT_EMPTY, SLOT_INVALID, SLOT_VALID } slot_state_t;
+typedef enum {
+    SLOT_EMPTY,
+    SLOT_INVALID,
+    SLOT_VALID
+} slot_state_t;
 
 static bool is_erased(const record_header_t *header)
 {
-    static const record_header_t erased = {0xffffffffu, 0xffffffffu, 0xffffffffu,
-                                           0xffffffffu, 0xffffffffu};
+    static const record_header_t erased = {0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu,
+                                           0xffffffffu};
     return memcmp(header, &erased, sizeof *header) == 0;
 }
 
@@ -100,8 +104,8 @@ static slot_state_t read_slot(uint32_t slot, app_settings_t *payload, uint32_t *
             record_crc(&header, payload, SETTINGS_PAYLOAD_BYTES) != header.crc) {
             return SLOT_INVALID;
         }
-    } else if (is_erased(&header) && header_is(&v1_header, SETTINGS_V1_VERSION,
-                                               SETTINGS_V1_PAYLOAD_BYTES)) {
+    } else if (is_erased(&header) &&
+               header_is(&v1_header, SETTINGS_V1_VERSION, SETTINGS_V1_PAYLOAD_BYTES)) {
         settings_v1_t old;
         if (hal_storage_read(slot, 0u, &old, SETTINGS_V1_PAYLOAD_BYTES) != HAL_OK ||
             record_crc(&v1_header, &old, SETTINGS_V1_PAYLOAD_BYTES) != v1_header.crc) {
@@ -153,8 +157,7 @@ settings_source_t settings_store_load(settings_store_t *store, app_settings_t *s
     return any_record ? SETTINGS_SOURCE_DEFAULTS_INVALID : SETTINGS_SOURCE_DEFAULTS_EMPTY;
 }
 
-settings_save_result_t settings_store_save(settings_store_t *store,
-                                           const app_settings_t *settings)
+settings_save_result_t settings_store_save(settings_store_t *store, const app_settings_t *settings)
 {
     if (app_settings_validate(settings) != APP_SETTINGS_OK) {
         return SETTINGS_SAVE_INVALID;

@@ -28,22 +28,22 @@
 
 typedef enum {
     SETTINGS_SOURCE_FLASH = 0,
-    SETTINGS_SOURCE_DEFAULTS_EMPTY,   /* no slot held a record */
-    SETTINGS_SOURCE_DEFAULTS_INVALID  /* records were there, none passed (CRC, version,
+    SETTINGS_SOURCE_DEFAULTS_EMPTY,  /* no slot held a record */
+    SETTINGS_SOURCE_DEFAULTS_INVALID /* records were there, none passed (CRC, version,
                                        * size or the settings' own validation) */
 } settings_source_t;
 
 typedef struct {
-    bool holds_record;                /* `slot` holds the newest valid record */
+    bool holds_record; /* `slot` holds the newest valid record */
     uint32_t slot;
     uint32_t sequence;
-    uint32_t rejected_records;        /* at the last load: slots with a record that failed */
+    uint32_t rejected_records; /* at the last load: slots with a record that failed */
 } settings_store_t;
 
 typedef enum {
     SETTINGS_SAVE_OK = 0,
-    SETTINGS_SAVE_INVALID,            /* app_settings_validate refused them: nothing written */
-    SETTINGS_SAVE_STORAGE             /* erase or write failed; the previous record is kept */
+    SETTINGS_SAVE_INVALID, /* app_settings_validate refused them: nothing written */
+    SETTINGS_SAVE_STORAGE  /* erase or write failed; the previous record is kept */
 } settings_save_result_t;
 
 /* Reads both slots and fills *settings from the newest valid record, or with the defaults
@@ -51,7 +51,6 @@ typedef enum {
 ARMPOSE_CHECK_RESULT
 settings_source_t settings_store_load(settings_store_t *store, app_settings_t *settings);
 ARMPOSE_CHECK_RESULT
-settings_save_result_t settings_store_save(settings_store_t *store,
-                                           const app_settings_t *settings);
+settings_save_result_t settings_store_save(settings_store_t *store, const app_settings_t *settings);
 
 #endif

@@ -78,126 +78,126 @@ uint32_t calibration_link_encode_status(const can_calibration_status_t *status, 
     return changed;
 }
 
-static void fill_values(struct armpose_can_calibration_result_t *m, uint32_t page,
-                        const float *v, uint32_t *changed)
+static void fill_values(struct armpose_can_calibration_result_t *m, uint32_t page, const float *v,
+                        uint32_t *changed)
 {
     switch (page) {
-    case 0u:
-        m->upper_arm = armpose_can_calibration_result_upper_arm_encode(
-            limited(v[0], armpose_can_calibration_result_upper_arm_decode(1), changed));
-        m->forearm = armpose_can_calibration_result_forearm_encode(
-            limited(v[1], armpose_can_calibration_result_forearm_decode(1), changed));
-        break;
-    case 1u:
-        m->shoulder_x = armpose_can_calibration_result_shoulder_x_encode(
-            limited(v[2], armpose_can_calibration_result_shoulder_x_decode(1), changed));
-        m->shoulder_y = armpose_can_calibration_result_shoulder_y_encode(
-            limited(v[3], armpose_can_calibration_result_shoulder_y_decode(1), changed));
-        break;
-    case 2u:
-        m->shoulder_z = armpose_can_calibration_result_shoulder_z_encode(
-            limited(v[4], armpose_can_calibration_result_shoulder_z_decode(1), changed));
-        m->mount_q0 = armpose_can_calibration_result_mount_q0_encode(
-            limited(v[5], armpose_can_calibration_result_mount_q0_decode(1), changed));
-        break;
-    case 3u:
-        m->mount_q1 = armpose_can_calibration_result_mount_q1_encode(
-            limited(v[6], armpose_can_calibration_result_mount_q1_decode(1), changed));
-        m->mount_q2 = armpose_can_calibration_result_mount_q2_encode(
-            limited(v[7], armpose_can_calibration_result_mount_q2_decode(1), changed));
-        break;
-    case 4u:
-        m->mount_q3 = armpose_can_calibration_result_mount_q3_encode(
-            limited(v[8], armpose_can_calibration_result_mount_q3_decode(1), changed));
-        m->accel_ax = armpose_can_calibration_result_accel_ax_encode(
-            limited(v[9], armpose_can_calibration_result_accel_ax_decode(1), changed));
-        break;
-    case 5u:
-        m->accel_ay = armpose_can_calibration_result_accel_ay_encode(
-            limited(v[10], armpose_can_calibration_result_accel_ay_decode(1), changed));
-        m->accel_az = armpose_can_calibration_result_accel_az_encode(
-            limited(v[11], armpose_can_calibration_result_accel_az_decode(1), changed));
-        break;
-    case 6u:
-        m->accel_bx = armpose_can_calibration_result_accel_bx_encode(
-            limited(v[12], armpose_can_calibration_result_accel_bx_decode(1), changed));
-        m->accel_by = armpose_can_calibration_result_accel_by_encode(
-            limited(v[13], armpose_can_calibration_result_accel_by_decode(1), changed));
-        break;
-    case 7u:
-        m->accel_bz = armpose_can_calibration_result_accel_bz_encode(
-            limited(v[14], armpose_can_calibration_result_accel_bz_decode(1), changed));
-        m->gyro_bias_x = armpose_can_calibration_result_gyro_bias_x_encode(
-            limited(v[15], armpose_can_calibration_result_gyro_bias_x_decode(1), changed));
-        break;
-    case 8u:
-        m->gyro_bias_y = armpose_can_calibration_result_gyro_bias_y_encode(
-            limited(v[16], armpose_can_calibration_result_gyro_bias_y_decode(1), changed));
-        m->gyro_bias_z = armpose_can_calibration_result_gyro_bias_z_encode(
-            limited(v[17], armpose_can_calibration_result_gyro_bias_z_decode(1), changed));
-        break;
-    case 9u:
-        m->time_offset = armpose_can_calibration_result_time_offset_encode(
-            limited(v[18], armpose_can_calibration_result_time_offset_decode(1), changed));
-        m->sd_upper_arm = armpose_can_calibration_result_sd_upper_arm_encode(
-            limited(v[19], armpose_can_calibration_result_sd_upper_arm_decode(1), changed));
-        break;
-    case 10u:
-        m->sd_forearm = armpose_can_calibration_result_sd_forearm_encode(
-            limited(v[20], armpose_can_calibration_result_sd_forearm_decode(1), changed));
-        m->sd_shoulder_x = armpose_can_calibration_result_sd_shoulder_x_encode(
-            limited(v[21], armpose_can_calibration_result_sd_shoulder_x_decode(1), changed));
-        break;
-    case 11u:
-        m->sd_shoulder_y = armpose_can_calibration_result_sd_shoulder_y_encode(
-            limited(v[22], armpose_can_calibration_result_sd_shoulder_y_decode(1), changed));
-        m->sd_shoulder_z = armpose_can_calibration_result_sd_shoulder_z_encode(
-            limited(v[23], armpose_can_calibration_result_sd_shoulder_z_decode(1), changed));
-        break;
-    case 12u:
-        m->sd_mount_q0 = armpose_can_calibration_result_sd_mount_q0_encode(
-            limited(v[24], armpose_can_calibration_result_sd_mount_q0_decode(1), changed));
-        m->sd_mount_q1 = armpose_can_calibration_result_sd_mount_q1_encode(
-            limited(v[25], armpose_can_calibration_result_sd_mount_q1_decode(1), changed));
-        break;
-    case 13u:
-        m->sd_mount_q2 = armpose_can_calibration_result_sd_mount_q2_encode(
-            limited(v[26], armpose_can_calibration_result_sd_mount_q2_decode(1), changed));
-        m->sd_mount_q3 = armpose_can_calibration_result_sd_mount_q3_encode(
-            limited(v[27], armpose_can_calibration_result_sd_mount_q3_decode(1), changed));
-        break;
-    case 14u:
-        m->sd_accel_ax = armpose_can_calibration_result_sd_accel_ax_encode(
-            limited(v[28], armpose_can_calibration_result_sd_accel_ax_decode(1), changed));
-        m->sd_accel_ay = armpose_can_calibration_result_sd_accel_ay_encode(
-            limited(v[29], armpose_can_calibration_result_sd_accel_ay_decode(1), changed));
-        break;
-    case 15u:
-        m->sd_accel_az = armpose_can_calibration_result_sd_accel_az_encode(
-            limited(v[30], armpose_can_calibration_result_sd_accel_az_decode(1), changed));
-        m->sd_accel_bx = armpose_can_calibration_result_sd_accel_bx_encode(
-            limited(v[31], armpose_can_calibration_result_sd_accel_bx_decode(1), changed));
-        break;
-    case 16u:
-        m->sd_accel_by = armpose_can_calibration_result_sd_accel_by_encode(
-            limited(v[32], armpose_can_calibration_result_sd_accel_by_decode(1), changed));
-        m->sd_accel_bz = armpose_can_calibration_result_sd_accel_bz_encode(
-            limited(v[33], armpose_can_calibration_result_sd_accel_bz_decode(1), changed));
-        break;
-    case 17u:
-        m->sd_gyro_bias_x = armpose_can_calibration_result_sd_gyro_bias_x_encode(
-            limited(v[34], armpose_can_calibration_result_sd_gyro_bias_x_decode(1), changed));
-        m->sd_gyro_bias_y = armpose_can_calibration_result_sd_gyro_bias_y_encode(
-            limited(v[35], armpose_can_calibration_result_sd_gyro_bias_y_decode(1), changed));
-        break;
-    case 18u:
-        m->sd_gyro_bias_z = armpose_can_calibration_result_sd_gyro_bias_z_encode(
-            limited(v[36], armpose_can_calibration_result_sd_gyro_bias_z_decode(1), changed));
-        m->sd_time_offset = armpose_can_calibration_result_sd_time_offset_encode(
-            limited(v[37], armpose_can_calibration_result_sd_time_offset_decode(1), changed));
-        break;
-    default:
-        break;
+        case 0u:
+            m->upper_arm = armpose_can_calibration_result_upper_arm_encode(
+                limited(v[0], armpose_can_calibration_result_upper_arm_decode(1), changed));
+            m->forearm = armpose_can_calibration_result_forearm_encode(
+                limited(v[1], armpose_can_calibration_result_forearm_decode(1), changed));
+            break;
+        case 1u:
+            m->shoulder_x = armpose_can_calibration_result_shoulder_x_encode(
+                limited(v[2], armpose_can_calibration_result_shoulder_x_decode(1), changed));
+            m->shoulder_y = armpose_can_calibration_result_shoulder_y_encode(
+                limited(v[3], armpose_can_calibration_result_shoulder_y_decode(1), changed));
+            break;
+        case 2u:
+            m->shoulder_z = armpose_can_calibration_result_shoulder_z_encode(
+                limited(v[4], armpose_can_calibration_result_shoulder_z_decode(1), changed));
+            m->mount_q0 = armpose_can_calibration_result_mount_q0_encode(
+                limited(v[5], armpose_can_calibration_result_mount_q0_decode(1), changed));
+            break;
+        case 3u:
+            m->mount_q1 = armpose_can_calibration_result_mount_q1_encode(
+                limited(v[6], armpose_can_calibration_result_mount_q1_decode(1), changed));
+            m->mount_q2 = armpose_can_calibration_result_mount_q2_encode(
+                limited(v[7], armpose_can_calibration_result_mount_q2_decode(1), changed));
+            break;
+        case 4u:
+            m->mount_q3 = armpose_can_calibration_result_mount_q3_encode(
+                limited(v[8], armpose_can_calibration_result_mount_q3_decode(1), changed));
+            m->accel_ax = armpose_can_calibration_result_accel_ax_encode(
+                limited(v[9], armpose_can_calibration_result_accel_ax_decode(1), changed));
+            break;
+        case 5u:
+            m->accel_ay = armpose_can_calibration_result_accel_ay_encode(
+                limited(v[10], armpose_can_calibration_result_accel_ay_decode(1), changed));
+            m->accel_az = armpose_can_calibration_result_accel_az_encode(
+                limited(v[11], armpose_can_calibration_result_accel_az_decode(1), changed));
+            break;
+        case 6u:
+            m->accel_bx = armpose_can_calibration_result_accel_bx_encode(
+                limited(v[12], armpose_can_calibration_result_accel_bx_decode(1), changed));
+            m->accel_by = armpose_can_calibration_result_accel_by_encode(
+                limited(v[13], armpose_can_calibration_result_accel_by_decode(1), changed));
+            break;
+        case 7u:
+            m->accel_bz = armpose_can_calibration_result_accel_bz_encode(
+                limited(v[14], armpose_can_calibration_result_accel_bz_decode(1), changed));
+            m->gyro_bias_x = armpose_can_calibration_result_gyro_bias_x_encode(
+                limited(v[15], armpose_can_calibration_result_gyro_bias_x_decode(1), changed));
+            break;
+        case 8u:
+            m->gyro_bias_y = armpose_can_calibration_result_gyro_bias_y_encode(
+                limited(v[16], armpose_can_calibration_result_gyro_bias_y_decode(1), changed));
+            m->gyro_bias_z = armpose_can_calibration_result_gyro_bias_z_encode(
+                limited(v[17], armpose_can_calibration_result_gyro_bias_z_decode(1), changed));
+            break;
+        case 9u:
+            m->time_offset = armpose_can_calibration_result_time_offset_encode(
+                limited(v[18], armpose_can_calibration_result_time_offset_decode(1), changed));
+            m->sd_upper_arm = armpose_can_calibration_result_sd_upper_arm_encode(
+                limited(v[19], armpose_can_calibration_result_sd_upper_arm_decode(1), changed));
+            break;
+        case 10u:
+            m->sd_forearm = armpose_can_calibration_result_sd_forearm_encode(
+                limited(v[20], armpose_can_calibration_result_sd_forearm_decode(1), changed));
+            m->sd_shoulder_x = armpose_can_calibration_result_sd_shoulder_x_encode(
+                limited(v[21], armpose_can_calibration_result_sd_shoulder_x_decode(1), changed));
+            break;
+        case 11u:
+            m->sd_shoulder_y = armpose_can_calibration_result_sd_shoulder_y_encode(
+                limited(v[22], armpose_can_calibration_result_sd_shoulder_y_decode(1), changed));
+            m->sd_shoulder_z = armpose_can_calibration_result_sd_shoulder_z_encode(
+                limited(v[23], armpose_can_calibration_result_sd_shoulder_z_decode(1), changed));
+            break;
+        case 12u:
+            m->sd_mount_q0 = armpose_can_calibration_result_sd_mount_q0_encode(
+                limited(v[24], armpose_can_calibration_result_sd_mount_q0_decode(1), changed));
+            m->sd_mount_q1 = armpose_can_calibration_result_sd_mount_q1_encode(
+                limited(v[25], armpose_can_calibration_result_sd_mount_q1_decode(1), changed));
+            break;
+        case 13u:
+            m->sd_mount_q2 = armpose_can_calibration_result_sd_mount_q2_encode(
+                limited(v[26], armpose_can_calibration_result_sd_mount_q2_decode(1), changed));
+            m->sd_mount_q3 = armpose_can_calibration_result_sd_mount_q3_encode(
+                limited(v[27], armpose_can_calibration_result_sd_mount_q3_decode(1), changed));
+            break;
+        case 14u:
+            m->sd_accel_ax = armpose_can_calibration_result_sd_accel_ax_encode(
+                limited(v[28], armpose_can_calibration_result_sd_accel_ax_decode(1), changed));
+            m->sd_accel_ay = armpose_can_calibration_result_sd_accel_ay_encode(
+                limited(v[29], armpose_can_calibration_result_sd_accel_ay_decode(1), changed));
+            break;
+        case 15u:
+            m->sd_accel_az = armpose_can_calibration_result_sd_accel_az_encode(
+                limited(v[30], armpose_can_calibration_result_sd_accel_az_decode(1), changed));
+            m->sd_accel_bx = armpose_can_calibration_result_sd_accel_bx_encode(
+                limited(v[31], armpose_can_calibration_result_sd_accel_bx_decode(1), changed));
+            break;
+        case 16u:
+            m->sd_accel_by = armpose_can_calibration_result_sd_accel_by_encode(
+                limited(v[32], armpose_can_calibration_result_sd_accel_by_decode(1), changed));
+            m->sd_accel_bz = armpose_can_calibration_result_sd_accel_bz_encode(
+                limited(v[33], armpose_can_calibration_result_sd_accel_bz_decode(1), changed));
+            break;
+        case 17u:
+            m->sd_gyro_bias_x = armpose_can_calibration_result_sd_gyro_bias_x_encode(
+                limited(v[34], armpose_can_calibration_result_sd_gyro_bias_x_decode(1), changed));
+            m->sd_gyro_bias_y = armpose_can_calibration_result_sd_gyro_bias_y_encode(
+                limited(v[35], armpose_can_calibration_result_sd_gyro_bias_y_decode(1), changed));
+            break;
+        case 18u:
+            m->sd_gyro_bias_z = armpose_can_calibration_result_sd_gyro_bias_z_encode(
+                limited(v[36], armpose_can_calibration_result_sd_gyro_bias_z_decode(1), changed));
+            m->sd_time_offset = armpose_can_calibration_result_sd_time_offset_encode(
+                limited(v[37], armpose_can_calibration_result_sd_time_offset_decode(1), changed));
+            break;
+        default:
+            break;
     }
 }
 

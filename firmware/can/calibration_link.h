@@ -19,7 +19,7 @@
 /* upper arm, forearm, shoulder x y z, mount q0 q1 q2 q3, accel A x y z, accel B x y z, gyro
  * bias x y z, time offset: the order of the DBC's signals (and of the Sd* signals). */
 #define CALIBRATION_LINK_VALUES 19u
-#define CALIBRATION_LINK_VALUE_PAGES 19u   /* values then deviations, two a page */
+#define CALIBRATION_LINK_VALUE_PAGES 19u /* values then deviations, two a page */
 #define CALIBRATION_LINK_COUNTS_PAGE 19u
 #define CALIBRATION_LINK_RESIDUAL_PAGE 20u
 #define CALIBRATION_LINK_PAGES 21u
@@ -39,9 +39,9 @@ typedef enum {
 } can_calibration_verdict_t;
 
 typedef struct {
-    uint8_t state;                /* can_calibration_state_t */
-    uint8_t verdict;              /* can_calibration_verdict_t */
-    uint32_t reasons;             /* bits 0..15 are sent */
+    uint8_t state;    /* can_calibration_state_t */
+    uint8_t verdict;  /* can_calibration_verdict_t */
+    uint32_t reasons; /* bits 0..15 are sent */
     float collected_s;
     uint32_t target_s;
 } can_calibration_status_t;

@@ -19,16 +19,17 @@
  * configuration request and response at their least interval of 10 ms, and the two
  * calibration messages at theirs of 100 ms. */
 #define CAN_BUS_FIXED_FRAMES_PER_S 2220u
-#define CAN_BUS_POSTURE_FRAMES 5u          /* per posture sample */
-#define CAN_BUS_STATUS_FRAMES 3u           /* per status cycle */
+#define CAN_BUS_POSTURE_FRAMES 5u /* per posture sample */
+#define CAN_BUS_STATUS_FRAMES 3u  /* per status cycle */
 #define CAN_BUS_DEFAULT_STATUS_RATE_HZ 10u
 #define CAN_BUS_DEFAULT_POSTURE_RATE_HZ 100u
 
 /* Worst-case bits per second at whole rates in Hz (unsigned arithmetic; rates up to a few
  * kHz stay far from overflow). */
-#define CAN_BUS_LOAD_BITS_PER_S(posture_hz, status_hz)                                   \
-    ((CAN_BUS_FIXED_FRAMES_PER_S + CAN_BUS_POSTURE_FRAMES * (posture_hz) +                \
-      CAN_BUS_STATUS_FRAMES * (status_hz)) * CAN_BUS_FRAME_BITS_WORST)
+#define CAN_BUS_LOAD_BITS_PER_S(posture_hz, status_hz)                     \
+    ((CAN_BUS_FIXED_FRAMES_PER_S + CAN_BUS_POSTURE_FRAMES * (posture_hz) + \
+      CAN_BUS_STATUS_FRAMES * (status_hz)) *                               \
+     CAN_BUS_FRAME_BITS_WORST)
 
 /* The largest posture rate within the budget at the default status rate. */
 #define CAN_MAX_POSTURE_RATE_HZ 290u

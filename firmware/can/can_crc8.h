@@ -10,8 +10,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define CAN_CRC8_CHECK_VALUE 0x4bu    /* of the nine bytes "123456789" */
-#define CAN_CRC8_PAYLOAD_BYTES 7u     /* data bytes covered; byte 7 holds the CRC */
+#define CAN_CRC8_CHECK_VALUE 0x4bu /* of the nine bytes "123456789" */
+#define CAN_CRC8_PAYLOAD_BYTES 7u  /* data bytes covered; byte 7 holds the CRC */
 
 /* The byte-wise lookup table of the polynomial (exposed for its test). */
 extern const uint8_t can_crc8_table[256];

@@ -37,15 +37,24 @@ uint32_t can_reject_counters_frames(const can_reject_counters_t *counters)
 const char *can_reject_name(can_reject_t reason)
 {
     switch (reason) {
-    case CAN_REJECT_NONE: return "none";
-    case CAN_REJECT_UNKNOWN_ID: return "unknown_id";
-    case CAN_REJECT_BAD_DLC: return "bad_dlc";
-    case CAN_REJECT_BAD_CRC: return "bad_crc";
-    case CAN_REJECT_COUNTER_REPEATED: return "counter_repeated";
-    case CAN_REJECT_COUNTER_JUMP: return "counter_jump";
-    case CAN_REJECT_OUT_OF_RANGE: return "out_of_range";
-    case CAN_REJECT_ORPHAN_HALF: return "orphan_half";
-    case CAN_REJECT_COUNT: break;
+        case CAN_REJECT_NONE:
+            return "none";
+        case CAN_REJECT_UNKNOWN_ID:
+            return "unknown_id";
+        case CAN_REJECT_BAD_DLC:
+            return "bad_dlc";
+        case CAN_REJECT_BAD_CRC:
+            return "bad_crc";
+        case CAN_REJECT_COUNTER_REPEATED:
+            return "counter_repeated";
+        case CAN_REJECT_COUNTER_JUMP:
+            return "counter_jump";
+        case CAN_REJECT_OUT_OF_RANGE:
+            return "out_of_range";
+        case CAN_REJECT_ORPHAN_HALF:
+            return "orphan_half";
+        case CAN_REJECT_COUNT:
+            break;
     }
     return "invalid";
 }
@@ -107,8 +116,8 @@ can_reject_t can_frame_check(can_counter_channel_t *channel, const hal_can_frame
         return CAN_REJECT_NONE;
     }
     /* Unsigned all the way: the modulo-16 difference without a negative intermediate. */
-    uint8_t step = (uint8_t)((counter + CAN_COUNTER_MODULUS - channel->last_counter) &
-                             CAN_FRAME_COUNTER_MASK);
+    uint8_t step =
+        (uint8_t)((counter + CAN_COUNTER_MODULUS - channel->last_counter) & CAN_FRAME_COUNTER_MASK);
     if (step == 0u) {
         return CAN_REJECT_COUNTER_REPEATED;
     }

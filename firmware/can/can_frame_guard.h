@@ -23,13 +23,13 @@
 
 typedef enum {
     CAN_REJECT_NONE = 0,
-    CAN_REJECT_UNKNOWN_ID,        /* not an identifier this receiver takes, or not 11-bit */
+    CAN_REJECT_UNKNOWN_ID, /* not an identifier this receiver takes, or not 11-bit */
     CAN_REJECT_BAD_DLC,
     CAN_REJECT_BAD_CRC,
-    CAN_REJECT_COUNTER_REPEATED,  /* same counter as the last accepted frame of the id */
-    CAN_REJECT_COUNTER_JUMP,      /* moved back, or further than the channel allows */
-    CAN_REJECT_OUT_OF_RANGE,      /* a signal outside its DBC range, or an impossible value */
-    CAN_REJECT_ORPHAN_HALF,       /* a hand pose half whose partner never came */
+    CAN_REJECT_COUNTER_REPEATED, /* same counter as the last accepted frame of the id */
+    CAN_REJECT_COUNTER_JUMP,     /* moved back, or further than the channel allows */
+    CAN_REJECT_OUT_OF_RANGE,     /* a signal outside its DBC range, or an impossible value */
+    CAN_REJECT_ORPHAN_HALF,      /* a hand pose half whose partner never came */
     CAN_REJECT_COUNT
 } can_reject_t;
 
@@ -62,7 +62,7 @@ uint8_t can_frame_counter(const hal_can_frame_t *frame);
  * after init or resync is taken as it comes. */
 typedef struct {
     uint32_t id;
-    uint8_t max_step;             /* 1..15 */
+    uint8_t max_step; /* 1..15 */
     uint8_t last_counter;
     bool synced;
 } can_counter_channel_t;

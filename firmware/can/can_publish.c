@@ -146,12 +146,12 @@ uint32_t can_publish_status(const can_status_t *status, uint8_t counter,
 
     struct armpose_can_status_bias_t bias;
     armpose_can_status_bias_init(&bias);
-    bias.gyro_bias_x = armpose_can_status_bias_gyro_bias_x_encode(limited_value(
-        status->gyro_bias_radps.x, CAN_PUBLISH_BIAS_LIMIT_RADPS, bias_lsb, &changed));
-    bias.gyro_bias_y = armpose_can_status_bias_gyro_bias_y_encode(limited_value(
-        status->gyro_bias_radps.y, CAN_PUBLISH_BIAS_LIMIT_RADPS, bias_lsb, &changed));
-    bias.gyro_bias_z = armpose_can_status_bias_gyro_bias_z_encode(limited_value(
-        status->gyro_bias_radps.z, CAN_PUBLISH_BIAS_LIMIT_RADPS, bias_lsb, &changed));
+    bias.gyro_bias_x = armpose_can_status_bias_gyro_bias_x_encode(
+        limited_value(status->gyro_bias_radps.x, CAN_PUBLISH_BIAS_LIMIT_RADPS, bias_lsb, &changed));
+    bias.gyro_bias_y = armpose_can_status_bias_gyro_bias_y_encode(
+        limited_value(status->gyro_bias_radps.y, CAN_PUBLISH_BIAS_LIMIT_RADPS, bias_lsb, &changed));
+    bias.gyro_bias_z = armpose_can_status_bias_gyro_bias_z_encode(
+        limited_value(status->gyro_bias_radps.z, CAN_PUBLISH_BIAS_LIMIT_RADPS, bias_lsb, &changed));
     bias.counter = counter;
     start_frame(&frames[0], ARMPOSE_CAN_STATUS_BIAS_FRAME_ID);
     (void)armpose_can_status_bias_pack(frames[0].data, &bias, CAN_FRAME_DLC);

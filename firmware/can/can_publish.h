@@ -25,14 +25,14 @@
 #define CAN_PUBLISH_QUAT_LIMIT 1.0f
 #define CAN_PUBLISH_ANGLE_LIMIT_DEG 180.0f
 #define CAN_PUBLISH_BIAS_LIMIT_RADPS 0.32767f
-#define CAN_PUBLISH_APP_STATE_LIMIT 4u   /* AppState Fault, the table's last value */
+#define CAN_PUBLISH_APP_STATE_LIMIT 4u /* AppState Fault, the table's last value */
 
 typedef struct {
-    quat_t shoulder;              /* Q_s, upper arm in base; any sign, any nonzero norm */
-    quat_t wrist;                 /* Q_w, hand in forearm */
+    quat_t shoulder; /* Q_s, upper arm in base; any sign, any nonzero norm */
+    quat_t wrist;    /* Q_w, hand in forearm */
     float theta_rad[7];
-    uint32_t estimator_flags;     /* ESTIMATOR_FLAG_*: bits 0..15 are sent */
-    uint8_t app_state;            /* the DBC's AppState values (app_state_t), 0..4 */
+    uint32_t estimator_flags; /* ESTIMATOR_FLAG_*: bits 0..15 are sent */
+    uint8_t app_state;        /* the DBC's AppState values (app_state_t), 0..4 */
 } can_posture_t;
 
 typedef struct {

@@ -14,13 +14,11 @@ void can_receiver_filters(hal_can_filter_t filters[CAN_RECEIVER_FILTERS])
     filters[2] = (hal_can_filter_t){CONFIG_LINK_REQUEST_ID, HAL_CAN_STANDARD_ID_MASK};
 }
 
-can_receiver_event_t can_receiver_process(can_receiver_t *receiver,
-                                          const hal_can_frame_t *frame, hand_pose_t *pose,
-                                          can_config_request_t *request)
+can_receiver_event_t can_receiver_process(can_receiver_t *receiver, const hal_can_frame_t *frame,
+                                          hand_pose_t *pose, can_config_request_t *request)
 {
     if (hand_pose_link_handles(frame->id)) {
-        hand_pose_link_result_t result = hand_pose_link_receive(&receiver->hand_pose, frame,
-                                                                pose);
+        hand_pose_link_result_t result = hand_pose_link_receive(&receiver->hand_pose, frame, pose);
         can_reject_counters_add(&receiver->rejects, result.reject);
         if (result.orphan_dropped) {
             can_reject_counters_add(&receiver->rejects, CAN_REJECT_ORPHAN_HALF);

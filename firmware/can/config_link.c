@@ -6,8 +6,7 @@
 
 void config_link_init(config_link_t *link)
 {
-    can_counter_channel_init(&link->channel, CONFIG_LINK_REQUEST_ID,
-                             CONFIG_LINK_MAX_COUNTER_STEP);
+    can_counter_channel_init(&link->channel, CONFIG_LINK_REQUEST_ID, CONFIG_LINK_MAX_COUNTER_STEP);
 }
 
 static uint8_t screen(const struct armpose_can_config_request_t *m)
@@ -54,13 +53,12 @@ can_reject_t config_link_receive(config_link_t *link, const hal_can_frame_t *fra
 can_config_response_t config_link_answer(const can_config_request_t *request, uint8_t result,
                                          float value)
 {
-    can_config_response_t response = {request->operation, request->parameter_id, result,
-                                      value, request->counter};
+    can_config_response_t response = {request->operation, request->parameter_id, result, value,
+                                      request->counter};
     return response;
 }
 
-void config_link_encode_response(const can_config_response_t *response,
-                                 hal_can_frame_t *frame)
+void config_link_encode_response(const can_config_response_t *response, hal_can_frame_t *frame)
 {
     struct armpose_can_config_response_t m;
     armpose_can_config_response_init(&m);

@@ -27,30 +27,30 @@ typedef enum {
     CAN_CONFIG_OP_RESET_FILTER = 3,
     CAN_CONFIG_OP_RESTORE_DEFAULTS = 4,
     /* The board's calibration (app_calibration.h); ParameterId is ignored. */
-    CAN_CONFIG_OP_START_CALIBRATION = 5,     /* Value: seconds to collect, 0 the default */
-    CAN_CONFIG_OP_FINISH_CALIBRATION = 6,    /* solve what was collected, now */
-    CAN_CONFIG_OP_ACCEPT_CALIBRATION = 7,    /* into the settings, saved to flash */
-    CAN_CONFIG_OP_REJECT_CALIBRATION = 8     /* drop collection or result */
+    CAN_CONFIG_OP_START_CALIBRATION = 5,  /* Value: seconds to collect, 0 the default */
+    CAN_CONFIG_OP_FINISH_CALIBRATION = 6, /* solve what was collected, now */
+    CAN_CONFIG_OP_ACCEPT_CALIBRATION = 7, /* into the settings, saved to flash */
+    CAN_CONFIG_OP_REJECT_CALIBRATION = 8  /* drop collection or result */
 } can_config_operation_t;
 
 typedef enum {
     CAN_CONFIG_PARAM_NONE = 0,
-    CAN_CONFIG_PARAM_UPPER_ARM_LENGTH = 1,   /* m */
-    CAN_CONFIG_PARAM_FOREARM_LENGTH = 2,     /* m */
-    CAN_CONFIG_PARAM_ACCEL_A_DISTANCE = 3,   /* m, from the shoulder centre */
-    CAN_CONFIG_PARAM_ACCEL_B_DISTANCE = 4,   /* m */
-    CAN_CONFIG_PARAM_POSTURE_RATE = 5,       /* Hz, at most CAN_MAX_POSTURE_RATE_HZ */
-    CAN_CONFIG_PARAM_STATUS_RATE = 6,        /* Hz */
-    CAN_CONFIG_PARAM_POSE_TIMEOUT = 7,       /* ms without a pose before it is stale */
-    CAN_CONFIG_PARAM_POSE_FAULT = 8,         /* ms without a pose before a fault */
+    CAN_CONFIG_PARAM_UPPER_ARM_LENGTH = 1, /* m */
+    CAN_CONFIG_PARAM_FOREARM_LENGTH = 2,   /* m */
+    CAN_CONFIG_PARAM_ACCEL_A_DISTANCE = 3, /* m, from the shoulder centre */
+    CAN_CONFIG_PARAM_ACCEL_B_DISTANCE = 4, /* m */
+    CAN_CONFIG_PARAM_POSTURE_RATE = 5,     /* Hz, at most CAN_MAX_POSTURE_RATE_HZ */
+    CAN_CONFIG_PARAM_STATUS_RATE = 6,      /* Hz */
+    CAN_CONFIG_PARAM_POSE_TIMEOUT = 7,     /* ms without a pose before it is stale */
+    CAN_CONFIG_PARAM_POSE_FAULT = 8,       /* ms without a pose before a fault */
     /* The calibration's geometry (app_settings.h says how each is read and written). */
-    CAN_CONFIG_PARAM_SHOULDER_X = 9,         /* m, robot base frame */
+    CAN_CONFIG_PARAM_SHOULDER_X = 9, /* m, robot base frame */
     CAN_CONFIG_PARAM_SHOULDER_Y = 10,
     CAN_CONFIG_PARAM_SHOULDER_Z = 11,
-    CAN_CONFIG_PARAM_MOUNT_Q1 = 12,          /* the mount's vector part, q0 >= 0 implied */
+    CAN_CONFIG_PARAM_MOUNT_Q1 = 12, /* the mount's vector part, q0 >= 0 implied */
     CAN_CONFIG_PARAM_MOUNT_Q2 = 13,
     CAN_CONFIG_PARAM_MOUNT_Q3 = 14,
-    CAN_CONFIG_PARAM_ACCEL_A_X = 15,         /* m, upper-arm frame */
+    CAN_CONFIG_PARAM_ACCEL_A_X = 15, /* m, upper-arm frame */
     CAN_CONFIG_PARAM_ACCEL_A_Y = 16,
     CAN_CONFIG_PARAM_ACCEL_A_Z = 17,
     CAN_CONFIG_PARAM_ACCEL_B_X = 18,
@@ -69,9 +69,9 @@ typedef enum {
 } can_config_result_t;
 
 typedef struct {
-    uint8_t operation;            /* as received, 0..15 */
-    uint8_t parameter_id;         /* as received, 0..255 */
-    float value;                  /* as received: any bit pattern, NaN included */
+    uint8_t operation;    /* as received, 0..15 */
+    uint8_t parameter_id; /* as received, 0..255 */
+    float value;          /* as received: any bit pattern, NaN included */
     uint8_t counter;
     /* CAN_CONFIG_RESULT_OK, or what to answer without acting: BAD_REQUEST (unknown
      * operation), UNKNOWN_PARAMETER (Read or Write of an id outside 1..20), OUT_OF_RANGE
@@ -83,9 +83,9 @@ typedef struct {
 typedef struct {
     uint8_t operation;
     uint8_t parameter_id;
-    uint8_t result;               /* can_config_result_t */
+    uint8_t result; /* can_config_result_t */
     float value;
-    uint8_t counter;              /* the request's, so that the tool can match them */
+    uint8_t counter; /* the request's, so that the tool can match them */
 } can_config_response_t;
 
 typedef struct {
@@ -101,7 +101,6 @@ can_reject_t config_link_receive(config_link_t *link, const hal_can_frame_t *fra
 can_config_response_t config_link_answer(const can_config_request_t *request, uint8_t result,
                                          float value);
 /* A sealed ConfigResponse frame; operation and result are sent in their 4 bits. */
-void config_link_encode_response(const can_config_response_t *response,
-                                 hal_can_frame_t *frame);
+void config_link_encode_response(const can_config_response_t *response, hal_can_frame_t *frame);
 
 #endif

@@ -64,8 +64,8 @@ can_reject_t hand_pose_decode_orientation(const uint8_t data[HAL_CAN_MAX_DLC], q
     /* Each square is below 2^30 and the sum below 2^32: exact, no float tolerance to argue. */
     int32_t r1 = m.hand_q1, r2 = m.hand_q2, r3 = m.hand_q3;
     uint32_t sum = (uint32_t)(r1 * r1) + (uint32_t)(r2 * r2) + (uint32_t)(r3 * r3);
-    const uint32_t full = (uint32_t)HAND_POSE_LINK_QUAT_FULL_SCALE *
-                          (uint32_t)HAND_POSE_LINK_QUAT_FULL_SCALE;
+    const uint32_t full =
+        (uint32_t)HAND_POSE_LINK_QUAT_FULL_SCALE * (uint32_t)HAND_POSE_LINK_QUAT_FULL_SCALE;
     if (sum > full + HAND_POSE_LINK_QUAT_TOLERANCE) {
         return CAN_REJECT_OUT_OF_RANGE;
     }
@@ -83,8 +83,7 @@ can_reject_t hand_pose_decode_orientation(const uint8_t data[HAL_CAN_MAX_DLC], q
     return CAN_REJECT_NONE;
 }
 
-hand_pose_link_result_t hand_pose_link_receive(hand_pose_link_t *link,
-                                               const hal_can_frame_t *frame,
+hand_pose_link_result_t hand_pose_link_receive(hand_pose_link_t *link, const hal_can_frame_t *frame,
                                                hand_pose_t *pose)
 {
     hand_pose_link_result_t result = {CAN_REJECT_NONE, false, false};

@@ -30,12 +30,12 @@
 /* Counter steps 1..7 pass: up to six lost frames in a row; 8..15 read as going backwards. */
 #define HAND_POSE_LINK_MAX_COUNTER_STEP 7u
 #define HAND_POSE_LINK_QUAT_FULL_SCALE 32767
-#define HAND_POSE_LINK_QUAT_TOLERANCE 56755u   /* ceil(32767 sqrt(3) + 3/4) */
+#define HAND_POSE_LINK_QUAT_TOLERANCE 56755u /* ceil(32767 sqrt(3) + 3/4) */
 
 typedef struct {
-    vec3_t wrist_m;               /* base frame */
-    quat_t hand;                  /* handle orientation, base frame: unit, w >= 0 */
-    uint8_t counter;              /* shared by both halves */
+    vec3_t wrist_m;  /* base frame */
+    quat_t hand;     /* handle orientation, base frame: unit, w >= 0 */
+    uint8_t counter; /* shared by both halves */
 } hand_pose_t;
 
 typedef enum {
@@ -47,16 +47,16 @@ typedef enum {
 typedef struct {
     can_counter_channel_t wrist_channel;
     can_counter_channel_t orientation_channel;
-    hand_pose_half_t pending;     /* the half waiting for its partner */
+    hand_pose_half_t pending; /* the half waiting for its partner */
     uint8_t pending_counter;
     vec3_t pending_wrist_m;
     quat_t pending_hand;
 } hand_pose_link_t;
 
 typedef struct {
-    can_reject_t reject;          /* why the frame was dropped; CAN_REJECT_NONE: taken */
-    bool orphan_dropped;          /* a waiting half was dropped, to count as ORPHAN_HALF */
-    bool pose_ready;              /* *pose holds a new complete pose */
+    can_reject_t reject; /* why the frame was dropped; CAN_REJECT_NONE: taken */
+    bool orphan_dropped; /* a waiting half was dropped, to count as ORPHAN_HALF */
+    bool pose_ready;     /* *pose holds a new complete pose */
 } hand_pose_link_result_t;
 
 void hand_pose_link_init(hand_pose_link_t *link);
@@ -66,8 +66,7 @@ bool hand_pose_link_reset(hand_pose_link_t *link);
 bool hand_pose_link_handles(uint32_t id);
 
 /* One received frame. *pose is written only when the result's pose_ready is set. */
-hand_pose_link_result_t hand_pose_link_receive(hand_pose_link_t *link,
-                                               const hal_can_frame_t *frame,
+hand_pose_link_result_t hand_pose_link_receive(hand_pose_link_t *link, const hal_can_frame_t *frame,
                                                hand_pose_t *pose);
 
 /* The signal checks of one half's 8 data bytes, without CRC, counter or pairing:

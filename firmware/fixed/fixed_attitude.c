@@ -234,8 +234,8 @@ static uint64_t norm_sq_q60(fx_quat_t q)
 
 /* The part of the model that depends on the attitude. */
 typedef struct {
-    int32_t r[3];  /* third row of R(Q) in Q1.30: g^ = G r */
-    int64_t t[3];  /* R^T w in Q4.57 */
+    int32_t r[3]; /* third row of R(Q) in Q1.30: g^ = G r */
+    int64_t t[3]; /* R^T w in Q4.57 */
 } model_t;
 
 /* R(q) as fx_quat_to_matrix (the same rounding, once per entry from exact Q2.60 products),
@@ -261,13 +261,13 @@ static model_t model_at(fx_quat_t q, fx_vec3_t wrist)
 /* The solver's scalars for one call, normalised, and the weights of both blocks and both
  * gradient terms. */
 typedef struct {
-    fx_scaled_t gravity_cost;   /* wg^2 */
-    fx_scaled_t wrist_cost;     /* ww^2 */
-    fx_scaled_t gravity_gram;   /* 4 wg^2 G^2 */
-    fx_scaled_t gravity_grad;   /* 2 wg^2 G */
-    fx_scaled_t wrist_gram;     /* 4 ww^2 */
-    fx_scaled_t wrist_grad;     /* 2 ww^2 */
-    fx_scaled_t damping_third;  /* damping / 3 */
+    fx_scaled_t gravity_cost;  /* wg^2 */
+    fx_scaled_t wrist_cost;    /* ww^2 */
+    fx_scaled_t gravity_gram;  /* 4 wg^2 G^2 */
+    fx_scaled_t gravity_grad;  /* 2 wg^2 G */
+    fx_scaled_t wrist_gram;    /* 4 ww^2 */
+    fx_scaled_t wrist_grad;    /* 2 ww^2 */
+    fx_scaled_t damping_third; /* damping / 3 */
     fx_scaled_t tolerance_sq;
 } weights_t;
 
@@ -377,7 +377,7 @@ static int32_t reciprocal(int64_t x, int *e)
         uint64_t dy = (uint64_t)d * y;
         uint64_t two_minus = dy < ((uint64_t)1 << 63) ? ((uint64_t)1 << 63) - dy : 0;
         uint32_t f = (uint32_t)((two_minus + ((uint64_t)1 << 30)) >> 31); /* Q1.31, < 1.07 */
-        y = (uint32_t)(((uint64_t)y * f + ((uint64_t)1 << 30)) >> 31);   /* Q2.30, [1, 2] */
+        y = (uint32_t)(((uint64_t)y * f + ((uint64_t)1 << 30)) >> 31);    /* Q2.30, [1, 2] */
     }
     /* x = d' 2^n, so 1/x = y 2^-30 2^-n, y in [2^30, 2^31]: halved into int32. */
     *e = -29 - n;
@@ -550,8 +550,8 @@ fx_attitude_fit_t fx_attitude_gauss_newton(const fx_attitude_solver_t *solver,
         fit.attitude = apply_step(fit.attitude, step, step_exp);
         fit.iterations++;
         md = model_at(fit.attitude, measurement->wrist);
-        int64_t step_sq = (int64_t)step[0] * step[0] + (int64_t)step[1] * step[1] +
-                          (int64_t)step[2] * step[2];
+        int64_t step_sq =
+            (int64_t)step[0] * step[0] + (int64_t)step[1] * step[1] + (int64_t)step[2] * step[2];
         if (scaled_less(scaled(step_sq, 2 * step_exp), k.tolerance_sq)) {
             fit.converged = true;
             break;
@@ -565,7 +565,8 @@ fx_attitude_fit_t fx_attitude_global_fit(const fx_attitude_solver_t *solver,
                                          const fx_attitude_measurement_t *measurement,
                                          uint32_t max_iterations)
 {
-    fx_attitude_fit_t best = fx_attitude_gauss_newton(solver, measurement, STARTS[0], max_iterations);
+    fx_attitude_fit_t best =
+        fx_attitude_gauss_newton(solver, measurement, STARTS[0], max_iterations);
     for (int i = 1; i < 12; i++) {
         fx_attitude_fit_t fit =
             fx_attitude_gauss_newton(solver, measurement, STARTS[i], max_iterations);

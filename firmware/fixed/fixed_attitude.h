@@ -11,22 +11,22 @@
 #include "fixed_point.h"
 
 typedef struct {
-    fx_scaled_t gravity_weight_sq;  /* (1 / sigma_g)^2, s^4/m^2 */
-    fx_scaled_t wrist_weight_sq;    /* (1 / sigma_w)^2, 1/m^2 */
-    fx_scaled_t damping;            /* relative to trace(J^T W J) / 3 */
-    fx_scaled_t step_tolerance_sq;  /* |v|^2 below which the fit has converged */
-    fx_accel_t gravity;             /* Q8.23 */
+    fx_scaled_t gravity_weight_sq; /* (1 / sigma_g)^2, s^4/m^2 */
+    fx_scaled_t wrist_weight_sq;   /* (1 / sigma_w)^2, 1/m^2 */
+    fx_scaled_t damping;           /* relative to trace(J^T W J) / 3 */
+    fx_scaled_t step_tolerance_sq; /* |v|^2 below which the fit has converged */
+    fx_accel_t gravity;            /* Q8.23 */
 } fx_attitude_solver_t;
 
 typedef struct {
-    fx_vec3_t gravity;          /* Q8.23, measured g, upper-arm axes */
-    fx_vec3_t wrist;            /* Q4.27, measured w, base */
-    fx_vec3_t wrist_upper_arm;  /* Q4.27, w0' */
+    fx_vec3_t gravity;         /* Q8.23, measured g, upper-arm axes */
+    fx_vec3_t wrist;           /* Q4.27, measured w, base */
+    fx_vec3_t wrist_upper_arm; /* Q4.27, w0' */
 } fx_attitude_measurement_t;
 
 typedef struct {
     fx_quat_t attitude;
-    fx_scaled_t cost;           /* 1/2 weighted squared residual at attitude */
+    fx_scaled_t cost; /* 1/2 weighted squared residual at attitude */
     /* J^T W J (damped) of the last step = information * 2^information_exp, symmetric, the
      * input format of fx_cholesky. */
     int32_t information[3][3];

@@ -292,8 +292,8 @@ void fx_cov_propagate(fx_cov_t *cov, fx_quat_t q, fx_quat_t dq, fx_time_t h, fx_
         int i = (n + Q) % N;
         const int32_t *mi = cov->m[i];
         for (int r = 0; r < 4; r++) {
-            int64_t rate_sum = scale.half + (int64_t)mi[0] * b[r][0] +
-                               (int64_t)mi[1] * b[r][1] + (int64_t)mi[2] * b[r][2];
+            int64_t rate_sum = scale.half + (int64_t)mi[0] * b[r][0] + (int64_t)mi[1] * b[r][1] +
+                               (int64_t)mi[2] * b[r][2];
             int64_t quat_sum = (int64_t)mi[Q] * rm[r][0] + (int64_t)mi[Q + 1] * rm[r][1] +
                                (int64_t)mi[Q + 2] * rm[r][2] + (int64_t)mi[Q + 3] * rm[r][3];
             t[i][r] = fx_saturate(rate_and_quat(scale, rate_sum, quat_sum));
@@ -559,8 +559,8 @@ static int64_t row_dot(const row_t *row, const int es[N], const int32_t x[N])
 }
 
 /* dx = S v omega as fx_scaled_t (fx_cov_update's physical units), one rounding per entry. */
-static void correction_scaled(const int32_t v[N], bool v_small, fx_scaled_t omega,
-                              const int es[N], fx_scaled_t dx[N])
+static void correction_scaled(const int32_t v[N], bool v_small, fx_scaled_t omega, const int es[N],
+                              fx_scaled_t dx[N])
 {
     if (omega.m != 0 && v_small) {
         /* |v_i| < 2^30: normalising it first is an exact left shift (one CLZ), and the
@@ -667,9 +667,8 @@ static ALWAYS_INLINE void subtract_products(fx_cov_t *cov, const int32_t v2[N][F
  * exponent first (a smaller one keeps its bits above the largest one's last), so that each
  * state's sum is one multiply-accumulate per row and one rounding: |w| < 2^30 and |v| < 2^30
  * (v_small) keep four products below 2^62, |v| < 2^31 below 2^63. */
-static void correction_q(const int32_t v[FX_COV_MAX_ROWS][N], const fx_scaled_t omega[],
-                         int used, bool v_small, const int es[N], const int frac[N],
-                         int32_t dx[N])
+static void correction_q(const int32_t v[FX_COV_MAX_ROWS][N], const fx_scaled_t omega[], int used,
+                         bool v_small, const int es[N], const int frac[N], int32_t dx[N])
 {
     int top = INT32_MIN;
     for (int r = 0; r < used; r++) {
@@ -773,8 +772,7 @@ static int update_rows(fx_cov_t *cov, int rows, const int32_t (*h)[N], const int
         int32_t *vr = v[used];
         const int v_shift = rs.e + g + su;
         const int k = -v_shift;
-        if (k >= 1 && k <= 62 &&
-            product_shift((int64_t)u_top * rs.m, k) < ((int64_t)1 << 30)) {
+        if (k >= 1 && k <= 62 && product_shift((int64_t)u_top * rs.m, k) < ((int64_t)1 << 30)) {
             for (int i = 0; i < N; i++) {
                 vr[i] = narrow_shift((int64_t)u32[i] * rs.m, k);
             }
@@ -851,18 +849,18 @@ static int update_rows(fx_cov_t *cov, int rows, const int32_t (*h)[N], const int
         d[i] = delta[fx_cov_group(i)];
     }
     switch (used) {
-    case 1:
-        subtract_products(cov, (const int32_t(*)[FX_COV_MAX_ROWS])v2, d, 1);
-        break;
-    case 2:
-        subtract_products(cov, (const int32_t(*)[FX_COV_MAX_ROWS])v2, d, 2);
-        break;
-    case 3:
-        subtract_products(cov, (const int32_t(*)[FX_COV_MAX_ROWS])v2, d, 3);
-        break;
-    default:
-        subtract_products(cov, (const int32_t(*)[FX_COV_MAX_ROWS])v2, d, FX_COV_MAX_ROWS);
-        break;
+        case 1:
+            subtract_products(cov, (const int32_t(*)[FX_COV_MAX_ROWS])v2, d, 1);
+            break;
+        case 2:
+            subtract_products(cov, (const int32_t(*)[FX_COV_MAX_ROWS])v2, d, 2);
+            break;
+        case 3:
+            subtract_products(cov, (const int32_t(*)[FX_COV_MAX_ROWS])v2, d, 3);
+            break;
+        default:
+            subtract_products(cov, (const int32_t(*)[FX_COV_MAX_ROWS])v2, d, FX_COV_MAX_ROWS);
+            break;
     }
     for (int g = 0; g < FX_COV_GROUPS; g++) {
         cov->e[g] += delta[g];

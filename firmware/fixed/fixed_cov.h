@@ -47,7 +47,8 @@ fx_scaled_t fx_cov_get(const fx_cov_t *cov, int i, int j);
 
 /* ekf_predict_rate's covariance half: the rate rows and columns times decay (Q1.30, in
  * [0, 1]), then rate_var added to the rate diagonal and bias_var to the bias diagonal. */
-void fx_cov_predict_rate(fx_cov_t *cov, fx_unit_t decay, fx_scaled_t rate_var, fx_scaled_t bias_var);
+void fx_cov_predict_rate(fx_cov_t *cov, fx_unit_t decay, fx_scaled_t rate_var,
+                         fx_scaled_t bias_var);
 
 /* ekf_propagate_attitude's covariance half, P' = F P F^T + quat_var I on the quaternion
  * block, with F's blocks B = h L(q)[:, 1:] (h = dt / 2 in Q1.30 seconds) and M = Rm(dq)

@@ -43,8 +43,7 @@ void fx_ekf_init(fx_ekf_t *ekf, fx_quat_t attitude, fx_scaled_t rate_var, fx_sca
 
 /* Off the 1 kHz path (fx_exp_neg's range reduction divides in 64 bits): only when dt
  * changes. */
-static void cache_process_model(fx_ekf_t *ekf, const fx_ekf_process_noise_t *noise,
-                                fx_time_t dt)
+static void cache_process_model(fx_ekf_t *ekf, const fx_ekf_process_noise_t *noise, fx_time_t dt)
 {
     fx_scaled_t dt_s = fx_scaled_from_q(dt, FX_TIME_FRAC);
     int32_t x = fx_scaled_to_q(fx_scaled_mul(dt_s, noise->inverse_time_constant), FX_RATE_FRAC);
@@ -127,8 +126,7 @@ static void apply_correction(fx_ekf_t *ekf, const int32_t dx[N])
     ekf->q.z = fx_add(ekf->q.z, dx[FX_COV_QUAT + 3]);
 }
 
-void fx_ekf_update_gyro(fx_ekf_t *ekf, fx_vec3_t gyro, fx_scaled_t variance,
-                        const bool use_axis[3])
+void fx_ekf_update_gyro(fx_ekf_t *ekf, fx_vec3_t gyro, fx_scaled_t variance, const bool use_axis[3])
 {
     const int32_t z[3] = {gyro.x, gyro.y, gyro.z};
     int32_t h[3][N] = {{0}};
@@ -146,8 +144,8 @@ void fx_ekf_update_gyro(fx_ekf_t *ekf, fx_vec3_t gyro, fx_scaled_t variance,
         noise[rows] = variance;
         /* From the state before the update: fx_cov_update_rows chains the rows (sequential
          * rows are ekf.c's batch). */
-        innovation[rows] = innovation_scaled((int64_t)z[i] - ekf->rate[i] - ekf->bias[i],
-                                                -FX_RATE_FRAC);
+        innovation[rows] =
+            innovation_scaled((int64_t)z[i] - ekf->rate[i] - ekf->bias[i], -FX_RATE_FRAC);
         rows++;
     }
     if (rows == 0) {
@@ -209,8 +207,7 @@ bool fx_ekf_update_attitude_information(fx_ekf_t *ekf, fx_quat_t attitude,
     int32_t c[FX_SOLVE_MAX][FX_SOLVE_MAX];
     fx_scaled_t inv_pivot[FX_SOLVE_MAX];
     int c_exp;
-    if (!fx_cholesky(3, (const int32_t(*)[FX_SOLVE_MAX])a, information_exp, c, inv_pivot,
-                     &c_exp)) {
+    if (!fx_cholesky(3, (const int32_t(*)[FX_SOLVE_MAX])a, information_exp, c, inv_pivot, &c_exp)) {
         return false;
     }
     const fx_quat_t q = ekf->q;

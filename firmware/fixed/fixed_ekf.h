@@ -15,16 +15,16 @@
 #include "fixed_point.h"
 
 typedef struct {
-    fx_scaled_t inverse_time_constant;  /* 1 / tau, 1/s */
-    fx_scaled_t rate_sigma_sq;          /* stationary rate variance, rad^2/s^2 */
-    fx_scaled_t bias_walk_sq;           /* rad^2/s^3 */
-    fx_scaled_t quat_walk_sq;           /* 1/s */
+    fx_scaled_t inverse_time_constant; /* 1 / tau, 1/s */
+    fx_scaled_t rate_sigma_sq;         /* stationary rate variance, rad^2/s^2 */
+    fx_scaled_t bias_walk_sq;          /* rad^2/s^3 */
+    fx_scaled_t quat_walk_sq;          /* 1/s */
 } fx_ekf_process_noise_t;
 
 typedef struct {
-    fx_rate_t rate[3];      /* Q5.26 */
-    fx_rate_t bias[3];      /* Q5.26 */
-    fx_quat_t q;            /* Q1.30, unit */
+    fx_rate_t rate[3]; /* Q5.26 */
+    fx_rate_t bias[3]; /* Q5.26 */
+    fx_quat_t q;       /* Q1.30, unit */
     fx_cov_t cov;
     /* Discrete process model for cached_dt, recomputed only when dt changes. */
     fx_time_t cached_dt;

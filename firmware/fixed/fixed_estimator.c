@@ -88,12 +88,12 @@ static void check_formats(const estimator_config_t *c, estimator_config_fault_t 
         const char *field;
         const char *rule;
     } rules[] = {
-        {below(c->accel_b_m.z / (c->accel_b_m.z - c->accel_a_m.z), 16.0f),
-         ESTIMATOR_ERROR_GEOMETRY, "accel_b_m",
+        {below(c->accel_b_m.z / (c->accel_b_m.z - c->accel_a_m.z), 16.0f), ESTIMATOR_ERROR_GEOMETRY,
+         "accel_b_m",
          "must be at least 1/16 of the farther accelerometer's distance from accel_a_m "
          "(fixed point)"},
-        {below(c->accel_a_m.z / (c->accel_b_m.z - c->accel_a_m.z), 16.0f),
-         ESTIMATOR_ERROR_GEOMETRY, "accel_a_m",
+        {below(c->accel_a_m.z / (c->accel_b_m.z - c->accel_a_m.z), 16.0f), ESTIMATOR_ERROR_GEOMETRY,
+         "accel_a_m",
          "must be at least 1/16 of the farther accelerometer's distance from accel_b_m "
          "(fixed point)"},
         {below(c->gate_holdoff_s, 2.0f), ESTIMATOR_ERROR_GATE, "gate_holdoff_s",
@@ -164,20 +164,19 @@ estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_c
     estimator->gravity_weight_a = q_of(distance_b / span, FX_LENGTH_FRAC);
     estimator->gravity_weight_b = q_of(-distance_a / span, FX_LENGTH_FRAC);
     lever_init(estimator, c);
-    estimator->gravity_variance =
-        scaled_of(c->gn_gravity_sigma_mps2 * c->gn_gravity_sigma_mps2);
-    fx_angular_acceleration_init(&estimator->angular_acceleration,
-                                 c->angular_accel_bandwidth_hz);
+    estimator->gravity_variance = scaled_of(c->gn_gravity_sigma_mps2 * c->gn_gravity_sigma_mps2);
+    fx_angular_acceleration_init(&estimator->angular_acceleration, c->angular_accel_bandwidth_hz);
     /* | |g| - gravity | > gate as a band of |g|^2: no square root per sample. */
-    float low = c->gravity_mps2 - c->gravity_gate_mps2, high = c->gravity_mps2 + c->gravity_gate_mps2;
+    float low = c->gravity_mps2 - c->gravity_gate_mps2,
+          high = c->gravity_mps2 + c->gravity_gate_mps2;
     estimator->gravity_low_sq = low > 0.0f ? square_of(low, FX_ACCEL_FRAC) : 0;
     estimator->gravity_high_sq = square_of(high, FX_ACCEL_FRAC);
-    estimator->handle_offset = fx_quat_normalise(
-        (fx_quat_t){q_of(c->handle_offset.w, FX_UNIT_FRAC), q_of(c->handle_offset.x, FX_UNIT_FRAC),
-                    q_of(c->handle_offset.y, FX_UNIT_FRAC), q_of(c->handle_offset.z, FX_UNIT_FRAC)});
-    estimator->shoulder = (fx_vec3_t){q_of(c->shoulder_m.x, FX_LENGTH_FRAC),
-                                      q_of(c->shoulder_m.y, FX_LENGTH_FRAC),
-                                      q_of(c->shoulder_m.z, FX_LENGTH_FRAC)};
+    estimator->handle_offset = fx_quat_normalise((fx_quat_t){
+        q_of(c->handle_offset.w, FX_UNIT_FRAC), q_of(c->handle_offset.x, FX_UNIT_FRAC),
+        q_of(c->handle_offset.y, FX_UNIT_FRAC), q_of(c->handle_offset.z, FX_UNIT_FRAC)});
+    estimator->shoulder =
+        (fx_vec3_t){q_of(c->shoulder_m.x, FX_LENGTH_FRAC), q_of(c->shoulder_m.y, FX_LENGTH_FRAC),
+                    q_of(c->shoulder_m.z, FX_LENGTH_FRAC)};
     estimator->mount = fx_quat_normalise(
         (fx_quat_t){q_of(c->mount.w, FX_UNIT_FRAC), q_of(c->mount.x, FX_UNIT_FRAC),
                     q_of(c->mount.y, FX_UNIT_FRAC), q_of(c->mount.z, FX_UNIT_FRAC)});
@@ -344,7 +343,8 @@ static bool sample_acceptable(const fx_estimator_t *e, const fx_estimator_sample
 static void filter_inverse_cache(fx_filter_inverse_t *filter, fx_time_t dt)
 {
     filter->cached_dt = dt;
-    fx_scaled_t x = fx_scaled_mul(fx_scaled_from_q(dt, FX_TIME_FRAC), filter->inverse_time_constant);
+    fx_scaled_t x =
+        fx_scaled_mul(fx_scaled_from_q(dt, FX_TIME_FRAC), filter->inverse_time_constant);
     /* exp(-x) is 0 in Q1.30 from x = 22.2 on (fx_exp_neg). From x = 32 on (x.e >= -24, the
      * mantissa being normalised) x is beyond Q5.26 as well: such a dt, at least 0.1 s at a
      * 50 Hz corner (a first dt, which is unchecked, or a long max_gap_s), gives the same 0
@@ -376,8 +376,7 @@ static int32_t invert_component(const fx_filter_inverse_t *filter, int32_t y, in
     return fx_saturate(fx_round_shift(d * filter->gain, filter->gain_frac + 1));
 }
 
-static fx_vec3_t filter_inverse_apply(fx_filter_inverse_t *filter, fx_vec3_t measured,
-                                      fx_time_t dt)
+static fx_vec3_t filter_inverse_apply(fx_filter_inverse_t *filter, fx_vec3_t measured, fx_time_t dt)
 {
     if (filter->inverse_time_constant.m == 0) {
         return measured;
@@ -454,8 +453,7 @@ static int32_t mismatch_sample(fx_scaled_t cost, int32_t clip)
     if (shift >= 32) {
         return clip;
     }
-    value = shift >= 0 ? (int64_t)cost.m << shift
-                       : (shift <= -63 ? 0 : (int64_t)cost.m >> -shift);
+    value = shift >= 0 ? (int64_t)cost.m << shift : (shift <= -63 ? 0 : (int64_t)cost.m >> -shift);
     return value > clip ? clip : (int32_t)value;
 }
 
@@ -512,8 +510,8 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
                                       !magnitude_at_least(sample->gyro.y, e->gyro_saturation),
                                       !magnitude_at_least(sample->gyro.z, e->gyro_saturation)};
     bool gyro_usable[3];
-    flags |= supervision_gyro_axes(&e->supervision, sample->sensor_flags, gyro_below_limit,
-                                   gyro_usable);
+    flags |=
+        supervision_gyro_axes(&e->supervision, sample->sensor_flags, gyro_below_limit, gyro_usable);
 
     fx_vec3_t accel_a = filter_inverse_apply(&e->accel_a_filter, sample->accel_a, dt);
     fx_vec3_t accel_b = filter_inverse_apply(&e->accel_b_filter, sample->accel_b, dt);
@@ -531,8 +529,7 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
     };
     /* The filter and the fit work in the board's axes (as the float build's). */
     if (!e->mount_is_identity) {
-        measurement.wrist_upper_arm =
-            fx_quat_rotate_inverse(e->mount, measurement.wrist_upper_arm);
+        measurement.wrist_upper_arm = fx_quat_rotate_inverse(e->mount, measurement.wrist_upper_arm);
     }
     /* The fit's weights, but for gravity's off the axis (below). */
     const fx_attitude_solver_t *solver = &e->solver;
@@ -567,8 +564,8 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
     }
 
     uint64_t gravity_sq = norm_sq(measurement.gravity);
-    bool gate_condition = supervision_gate_condition(
-        flags, gravity_sq < e->gravity_low_sq || gravity_sq > e->gravity_high_sq);
+    bool gate_condition = supervision_gate_condition(flags, gravity_sq < e->gravity_low_sq ||
+                                                                gravity_sq > e->gravity_high_sq);
     if (gate_condition) {
         e->gate_remaining = e->gate_holdoff;
     }
@@ -602,9 +599,9 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
             update_mismatch(e, fit.cost, dt);
             if (!e->attitude_noise_from_fit) {
                 fx_ekf_update_attitude(&e->ekf, fit.attitude, e->attitude_variance);
-            } else if (!fx_ekf_update_attitude_information(
-                           &e->ekf, fit.attitude, (const int32_t(*)[3])fit.information,
-                           fit.information_exp)) {
+            } else if (!fx_ekf_update_attitude_information(&e->ekf, fit.attitude,
+                                                           (const int32_t(*)[3])fit.information,
+                                                           fit.information_exp)) {
                 flags |= ESTIMATOR_FLAG_GYRO_ONLY;
             }
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_UPDATE);
@@ -612,8 +609,7 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
         if (fx_ekf_attitude_in_range(&e->ekf)) {
             e->time_since_start += dt;
             fx_posture_compute(&e->posture, upper_arm_attitude(e, e->ekf.q), elbow_sine, hand,
-                               &e->posture,
-                               e->gimbal_sine);
+                               &e->posture, e->gimbal_sine);
             ESTIMATOR_PROFILE_STAGE(ESTIMATOR_STAGE_POSTURE);
         } else {
             /* A quaternion state near its format's rails would overflow the next step's
@@ -636,12 +632,11 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
         e->time_since_start = 0;
         e->mismatch_level = 0;
         e->mismatch = false;
-        fx_posture_compute(&e->posture, upper_arm_attitude(e, fit.attitude), elbow_sine, hand,
-                           NULL, e->gimbal_sine);
+        fx_posture_compute(&e->posture, upper_arm_attitude(e, fit.attitude), elbow_sine, hand, NULL,
+                           e->gimbal_sine);
     }
     flags = supervision_accepted(&e->supervision, flags, !(e->time_since_start < e->settle_time),
-                                 e->mismatch, e->posture.gimbal_shoulder,
-                                 e->posture.gimbal_wrist);
+                                 e->mismatch, e->posture.gimbal_shoulder, e->posture.gimbal_wrist);
     return publish(e, flags, output);
 }
 
@@ -680,10 +675,9 @@ void fx_estimator_sample_from_float(const estimator_sample_t *sample, fx_estimat
     out->accel_a = vec_to_q(sample->accel_a_mps2, FX_ACCEL_FRAC, &flags);
     out->accel_b = vec_to_q(sample->accel_b_mps2, FX_ACCEL_FRAC, &flags);
     out->wrist = vec_to_q(sample->wrist_m, FX_LENGTH_FRAC, &flags);
-    out->hand = (fx_quat_t){to_q(sample->hand.w, FX_UNIT_FRAC, &flags),
-                            to_q(sample->hand.x, FX_UNIT_FRAC, &flags),
-                            to_q(sample->hand.y, FX_UNIT_FRAC, &flags),
-                            to_q(sample->hand.z, FX_UNIT_FRAC, &flags)};
+    out->hand = (fx_quat_t){
+        to_q(sample->hand.w, FX_UNIT_FRAC, &flags), to_q(sample->hand.x, FX_UNIT_FRAC, &flags),
+        to_q(sample->hand.y, FX_UNIT_FRAC, &flags), to_q(sample->hand.z, FX_UNIT_FRAC, &flags)};
     out->sensor_flags = flags;
 }
 
@@ -694,8 +688,8 @@ static float from_q(int32_t raw, int frac)
 
 static quat_t quat_from_q(fx_quat_t q)
 {
-    return (quat_t){from_q(q.w, FX_UNIT_FRAC), from_q(q.x, FX_UNIT_FRAC),
-                    from_q(q.y, FX_UNIT_FRAC), from_q(q.z, FX_UNIT_FRAC)};
+    return (quat_t){from_q(q.w, FX_UNIT_FRAC), from_q(q.x, FX_UNIT_FRAC), from_q(q.y, FX_UNIT_FRAC),
+                    from_q(q.z, FX_UNIT_FRAC)};
 }
 
 void fx_estimator_output_to_float(const fx_estimator_output_t *output, estimator_output_t *out)

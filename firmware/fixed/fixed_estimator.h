@@ -23,33 +23,35 @@
 /* Input-only bit of fx_estimator_sample_t.sensor_flags, beside ESTIMATOR_INPUT_*: a value of
  * the sample did not fit its Q format (or, converted from float, was not finite). The sample
  * is rejected like a non-finite one in the float build. */
-enum { FX_ESTIMATOR_INPUT_UNREPRESENTABLE = 1u << 24 };
+enum {
+    FX_ESTIMATOR_INPUT_UNREPRESENTABLE = 1u << 24
+};
 
 typedef struct {
-    fx_time_t dt;           /* Q1.30 s since the previous sample; ignored on the first */
-    fx_vec3_t gyro;         /* Q5.26 rad/s */
-    fx_vec3_t accel_a;      /* Q8.23 m/s^2 */
+    fx_time_t dt;      /* Q1.30 s since the previous sample; ignored on the first */
+    fx_vec3_t gyro;    /* Q5.26 rad/s */
+    fx_vec3_t accel_a; /* Q8.23 m/s^2 */
     fx_vec3_t accel_b;
-    fx_vec3_t wrist;        /* Q4.27 m, base */
-    fx_quat_t hand;         /* Q1.30, robot handle in base */
-    uint32_t sensor_flags;  /* as estimator_sample_t's, plus FX_ESTIMATOR_INPUT_UNREPRESENTABLE */
+    fx_vec3_t wrist;       /* Q4.27 m, base */
+    fx_quat_t hand;        /* Q1.30, robot handle in base */
+    uint32_t sensor_flags; /* as estimator_sample_t's, plus FX_ESTIMATOR_INPUT_UNREPRESENTABLE */
 } fx_estimator_sample_t;
 
 typedef struct {
     fx_quat_t qs;
     fx_quat_t qe;
     fx_quat_t qw;
-    int32_t theta[7];       /* Q5.26 rad */
-    fx_vec3_t gyro_bias;    /* Q5.26 rad/s */
-    uint32_t flags;         /* ESTIMATOR_FLAG_* */
+    int32_t theta[7];    /* Q5.26 rad */
+    fx_vec3_t gyro_bias; /* Q5.26 rad/s */
+    uint32_t flags;      /* ESTIMATOR_FLAG_* */
 } fx_estimator_output_t;
 
 /* Inversion of a first-order output filter (sensor_filter.c), one per sensor. */
 typedef struct {
-    fx_scaled_t inverse_time_constant;  /* 1 / tau; zero mantissa: disabled */
+    fx_scaled_t inverse_time_constant; /* 1 / tau; zero mantissa: disabled */
     fx_time_t cached_dt;
-    fx_unit_t decay;                    /* a = exp(-dt / tau) */
-    int32_t gain;                       /* 1 / (1 - a) = gain * 2^-gain_frac */
+    fx_unit_t decay; /* a = exp(-dt / tau) */
+    int32_t gain;    /* 1 / (1 - a) = gain * 2^-gain_frac */
     int gain_frac;
     fx_vec3_t previous;
     bool primed;
@@ -60,16 +62,16 @@ typedef struct {
     fx_arm_geometry_t arm;
     fx_attitude_solver_t solver;
     fx_ekf_process_noise_t process_noise;
-    int32_t gravity_weight_a;           /* eq 5 weights, Q4.27 */
+    int32_t gravity_weight_a; /* eq 5 weights, Q4.27 */
     int32_t gravity_weight_b;
-    fx_lever_t lever;                   /* p_r, board axes (inactive on the axis) */
-    fx_scaled_t lever_error_sq;         /* (LEVER_ALPHA_ERROR |p_r|)^2, m^2 */
-    fx_scaled_t gravity_variance;       /* gn_gravity_sigma_mps2^2 */
-    uint64_t gravity_low_sq;            /* Q16.46, the band of |g|^2 the gate lets through */
+    fx_lever_t lever;             /* p_r, board axes (inactive on the axis) */
+    fx_scaled_t lever_error_sq;   /* (LEVER_ALPHA_ERROR |p_r|)^2, m^2 */
+    fx_scaled_t gravity_variance; /* gn_gravity_sigma_mps2^2 */
+    uint64_t gravity_low_sq;      /* Q16.46, the band of |g|^2 the gate lets through */
     uint64_t gravity_high_sq;
     fx_quat_t handle_offset;
-    fx_vec3_t shoulder;                 /* Q4.27 m, robot base frame */
-    fx_quat_t mount;                    /* board to upper arm */
+    fx_vec3_t shoulder; /* Q4.27 m, robot base frame */
+    fx_quat_t mount;    /* board to upper arm */
     bool mount_is_identity;
     bool handle_offset_is_identity;
     fx_scaled_t gyro_variance;
@@ -77,20 +79,20 @@ typedef struct {
     fx_scaled_t initial_rate_var;
     fx_scaled_t initial_bias_var;
     fx_scaled_t initial_quat_var;
-    uint64_t max_accel_sq;              /* Q16.46 */
-    uint64_t max_rate_sq;               /* Q10.52 */
-    uint64_t min_wrist_sq;              /* Q8.54 */
-    uint64_t max_wrist_sq;              /* (upper_arm_m + forearm_m + reach margin)^2 */
-    int64_t max_wrist_speed;            /* Q16 m/s */
-    int64_t wrist_slack;                /* Q27 m */
+    uint64_t max_accel_sq;   /* Q16.46 */
+    uint64_t max_rate_sq;    /* Q10.52 */
+    uint64_t min_wrist_sq;   /* Q8.54 */
+    uint64_t max_wrist_sq;   /* (upper_arm_m + forearm_m + reach margin)^2 */
+    int64_t max_wrist_speed; /* Q16 m/s */
+    int64_t wrist_slack;     /* Q27 m */
     fx_time_t min_dt;
-    uint64_t hand_norm_sq_low;          /* Q2.60 / 4, the accepted band of |q|^2 */
+    uint64_t hand_norm_sq_low; /* Q2.60 / 4, the accepted band of |q|^2 */
     uint64_t hand_norm_sq_high;
     fx_time_t max_gap;
     fx_accel_t accel_saturation;
     fx_rate_t gyro_saturation;
     fx_time_t gate_holdoff;
-    int64_t settle_time;                /* Q33.30 s */
+    int64_t settle_time; /* Q33.30 s */
     fx_unit_t gimbal_sine;
     uint32_t gn_iterations;
     uint32_t gn_initial_iterations;
@@ -102,16 +104,16 @@ typedef struct {
     fx_filter_inverse_t accel_b_filter;
     fx_filter_inverse_t gyro_filter;
     fx_angular_acceleration_t angular_acceleration;
-    fx_posture_t posture;               /* of the last good sample */
-    supervision_t supervision;          /* the last good sample's flags and gyro axes */
+    fx_posture_t posture;      /* of the last good sample */
+    supervision_t supervision; /* the last good sample's flags and gyro axes */
     fx_time_t pending_dt;
-    fx_vec3_t last_wrist;               /* of the last accepted fresh pose */
-    fx_time_t wrist_age;                /* time since it, over accepted stale poses */
+    fx_vec3_t last_wrist; /* of the last accepted fresh pose */
+    fx_time_t wrist_age;  /* time since it, over accepted stale poses */
     fx_time_t gate_remaining;
-    int64_t time_since_start;           /* Q33.30 s */
-    int32_t mismatch_level;             /* low-passed fit cost, Q16.15 */
-    int32_t mismatch_threshold;         /* Q16.15 */
-    int64_t mismatch_rate;              /* 1 / time constant, Q16 1/s */
+    int64_t time_since_start;   /* Q33.30 s */
+    int32_t mismatch_level;     /* low-passed fit cost, Q16.15 */
+    int32_t mismatch_threshold; /* Q16.15 */
+    int64_t mismatch_rate;      /* 1 / time constant, Q16 1/s */
     bool mismatch;
     bool started;
 } fx_estimator_t;

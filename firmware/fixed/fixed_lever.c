@@ -98,9 +98,9 @@ void fx_angular_acceleration_update(fx_angular_acceleration_t *observer, fx_vec3
 
 void fx_lever_init(fx_lever_t *lever, double x_m, double y_m, double z_m)
 {
-    lever->lever = (fx_vec3_t){fx_from_double(x_m, FX_LENGTH_FRAC),
-                               fx_from_double(y_m, FX_LENGTH_FRAC),
-                               fx_from_double(z_m, FX_LENGTH_FRAC)};
+    lever->lever =
+        (fx_vec3_t){fx_from_double(x_m, FX_LENGTH_FRAC), fx_from_double(y_m, FX_LENGTH_FRAC),
+                    fx_from_double(z_m, FX_LENGTH_FRAC)};
     const fx_vec3_t *p = &lever->lever;
     lever->active = p->x != 0 || p->y != 0 || p->z != 0;
     double length = sqrt(fx_to_double(p->x, FX_LENGTH_FRAC) * fx_to_double(p->x, FX_LENGTH_FRAC) +

@@ -24,12 +24,12 @@
 #define FX_ANGULAR_ACCEL_FRAC 16 /* Q15.16 rad/s^2 */
 
 typedef struct {
-    int32_t bandwidth;            /* wn = 2 pi f, Q11.20 rad/s (f <= 200 Hz: < 1257) */
-    fx_time_t cached_dt;          /* the gains' dt; 0 before the first */
-    fx_unit_t rate_gain;          /* k_w, Q1.30 */
-    int32_t acceleration_gain;    /* k_a, Q11.20 1/s, < 2^30 (k_a <= wn / sqrt(2)) */
-    fx_vec3_t rate;               /* Q5.26 rad/s */
-    fx_vec3_t acceleration;       /* Q15.16 rad/s^2 */
+    int32_t bandwidth;         /* wn = 2 pi f, Q11.20 rad/s (f <= 200 Hz: < 1257) */
+    fx_time_t cached_dt;       /* the gains' dt; 0 before the first */
+    fx_unit_t rate_gain;       /* k_w, Q1.30 */
+    int32_t acceleration_gain; /* k_a, Q11.20 1/s, < 2^30 (k_a <= wn / sqrt(2)) */
+    fx_vec3_t rate;            /* Q5.26 rad/s */
+    fx_vec3_t acceleration;    /* Q15.16 rad/s^2 */
     bool primed;
 } fx_angular_acceleration_t;
 
@@ -44,8 +44,8 @@ void fx_angular_acceleration_update(fx_angular_acceleration_t *observer, fx_vec3
 /* The lever p_r (Q4.27, board axes) and how finely omega x p is held for it. */
 typedef struct {
     fx_vec3_t lever;
-    int cross_frac;               /* omega x p in Q(31 - cross_frac).cross_frac */
-    bool active;                  /* false: p_r rounds to zero, nothing to compensate */
+    int cross_frac; /* omega x p in Q(31 - cross_frac).cross_frac */
+    bool active;    /* false: p_r rounds to zero, nothing to compensate */
 } fx_lever_t;
 
 /* From p_r in board axes, in metres (configuration time; |p_r| below 8 m, which the common

@@ -21,13 +21,12 @@ static const int32_t ATAN_TABLE[CORDIC_STEPS] = {
 /* 1 / sqrt(1 + (i + 1/2) / 16) in Q0.31: the seed of the Newton iteration on [1, 4), good
  * to 2^-6, so three steps (2^-11, 2^-22, 2^-43) reach the rounding floor. */
 static const uint32_t RSQRT_SEED[48] = {
-    2114695713u, 2053387115u, 1997119227u, 1945237133u, 1897199172u, 1852552937u,
-    1810917218u, 1771968208u, 1735428857u, 1701060526u, 1668656406u, 1638036256u,
-    1609042172u, 1581535151u, 1555392273u, 1530504391u, 1506774204u, 1484114654u,
-    1462447584u, 1441702596u, 1421816090u, 1402730445u, 1384393311u, 1366757007u,
-    1349778000u, 1333416450u, 1317635818u, 1302402522u, 1287685637u, 1273456629u,
-    1259689126u, 1246358707u, 1233442724u, 1220920139u, 1208771378u, 1196978204u,
-    1185523604u, 1174391680u, 1163567563u, 1153037323u, 1142787899u, 1132807028u,
+    2114695713u, 2053387115u, 1997119227u, 1945237133u, 1897199172u, 1852552937u, 1810917218u,
+    1771968208u, 1735428857u, 1701060526u, 1668656406u, 1638036256u, 1609042172u, 1581535151u,
+    1555392273u, 1530504391u, 1506774204u, 1484114654u, 1462447584u, 1441702596u, 1421816090u,
+    1402730445u, 1384393311u, 1366757007u, 1349778000u, 1333416450u, 1317635818u, 1302402522u,
+    1287685637u, 1273456629u, 1259689126u, 1246358707u, 1233442724u, 1220920139u, 1208771378u,
+    1196978204u, 1185523604u, 1174391680u, 1163567563u, 1153037323u, 1142787899u, 1132807028u,
     1123083182u, 1113605518u, 1104363818u, 1095348453u, 1086550331u, 1077960865u,
 };
 
@@ -315,21 +314,21 @@ fx_quat_t fx_quat_normalise(fx_quat_t q)
     /* Each square is at most 2^62: the unsigned sum wraps (to 0) only for four components
      * of exactly -2, outside the window; the general path sums without wrapping. */
     if (n2 > one - window && n2 < one + window) {
-        int64_t d = (int64_t)n2 - (int64_t)one;                            /* Q60, < 2^50 */
-        int32_t d40 = (int32_t)fx_round_shift(d, 20);                      /* Q40 */
-        int64_t d2 = (int64_t)d40 * d40;                                   /* Q80, <= 2^60 */
+        int64_t d = (int64_t)n2 - (int64_t)one;       /* Q60, < 2^50 */
+        int32_t d40 = (int32_t)fx_round_shift(d, 20); /* Q40 */
+        int64_t d2 = (int64_t)d40 * d40;              /* Q80, <= 2^60 */
         int64_t d3 = fx_round_shift((int64_t)(int32_t)fx_round_shift(d2, 30) * d40, 30);
         int64_t eps = -fx_round_shift(d, 1) + fx_round_shift(3 * fx_round_shift(d2, 20), 3) -
-                      fx_round_shift(5 * d3, 4);                           /* Q60 */
-        int32_t e38 = (int32_t)fx_round_shift(eps, 22);                    /* Q38, < 2^28 */
+                      fx_round_shift(5 * d3, 4);        /* Q60 */
+        int32_t e38 = (int32_t)fx_round_shift(eps, 22); /* Q38, < 2^28 */
         /* |q_i| < 2^30 (1 + 2^-11): the products stay below 2^59. */
         return (fx_quat_t){q.w + (int32_t)fx_round_shift((int64_t)q.w * e38, 38),
                            q.x + (int32_t)fx_round_shift((int64_t)q.x * e38, 38),
                            q.y + (int32_t)fx_round_shift((int64_t)q.y * e38, 38),
                            q.z + (int32_t)fx_round_shift((int64_t)q.z * e38, 38)};
     }
-    uint32_t all = component_magnitude(q.w) | component_magnitude(q.x) |
-                   component_magnitude(q.y) | component_magnitude(q.z);
+    uint32_t all = component_magnitude(q.w) | component_magnitude(q.x) | component_magnitude(q.y) |
+                   component_magnitude(q.z);
     if (all != 0 && all < ((uint32_t)1 << 28)) {
         int32_t scale = (int32_t)1 << (28 - (32 - fx_clz32(all)));
         q = (fx_quat_t){q.w * scale, q.x * scale, q.y * scale, q.z * scale};
@@ -482,14 +481,16 @@ void fx_cholesky_solve(int n, const int32_t l[FX_SOLVE_MAX][FX_SOLVE_MAX],
     for (int i = 0; i < n; i++) {
         fx_scaled_t sum = b[i];
         for (int m = 0; m < i; m++) {
-            sum = fx_scaled_add(sum, fx_scaled_neg(fx_scaled_mul(fx_scaled_from_q(l[i][m], 30), y[m])));
+            sum = fx_scaled_add(sum,
+                                fx_scaled_neg(fx_scaled_mul(fx_scaled_from_q(l[i][m], 30), y[m])));
         }
         y[i] = fx_scaled_mul(sum, inv_pivot[i]);
     }
     for (int i = n - 1; i >= 0; i--) {
         fx_scaled_t sum = y[i];
         for (int m = i + 1; m < n; m++) {
-            sum = fx_scaled_add(sum, fx_scaled_neg(fx_scaled_mul(fx_scaled_from_q(l[m][i], 30), x[m])));
+            sum = fx_scaled_add(sum,
+                                fx_scaled_neg(fx_scaled_mul(fx_scaled_from_q(l[m][i], 30), x[m])));
         }
         x[i] = fx_scaled_mul(sum, inv_pivot[i]);
     }

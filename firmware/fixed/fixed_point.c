@@ -40,7 +40,7 @@ fx_scaled_t fx_scaled_from_int64(int64_t m, int e)
     }
     /* floor(m / 2^shift + 1/2); |m| < 2^62 leaves room for the half. */
     int64_t r = magnitude < ((uint64_t)1 << 62) ? (m + ((int64_t)1 << (shift - 1))) >> shift
-                                                 : fx_round_shift(m, shift);
+                                                : fx_round_shift(m, shift);
     e += shift;
     /* Rounding up can carry into bit 30; 2^30 halves exactly. */
     if (r >= ((int64_t)1 << 30) || r <= -((int64_t)1 << 30)) {
@@ -76,8 +76,8 @@ fx_scaled_t fx_scaled_add(fx_scaled_t a, fx_scaled_t b)
         return a;
     }
     /* 30 guard bits below a's mantissa keep b's contribution to the final rounding. */
-    int64_t sum = (int64_t)a.m * ((int64_t)1 << 30) +
-                  fx_round_shift((int64_t)b.m * ((int64_t)1 << 30), d);
+    int64_t sum =
+        (int64_t)a.m * ((int64_t)1 << 30) + fx_round_shift((int64_t)b.m * ((int64_t)1 << 30), d);
     return fx_scaled_from_int64(sum, a.e - 30);
 }
 

@@ -109,8 +109,7 @@ static uint64_t root_of_product(uint64_t a, uint64_t b)
 /* 1/d in Q1.30 for d = den / 2^32 in [1/2, 1). */
 static uint32_t reciprocal(uint32_t den)
 {
-    uint32_t r = RECIPROCAL_SEED_A_Q30 -
-                 (uint32_t)(((uint64_t)RECIPROCAL_SEED_B_Q30 * den) >> 32);
+    uint32_t r = RECIPROCAL_SEED_A_Q30 - (uint32_t)(((uint64_t)RECIPROCAL_SEED_B_Q30 * den) >> 32);
     for (int i = 0; i < 3; i++) {
         /* r' = r (2 - d r): d r in Q2.62, so 2 is 2^63; the correction, within 1/17 of 1
          * from the first step on, in Q1.31 fits 32 bits. */
@@ -147,7 +146,8 @@ static int32_t octant_arctangent(uint32_t l, uint32_t h)
         numerator = (int32_t)l;
     }
     /* numerator / denominator = numerator (2^32 / denominator) / 2^32, in Q0.31. */
-    int32_t u = (int32_t)(((int64_t)numerator * reciprocal(denominator) + ((int64_t)1 << 30)) >> 31);
+    int32_t u =
+        (int32_t)(((int64_t)numerator * reciprocal(denominator) + ((int64_t)1 << 30)) >> 31);
     int32_t u2 = multiply_q31(u, u);
     int32_t p = ATAN_C4;
     p = ATAN_C3 + multiply_q31(p, u2);
@@ -229,12 +229,12 @@ void fx_arm_geometry_init(fx_arm_geometry_t *arm, float upper_arm_m, float forea
 {
     arm->upper_arm = fx_from_double((double)upper_arm_m, FX_LENGTH_FRAC);
     arm->forearm = fx_from_double((double)forearm_m, FX_LENGTH_FRAC);
-    arm->reach_offset = (int64_t)arm->upper_arm * arm->upper_arm +
-                        (int64_t)arm->forearm * arm->forearm;
+    arm->reach_offset =
+        (int64_t)arm->upper_arm * arm->upper_arm + (int64_t)arm->forearm * arm->forearm;
     /* From the lengths as stored, so that the reach test below and the sine agree. */
-    arm->inverse_two_lu_lf = fx_scaled_from_double(
-        1.0 / (2.0 * fx_to_double(arm->upper_arm, FX_LENGTH_FRAC) *
-               fx_to_double(arm->forearm, FX_LENGTH_FRAC)));
+    arm->inverse_two_lu_lf =
+        fx_scaled_from_double(1.0 / (2.0 * fx_to_double(arm->upper_arm, FX_LENGTH_FRAC) *
+                                     fx_to_double(arm->forearm, FX_LENGTH_FRAC)));
 }
 
 fx_unit_t fx_arm_elbow_sine(const fx_arm_geometry_t *arm, fx_vec3_t wrist, bool *out_of_reach)
@@ -440,8 +440,8 @@ static int64_t dot58(fx_quat_t a, fx_quat_t b)
     return product58(a.w, b.w) + product58(a.x, b.x) + product58(a.y, b.y) + product58(a.z, b.z);
 }
 
-void fx_posture_compute(fx_posture_t *posture, fx_quat_t qs, fx_unit_t elbow_sine,
-                        fx_quat_t hand, const fx_posture_t *previous, fx_unit_t gimbal_sine)
+void fx_posture_compute(fx_posture_t *posture, fx_quat_t qs, fx_unit_t elbow_sine, fx_quat_t hand,
+                        const fx_posture_t *previous, fx_unit_t gimbal_sine)
 {
     fx_unit_t sine = clamp_unit(elbow_sine);
     fx_unit_t cosine = elbow_cosine(sine);

@@ -17,10 +17,10 @@
 #define FX_POSTURE_ANGLE_LIMIT ((int32_t)1686629713)
 
 typedef struct {
-    fx_length_t upper_arm;          /* Q4.27 */
-    fx_length_t forearm;            /* Q4.27 */
-    int64_t reach_offset;           /* lu^2 + lf^2 in Q8.54 (|w|^2's format from Q4.27) */
-    fx_scaled_t inverse_two_lu_lf;  /* 1 / (2 lu lf), 1/m^2 */
+    fx_length_t upper_arm;         /* Q4.27 */
+    fx_length_t forearm;           /* Q4.27 */
+    int64_t reach_offset;          /* lu^2 + lf^2 in Q8.54 (|w|^2's format from Q4.27) */
+    fx_scaled_t inverse_two_lu_lf; /* 1 / (2 lu lf), 1/m^2 */
 } fx_arm_geometry_t;
 
 /* Configuration time; lengths in m, positive and below 4 m. */
@@ -40,13 +40,13 @@ typedef struct {
     fx_quat_t qs;
     fx_quat_t qe;
     fx_quat_t qw;
-    int32_t theta[7];       /* Q5.26 rad */
+    int32_t theta[7]; /* Q5.26 rad */
     bool gimbal_shoulder;
     bool gimbal_wrist;
 } fx_posture_t;
 
 /* posture_compute of posture.c; previous may be posture itself or NULL. */
-void fx_posture_compute(fx_posture_t *posture, fx_quat_t qs, fx_unit_t elbow_sine,
-                        fx_quat_t hand, const fx_posture_t *previous, fx_unit_t gimbal_sine);
+void fx_posture_compute(fx_posture_t *posture, fx_quat_t qs, fx_unit_t elbow_sine, fx_quat_t hand,
+                        const fx_posture_t *previous, fx_unit_t gimbal_sine);
 
 #endif

@@ -14,9 +14,9 @@
 /* After the last row, how long a live bus may keep the transmit queue from draining. */
 #define DRAIN_TIMEOUT_US 1000000u
 
-static app_loop_t loop;           /* large: not on the stack */
+static app_loop_t loop; /* large: not on the stack */
 static calibration_t calibration_store;
-static app_replay_t view;         /* for app_replay.h's summary text */
+static app_replay_t view; /* for app_replay.h's summary text */
 
 const app_loop_t *host_app_loop(void)
 {
@@ -26,12 +26,18 @@ const app_loop_t *host_app_loop(void)
 static const char *boot_name(app_loop_boot_t boot)
 {
     switch (boot) {
-    case APP_LOOP_BOOT_OK: return "ok";
-    case APP_LOOP_BOOT_CLOCK: return "clock";
-    case APP_LOOP_BOOT_SETTINGS: return "settings";
-    case APP_LOOP_BOOT_CAN: return "can";
-    case APP_LOOP_BOOT_WATCHDOG: return "watchdog";
-    case APP_LOOP_BOOT_SAMPLING: return "sampling";
+        case APP_LOOP_BOOT_OK:
+            return "ok";
+        case APP_LOOP_BOOT_CLOCK:
+            return "clock";
+        case APP_LOOP_BOOT_SETTINGS:
+            return "settings";
+        case APP_LOOP_BOOT_CAN:
+            return "can";
+        case APP_LOOP_BOOT_WATCHDOG:
+            return "watchdog";
+        case APP_LOOP_BOOT_SAMPLING:
+            return "sampling";
     }
     return "unknown";
 }
@@ -39,9 +45,12 @@ static const char *boot_name(app_loop_boot_t boot)
 static const char *source_name(settings_source_t source)
 {
     switch (source) {
-    case SETTINGS_SOURCE_FLASH: return "flash";
-    case SETTINGS_SOURCE_DEFAULTS_EMPTY: return "defaults";
-    case SETTINGS_SOURCE_DEFAULTS_INVALID: return "defaults-invalid";
+        case SETTINGS_SOURCE_FLASH:
+            return "flash";
+        case SETTINGS_SOURCE_DEFAULTS_EMPTY:
+            return "defaults";
+        case SETTINGS_SOURCE_DEFAULTS_INVALID:
+            return "defaults-invalid";
     }
     return "unknown";
 }
@@ -93,7 +102,7 @@ static int apply_geometry(const host_geometry_t *g)
      * had it stored them, without a restart counted by app_reconfigure. */
     if (app_init(&loop.app, &settings) != APP_OK) {
         fprintf(stderr, "armpose-sim: invalid configuration: the application refused "
-                "settings that validate\n");
+                        "settings that validate\n");
         return 2;
     }
     app_start(&loop.app);
@@ -118,8 +127,8 @@ static void print_summary(const host_app_config_t *config, uint32_t rows, uint32
             "armpose-sim: loop: boot=%s settings=%s tx_dropped=%u tx_clamped_values=%u "
             "config_requests=%u config_saves=%u storage_errors=%u tx_unsent=%u\n",
             boot_name(loop.boot), source_name(loop.settings_source), (unsigned)c->tx_dropped,
-            (unsigned)c->tx_clamped_values, (unsigned)c->config_requests,
-            (unsigned)c->config_saves, (unsigned)c->storage_errors, (unsigned)loop.tx_count);
+            (unsigned)c->tx_clamped_values, (unsigned)c->config_requests, (unsigned)c->config_saves,
+            (unsigned)c->storage_errors, (unsigned)loop.tx_count);
     if (c->calibration_solves > 0u || loop.calibration.state != APP_CALIBRATION_IDLE) {
         fprintf(stderr,
                 "armpose-sim: calibration: state=%u solves=%u accepts=%u collected_s=%.2f\n",
@@ -211,8 +220,10 @@ int host_app_run(const host_app_config_t *config)
                 draining = true;
                 drain_deadline = now + DRAIN_TIMEOUT_US;
             } else if (now > drain_deadline) {
-                fprintf(stderr, "armpose-sim: %u frames still queued after %.1f s: the bus "
-                        "takes none\n", (unsigned)loop.tx_count, DRAIN_TIMEOUT_US * 1e-6);
+                fprintf(stderr,
+                        "armpose-sim: %u frames still queued after %.1f s: the bus "
+                        "takes none\n",
+                        (unsigned)loop.tx_count, DRAIN_TIMEOUT_US * 1e-6);
                 break;
             }
         }

@@ -95,8 +95,7 @@ static void report(const char *what)
 
 void host_can_error_frame(uint32_t error_class, const uint8_t data[8])
 {
-    counts.error_frames = counts.error_frames < UINT32_MAX ? counts.error_frames + 1u
-                                                           : UINT32_MAX;
+    counts.error_frames = counts.error_frames < UINT32_MAX ? counts.error_frames + 1u : UINT32_MAX;
     if (error_class & ERR_BUSOFF) {
         if (!status.bus_off) {
             status.bus_off_events++;
@@ -119,8 +118,7 @@ void host_can_error_frame(uint32_t error_class, const uint8_t data[8])
             report("controller receive overflow");
         }
         bool passive = (crtl & (ERR_CRTL_RX_PASSIVE | ERR_CRTL_TX_PASSIVE)) != 0u;
-        bool below =
-            (crtl & (ERR_CRTL_ACTIVE | ERR_CRTL_RX_WARNING | ERR_CRTL_TX_WARNING)) != 0u;
+        bool below = (crtl & (ERR_CRTL_ACTIVE | ERR_CRTL_RX_WARNING | ERR_CRTL_TX_WARNING)) != 0u;
         if (passive && !status.error_passive) {
             report("error-passive");
             status.error_passive = true;
@@ -148,8 +146,7 @@ hal_status_t hal_can_start(uint32_t bitrate, const hal_can_filter_t *given, uint
         return HAL_ERROR_ARGUMENT;
     }
     for (uint32_t i = 0; i < count; i++) {
-        if (given[i].id > HAL_CAN_STANDARD_ID_MASK ||
-            given[i].mask > HAL_CAN_STANDARD_ID_MASK) {
+        if (given[i].id > HAL_CAN_STANDARD_ID_MASK || given[i].mask > HAL_CAN_STANDARD_ID_MASK) {
             return HAL_ERROR_ARGUMENT;
         }
     }

@@ -20,17 +20,17 @@
 /* A CAN FD frame of 64 bytes is about 160; a line has at most LINE_MAX_BYTES - 2 bytes
  * before its line end. */
 #define LINE_MAX_BYTES 512u
-#define ERROR_FLAG 0x20000000u    /* CAN_ERR_FLAG as candump prints it in an 8-digit id */
+#define ERROR_FLAG 0x20000000u /* CAN_ERR_FLAG as candump prints it in an 8-digit id */
 #define EXTENDED_MAX 0x1fffffffu
 #define POSE_WRIST_ID 0x100u
 #define POSE_ORIENTATION_ID 0x101u
 
 typedef enum {
-    ENTRY_DATA = 0,               /* classic data frame, 11-bit identifier */
-    ENTRY_EXTENDED,               /* classic data frame, 29-bit identifier */
+    ENTRY_DATA = 0, /* classic data frame, 11-bit identifier */
+    ENTRY_EXTENDED, /* classic data frame, 29-bit identifier */
     ENTRY_REMOTE,
     ENTRY_FD,
-    ENTRY_ERROR                   /* id = the error class, data = the 8 bytes */
+    ENTRY_ERROR /* id = the error class, data = the 8 bytes */
 } entry_kind_t;
 
 typedef struct {
@@ -45,10 +45,10 @@ struct host_can_log {
     char in_name[256];
     unsigned long line;
     FILE *out;
-    int out_errno;                /* of the first failed write, 0 if none */
+    int out_errno; /* of the first failed write, 0 if none */
     char out_iface[HOST_CAN_IFACE_MAX];
     char out_iface_text[HOST_CAN_IFACE_TEXT_MAX]; /* escaped, as it is written */
-    int64_t offset_us;            /* aligned time = log time + offset */
+    int64_t offset_us;                            /* aligned time = log time + offset */
     bool have_next;
     entry_t next;
     bool eof;
@@ -76,7 +76,8 @@ static const char *parse_data(const char *p, const char *end, uint8_t *data, siz
                        ? "more than 8 data bytes in a classic CAN frame (CAN FD uses ##)"
                        : "more than 64 data bytes";
         }
-        data[(*count)++] = (uint8_t)(number_text_hex_digit(p[0]) * 16 + number_text_hex_digit(p[1]));
+        data[(*count)++] =
+            (uint8_t)(number_text_hex_digit(p[0]) * 16 + number_text_hex_digit(p[1]));
         p += 2;
     }
     return NULL;
@@ -210,8 +211,8 @@ static void fail(host_can_log_t *log, const char *format_prefix, const char *why
 {
     if (!log->failed) {
         log->failed = true;
-        (void)snprintf(log->message, sizeof log->message, "%s:%lu: %s%s", log->in_name,
-                       log->line, format_prefix, why);
+        (void)snprintf(log->message, sizeof log->message, "%s:%lu: %s%s", log->in_name, log->line,
+                       format_prefix, why);
     }
 }
 
@@ -323,16 +324,17 @@ host_can_log_t *host_can_log_open(const char *input_path, uint64_t first_time_us
         return NULL;
     }
     if (fseek(log->in, 0L, SEEK_SET) != 0) {
-        (void)snprintf(error, HOST_ERROR_MAX, "%s: cannot read it twice (%s): a file, not a "
-                       "pipe, please", log->in_name, strerror(errno));
+        (void)snprintf(error, HOST_ERROR_MAX,
+                       "%s: cannot read it twice (%s): a file, not a "
+                       "pipe, please",
+                       log->in_name, strerror(errno));
         host_can_log_close(log);
         return NULL;
     }
     log->line = 0;
     log->have_previous = false;
     log->offset_us = (int64_t)first_time_us - reference;
-    (void)sim_text_escape_string(log->out_iface_text, sizeof log->out_iface_text,
-                                 log->out_iface);
+    (void)sim_text_escape_string(log->out_iface_text, sizeof log->out_iface_text, log->out_iface);
     return log;
 }
 
@@ -376,12 +378,12 @@ size_t host_can_log_format(char *line, uint64_t time_us, const char *iface,
                            const hal_can_frame_t *frame)
 {
     static const char hex[] = "0123456789ABCDEF";
-    int n = snprintf(line, HOST_CAN_LOG_LINE_MAX,
-                     "(%" PRIu64 ".%06" PRIu64 ") %.*s %03" PRIX32 "#", time_us / 1000000u,
-                     time_us % 1000000u, (int)(HOST_CAN_IFACE_TEXT_MAX - 1u), iface, frame->id);
+    int n = snprintf(line, HOST_CAN_LOG_LINE_MAX, "(%" PRIu64 ".%06" PRIu64 ") %.*s %03" PRIX32 "#",
+                     time_us / 1000000u, time_us % 1000000u, (int)(HOST_CAN_IFACE_TEXT_MAX - 1u),
+                     iface, frame->id);
     size_t used = n < 0 ? 0u : (size_t)n;
-    for (uint8_t i = 0; i < frame->dlc && i < HAL_CAN_MAX_DLC &&
-                        used + 3u <= HOST_CAN_LOG_LINE_MAX; i++) {
+    for (uint8_t i = 0; i < frame->dlc && i < HAL_CAN_MAX_DLC && used + 3u <= HOST_CAN_LOG_LINE_MAX;
+         i++) {
         line[used++] = hex[frame->data[i] >> 4];
         line[used++] = hex[frame->data[i] & 0x0fu];
     }

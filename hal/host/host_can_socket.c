@@ -30,10 +30,10 @@
 struct host_can_socket {
     int fd;
     char iface[HOST_CAN_IFACE_MAX];
-    char iface_text[HOST_CAN_IFACE_TEXT_MAX];  /* escaped, for messages */
+    char iface_text[HOST_CAN_IFACE_TEXT_MAX]; /* escaped, for messages */
     bool tx_error_reported;
     bool rx_error_reported;
-    uint32_t socket_drops;        /* SO_RXQ_OVFL's running count, as last seen */
+    uint32_t socket_drops; /* SO_RXQ_OVFL's running count, as last seen */
 };
 
 static host_can_socket_t *socket_error(host_can_socket_t *s, host_socket_result_t code,
@@ -49,9 +49,10 @@ host_can_socket_t *host_can_socket_open(const char *iface, host_socket_result_t 
 {
     if (strlen(iface) == 0 || strlen(iface) >= HOST_CAN_IFACE_MAX) {
         char shown[SIM_TEXT_SHORT];
-        (void)snprintf(error, HOST_ERROR_MAX, "CAN interface name '%s' is not 1 to %u "
-                       "characters", sim_text_escape_string(shown, sizeof shown, iface),
-                       HOST_CAN_IFACE_MAX - 1u);
+        (void)snprintf(error, HOST_ERROR_MAX,
+                       "CAN interface name '%s' is not 1 to %u "
+                       "characters",
+                       sim_text_escape_string(shown, sizeof shown, iface), HOST_CAN_IFACE_MAX - 1u);
         *result = HOST_SOCKET_ERROR;
         return NULL;
     }
@@ -67,9 +68,11 @@ host_can_socket_t *host_can_socket_open(const char *iface, host_socket_result_t 
     if (s->fd < 0) {
         int e = errno;
         if (e == EAFNOSUPPORT || e == EPROTONOSUPPORT || e == ESOCKTNOSUPPORT) {
-            (void)snprintf(error, HOST_ERROR_MAX, "SocketCAN (AF_CAN) is not supported by "
+            (void)snprintf(error, HOST_ERROR_MAX,
+                           "SocketCAN (AF_CAN) is not supported by "
                            "this kernel: cannot open a CAN_RAW socket (%s); --can needs a "
-                           "kernel with CAN and CAN_RAW (modules can, can-raw)", strerror(e));
+                           "kernel with CAN and CAN_RAW (modules can, can-raw)",
+                           strerror(e));
             return socket_error(s, HOST_SOCKET_NO_AF_CAN, result);
         }
         (void)snprintf(error, HOST_ERROR_MAX, "cannot open a CAN_RAW socket: %s", strerror(e));
@@ -81,12 +84,10 @@ host_can_socket_t *host_can_socket_open(const char *iface, host_socket_result_t 
     if (ioctl(s->fd, SIOCGIFINDEX, &ifr) != 0) {
         int e = errno;
         if (e == ENODEV) {
-            (void)snprintf(error, HOST_ERROR_MAX, "CAN interface '%s' not found",
-                           s->iface_text);
+            (void)snprintf(error, HOST_ERROR_MAX, "CAN interface '%s' not found", s->iface_text);
             return socket_error(s, HOST_SOCKET_NO_INTERFACE, result);
         }
-        (void)snprintf(error, HOST_ERROR_MAX, "CAN interface '%s': %s", s->iface_text,
-                       strerror(e));
+        (void)snprintf(error, HOST_ERROR_MAX, "CAN interface '%s': %s", s->iface_text, strerror(e));
         return socket_error(s, HOST_SOCKET_ERROR, result);
     }
     int index = ifr.ifr_ifindex;
@@ -97,13 +98,11 @@ host_can_socket_t *host_can_socket_open(const char *iface, host_socket_result_t 
     if (bind(s->fd, (struct sockaddr *)&address, sizeof address) != 0) {
         int e = errno;
         if (e == ENODEV) {
-            (void)snprintf(error, HOST_ERROR_MAX, "'%s' is not a CAN interface",
-                           s->iface_text);
+            (void)snprintf(error, HOST_ERROR_MAX, "'%s' is not a CAN interface", s->iface_text);
             return socket_error(s, HOST_SOCKET_NOT_CAN, result);
         }
         (void)snprintf(error, HOST_ERROR_MAX, "cannot bind to CAN interface '%s': %s",
-                       s->iface_text,
-                       strerror(e));
+                       s->iface_text, strerror(e));
         return socket_error(s, HOST_SOCKET_ERROR, result);
     }
     if (ioctl(s->fd, SIOCGIFFLAGS, &ifr) == 0 && (ifr.ifr_flags & IFF_UP) == 0) {
@@ -142,8 +141,7 @@ void host_can_socket_close(host_can_socket_t *s)
     }
 }
 
-static hal_status_t socket_start(void *context, const hal_can_filter_t *filters,
-                                 uint32_t count)
+static hal_status_t socket_start(void *context, const hal_can_filter_t *filters, uint32_t count)
 {
     host_can_socket_t *s = context;
     struct can_filter raw[HAL_CAN_MAX_FILTERS];
@@ -154,11 +152,11 @@ static hal_status_t socket_start(void *context, const hal_can_filter_t *filters,
         raw[i].can_mask = filters[i].mask | CAN_EFF_FLAG | CAN_RTR_FLAG;
     }
     can_err_mask_t errors = CAN_ERR_MASK;
-    if (setsockopt(s->fd, SOL_CAN_RAW, CAN_RAW_FILTER, raw,
-                   (socklen_t)(count * sizeof raw[0])) != 0 ||
+    if (setsockopt(s->fd, SOL_CAN_RAW, CAN_RAW_FILTER, raw, (socklen_t)(count * sizeof raw[0])) !=
+            0 ||
         setsockopt(s->fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &errors, sizeof errors) != 0) {
-        fprintf(stderr, "armpose-sim: CAN %s: cannot set the receive filters: %s\n",
-                s->iface_text, strerror(errno));
+        fprintf(stderr, "armpose-sim: CAN %s: cannot set the receive filters: %s\n", s->iface_text,
+                strerror(errno));
         return HAL_ERROR_HARDWARE;
     }
     return HAL_OK;
@@ -172,9 +170,10 @@ static void count_socket_drops(host_can_socket_t *s, struct msghdr *message)
             memcpy(&drops, CMSG_DATA(c), sizeof drops);
             hal_can_status_t *status = host_can_status();
             if (drops != s->socket_drops) {
-                fprintf(stderr, "armpose-sim: CAN %s: %u frames dropped by the socket (its "
-                        "receive buffer was full)\n", s->iface_text,
-                        (unsigned)(drops - s->socket_drops));
+                fprintf(stderr,
+                        "armpose-sim: CAN %s: %u frames dropped by the socket (its "
+                        "receive buffer was full)\n",
+                        s->iface_text, (unsigned)(drops - s->socket_drops));
             }
             status->rx_overruns += drops - s->socket_drops;
             s->socket_drops = drops;
@@ -239,8 +238,7 @@ static hal_status_t socket_transmit(void *context, const hal_can_frame_t *frame)
     if (n == (ssize_t)sizeof raw) {
         return HAL_OK;
     }
-    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == ENOBUFS ||
-                  errno == EINTR)) {
+    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == ENOBUFS || errno == EINTR)) {
         return HAL_ERROR_BUSY;
     }
     if (!s->tx_error_reported) {
@@ -259,7 +257,7 @@ static void socket_wait(void *context, uint64_t timeout_us, bool want_tx)
     if (want_tx && timeout_us > 1000u) {
         timeout_us = 1000u;
     }
-    int timeout_ms = timeout_us == UINT64_MAX      ? -1
+    int timeout_ms = timeout_us == UINT64_MAX        ? -1
                      : timeout_us / 1000u >= INT_MAX ? INT_MAX
                                                      : (int)((timeout_us + 999u) / 1000u);
     struct pollfd p = {.fd = s->fd, .events = POLLIN, .revents = 0};

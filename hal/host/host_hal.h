@@ -69,14 +69,14 @@ typedef enum {
 
 typedef struct {
     host_pace_mode_t mode;
-    uint32_t pace_timeout_ms;     /* live: without a pose this long, release at 1 kHz */
-    uint32_t start_timeout_ms;    /* live: the same before the first pose */
+    uint32_t pace_timeout_ms;  /* live: without a pose this long, release at 1 kHz */
+    uint32_t start_timeout_ms; /* live: the same before the first pose */
 } host_pacing_t;
 
 typedef struct {
-    uint32_t released;            /* frames released */
-    uint32_t on_pose;             /* live: released because a pose arrived */
-    uint32_t on_timeout;          /* live: released by the silence rule */
+    uint32_t released;   /* frames released */
+    uint32_t on_pose;    /* live: released because a pose arrived */
+    uint32_t on_timeout; /* live: released by the silence rule */
 } host_pacing_counts_t;
 
 /* Takes the open reader (ADC mode; not owned) and reads its first row, whose time starts
@@ -105,12 +105,12 @@ host_pacing_counts_t host_sampling_counts(void);
  * CAN (host_can.c): the backend table and the parts both backends share */
 
 typedef struct {
-    uint32_t received;            /* frames handed to the application */
-    uint32_t filtered;            /* frames the acceptance filters kept out (log mode: also
+    uint32_t received; /* frames handed to the application */
+    uint32_t filtered; /* frames the acceptance filters kept out (log mode: also
                                    * extended, remote and CAN FD frames) */
     uint32_t error_frames;
     uint32_t transmitted;
-    uint32_t tx_errors;           /* transmits refused for another reason than a full queue */
+    uint32_t tx_errors; /* transmits refused for another reason than a full queue */
 } host_can_counts_t;
 
 typedef struct {
@@ -146,7 +146,7 @@ void host_can_error_frame(uint32_t error_class, const uint8_t data[8]);
 /* ---------------------------------------------------------------------------------------
  * candump -L log files (host_can_log.c) */
 
-#define HOST_CAN_IFACE_MAX 16u    /* IFNAMSIZ, terminator included */
+#define HOST_CAN_IFACE_MAX 16u /* IFNAMSIZ, terminator included */
 /* An interface name escaped for printing (sim_text.h): 4 characters a byte at most. */
 #define HOST_CAN_IFACE_TEXT_MAX (4u * (HOST_CAN_IFACE_MAX - 1u) + 1u)
 
@@ -185,11 +185,11 @@ size_t host_can_log_format(char *line, uint64_t time_us, const char *iface,
 
 typedef enum {
     HOST_SOCKET_OK = 0,
-    HOST_SOCKET_NO_AF_CAN,        /* the kernel has no SocketCAN (or no CAN_RAW) */
-    HOST_SOCKET_NO_INTERFACE,     /* no interface of that name */
-    HOST_SOCKET_NOT_CAN,          /* an interface, but not a CAN one */
-    HOST_SOCKET_DOWN,             /* the interface is not up */
-    HOST_SOCKET_ERROR             /* anything else; the message says what */
+    HOST_SOCKET_NO_AF_CAN,    /* the kernel has no SocketCAN (or no CAN_RAW) */
+    HOST_SOCKET_NO_INTERFACE, /* no interface of that name */
+    HOST_SOCKET_NOT_CAN,      /* an interface, but not a CAN one */
+    HOST_SOCKET_DOWN,         /* the interface is not up */
+    HOST_SOCKET_ERROR         /* anything else; the message says what */
 } host_socket_result_t;
 
 typedef struct host_can_socket host_can_socket_t;
@@ -203,7 +203,7 @@ extern const host_can_backend_t host_can_socket_backend;
 /* ---------------------------------------------------------------------------------------
  * Storage (host_storage.c) */
 
-#define HOST_STORAGE_SLOT_SIZE 0x4000u   /* the board's configuration sectors: 16 KiB */
+#define HOST_STORAGE_SLOT_SIZE 0x4000u /* the board's configuration sectors: 16 KiB */
 
 /* directory NULL: RAM only, erased at start. Otherwise two files DIR/slot0.bin and
  * DIR/slot1.bin, created erased (0xff) when absent; the directory is created when absent
@@ -236,28 +236,28 @@ bool host_board_fault_led(void);
 typedef struct {
     bool upper_arm_given;
     bool forearm_given;
-    bool accel_a_given;           /* --accel-a, --accel-a-pos or --calibration */
+    bool accel_a_given; /* --accel-a, --accel-a-pos or --calibration */
     bool accel_b_given;
     bool shoulder_given;
     bool mount_given;
     bool handle_offset_given;
     float upper_arm_m;
     float forearm_m;
-    vec3_t accel_a_m;             /* positions, as the settings hold them */
+    vec3_t accel_a_m; /* positions, as the settings hold them */
     vec3_t accel_b_m;
     vec3_t shoulder_m;
     quat_t mount;
     quat_t handle_offset;
-    sim_options_given_t options;  /* which options (or file) set them, for the messages */
+    sim_options_given_t options; /* which options (or file) set them, for the messages */
 } host_geometry_t;
 
 typedef struct {
     bool live;
     bool quiet;
-    const char *interface;        /* live: for the ready line */
+    const char *interface; /* live: for the ready line */
     host_geometry_t geometry;
-    const volatile sig_atomic_t *stop;   /* set by a signal handler: stop cleanly */
-    const host_can_log_t *log;    /* log mode: its input errors end the run */
+    const volatile sig_atomic_t *stop; /* set by a signal handler: stop cleanly */
+    const host_can_log_t *log;         /* log mode: its input errors end the run */
 } host_app_config_t;
 
 /* app_loop_boot, then app_loop_poll (and hal_board_idle when nothing is left to do, as

@@ -14,9 +14,9 @@ static struct {
     session_reader_t *reader;
     host_pacing_t pacing;
     bool started;
-    bool have_next;               /* the next row is read and not released */
+    bool have_next; /* the next row is read and not released */
     session_row_t next;
-    bool have_pending;            /* released, not taken */
+    bool have_pending; /* released, not taken */
     hal_adc_frame_t pending;
     bool failed;
     char message[HOST_ERROR_MAX];
@@ -38,8 +38,7 @@ static void read_next(void)
     s.have_next = status == SESSION_OK;
     if (status == SESSION_ERROR) {
         s.failed = true;
-        (void)snprintf(s.message, sizeof s.message, "%s",
-                       session_reader_error(s.reader)->message);
+        (void)snprintf(s.message, sizeof s.message, "%s", session_reader_error(s.reader)->message);
     }
 }
 
@@ -107,9 +106,9 @@ static uint64_t live_observe(void)
 /* Live: the real time from which the silence rule releases frames. */
 static uint64_t silent_release_at(void)
 {
-    uint64_t silent_from =
-        s.any_pose ? s.last_pose_real_us + (uint64_t)s.pacing.pace_timeout_ms * 1000u
-                   : s.start_real_us + (uint64_t)s.pacing.start_timeout_ms * 1000u;
+    uint64_t silent_from = s.any_pose
+                               ? s.last_pose_real_us + (uint64_t)s.pacing.pace_timeout_ms * 1000u
+                               : s.start_real_us + (uint64_t)s.pacing.start_timeout_ms * 1000u;
     uint64_t period_end = s.last_release_real_us + SILENT_PERIOD_US;
     return s.counts.released > 0u && period_end > silent_from ? period_end : silent_from;
 }

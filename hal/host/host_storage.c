@@ -30,8 +30,7 @@ static void report(uint32_t slot, const char *what)
         char shown[SIM_TEXT_PATH];
         int saved = errno;
         fprintf(stderr, "armpose-sim: storage %s: %s: %s\n",
-                sim_text_escape_string(shown, sizeof shown, st.path[slot]), what,
-                strerror(saved));
+                sim_text_escape_string(shown, sizeof shown, st.path[slot]), what, strerror(saved));
     }
 }
 
@@ -111,7 +110,8 @@ bool host_storage_open(const char *directory, char error[HOST_ERROR_MAX])
                 return false;
             }
         } else if (info.st_size != (off_t)HOST_STORAGE_SLOT_SIZE) {
-            (void)snprintf(error, HOST_ERROR_MAX, "%s: %lld bytes, a storage slot has %u: not "
+            (void)snprintf(error, HOST_ERROR_MAX,
+                           "%s: %lld bytes, a storage slot has %u: not "
                            "a slot file of armpose-sim",
                            sim_text_escape_string(shown, sizeof shown, st.path[slot]),
                            (long long)info.st_size, HOST_STORAGE_SLOT_SIZE);
@@ -180,8 +180,7 @@ hal_status_t hal_storage_erase(uint32_t slot)
     return HAL_OK;
 }
 
-hal_status_t hal_storage_write(uint32_t slot, uint32_t offset, const void *data,
-                               uint32_t size)
+hal_status_t hal_storage_write(uint32_t slot, uint32_t offset, const void *data, uint32_t size)
 {
     if (!in_slot(slot, offset, size) || (data == NULL && size > 0u)) {
         return HAL_ERROR_ARGUMENT;

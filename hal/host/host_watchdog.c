@@ -44,9 +44,10 @@ void host_watchdog_check(uint64_t now_us)
     uint64_t lapse = now_us - wd.last_kick_us;
     if (lapse > (uint64_t)wd.timeout_ms * 1000u) {
         wd.timeouts++;
-        fprintf(stderr, "armpose-sim: watchdog: no kick for %.3f s of virtual time (timeout "
-                "%u ms) at t=%.6f s: the board would have reset\n", (double)lapse * 1e-6,
-                (unsigned)wd.timeout_ms, (double)now_us * 1e-6);
+        fprintf(stderr,
+                "armpose-sim: watchdog: no kick for %.3f s of virtual time (timeout "
+                "%u ms) at t=%.6f s: the board would have reset\n",
+                (double)lapse * 1e-6, (unsigned)wd.timeout_ms, (double)now_us * 1e-6);
         /* One report per lapse: count the next from here. */
         wd.last_kick_us = now_us;
     }

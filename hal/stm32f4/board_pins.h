@@ -17,9 +17,9 @@
 #include "stm32f4_regs.h"
 
 /* One bit per pin of each port set to analog mode. */
-#define BOARD_ANALOG_PINS_A 0x00FFu      /* PA0-PA7: IN0-IN7 */
-#define BOARD_ANALOG_PINS_B 0x0003u      /* PB0-PB1: IN8-IN9 */
-#define BOARD_ANALOG_PINS_C 0x000Fu      /* PC0-PC3: IN10-IN13 */
+#define BOARD_ANALOG_PINS_A 0x00FFu /* PA0-PA7: IN0-IN7 */
+#define BOARD_ANALOG_PINS_B 0x0003u /* PB0-PB1: IN8-IN9 */
+#define BOARD_ANALOG_PINS_C 0x000Fu /* PC0-PC3: IN10-IN13 */
 
 #define BOARD_CAN_PORT STM32F4_PORT_B
 #define BOARD_CAN_RX_PIN 8u

@@ -51,8 +51,8 @@ CAN_ASSERT(end, sizeof(stm32f4_can_t) == 0x320);
 #define MIN_BS2 2u
 #define MAX_BRP 1024u
 #define CAN1_BANKS ((1u << HAL_CAN_MAX_FILTERS) - 1u)
-#define RX_RING_SIZE 32u            /* a power of two: the indices run free */
-#define RX_DRAIN_MAX 6u             /* the FIFO's 3, and as many arriving meanwhile */
+#define RX_RING_SIZE 32u /* a power of two: the indices run free */
+#define RX_DRAIN_MAX 6u  /* the FIFO's 3, and as many arriving meanwhile */
 /* Init mode is entered within a bit and left after 11 recessive bits: 11 us at 1 Mbit/s,
  * 11 ms at the slowest rate this allows (1 kbit/s); a poll is at least ~6 ns. */
 #define MODE_POLLS 4000000u
@@ -65,8 +65,8 @@ typedef struct {
 } can_timing_t;
 
 static hal_can_frame_t rx_ring[RX_RING_SIZE];
-static volatile uint32_t rx_head;   /* written by the interrupt handler only */
-static volatile uint32_t rx_tail;   /* written by hal_can_receive only */
+static volatile uint32_t rx_head; /* written by the interrupt handler only */
+static volatile uint32_t rx_tail; /* written by hal_can_receive only */
 static volatile uint32_t rx_overruns;
 static volatile uint32_t tx_busy;
 static volatile uint32_t bus_off_events;
@@ -85,13 +85,13 @@ static bool choose_timing(uint32_t clock_hz, uint32_t bitrate, can_timing_t *tim
     }
     uint32_t clocks_per_bit = clock_hz / bitrate;
     bool found = false;
-    uint32_t best_error = 0u;       /* |8 (1 + BS1) - 7 quanta| / (8 quanta), as a fraction */
+    uint32_t best_error = 0u; /* |8 (1 + BS1) - 7 quanta| / (8 quanta), as a fraction */
     uint32_t best_quanta = 1u;
     for (uint32_t quanta = MAX_QUANTA; quanta >= MIN_QUANTA; quanta--) {
         if (clocks_per_bit % quanta != 0u || clocks_per_bit / quanta > MAX_BRP) {
             continue;
         }
-        uint32_t bs2 = (quanta + 4u) / 8u;      /* nearest to 12.5 % of the bit */
+        uint32_t bs2 = (quanta + 4u) / 8u; /* nearest to 12.5 % of the bit */
         if (bs2 < MIN_BS2) {
             bs2 = MIN_BS2;
         }
@@ -123,9 +123,9 @@ static void configure_filters(const hal_can_filter_t *filters, uint32_t count)
     can->FMR = (can->FMR & ~STM32F4_CAN_FMR_CAN2SB_MASK) |
                (HAL_CAN_MAX_FILTERS << STM32F4_CAN_FMR_CAN2SB_SHIFT) | STM32F4_CAN_FMR_FINIT;
     can->FA1R &= ~CAN1_BANKS;
-    can->FM1R &= ~CAN1_BANKS;                  /* mask mode */
-    can->FS1R |= CAN1_BANKS;                   /* one 32-bit filter per bank */
-    can->FFA1R &= ~CAN1_BANKS;                 /* FIFO 0 */
+    can->FM1R &= ~CAN1_BANKS;  /* mask mode */
+    can->FS1R |= CAN1_BANKS;   /* one 32-bit filter per bank */
+    can->FFA1R &= ~CAN1_BANKS; /* FIFO 0 */
     uint32_t used = 0u;
     for (uint32_t i = 0; i < count; i++) {
         can->FB[i].FR1 = filters[i].id << STM32F4_CAN_ID_STID_SHIFT;
@@ -150,8 +150,7 @@ static void track_bus_off(uint32_t esr)
     }
 }
 
-hal_status_t hal_can_start(uint32_t bitrate, const hal_can_filter_t *filters,
-                           uint32_t filter_count)
+hal_status_t hal_can_start(uint32_t bitrate, const hal_can_filter_t *filters, uint32_t filter_count)
 {
     can_timing_t timing = {0u, 0u, 0u};
     if (filters == NULL || filter_count == 0u || filter_count > HAL_CAN_MAX_FILTERS) {
@@ -181,8 +180,7 @@ hal_status_t hal_can_start(uint32_t bitrate, const hal_can_filter_t *filters,
                STM32F4_CAN_MCR_RFLM | STM32F4_CAN_MCR_DBF;
     can->BTR = ((timing.brp - 1u) << STM32F4_CAN_BTR_BRP_SHIFT) |
                ((timing.bs1 - 1u) << STM32F4_CAN_BTR_TS1_SHIFT) |
-               ((timing.bs2 - 1u) << STM32F4_CAN_BTR_TS2_SHIFT) |
-               (0u << STM32F4_CAN_BTR_SJW_SHIFT);
+               ((timing.bs2 - 1u) << STM32F4_CAN_BTR_TS2_SHIFT) | (0u << STM32F4_CAN_BTR_SJW_SHIFT);
     configure_filters(filters, filter_count);
 
     rx_head = 0u;
@@ -208,8 +206,7 @@ hal_status_t hal_can_start(uint32_t bitrate, const hal_can_filter_t *filters,
 
 hal_status_t hal_can_transmit(const hal_can_frame_t *frame)
 {
-    if (frame == NULL || frame->id > HAL_CAN_STANDARD_ID_MASK ||
-        frame->dlc > HAL_CAN_MAX_DLC) {
+    if (frame == NULL || frame->id > HAL_CAN_STANDARD_ID_MASK || frame->dlc > HAL_CAN_MAX_DLC) {
         return HAL_ERROR_ARGUMENT;
     }
     if (!started) {
@@ -232,10 +229,10 @@ hal_status_t hal_can_transmit(const hal_can_frame_t *frame)
     stm32f4_can_tx_mailbox_t *mailbox = &can->TX[box];
     mailbox->TIR = frame->id << STM32F4_CAN_ID_STID_SHIFT;
     mailbox->TDTR = frame->dlc;
-    mailbox->TDLR = (uint32_t)bytes[0] | ((uint32_t)bytes[1] << 8) |
-                    ((uint32_t)bytes[2] << 16) | ((uint32_t)bytes[3] << 24);
-    mailbox->TDHR = (uint32_t)bytes[4] | ((uint32_t)bytes[5] << 8) |
-                    ((uint32_t)bytes[6] << 16) | ((uint32_t)bytes[7] << 24);
+    mailbox->TDLR = (uint32_t)bytes[0] | ((uint32_t)bytes[1] << 8) | ((uint32_t)bytes[2] << 16) |
+                    ((uint32_t)bytes[3] << 24);
+    mailbox->TDHR = (uint32_t)bytes[4] | ((uint32_t)bytes[5] << 8) | ((uint32_t)bytes[6] << 16) |
+                    ((uint32_t)bytes[7] << 24);
     mailbox->TIR |= STM32F4_CAN_ID_TXRQ;
     return HAL_OK;
 }
@@ -243,8 +240,7 @@ hal_status_t hal_can_transmit(const hal_can_frame_t *frame)
 void stm32f4_can1_rx0_irq_handler(void)
 {
     stm32f4_can_t *can = STM32F4_CAN1;
-    for (uint32_t n = 0; n < RX_DRAIN_MAX && (can->RF0R & STM32F4_CAN_RF0R_FMP_MASK) != 0u;
-         n++) {
+    for (uint32_t n = 0; n < RX_DRAIN_MAX && (can->RF0R & STM32F4_CAN_RF0R_FMP_MASK) != 0u; n++) {
         const stm32f4_can_rx_mailbox_t *mailbox = &can->RX[0];
         uint32_t rir = mailbox->RIR;
         uint32_t rdtr = mailbox->RDTR;
@@ -256,7 +252,7 @@ void stm32f4_can1_rx0_irq_handler(void)
         (void)stm32f4_wait_bits(&can->RF0R, STM32F4_CAN_RF0R_RFOM, 0u, RELEASE_POLLS);
 
         if ((rir & (STM32F4_CAN_ID_IDE | STM32F4_CAN_ID_RTR)) != 0u) {
-            continue;                   /* the filters let none through; never deliver one */
+            continue; /* the filters let none through; never deliver one */
         }
         if (rx_head - rx_tail >= RX_RING_SIZE) {
             rx_overruns++;

@@ -31,7 +31,7 @@ CLOCK_ASSERT(nvic_ipr, offsetof(stm32f4_nvic_t, IPR) == 0x300);
 #define PLL_N 168u
 #define PLL_P 2u
 #define PLL_Q 7u
-#define FLASH_WAIT_STATES 5u     /* 150-168 MHz at 2.7-3.6 V (RM0090 3.5.1) */
+#define FLASH_WAIT_STATES 5u /* 150-168 MHz at 2.7-3.6 V (RM0090 3.5.1) */
 
 /* Poll bounds. A poll costs at least ~5 core cycles, so at the 16 MHz HSI these are at least
  * 150 ms for the crystal (it starts in ~2 ms), the same for the PLL (lock in ~0.2 ms) and
@@ -42,11 +42,11 @@ CLOCK_ASSERT(nvic_ipr, offsetof(stm32f4_nvic_t, IPR) == 0x300);
 
 /* The fields hal_board_init sets, and the reserved bits in between that must keep their
  * reset values. */
-#define PLLCFGR_FIELDS                                                                    \
-    (STM32F4_RCC_PLLCFGR_PLLM_MASK | STM32F4_RCC_PLLCFGR_PLLN_MASK |                      \
-     STM32F4_RCC_PLLCFGR_PLLP_MASK | STM32F4_RCC_PLLCFGR_PLLSRC_HSE |                     \
+#define PLLCFGR_FIELDS                                                \
+    (STM32F4_RCC_PLLCFGR_PLLM_MASK | STM32F4_RCC_PLLCFGR_PLLN_MASK |  \
+     STM32F4_RCC_PLLCFGR_PLLP_MASK | STM32F4_RCC_PLLCFGR_PLLSRC_HSE | \
      STM32F4_RCC_PLLCFGR_PLLQ_MASK)
-#define CFGR_BUS_FIELDS                                                                   \
+#define CFGR_BUS_FIELDS \
     (STM32F4_RCC_CFGR_HPRE_MASK | STM32F4_RCC_CFGR_PPRE1_MASK | STM32F4_RCC_CFGR_PPRE2_MASK)
 
 static void enable_peripheral_clocks(void)
@@ -54,8 +54,7 @@ static void enable_peripheral_clocks(void)
     stm32f4_rcc_t *rcc = STM32F4_RCC;
     rcc->AHB1ENR |= (STM32F4_RCC_AHB1ENR_GPIOAEN << STM32F4_PORT_A) |
                     (STM32F4_RCC_AHB1ENR_GPIOAEN << STM32F4_PORT_B) |
-                    (STM32F4_RCC_AHB1ENR_GPIOAEN << STM32F4_PORT_C) |
-                    STM32F4_RCC_AHB1ENR_DMA2EN;
+                    (STM32F4_RCC_AHB1ENR_GPIOAEN << STM32F4_PORT_C) | STM32F4_RCC_AHB1ENR_DMA2EN;
     rcc->APB1ENR |= STM32F4_RCC_APB1ENR_PWREN | STM32F4_RCC_APB1ENR_TIM2EN |
                     STM32F4_RCC_APB1ENR_TIM5EN | STM32F4_RCC_APB1ENR_CAN1EN;
     rcc->APB2ENR |= STM32F4_RCC_APB2ENR_ADC1EN;
@@ -68,8 +67,8 @@ static void enable_peripheral_clocks(void)
 static void fall_back_to_hsi(void)
 {
     stm32f4_rcc_t *rcc = STM32F4_RCC;
-    rcc->CFGR = (rcc->CFGR & ~(STM32F4_RCC_CFGR_SW_MASK | CFGR_BUS_FIELDS)) |
-                STM32F4_RCC_CFGR_SW_HSI;
+    rcc->CFGR =
+        (rcc->CFGR & ~(STM32F4_RCC_CFGR_SW_MASK | CFGR_BUS_FIELDS)) | STM32F4_RCC_CFGR_SW_HSI;
     (void)stm32f4_wait_bits(&rcc->CFGR, STM32F4_RCC_CFGR_SWS_MASK, STM32F4_RCC_CFGR_SWS_HSI,
                             SWITCH_POLLS);
     rcc->CR &= ~(STM32F4_RCC_CR_PLLON | STM32F4_RCC_CR_HSEON);
@@ -83,28 +82,25 @@ static hal_status_t clock_tree_init(void)
     STM32F4_PWR->CR |= STM32F4_PWR_CR_VOS;
 
     rcc->CR |= STM32F4_RCC_CR_HSEON;
-    if (!stm32f4_wait_bits(&rcc->CR, STM32F4_RCC_CR_HSERDY, STM32F4_RCC_CR_HSERDY,
-                           HSE_POLLS)) {
+    if (!stm32f4_wait_bits(&rcc->CR, STM32F4_RCC_CR_HSERDY, STM32F4_RCC_CR_HSERDY, HSE_POLLS)) {
         fall_back_to_hsi();
         return HAL_ERROR_HARDWARE;
     }
 
-    rcc->PLLCFGR = (rcc->PLLCFGR & ~PLLCFGR_FIELDS) |
-                   (PLL_M << STM32F4_RCC_PLLCFGR_PLLM_SHIFT) |
+    rcc->PLLCFGR = (rcc->PLLCFGR & ~PLLCFGR_FIELDS) | (PLL_M << STM32F4_RCC_PLLCFGR_PLLM_SHIFT) |
                    (PLL_N << STM32F4_RCC_PLLCFGR_PLLN_SHIFT) |
                    ((PLL_P / 2u - 1u) << STM32F4_RCC_PLLCFGR_PLLP_SHIFT) |
                    STM32F4_RCC_PLLCFGR_PLLSRC_HSE | (PLL_Q << STM32F4_RCC_PLLCFGR_PLLQ_SHIFT);
     rcc->CR |= STM32F4_RCC_CR_PLLON;
-    if (!stm32f4_wait_bits(&rcc->CR, STM32F4_RCC_CR_PLLRDY, STM32F4_RCC_CR_PLLRDY,
-                           PLL_POLLS)) {
+    if (!stm32f4_wait_bits(&rcc->CR, STM32F4_RCC_CR_PLLRDY, STM32F4_RCC_CR_PLLRDY, PLL_POLLS)) {
         fall_back_to_hsi();
         return HAL_ERROR_HARDWARE;
     }
 
     /* The flash must be slow enough before the core gets fast; reading ACR back is how
      * RM0090 3.5.1 says to make sure the new latency is in force. */
-    STM32F4_FLASH_IF->ACR = FLASH_WAIT_STATES | STM32F4_FLASH_ACR_PRFTEN |
-                            STM32F4_FLASH_ACR_ICEN | STM32F4_FLASH_ACR_DCEN;
+    STM32F4_FLASH_IF->ACR = FLASH_WAIT_STATES | STM32F4_FLASH_ACR_PRFTEN | STM32F4_FLASH_ACR_ICEN |
+                            STM32F4_FLASH_ACR_DCEN;
     if ((STM32F4_FLASH_IF->ACR & STM32F4_FLASH_ACR_LATENCY_MASK) != FLASH_WAIT_STATES) {
         fall_back_to_hsi();
         return HAL_ERROR_HARDWARE;
@@ -159,8 +155,7 @@ static void pins_init(void)
     can->OTYPER &= ~(1u << BOARD_CAN_TX_PIN);
     can->OSPEEDR = (can->OSPEEDR & ~(3u << (2u * BOARD_CAN_TX_PIN))) |
                    (STM32F4_GPIO_SPEED_FAST << (2u * BOARD_CAN_TX_PIN));
-    gpio_set_modes(can, (1u << BOARD_CAN_RX_PIN) | (1u << BOARD_CAN_TX_PIN),
-                   STM32F4_GPIO_MODE_AF);
+    gpio_set_modes(can, (1u << BOARD_CAN_RX_PIN) | (1u << BOARD_CAN_TX_PIN), STM32F4_GPIO_MODE_AF);
     /* Recessive while the transceiver is unpowered or absent: the controller can still
      * leave init mode (11 recessive bits) instead of reading a floating pin. */
     can->PUPDR = (can->PUPDR & ~(3u << (2u * BOARD_CAN_RX_PIN))) |
@@ -214,8 +209,8 @@ uint32_t stm32f4_sysclk_hz(void)
         return STM32F4_HSI_HZ;
     }
     uint32_t pllcfgr = rcc->PLLCFGR;
-    uint64_t input = (pllcfgr & STM32F4_RCC_PLLCFGR_PLLSRC_HSE) != 0u ? STM32F4_HSE_HZ
-                                                                      : STM32F4_HSI_HZ;
+    uint64_t input =
+        (pllcfgr & STM32F4_RCC_PLLCFGR_PLLSRC_HSE) != 0u ? STM32F4_HSE_HZ : STM32F4_HSI_HZ;
     uint32_t m = (pllcfgr & STM32F4_RCC_PLLCFGR_PLLM_MASK) >> STM32F4_RCC_PLLCFGR_PLLM_SHIFT;
     uint32_t n = (pllcfgr & STM32F4_RCC_PLLCFGR_PLLN_MASK) >> STM32F4_RCC_PLLCFGR_PLLN_SHIFT;
     uint32_t p =
@@ -229,8 +224,7 @@ uint32_t stm32f4_sysclk_hz(void)
 uint32_t stm32f4_hclk_hz(void)
 {
     static const uint8_t shifts[8] = {1, 2, 3, 4, 6, 7, 8, 9};
-    uint32_t hpre = (STM32F4_RCC->CFGR & STM32F4_RCC_CFGR_HPRE_MASK) >>
-                    STM32F4_RCC_CFGR_HPRE_SHIFT;
+    uint32_t hpre = (STM32F4_RCC->CFGR & STM32F4_RCC_CFGR_HPRE_MASK) >> STM32F4_RCC_CFGR_HPRE_SHIFT;
     uint32_t sysclk = stm32f4_sysclk_hz();
     return (hpre & 8u) != 0u ? sysclk >> shifts[hpre & 7u] : sysclk;
 }
@@ -242,22 +236,22 @@ static uint32_t apb_shift(uint32_t ppre)
 
 uint32_t stm32f4_pclk1_hz(void)
 {
-    uint32_t ppre = (STM32F4_RCC->CFGR & STM32F4_RCC_CFGR_PPRE1_MASK) >>
-                    STM32F4_RCC_CFGR_PPRE1_SHIFT;
+    uint32_t ppre =
+        (STM32F4_RCC->CFGR & STM32F4_RCC_CFGR_PPRE1_MASK) >> STM32F4_RCC_CFGR_PPRE1_SHIFT;
     return stm32f4_hclk_hz() >> apb_shift(ppre);
 }
 
 uint32_t stm32f4_pclk2_hz(void)
 {
-    uint32_t ppre = (STM32F4_RCC->CFGR & STM32F4_RCC_CFGR_PPRE2_MASK) >>
-                    STM32F4_RCC_CFGR_PPRE2_SHIFT;
+    uint32_t ppre =
+        (STM32F4_RCC->CFGR & STM32F4_RCC_CFGR_PPRE2_MASK) >> STM32F4_RCC_CFGR_PPRE2_SHIFT;
     return stm32f4_hclk_hz() >> apb_shift(ppre);
 }
 
 uint32_t stm32f4_apb1_timer_hz(void)
 {
-    uint32_t ppre = (STM32F4_RCC->CFGR & STM32F4_RCC_CFGR_PPRE1_MASK) >>
-                    STM32F4_RCC_CFGR_PPRE1_SHIFT;
+    uint32_t ppre =
+        (STM32F4_RCC->CFGR & STM32F4_RCC_CFGR_PPRE1_MASK) >> STM32F4_RCC_CFGR_PPRE1_SHIFT;
     uint32_t pclk1 = stm32f4_pclk1_hz();
     return apb_shift(ppre) == 0u ? pclk1 : 2u * pclk1;
 }

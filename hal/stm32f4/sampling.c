@@ -39,8 +39,7 @@
 #include "stm32f4_cpu.h"
 #include "stm32f4_regs.h"
 
-#define SAMPLING_ASSERT(name, condition) \
-    typedef char sampling_assert_##name[(condition) ? 1 : -1]
+#define SAMPLING_ASSERT(name, condition) typedef char sampling_assert_##name[(condition) ? 1 : -1]
 SAMPLING_ASSERT(adc_smpr2, offsetof(stm32f4_adc_t, SMPR2) == 0x10);
 SAMPLING_ASSERT(adc_sqr1, offsetof(stm32f4_adc_t, SQR1) == 0x2C);
 SAMPLING_ASSERT(adc_sqr3, offsetof(stm32f4_adc_t, SQR3) == 0x34);
@@ -56,7 +55,7 @@ SAMPLING_ASSERT(buffer_fits_ndtr,
 #define SCAN_CHANNELS HAL_ADC_CHANNELS
 #define BUFFER_HALFWORDS (2u * HAL_MAX_OVERSAMPLE * SCAN_CHANNELS)
 #define TRIGGER_MARGIN_CYCLES 4u
-#define DMA_DISABLE_POLLS 10000u    /* the stream stops after its current transfer */
+#define DMA_DISABLE_POLLS 10000u /* the stream stops after its current transfer */
 
 /* ADC SMPx codes 0-7 in cycles. */
 static const uint16_t sample_cycles[8] = {3, 15, 28, 56, 84, 112, 144, 480};
@@ -65,16 +64,16 @@ static const uint16_t sample_cycles[8] = {3, 15, 28, 56, 84, 112, 144, 480};
  * is SRAM (stm32f405.ld). */
 static volatile uint16_t dma_buffer[BUFFER_HALFWORDS];
 
-static uint32_t oversample;         /* of the running chain */
-static uint32_t sequence;           /* written by the handlers only */
+static uint32_t oversample; /* of the running chain */
+static uint32_t sequence;   /* written by the handlers only */
 static hal_adc_frame_t newest;
 static volatile bool newest_untaken;
 static volatile uint32_t overruns;
 static volatile uint32_t restarts;
 
 typedef struct {
-    uint32_t timer_ticks;           /* per trigger */
-    uint32_t adc_prescaler_code;    /* ADCPRE */
+    uint32_t timer_ticks;        /* per trigger */
+    uint32_t adc_prescaler_code; /* ADCPRE */
     uint32_t smp_code;
 } sampling_timing_t;
 
@@ -96,9 +95,9 @@ static bool choose_timing(uint32_t frame_rate_hz, uint32_t n, sampling_timing_t 
 
     /* scan cycles / adc_hz <= ticks / timer_hz, without division. */
     for (uint32_t smp = 8u; smp-- > 0u;) {
-        uint64_t scan = (uint64_t)SCAN_CHANNELS *
-                            (sample_cycles[smp] + STM32F4_ADC_CONVERSION_CYCLES) +
-                        TRIGGER_MARGIN_CYCLES;
+        uint64_t scan =
+            (uint64_t)SCAN_CHANNELS * (sample_cycles[smp] + STM32F4_ADC_CONVERSION_CYCLES) +
+            TRIGGER_MARGIN_CYCLES;
         if (scan * timer_hz <= ticks * adc_hz) {
             timing->timer_ticks = (uint32_t)ticks;
             timing->adc_prescaler_code = code;
@@ -121,7 +120,7 @@ static bool dma_arm(void)
     stream->PAR = stm32f4_bus_address(&STM32F4_ADC1->DR);
     stream->M0AR = stm32f4_bus_address(dma_buffer);
     stream->NDTR = 2u * oversample * SCAN_CHANNELS;
-    stream->FCR &= ~(1u << 2);      /* DMDIS = 0: direct mode, halfword in, halfword out */
+    stream->FCR &= ~(1u << 2); /* DMDIS = 0: direct mode, halfword in, halfword out */
     stream->CR = (0u << STM32F4_DMA_CR_CHSEL_SHIFT) | STM32F4_DMA_CR_PL_HIGH |
                  STM32F4_DMA_CR_MSIZE_16 | STM32F4_DMA_CR_PSIZE_16 | STM32F4_DMA_CR_MINC |
                  STM32F4_DMA_CR_CIRC | STM32F4_DMA_CR_DIR_P2M | STM32F4_DMA_CR_TCIE |
@@ -154,7 +153,7 @@ static void restart_chain(void)
     restarts++;
     overruns++;
     if (!dma_arm()) {
-        return;                     /* stays stopped: frames cease, the loop notices */
+        return; /* stays stopped: frames cease, the loop notices */
     }
     adc->CR2 |= STM32F4_ADC_CR2_DMA | STM32F4_ADC_CR2_ADON;
     timer_run();
@@ -250,7 +249,7 @@ hal_status_t hal_sampling_start(uint32_t frame_rate_hz, uint32_t n)
     STM32F4_ADC_COMMON->CCR = (STM32F4_ADC_COMMON->CCR & ~STM32F4_ADC_CCR_ADCPRE_MASK) |
                               (timing.adc_prescaler_code << STM32F4_ADC_CCR_ADCPRE_SHIFT);
     stm32f4_adc_t *adc = STM32F4_ADC1;
-    adc->CR1 = STM32F4_ADC_CR1_SCAN | STM32F4_ADC_CR1_OVRIE;   /* RES 00: 12 bits */
+    adc->CR1 = STM32F4_ADC_CR1_SCAN | STM32F4_ADC_CR1_OVRIE; /* RES 00: 12 bits */
     adc->CR2 = STM32F4_ADC_CR2_EXTEN_RISING | STM32F4_ADC_CR2_EXTSEL_TIM2_TRGO |
                STM32F4_ADC_CR2_DMA | STM32F4_ADC_CR2_DDS;
     uint32_t smpr1 = 0u;

@@ -19,7 +19,7 @@ STARTUP_ASSERT(systick_calib, offsetof(stm32f4_systick_t, CALIB) == 0x0C);
 
 /* Linker script symbols. */
 extern uint32_t __stack_end[];
-extern uint32_t _sidata[];        /* load address of .data in flash */
+extern uint32_t _sidata[]; /* load address of .data in flash */
 extern uint32_t _sdata[];
 extern uint32_t _edata[];
 extern uint32_t _sbss[];
@@ -43,8 +43,7 @@ __attribute__((weak)) void stm32f4_platform_exit(int status)
     }
 }
 
-__attribute__((weak)) void stm32f4_fault(const stm32f4_exception_frame_t *frame,
-                                         uint32_t exception)
+__attribute__((weak)) void stm32f4_fault(const stm32f4_exception_frame_t *frame, uint32_t exception)
 {
     (void)frame;
     (void)exception;
@@ -76,7 +75,8 @@ __attribute__((noreturn)) void stm32f4_reset_handler(void)
      * CP11, then barriers so the next instruction sees the FPU enabled. */
     STM32F4_CPACR |= STM32F4_CPACR_CP10_CP11_FULL;
     __asm__ volatile("dsb\n"
-                     "isb\n" ::: "memory");
+                     "isb\n" ::
+                         : "memory");
 
     const volatile uint32_t *source = _sidata;
     for (volatile uint32_t *p = _sdata; p < _edata; p++) {
@@ -129,47 +129,109 @@ typedef union {
 } vector_t;
 
 /* Interrupt lines without a name above. */
-#define IRQ_DEFAULT {.handler = stm32f4_fault_entry}
+#define IRQ_DEFAULT                    \
+    {                                  \
+        .handler = stm32f4_fault_entry \
+    }
 
 __attribute__((section(".isr_vector"), used))
 const vector_t stm32f4_vectors[STM32F4_VECTOR_COUNT] = {
-    {.stack = __stack_end}, /* 0 */
-    {.handler = stm32f4_reset_handler}, /* 1 */
-    {.handler = stm32f4_nmi_handler}, /* 2 */
-    {.handler = stm32f4_hardfault_handler}, /* 3 */
-    {.handler = stm32f4_memmanage_handler}, /* 4 */
-    {.handler = stm32f4_busfault_handler}, /* 5 */
+    {.stack = __stack_end},                  /* 0 */
+    {.handler = stm32f4_reset_handler},      /* 1 */
+    {.handler = stm32f4_nmi_handler},        /* 2 */
+    {.handler = stm32f4_hardfault_handler},  /* 3 */
+    {.handler = stm32f4_memmanage_handler},  /* 4 */
+    {.handler = stm32f4_busfault_handler},   /* 5 */
     {.handler = stm32f4_usagefault_handler}, /* 6 */
-    {.handler = NULL}, /* 7 */
-    {.handler = NULL}, /* 8 */
-    {.handler = NULL}, /* 9 */
-    {.handler = NULL}, /* 10 */
-    {.handler = stm32f4_svc_handler}, /* 11 */
-    {.handler = stm32f4_debugmon_handler}, /* 12 */
-    {.handler = NULL}, /* 13 */
-    {.handler = stm32f4_pendsv_handler}, /* 14 */
-    {.handler = stm32f4_systick_handler}, /* 15 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 0-5 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 6-11 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 12-17 */
-    {.handler = stm32f4_adc_irq_handler}, /* IRQ 18 */
-    {.handler = stm32f4_can1_tx_irq_handler}, /* IRQ 19 */
+    {.handler = NULL},                       /* 7 */
+    {.handler = NULL},                       /* 8 */
+    {.handler = NULL},                       /* 9 */
+    {.handler = NULL},                       /* 10 */
+    {.handler = stm32f4_svc_handler},        /* 11 */
+    {.handler = stm32f4_debugmon_handler},   /* 12 */
+    {.handler = NULL},                       /* 13 */
+    {.handler = stm32f4_pendsv_handler},     /* 14 */
+    {.handler = stm32f4_systick_handler},    /* 15 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT, /* IRQ 0-5 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT, /* IRQ 6-11 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,                               /* IRQ 12-17 */
+    {.handler = stm32f4_adc_irq_handler},      /* IRQ 18 */
+    {.handler = stm32f4_can1_tx_irq_handler},  /* IRQ 19 */
     {.handler = stm32f4_can1_rx0_irq_handler}, /* IRQ 20 */
     {.handler = stm32f4_can1_rx1_irq_handler}, /* IRQ 21 */
     {.handler = stm32f4_can1_sce_irq_handler}, /* IRQ 22 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 23-27 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,                           /* IRQ 23-27 */
     {.handler = stm32f4_tim2_irq_handler}, /* IRQ 28 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 29-34 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 35-40 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 41-46 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 47-49 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT, /* IRQ 29-34 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT, /* IRQ 35-40 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT, /* IRQ 41-46 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,                           /* IRQ 47-49 */
     {.handler = stm32f4_tim5_irq_handler}, /* IRQ 50 */
-    IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 51-52 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 53-55 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT, /* IRQ 51-52 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,                                   /* IRQ 53-55 */
     {.handler = stm32f4_dma2_stream0_irq_handler}, /* IRQ 56 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 57-62 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 63-68 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 69-74 */
-    IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, IRQ_DEFAULT, /* IRQ 75-80 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT, /* IRQ 57-62 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT, /* IRQ 63-68 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT, /* IRQ 69-74 */
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT,
+    IRQ_DEFAULT, /* IRQ 75-80 */
     IRQ_DEFAULT, /* IRQ 81 (FPU) */
 };

@@ -48,7 +48,8 @@ static inline void stm32f4_irq_restore(uint32_t saved)
 static inline void stm32f4_wfe(void)
 {
     __asm__ volatile("dsb\n"
-                     "wfe\n" ::: "memory");
+                     "wfe\n" ::
+                         : "memory");
 }
 
 static inline void stm32f4_poll_hook(void)

@@ -22,8 +22,7 @@
 #include "stm32f4_cpu.h"
 #include "stm32f4_regs.h"
 
-#define STORAGE_ASSERT(name, condition) \
-    typedef char storage_assert_##name[(condition) ? 1 : -1]
+#define STORAGE_ASSERT(name, condition) typedef char storage_assert_##name[(condition) ? 1 : -1]
 STORAGE_ASSERT(flash_keyr, offsetof(stm32f4_flash_if_t, KEYR) == 0x04);
 STORAGE_ASSERT(flash_sr, offsetof(stm32f4_flash_if_t, SR) == 0x0C);
 STORAGE_ASSERT(flash_cr, offsetof(stm32f4_flash_if_t, CR) == 0x10);
@@ -137,8 +136,7 @@ hal_status_t hal_storage_erase(uint32_t slot)
     return HAL_OK;
 }
 
-hal_status_t hal_storage_write(uint32_t slot, uint32_t offset, const void *data,
-                               uint32_t size)
+hal_status_t hal_storage_write(uint32_t slot, uint32_t offset, const void *data, uint32_t size)
 {
     if (!in_bounds(slot, offset, size) || (data == NULL && size != 0u)) {
         return HAL_ERROR_ARGUMENT;

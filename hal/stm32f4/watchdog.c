@@ -15,8 +15,7 @@
 #include "stm32f4_cpu.h"
 #include "stm32f4_regs.h"
 
-#define WATCHDOG_ASSERT(name, condition) \
-    typedef char watchdog_assert_##name[(condition) ? 1 : -1]
+#define WATCHDOG_ASSERT(name, condition) typedef char watchdog_assert_##name[(condition) ? 1 : -1]
 WATCHDOG_ASSERT(iwdg_sr, offsetof(stm32f4_iwdg_t, SR) == 0x0C);
 WATCHDOG_ASSERT(dbgmcu_apb1, offsetof(stm32f4_dbgmcu_t, APB1_FZ) == 0x08);
 
@@ -58,8 +57,8 @@ hal_status_t hal_watchdog_start(uint32_t timeout_ms)
     iwdg->KR = STM32F4_IWDG_KEY_ACCESS;
     iwdg->PR = code;
     iwdg->RLR = (uint32_t)counts - 1u;
-    bool updated = stm32f4_wait_bits(&iwdg->SR, STM32F4_IWDG_SR_PVU | STM32F4_IWDG_SR_RVU, 0u,
-                                     UPDATE_POLLS);
+    bool updated =
+        stm32f4_wait_bits(&iwdg->SR, STM32F4_IWDG_SR_PVU | STM32F4_IWDG_SR_RVU, 0u, UPDATE_POLLS);
     iwdg->KR = STM32F4_IWDG_KEY_RELOAD;
     return updated ? HAL_OK : HAL_ERROR_HARDWARE;
 }

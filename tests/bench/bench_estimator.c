@@ -20,8 +20,9 @@ static double now_s(void)
 int main(int argc, char **argv)
 {
     if (argc != 2 && !(argc == 3 && strcmp(argv[2], "--once") == 0)) {
-        fprintf(stderr, "usage: %s SESSION.csv [--once]\n"
-                        "  --once: one pass over the session, no timing (for instruction counts)\n",
+        fprintf(stderr,
+                "usage: %s SESSION.csv [--once]\n"
+                "  --once: one pass over the session, no timing (for instruction counts)\n",
                 argv[0]);
         return 2;
     }

@@ -56,196 +56,193 @@ typedef struct {
 } message_codec_t;
 
 /* Every signal of every message: X(message, field, "DbcName"). */
-#define CONFIG_REQUEST_SIGNALS(X)                                                        \
-    X(config_request, operation, "Operation")                                            \
-    X(config_request, parameter_id, "ParameterId")                                       \
-    X(config_request, value, "Value")                                                    \
-    X(config_request, counter, "Counter")                                                \
+#define CONFIG_REQUEST_SIGNALS(X)                  \
+    X(config_request, operation, "Operation")      \
+    X(config_request, parameter_id, "ParameterId") \
+    X(config_request, value, "Value")              \
+    X(config_request, counter, "Counter")          \
     X(config_request, crc, "Crc")
-#define CONFIG_RESPONSE_SIGNALS(X)                                                       \
-    X(config_response, operation, "Operation")                                           \
-    X(config_response, result, "Result")                                                 \
-    X(config_response, parameter_id, "ParameterId")                                      \
-    X(config_response, value, "Value")                                                   \
-    X(config_response, counter, "Counter")                                               \
+#define CONFIG_RESPONSE_SIGNALS(X)                  \
+    X(config_response, operation, "Operation")      \
+    X(config_response, result, "Result")            \
+    X(config_response, parameter_id, "ParameterId") \
+    X(config_response, value, "Value")              \
+    X(config_response, counter, "Counter")          \
     X(config_response, crc, "Crc")
-#define HAND_POSE_WRIST_SIGNALS(X)                                                       \
-    X(hand_pose_wrist, wrist_x, "WristX")                                                \
-    X(hand_pose_wrist, wrist_y, "WristY")                                                \
-    X(hand_pose_wrist, wrist_z, "WristZ")                                                \
-    X(hand_pose_wrist, counter, "Counter")                                               \
+#define HAND_POSE_WRIST_SIGNALS(X)         \
+    X(hand_pose_wrist, wrist_x, "WristX")  \
+    X(hand_pose_wrist, wrist_y, "WristY")  \
+    X(hand_pose_wrist, wrist_z, "WristZ")  \
+    X(hand_pose_wrist, counter, "Counter") \
     X(hand_pose_wrist, crc, "Crc")
-#define HAND_POSE_ORIENTATION_SIGNALS(X)                                                 \
-    X(hand_pose_orientation, hand_q1, "HandQ1")                                          \
-    X(hand_pose_orientation, hand_q2, "HandQ2")                                          \
-    X(hand_pose_orientation, hand_q3, "HandQ3")                                          \
-    X(hand_pose_orientation, counter, "Counter")                                         \
+#define HAND_POSE_ORIENTATION_SIGNALS(X)         \
+    X(hand_pose_orientation, hand_q1, "HandQ1")  \
+    X(hand_pose_orientation, hand_q2, "HandQ2")  \
+    X(hand_pose_orientation, hand_q3, "HandQ3")  \
+    X(hand_pose_orientation, counter, "Counter") \
     X(hand_pose_orientation, crc, "Crc")
-#define POSTURE_SHOULDER_QUAT_SIGNALS(X)                                                 \
-    X(posture_shoulder_quat, shoulder_q1, "ShoulderQ1")                                  \
-    X(posture_shoulder_quat, shoulder_q2, "ShoulderQ2")                                  \
-    X(posture_shoulder_quat, shoulder_q3, "ShoulderQ3")                                  \
-    X(posture_shoulder_quat, counter, "Counter")                                         \
+#define POSTURE_SHOULDER_QUAT_SIGNALS(X)                \
+    X(posture_shoulder_quat, shoulder_q1, "ShoulderQ1") \
+    X(posture_shoulder_quat, shoulder_q2, "ShoulderQ2") \
+    X(posture_shoulder_quat, shoulder_q3, "ShoulderQ3") \
+    X(posture_shoulder_quat, counter, "Counter")        \
     X(posture_shoulder_quat, crc, "Crc")
-#define POSTURE_WRIST_QUAT_SIGNALS(X)                                                    \
-    X(posture_wrist_quat, wrist_q1, "WristQ1")                                           \
-    X(posture_wrist_quat, wrist_q2, "WristQ2")                                           \
-    X(posture_wrist_quat, wrist_q3, "WristQ3")                                           \
-    X(posture_wrist_quat, counter, "Counter")                                            \
+#define POSTURE_WRIST_QUAT_SIGNALS(X)          \
+    X(posture_wrist_quat, wrist_q1, "WristQ1") \
+    X(posture_wrist_quat, wrist_q2, "WristQ2") \
+    X(posture_wrist_quat, wrist_q3, "WristQ3") \
+    X(posture_wrist_quat, counter, "Counter")  \
     X(posture_wrist_quat, crc, "Crc")
-#define POSTURE_ANGLES123_SIGNALS(X)                                                     \
-    X(posture_angles123, theta1, "Theta1")                                               \
-    X(posture_angles123, theta2, "Theta2")                                               \
-    X(posture_angles123, theta3, "Theta3")                                               \
-    X(posture_angles123, counter, "Counter")                                             \
+#define POSTURE_ANGLES123_SIGNALS(X)         \
+    X(posture_angles123, theta1, "Theta1")   \
+    X(posture_angles123, theta2, "Theta2")   \
+    X(posture_angles123, theta3, "Theta3")   \
+    X(posture_angles123, counter, "Counter") \
     X(posture_angles123, crc, "Crc")
-#define POSTURE_ANGLES456_SIGNALS(X)                                                     \
-    X(posture_angles456, theta4, "Theta4")                                               \
-    X(posture_angles456, theta5, "Theta5")                                               \
-    X(posture_angles456, theta6, "Theta6")                                               \
-    X(posture_angles456, counter, "Counter")                                             \
+#define POSTURE_ANGLES456_SIGNALS(X)         \
+    X(posture_angles456, theta4, "Theta4")   \
+    X(posture_angles456, theta5, "Theta5")   \
+    X(posture_angles456, theta6, "Theta6")   \
+    X(posture_angles456, counter, "Counter") \
     X(posture_angles456, crc, "Crc")
-#define POSTURE_ANGLE7_FLAGS_SIGNALS(X)                                                  \
-    X(posture_angle7_flags, theta7, "Theta7")                                            \
-    X(posture_angle7_flags, estimator_flags, "EstimatorFlags")                           \
-    X(posture_angle7_flags, app_state, "AppState")                                       \
-    X(posture_angle7_flags, counter, "Counter")                                          \
+#define POSTURE_ANGLE7_FLAGS_SIGNALS(X)                        \
+    X(posture_angle7_flags, theta7, "Theta7")                  \
+    X(posture_angle7_flags, estimator_flags, "EstimatorFlags") \
+    X(posture_angle7_flags, app_state, "AppState")             \
+    X(posture_angle7_flags, counter, "Counter")                \
     X(posture_angle7_flags, crc, "Crc")
-#define STATUS_BIAS_SIGNALS(X)                                                           \
-    X(status_bias, gyro_bias_x, "GyroBiasX")                                             \
-    X(status_bias, gyro_bias_y, "GyroBiasY")                                             \
-    X(status_bias, gyro_bias_z, "GyroBiasZ")                                             \
-    X(status_bias, counter, "Counter")                                                   \
+#define STATUS_BIAS_SIGNALS(X)               \
+    X(status_bias, gyro_bias_x, "GyroBiasX") \
+    X(status_bias, gyro_bias_y, "GyroBiasY") \
+    X(status_bias, gyro_bias_z, "GyroBiasZ") \
+    X(status_bias, counter, "Counter")       \
     X(status_bias, crc, "Crc")
-#define STATUS_COUNTERS_SIGNALS(X)                                                       \
-    X(status_counters, rejected_can_frames, "RejectedCanFrames")                         \
-    X(status_counters, rejected_samples, "RejectedSamples")                              \
-    X(status_counters, lost_adc_frames, "LostAdcFrames")                                 \
-    X(status_counters, incomplete_poses, "IncompletePoses")                              \
-    X(status_counters, counter, "Counter")                                               \
+#define STATUS_COUNTERS_SIGNALS(X)                               \
+    X(status_counters, rejected_can_frames, "RejectedCanFrames") \
+    X(status_counters, rejected_samples, "RejectedSamples")      \
+    X(status_counters, lost_adc_frames, "LostAdcFrames")         \
+    X(status_counters, incomplete_poses, "IncompletePoses")      \
+    X(status_counters, counter, "Counter")                       \
     X(status_counters, crc, "Crc")
-#define STATUS_FAULTS_SIGNALS(X)                                                         \
-    X(status_faults, channel_faults, "ChannelFaults")                                    \
-    X(status_faults, frontend_status, "FrontendStatus")                                  \
-    X(status_faults, stale_pose, "StalePose")                                            \
-    X(status_faults, pose_fault, "PoseFault")                                            \
-    X(status_faults, config_source, "ConfigSource")                                      \
-    X(status_faults, can_error_passive, "CanErrorPassive")                               \
-    X(status_faults, can_bus_off_seen, "CanBusOffSeen")                                  \
-    X(status_faults, counter, "Counter")                                                 \
+#define STATUS_FAULTS_SIGNALS(X)                           \
+    X(status_faults, channel_faults, "ChannelFaults")      \
+    X(status_faults, frontend_status, "FrontendStatus")    \
+    X(status_faults, stale_pose, "StalePose")              \
+    X(status_faults, pose_fault, "PoseFault")              \
+    X(status_faults, config_source, "ConfigSource")        \
+    X(status_faults, can_error_passive, "CanErrorPassive") \
+    X(status_faults, can_bus_off_seen, "CanBusOffSeen")    \
+    X(status_faults, counter, "Counter")                   \
     X(status_faults, crc, "Crc")
 
-#define CALIBRATION_STATUS_SIGNALS(X)                                                    \
-    X(calibration_status, calibration_state, "CalibrationState")                         \
-    X(calibration_status, verdict, "Verdict")                                            \
-    X(calibration_status, reasons, "Reasons")                                            \
-    X(calibration_status, collected, "Collected")                                        \
-    X(calibration_status, target, "Target")                                              \
-    X(calibration_status, counter, "Counter")                                            \
+#define CALIBRATION_STATUS_SIGNALS(X)                            \
+    X(calibration_status, calibration_state, "CalibrationState") \
+    X(calibration_status, verdict, "Verdict")                    \
+    X(calibration_status, reasons, "Reasons")                    \
+    X(calibration_status, collected, "Collected")                \
+    X(calibration_status, target, "Target")                      \
+    X(calibration_status, counter, "Counter")                    \
     X(calibration_status, crc, "Crc")
-#define CALIBRATION_RESULT_SIGNALS(X)                                                    \
-    X(calibration_result, page, "Page")                                                  \
-    X(calibration_result, upper_arm, "UpperArm")                                         \
-    X(calibration_result, shoulder_x, "ShoulderX")                                       \
-    X(calibration_result, shoulder_z, "ShoulderZ")                                       \
-    X(calibration_result, mount_q1, "MountQ1")                                           \
-    X(calibration_result, mount_q3, "MountQ3")                                           \
-    X(calibration_result, accel_ay, "AccelAY")                                           \
-    X(calibration_result, accel_bx, "AccelBX")                                           \
-    X(calibration_result, accel_bz, "AccelBZ")                                           \
-    X(calibration_result, gyro_bias_y, "GyroBiasY")                                      \
-    X(calibration_result, time_offset, "TimeOffset")                                     \
-    X(calibration_result, sd_forearm, "SdForearm")                                       \
-    X(calibration_result, sd_shoulder_y, "SdShoulderY")                                  \
-    X(calibration_result, sd_mount_q0, "SdMountQ0")                                      \
-    X(calibration_result, sd_mount_q2, "SdMountQ2")                                      \
-    X(calibration_result, sd_accel_ax, "SdAccelAX")                                      \
-    X(calibration_result, sd_accel_az, "SdAccelAZ")                                      \
-    X(calibration_result, sd_accel_by, "SdAccelBY")                                      \
-    X(calibration_result, sd_gyro_bias_x, "SdGyroBiasX")                                 \
-    X(calibration_result, sd_gyro_bias_z, "SdGyroBiasZ")                                 \
-    X(calibration_result, samples_used, "SamplesUsed")                                   \
-    X(calibration_result, residual, "Residual")                                          \
-    X(calibration_result, forearm, "Forearm")                                            \
-    X(calibration_result, shoulder_y, "ShoulderY")                                       \
-    X(calibration_result, mount_q0, "MountQ0")                                           \
-    X(calibration_result, mount_q2, "MountQ2")                                           \
-    X(calibration_result, accel_ax, "AccelAX")                                           \
-    X(calibration_result, accel_az, "AccelAZ")                                           \
-    X(calibration_result, accel_by, "AccelBY")                                           \
-    X(calibration_result, gyro_bias_x, "GyroBiasX")                                      \
-    X(calibration_result, gyro_bias_z, "GyroBiasZ")                                      \
-    X(calibration_result, sd_upper_arm, "SdUpperArm")                                    \
-    X(calibration_result, sd_shoulder_x, "SdShoulderX")                                  \
-    X(calibration_result, sd_shoulder_z, "SdShoulderZ")                                  \
-    X(calibration_result, sd_mount_q1, "SdMountQ1")                                      \
-    X(calibration_result, sd_mount_q3, "SdMountQ3")                                      \
-    X(calibration_result, sd_accel_ay, "SdAccelAY")                                      \
-    X(calibration_result, sd_accel_bx, "SdAccelBX")                                      \
-    X(calibration_result, sd_accel_bz, "SdAccelBZ")                                      \
-    X(calibration_result, sd_gyro_bias_y, "SdGyroBiasY")                                 \
-    X(calibration_result, sd_time_offset, "SdTimeOffset")                                \
-    X(calibration_result, windows_used, "WindowsUsed")                                   \
-    X(calibration_result, iterations, "Iterations")                                      \
-    X(calibration_result, counter, "Counter")                                            \
+#define CALIBRATION_RESULT_SIGNALS(X)                     \
+    X(calibration_result, page, "Page")                   \
+    X(calibration_result, upper_arm, "UpperArm")          \
+    X(calibration_result, shoulder_x, "ShoulderX")        \
+    X(calibration_result, shoulder_z, "ShoulderZ")        \
+    X(calibration_result, mount_q1, "MountQ1")            \
+    X(calibration_result, mount_q3, "MountQ3")            \
+    X(calibration_result, accel_ay, "AccelAY")            \
+    X(calibration_result, accel_bx, "AccelBX")            \
+    X(calibration_result, accel_bz, "AccelBZ")            \
+    X(calibration_result, gyro_bias_y, "GyroBiasY")       \
+    X(calibration_result, time_offset, "TimeOffset")      \
+    X(calibration_result, sd_forearm, "SdForearm")        \
+    X(calibration_result, sd_shoulder_y, "SdShoulderY")   \
+    X(calibration_result, sd_mount_q0, "SdMountQ0")       \
+    X(calibration_result, sd_mount_q2, "SdMountQ2")       \
+    X(calibration_result, sd_accel_ax, "SdAccelAX")       \
+    X(calibration_result, sd_accel_az, "SdAccelAZ")       \
+    X(calibration_result, sd_accel_by, "SdAccelBY")       \
+    X(calibration_result, sd_gyro_bias_x, "SdGyroBiasX")  \
+    X(calibration_result, sd_gyro_bias_z, "SdGyroBiasZ")  \
+    X(calibration_result, samples_used, "SamplesUsed")    \
+    X(calibration_result, residual, "Residual")           \
+    X(calibration_result, forearm, "Forearm")             \
+    X(calibration_result, shoulder_y, "ShoulderY")        \
+    X(calibration_result, mount_q0, "MountQ0")            \
+    X(calibration_result, mount_q2, "MountQ2")            \
+    X(calibration_result, accel_ax, "AccelAX")            \
+    X(calibration_result, accel_az, "AccelAZ")            \
+    X(calibration_result, accel_by, "AccelBY")            \
+    X(calibration_result, gyro_bias_x, "GyroBiasX")       \
+    X(calibration_result, gyro_bias_z, "GyroBiasZ")       \
+    X(calibration_result, sd_upper_arm, "SdUpperArm")     \
+    X(calibration_result, sd_shoulder_x, "SdShoulderX")   \
+    X(calibration_result, sd_shoulder_z, "SdShoulderZ")   \
+    X(calibration_result, sd_mount_q1, "SdMountQ1")       \
+    X(calibration_result, sd_mount_q3, "SdMountQ3")       \
+    X(calibration_result, sd_accel_ay, "SdAccelAY")       \
+    X(calibration_result, sd_accel_bx, "SdAccelBX")       \
+    X(calibration_result, sd_accel_bz, "SdAccelBZ")       \
+    X(calibration_result, sd_gyro_bias_y, "SdGyroBiasY")  \
+    X(calibration_result, sd_time_offset, "SdTimeOffset") \
+    X(calibration_result, windows_used, "WindowsUsed")    \
+    X(calibration_result, iterations, "Iterations")       \
+    X(calibration_result, counter, "Counter")             \
     X(calibration_result, crc, "Crc")
-#define MESSAGES(X)                                                                      \
-    X(config_request, "ConfigRequest", CONFIG_REQUEST, CONFIG_REQUEST_SIGNALS)           \
-    X(config_response, "ConfigResponse", CONFIG_RESPONSE, CONFIG_RESPONSE_SIGNALS)       \
-    X(hand_pose_wrist, "HandPoseWrist", HAND_POSE_WRIST, HAND_POSE_WRIST_SIGNALS)        \
-    X(hand_pose_orientation, "HandPoseOrientation", HAND_POSE_ORIENTATION,               \
-      HAND_POSE_ORIENTATION_SIGNALS)                                                     \
-    X(posture_shoulder_quat, "PostureShoulderQuat", POSTURE_SHOULDER_QUAT,               \
-      POSTURE_SHOULDER_QUAT_SIGNALS)                                                     \
-    X(posture_wrist_quat, "PostureWristQuat", POSTURE_WRIST_QUAT,                        \
-      POSTURE_WRIST_QUAT_SIGNALS)                                                        \
-    X(posture_angles123, "PostureAngles123", POSTURE_ANGLES123, POSTURE_ANGLES123_SIGNALS) \
-    X(posture_angles456, "PostureAngles456", POSTURE_ANGLES456, POSTURE_ANGLES456_SIGNALS) \
-    X(posture_angle7_flags, "PostureAngle7Flags", POSTURE_ANGLE7_FLAGS,                  \
-      POSTURE_ANGLE7_FLAGS_SIGNALS)                                                      \
-    X(status_bias, "StatusBias", STATUS_BIAS, STATUS_BIAS_SIGNALS)                       \
-    X(status_counters, "StatusCounters", STATUS_COUNTERS, STATUS_COUNTERS_SIGNALS)       \
-    X(status_faults, "StatusFaults", STATUS_FAULTS, STATUS_FAULTS_SIGNALS)                \
-    X(calibration_status, "CalibrationStatus", CALIBRATION_STATUS,                       \
-      CALIBRATION_STATUS_SIGNALS)                                                        \
-    X(calibration_result, "CalibrationResult", CALIBRATION_RESULT,                       \
-      CALIBRATION_RESULT_SIGNALS)
+#define MESSAGES(X)                                                                            \
+    X(config_request, "ConfigRequest", CONFIG_REQUEST, CONFIG_REQUEST_SIGNALS)                 \
+    X(config_response, "ConfigResponse", CONFIG_RESPONSE, CONFIG_RESPONSE_SIGNALS)             \
+    X(hand_pose_wrist, "HandPoseWrist", HAND_POSE_WRIST, HAND_POSE_WRIST_SIGNALS)              \
+    X(hand_pose_orientation, "HandPoseOrientation", HAND_POSE_ORIENTATION,                     \
+      HAND_POSE_ORIENTATION_SIGNALS)                                                           \
+    X(posture_shoulder_quat, "PostureShoulderQuat", POSTURE_SHOULDER_QUAT,                     \
+      POSTURE_SHOULDER_QUAT_SIGNALS)                                                           \
+    X(posture_wrist_quat, "PostureWristQuat", POSTURE_WRIST_QUAT, POSTURE_WRIST_QUAT_SIGNALS)  \
+    X(posture_angles123, "PostureAngles123", POSTURE_ANGLES123, POSTURE_ANGLES123_SIGNALS)     \
+    X(posture_angles456, "PostureAngles456", POSTURE_ANGLES456, POSTURE_ANGLES456_SIGNALS)     \
+    X(posture_angle7_flags, "PostureAngle7Flags", POSTURE_ANGLE7_FLAGS,                        \
+      POSTURE_ANGLE7_FLAGS_SIGNALS)                                                            \
+    X(status_bias, "StatusBias", STATUS_BIAS, STATUS_BIAS_SIGNALS)                             \
+    X(status_counters, "StatusCounters", STATUS_COUNTERS, STATUS_COUNTERS_SIGNALS)             \
+    X(status_faults, "StatusFaults", STATUS_FAULTS, STATUS_FAULTS_SIGNALS)                     \
+    X(calibration_status, "CalibrationStatus", CALIBRATION_STATUS, CALIBRATION_STATUS_SIGNALS) \
+    X(calibration_result, "CalibrationResult", CALIBRATION_RESULT, CALIBRATION_RESULT_SIGNALS)
 
 /* The generated functions differ in their raw types; these adapters give every signal the
  * one signature of signal_codec_t. */
-#define SIGNAL_ADAPTERS(msg, field, label)                                               \
-    static void set_##msg##_##field(void *m, float value)                                \
-    {                                                                                    \
-        ((struct armpose_can_##msg##_t *)m)->field =                                     \
-            armpose_can_##msg##_##field##_encode(value);                                 \
-    }                                                                                    \
-    static float get_##msg##_##field(const void *m)                                      \
-    {                                                                                    \
-        return armpose_can_##msg##_##field##_decode(                                     \
-            ((const struct armpose_can_##msg##_t *)m)->field);                           \
-    }                                                                                    \
-    static bool raw_in_range_##msg##_##field(const void *m)                              \
-    {                                                                                    \
-        return armpose_can_##msg##_##field##_is_in_range(                                \
-            ((const struct armpose_can_##msg##_t *)m)->field);                           \
+#define SIGNAL_ADAPTERS(msg, field, label)                                                        \
+    static void set_##msg##_##field(void *m, float value)                                         \
+    {                                                                                             \
+        ((struct armpose_can_##msg##_t *)m)->field = armpose_can_##msg##_##field##_encode(value); \
+    }                                                                                             \
+    static float get_##msg##_##field(const void *m)                                               \
+    {                                                                                             \
+        return armpose_can_##msg##_##field##_decode(                                              \
+            ((const struct armpose_can_##msg##_t *)m)->field);                                    \
+    }                                                                                             \
+    static bool raw_in_range_##msg##_##field(const void *m)                                       \
+    {                                                                                             \
+        return armpose_can_##msg##_##field##_is_in_range(                                         \
+            ((const struct armpose_can_##msg##_t *)m)->field);                                    \
     }
-#define SIGNAL_ENTRY(msg, field, label)                                                  \
-    {label, set_##msg##_##field, get_##msg##_##field, raw_in_range_##msg##_##field,      \
+#define SIGNAL_ENTRY(msg, field, label)                                             \
+    {label, set_##msg##_##field, get_##msg##_##field, raw_in_range_##msg##_##field, \
      armpose_can_##msg##_##field##_is_in_phys_range},
-#define MESSAGE_ADAPTERS(msg, label, upper, signals)                                     \
-    signals(SIGNAL_ADAPTERS)                                                             \
-    static const signal_codec_t msg##_signals[] = {signals(SIGNAL_ENTRY)};               \
-    static int pack_##msg(uint8_t *dst, const void *m)                                   \
-    {                                                                                    \
-        return armpose_can_##msg##_pack(dst, m, CAN_FRAME_DLC);                          \
-    }                                                                                    \
-    static int unpack_##msg(void *m, const uint8_t *src)                                 \
-    {                                                                                    \
-        return armpose_can_##msg##_unpack(m, src, CAN_FRAME_DLC);                        \
+#define MESSAGE_ADAPTERS(msg, label, upper, signals)                         \
+    signals(SIGNAL_ADAPTERS) static const signal_codec_t msg##_signals[] = { \
+        signals(SIGNAL_ENTRY)};                                              \
+    static int pack_##msg(uint8_t *dst, const void *m)                       \
+    {                                                                        \
+        return armpose_can_##msg##_pack(dst, m, CAN_FRAME_DLC);              \
+    }                                                                        \
+    static int unpack_##msg(void *m, const uint8_t *src)                     \
+    {                                                                        \
+        return armpose_can_##msg##_unpack(m, src, CAN_FRAME_DLC);            \
     }
-#define MESSAGE_ENTRY(msg, label, upper, signals)                                        \
-    {label, ARMPOSE_CAN_##upper##_FRAME_ID, msg##_signals,                               \
-     sizeof msg##_signals / sizeof msg##_signals[0], pack_##msg, unpack_##msg},
+#define MESSAGE_ENTRY(msg, label, upper, signals)                   \
+    {label,         ARMPOSE_CAN_##upper##_FRAME_ID,                 \
+     msg##_signals, sizeof msg##_signals / sizeof msg##_signals[0], \
+     pack_##msg,    unpack_##msg},
 #define MESSAGE_MEMBER(msg, label, upper, signals) struct armpose_can_##msg##_t msg;
 
 MESSAGES(MESSAGE_ADAPTERS)
@@ -316,7 +313,8 @@ static bool parse_frame(hal_can_frame_t *frame)
     frame->id = (uint32_t)id;
     frame->dlc = (uint8_t)(length / 2u);
     for (size_t i = 0; i < frame->dlc; i++) {
-        int high = number_text_hex_digit(data_text[2 * i]), low = number_text_hex_digit(data_text[2 * i + 1]);
+        int high = number_text_hex_digit(data_text[2 * i]),
+            low = number_text_hex_digit(data_text[2 * i + 1]);
         if (high < 0 || low < 0) {
             return false;
         }
@@ -486,8 +484,7 @@ static void command_link(links_t *links)
     }
     if (hand_pose_link_handles(frame.id)) {
         hand_pose_t pose;
-        hand_pose_link_result_t result = hand_pose_link_receive(&links->hand_pose, &frame,
-                                                                &pose);
+        hand_pose_link_result_t result = hand_pose_link_receive(&links->hand_pose, &frame, &pose);
         if (result.reject != CAN_REJECT_NONE) {
             printf("reject %s", can_reject_name(result.reject));
         } else if (result.pose_ready) {
@@ -509,8 +506,7 @@ static void command_link(links_t *links)
         } else {
             printf("config op=%u param=%u value=%.9g counter=%u result=%u\n",
                    (unsigned)request.operation, (unsigned)request.parameter_id,
-                   (double)request.value, (unsigned)request.counter,
-                   (unsigned)request.result);
+                   (double)request.value, (unsigned)request.counter, (unsigned)request.result);
         }
         return;
     }

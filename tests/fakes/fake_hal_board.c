@@ -91,8 +91,7 @@ uint32_t hal_sampling_overruns(void)
     return 0u;
 }
 
-hal_status_t hal_can_start(uint32_t bitrate, const hal_can_filter_t *filters,
-                           uint32_t filter_count)
+hal_status_t hal_can_start(uint32_t bitrate, const hal_can_filter_t *filters, uint32_t filter_count)
 {
     if (filter_count < 1u || filter_count > HAL_CAN_MAX_FILTERS) {
         return HAL_ERROR_ARGUMENT;

@@ -13,7 +13,7 @@
 #include "hal_watchdog.h"
 
 #define FAKE_CAN_QUEUE 64u
-#define FAKE_CAN_TX_LOG 4096u       /* every frame a test sends; beyond, transmit refuses */
+#define FAKE_CAN_TX_LOG 4096u /* every frame a test sends; beyond, transmit refuses */
 
 typedef struct {
     /* board, time, watchdog */
@@ -41,7 +41,7 @@ typedef struct {
     uint32_t rx_count;
     hal_can_frame_t tx[FAKE_CAN_TX_LOG];
     uint32_t tx_count;
-    uint32_t tx_room;             /* mailboxes free: transmit refuses when 0 */
+    uint32_t tx_room; /* mailboxes free: transmit refuses when 0 */
     hal_can_status_t can_status;
 } fake_board_t;
 

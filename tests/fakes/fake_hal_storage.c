@@ -67,6 +67,5 @@ hal_status_t hal_storage_write(uint32_t slot, uint32_t offset, const void *data,
     if (fail) {
         return HAL_ERROR_HARDWARE;
     }
-    return memcmp(&fake_storage.bytes[slot][offset], data, size) == 0 ? HAL_OK
-                                                                       : HAL_ERROR_VERIFY;
+    return memcmp(&fake_storage.bytes[slot][offset], data, size) == 0 ? HAL_OK : HAL_ERROR_VERIFY;
 }

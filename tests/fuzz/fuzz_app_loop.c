@@ -46,7 +46,7 @@
 #define EVENTS_MAX 256u
 /* ADC frames per input at most: the estimator step is what costs, keep inputs fast. */
 #define STEPS_MAX 768u
-#define WARMUP_MS 1100u              /* a second of initialisation, then tracking */
+#define WARMUP_MS 1100u                   /* a second of initialisation, then tracking */
 #define OWED_MAX (APP_LOOP_TX_QUEUE + 1u) /* the queue's worth, and the answer just queued */
 #define SAVE_ATTEMPTS_MAX 8u
 #define DEG 0.01745329251994329577f
@@ -57,20 +57,47 @@ static const float resting_theta[7] = {20.0f * DEG, 45.0f * DEG, 10.0f * DEG, 5.
 /* Values that sit on or next to a bound of some parameter, and the floats that are not
  * numbers one would think of. */
 static const uint32_t value_table[] = {
-    0x00000000u, /* 0 */            0x80000000u, /* -0 */          0x3e99999au, /* 0.30 */
-    0x3e8a3d71u, /* 0.27 */         0x3dcccccdu, /* 0.10 */        0x3e6147aeu, /* 0.22 */
-    0x3d4ccccdu, /* 0.05 */         0x3f000000u, /* 0.5 */         0x3f800000u, /* 1 */
-    0x40000000u, /* 2 */            0x40a00000u, /* 5 */           0x41200000u, /* 10 */
-    0x41a00000u, /* 20 */           0x41c80000u, /* 25 */          0x42480000u, /* 50 */
-    0x42c80000u, /* 100 */          0x42fa0000u, /* 125 */         0x43480000u, /* 200 */
-    0x437a0000u, /* 250 */          0x43fa0000u, /* 500 */         0x447a0000u, /* 1000 */
-    0x447a4000u, /* 1001 */         0x466a6000u, /* 15000 */       0x476a6000u, /* 60000 */
-    0x476a6100u, /* 60001 */        0x4b800000u, /* 2^24 */        0x4b800001u, /* 2^24+2 */
-    0x3f7fffffu, /* 1 - ulp */      0x42c80001u, /* 100 + ulp */   0x42c70000u, /* 99.5 */
-    0x00000001u, /* least denormal */ 0x007fffffu, /* largest denormal */
-    0x00800000u, /* FLT_MIN */      0x7f7fffffu, /* FLT_MAX */     0x7f800000u, /* +inf */
-    0xff800000u, /* -inf */         0x7fc00000u, /* quiet NaN */   0x7f800001u, /* signalling */
-    0xffc00000u, /* -NaN */         0xbf800000u, /* -1 */          0x3a83126fu, /* 0.001 */
+    0x00000000u,
+    /* 0 */ 0x80000000u,
+    /* -0 */ 0x3e99999au, /* 0.30 */
+    0x3e8a3d71u,
+    /* 0.27 */ 0x3dcccccdu,
+    /* 0.10 */ 0x3e6147aeu, /* 0.22 */
+    0x3d4ccccdu,
+    /* 0.05 */ 0x3f000000u,
+    /* 0.5 */ 0x3f800000u, /* 1 */
+    0x40000000u,
+    /* 2 */ 0x40a00000u,
+    /* 5 */ 0x41200000u, /* 10 */
+    0x41a00000u,
+    /* 20 */ 0x41c80000u,
+    /* 25 */ 0x42480000u, /* 50 */
+    0x42c80000u,
+    /* 100 */ 0x42fa0000u,
+    /* 125 */ 0x43480000u, /* 200 */
+    0x437a0000u,
+    /* 250 */ 0x43fa0000u,
+    /* 500 */ 0x447a0000u, /* 1000 */
+    0x447a4000u,
+    /* 1001 */ 0x466a6000u,
+    /* 15000 */ 0x476a6000u, /* 60000 */
+    0x476a6100u,
+    /* 60001 */ 0x4b800000u,
+    /* 2^24 */ 0x4b800001u, /* 2^24+2 */
+    0x3f7fffffu,
+    /* 1 - ulp */ 0x42c80001u,
+    /* 100 + ulp */ 0x42c70000u, /* 99.5 */
+    0x00000001u,
+    /* least denormal */ 0x007fffffu, /* largest denormal */
+    0x00800000u,
+    /* FLT_MIN */ 0x7f7fffffu,
+    /* FLT_MAX */ 0x7f800000u, /* +inf */
+    0xff800000u,
+    /* -inf */ 0x7fc00000u,
+    /* quiet NaN */ 0x7f800001u, /* signalling */
+    0xffc00000u,
+    /* -NaN */ 0xbf800000u,
+    /* -1 */ 0x3a83126fu, /* 0.001 */
 };
 #define VALUE_TABLE_SIZE (sizeof value_table / sizeof value_table[0])
 
@@ -81,15 +108,15 @@ typedef struct {
 
 /* An accepted request, with what is needed to judge its answer. */
 typedef struct {
-    uint8_t operation;               /* low nibble, as the response carries it */
+    uint8_t operation; /* low nibble, as the response carries it */
     uint8_t parameter;
     uint8_t counter;
     uint32_t value_bits;
-    app_state_t state;               /* before the request */
+    app_state_t state; /* before the request */
     uint32_t faults;
     app_settings_t before;
     app_settings_t after;
-    bool saved;                      /* config_saves went up */
+    bool saved; /* config_saves went up */
     bool storage_error;
 } served_t;
 
@@ -108,7 +135,7 @@ typedef struct {
     uint8_t pose_counter;
     uint8_t request_counter;
     request_channel_t channel;
-    uint32_t room;                   /* mailboxes freed before each poll */
+    uint32_t room; /* mailboxes freed before each poll */
     bool clock_fails;
     /* The stored settings: the last reported save, and attempts since then that reported
      * a failure but may have written a whole record all the same. */
@@ -128,7 +155,7 @@ typedef struct {
 
 static driver_t d;
 static test_resting_arm_t arm;
-static hal_can_frame_t pose_frames[2];     /* the resting arm's pose, counter and CRC unset */
+static hal_can_frame_t pose_frames[2]; /* the resting arm's pose, counter and CRC unset */
 static app_settings_t defaults;
 
 static bool snapshot_ready;
@@ -347,19 +374,19 @@ static void config_request(fuzz_input_t *in, uint8_t modifiers)
 
     uint32_t bits = raw;
     switch (mode & 3u) {
-    case 0: /* as given: any pattern */
-        break;
-    case 1:
-        bits = value_table[(mode >> 2) % VALUE_TABLE_SIZE];
-        break;
-    case 2: /* up to 128 ulps either side of a table value (unsigned: wraps, never UB) */
-        bits = value_table[(mode >> 2) % VALUE_TABLE_SIZE] + (raw & 0xffu) - 128u;
-        break;
-    default: { /* a whole number, as the rates and timeouts take */
-        float whole = (float)(raw % 70001u);
-        memcpy(&bits, &whole, sizeof bits);
-        break;
-    }
+        case 0: /* as given: any pattern */
+            break;
+        case 1:
+            bits = value_table[(mode >> 2) % VALUE_TABLE_SIZE];
+            break;
+        case 2: /* up to 128 ulps either side of a table value (unsigned: wraps, never UB) */
+            bits = value_table[(mode >> 2) % VALUE_TABLE_SIZE] + (raw & 0xffu) - 128u;
+            break;
+        default: { /* a whole number, as the rates and timeouts take */
+            float whole = (float)(raw % 70001u);
+            memcpy(&bits, &whole, sizeof bits);
+            break;
+        }
     }
     hal_can_frame_t frame = {.id = CONFIG_LINK_REQUEST_ID, .dlc = 8u};
     frame.data[0] = (modifiers & 0x1u) ? op : (uint8_t)(op % 6u);
@@ -425,8 +452,7 @@ static void any_frame(fuzz_input_t *in, uint8_t modifiers)
     static const uint32_t ids[4] = {HAND_POSE_LINK_WRIST_ID, HAND_POSE_LINK_ORIENTATION_ID,
                                     CONFIG_LINK_REQUEST_ID, CONFIG_LINK_RESPONSE_ID};
     uint8_t id = fuzz_u8(in);
-    hal_can_frame_t frame = {.id = (modifiers & 0x1u) ? ((uint32_t)id << 3 & 0x7ffu)
-                                                      : ids[id % 4u],
+    hal_can_frame_t frame = {.id = (modifiers & 0x1u) ? ((uint32_t)id << 3 & 0x7ffu) : ids[id % 4u],
                              .dlc = fuzz_u8(in)};
     for (unsigned b = 0; b < HAL_CAN_MAX_DLC; b++) {
         frame.data[b] = fuzz_u8(in);
@@ -454,8 +480,8 @@ static void reboot(void)
         FUZZ_CHECK(memcmp(now, &defaults, sizeof defaults) == 0);
         return;
     }
-    bool known = (d.saved_valid && memcmp(now, &d.saved, sizeof d.saved) == 0) ||
-                 d.attempts_overflowed;
+    bool known =
+        (d.saved_valid && memcmp(now, &d.saved, sizeof d.saved) == 0) || d.attempts_overflowed;
     for (uint32_t i = 0; i < d.attempts && !known; i++) {
         known = memcmp(now, &d.attempt[i], sizeof d.attempt[i]) == 0;
     }
@@ -483,8 +509,7 @@ static bool finite_output(const estimator_output_t *out)
 
 static bool valid_parameter(uint8_t parameter)
 {
-    return parameter >= CAN_CONFIG_PARAM_UPPER_ARM_LENGTH &&
-           parameter < CAN_CONFIG_PARAM_COUNT;
+    return parameter >= CAN_CONFIG_PARAM_UPPER_ARM_LENGTH && parameter < CAN_CONFIG_PARAM_COUNT;
 }
 
 static void check_response(const served_t *e, const hal_can_frame_t *frame)
@@ -505,64 +530,64 @@ static void check_response(const served_t *e, const hal_can_frame_t *frame)
     bool echoed = isnan(requested) ? isnan(value) : value_bits == e->value_bits;
 
     switch (operation) {
-    case CAN_CONFIG_OP_READ:
-        FUZZ_CHECK(unchanged);
-        if (valid_parameter(e->parameter)) {
-            FUZZ_CHECK(result == CAN_CONFIG_RESULT_OK);
-            FUZZ_CHECK(value_bits == bits_of(settings_value(&e->before, e->parameter)));
-        } else {
-            FUZZ_CHECK(result == CAN_CONFIG_RESULT_UNKNOWN_PARAMETER && echoed);
-        }
-        break;
-    case CAN_CONFIG_OP_WRITE: {
-        if (!valid_parameter(e->parameter)) {
-            FUZZ_CHECK(unchanged && result == CAN_CONFIG_RESULT_UNKNOWN_PARAMETER && echoed);
-            break;
-        }
-        /* The DBC's range; the parameters before the positions take no negative value. */
-        float lowest = e->parameter <= CAN_CONFIG_PARAM_POSE_FAULT ? 0.0f : -60000.0f;
-        if (!(requested >= lowest && requested <= 60000.0f)) {
-            FUZZ_CHECK(unchanged && result == CAN_CONFIG_RESULT_OUT_OF_RANGE && echoed);
-            break;
-        }
-        app_settings_t candidate = e->before;
-        app_settings_error_t error = app_settings_set(&candidate, e->parameter, requested);
-        if (result == CAN_CONFIG_RESULT_OK) {
-            FUZZ_CHECK(error == APP_SETTINGS_OK);
-            FUZZ_CHECK(memcmp(&candidate, &e->after, sizeof candidate) == 0);
-            FUZZ_CHECK(settings_value(&e->after, e->parameter) == requested);
-        } else {
+        case CAN_CONFIG_OP_READ:
             FUZZ_CHECK(unchanged);
-            FUZZ_CHECK(result == CAN_CONFIG_RESULT_OUT_OF_RANGE ||
-                       (result == CAN_CONFIG_RESULT_UNKNOWN_PARAMETER &&
-                        error == APP_SETTINGS_ERROR_UNKNOWN_PARAMETER));
+            if (valid_parameter(e->parameter)) {
+                FUZZ_CHECK(result == CAN_CONFIG_RESULT_OK);
+                FUZZ_CHECK(value_bits == bits_of(settings_value(&e->before, e->parameter)));
+            } else {
+                FUZZ_CHECK(result == CAN_CONFIG_RESULT_UNKNOWN_PARAMETER && echoed);
+            }
+            break;
+        case CAN_CONFIG_OP_WRITE: {
+            if (!valid_parameter(e->parameter)) {
+                FUZZ_CHECK(unchanged && result == CAN_CONFIG_RESULT_UNKNOWN_PARAMETER && echoed);
+                break;
+            }
+            /* The DBC's range; the parameters before the positions take no negative value. */
+            float lowest = e->parameter <= CAN_CONFIG_PARAM_POSE_FAULT ? 0.0f : -60000.0f;
+            if (!(requested >= lowest && requested <= 60000.0f)) {
+                FUZZ_CHECK(unchanged && result == CAN_CONFIG_RESULT_OUT_OF_RANGE && echoed);
+                break;
+            }
+            app_settings_t candidate = e->before;
+            app_settings_error_t error = app_settings_set(&candidate, e->parameter, requested);
+            if (result == CAN_CONFIG_RESULT_OK) {
+                FUZZ_CHECK(error == APP_SETTINGS_OK);
+                FUZZ_CHECK(memcmp(&candidate, &e->after, sizeof candidate) == 0);
+                FUZZ_CHECK(settings_value(&e->after, e->parameter) == requested);
+            } else {
+                FUZZ_CHECK(unchanged);
+                FUZZ_CHECK(result == CAN_CONFIG_RESULT_OUT_OF_RANGE ||
+                           (result == CAN_CONFIG_RESULT_UNKNOWN_PARAMETER &&
+                            error == APP_SETTINGS_ERROR_UNKNOWN_PARAMETER));
+            }
+            /* The answer carries the value now in force. */
+            FUZZ_CHECK(value_bits == bits_of(settings_value(&e->after, e->parameter)));
+            break;
         }
-        /* The answer carries the value now in force. */
-        FUZZ_CHECK(value_bits == bits_of(settings_value(&e->after, e->parameter)));
-        break;
-    }
-    case CAN_CONFIG_OP_SAVE_TO_FLASH: {
-        /* Never an erase stall while a patient is tracked; the board may refuse at other
+        case CAN_CONFIG_OP_SAVE_TO_FLASH: {
+            /* Never an erase stall while a patient is tracked; the board may refuse at other
          * times too (it rations erases). */
-        bool tracked = e->state == APP_STATE_INITIALISING || e->state == APP_STATE_TRACKING;
-        FUZZ_CHECK(unchanged && echoed);
-        FUZZ_CHECK(!tracked || result == CAN_CONFIG_RESULT_BUSY);
-        FUZZ_CHECK((result == CAN_CONFIG_RESULT_OK) == e->saved);
-        FUZZ_CHECK((result == CAN_CONFIG_RESULT_STORAGE_ERROR) == e->storage_error);
-        FUZZ_CHECK(result == CAN_CONFIG_RESULT_OK || result == CAN_CONFIG_RESULT_BUSY ||
-                   result == CAN_CONFIG_RESULT_STORAGE_ERROR);
-        break;
-    }
-    case CAN_CONFIG_OP_RESET_FILTER:
-        FUZZ_CHECK(unchanged && echoed && result == CAN_CONFIG_RESULT_OK);
-        break;
-    case CAN_CONFIG_OP_RESTORE_DEFAULTS:
-        FUZZ_CHECK(echoed && result == CAN_CONFIG_RESULT_OK);
-        FUZZ_CHECK(memcmp(&e->after, &defaults, sizeof defaults) == 0);
-        break;
-    default:
-        FUZZ_CHECK(unchanged && echoed && result == CAN_CONFIG_RESULT_BAD_REQUEST);
-        break;
+            bool tracked = e->state == APP_STATE_INITIALISING || e->state == APP_STATE_TRACKING;
+            FUZZ_CHECK(unchanged && echoed);
+            FUZZ_CHECK(!tracked || result == CAN_CONFIG_RESULT_BUSY);
+            FUZZ_CHECK((result == CAN_CONFIG_RESULT_OK) == e->saved);
+            FUZZ_CHECK((result == CAN_CONFIG_RESULT_STORAGE_ERROR) == e->storage_error);
+            FUZZ_CHECK(result == CAN_CONFIG_RESULT_OK || result == CAN_CONFIG_RESULT_BUSY ||
+                       result == CAN_CONFIG_RESULT_STORAGE_ERROR);
+            break;
+        }
+        case CAN_CONFIG_OP_RESET_FILTER:
+            FUZZ_CHECK(unchanged && echoed && result == CAN_CONFIG_RESULT_OK);
+            break;
+        case CAN_CONFIG_OP_RESTORE_DEFAULTS:
+            FUZZ_CHECK(echoed && result == CAN_CONFIG_RESULT_OK);
+            FUZZ_CHECK(memcmp(&e->after, &defaults, sizeof defaults) == 0);
+            break;
+        default:
+            FUZZ_CHECK(unchanged && echoed && result == CAN_CONFIG_RESULT_BAD_REQUEST);
+            break;
     }
 }
 
@@ -608,8 +633,8 @@ static void check_owed(void)
 {
     uint32_t queued = 0;
     for (uint32_t k = 0; k < d.loop.tx_count; k++) {
-        queued += d.loop.tx_queue[(d.loop.tx_head + k) % APP_LOOP_TX_QUEUE].id ==
-                  CONFIG_LINK_RESPONSE_ID;
+        queued +=
+            d.loop.tx_queue[(d.loop.tx_head + k) % APP_LOOP_TX_QUEUE].id == CONFIG_LINK_RESPONSE_ID;
     }
     for (; d.owed_count > queued; d.owed_count--, d.owed_head = (d.owed_head + 1u) % OWED_MAX) {
         FUZZ_CHECK(d.loop.counters.tx_dropped > d.owed[d.owed_head].dropped_mark);
@@ -724,40 +749,49 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         uint8_t kind = fuzz_u8(&in);
         uint8_t modifiers = kind >> 4;
         switch (kind & 0x0fu) {
-        case 0: case 1: case 2: case 3: case 4: case 5:
-            config_request(&in, modifiers);
-            break;
-        case 6: case 7: {
-            uint8_t flags = fuzz_u8(&in);
-            uint8_t corruption = fuzz_u8(&in);
-            send_poses(flags, corruption);
-            poll();
-            FUZZ_CHECK(fake_board.rx_count == 0u);
-            break;
-        }
-        case 8: case 9: case 10: case 11:
-            adc_frames(&in, modifiers);
-            break;
-        case 12:
-            any_frame(&in, modifiers);
-            break;
-        case 13: {
-            uint32_t ms = fuzz_u8(&in);
-            ms |= (uint32_t)fuzz_u8(&in) << 8;
-            d.time_us += (uint64_t)ms * 1000u;
-            break;
-        }
-        case 14: {
-            uint8_t bus = fuzz_u8(&in);
-            d.room = bus % 5u;
-            fake_board.can_status.error_passive = (bus & 0x08u) != 0u;
-            fake_board.can_status.bus_off_events += (bus >> 4) & 1u;
-            poll();
-            break;
-        }
-        default:
-            reboot();
-            break;
+            case 0:
+            case 1:
+            case 2:
+            case 3:
+            case 4:
+            case 5:
+                config_request(&in, modifiers);
+                break;
+            case 6:
+            case 7: {
+                uint8_t flags = fuzz_u8(&in);
+                uint8_t corruption = fuzz_u8(&in);
+                send_poses(flags, corruption);
+                poll();
+                FUZZ_CHECK(fake_board.rx_count == 0u);
+                break;
+            }
+            case 8:
+            case 9:
+            case 10:
+            case 11:
+                adc_frames(&in, modifiers);
+                break;
+            case 12:
+                any_frame(&in, modifiers);
+                break;
+            case 13: {
+                uint32_t ms = fuzz_u8(&in);
+                ms |= (uint32_t)fuzz_u8(&in) << 8;
+                d.time_us += (uint64_t)ms * 1000u;
+                break;
+            }
+            case 14: {
+                uint8_t bus = fuzz_u8(&in);
+                d.room = bus % 5u;
+                fake_board.can_status.error_passive = (bus & 0x08u) != 0u;
+                fake_board.can_status.bus_off_events += (bus >> 4) & 1u;
+                poll();
+                break;
+            }
+            default:
+                reboot();
+                break;
         }
         check_loop();
     }

@@ -59,8 +59,7 @@ static outcome_t trail[FRAMES_MAX];
 
 static uint32_t frame_id(uint8_t selector, uint8_t detail)
 {
-    static const uint32_t accepted[3] = {HAND_POSE_LINK_WRIST_ID,
-                                         HAND_POSE_LINK_ORIENTATION_ID,
+    static const uint32_t accepted[3] = {HAND_POSE_LINK_WRIST_ID, HAND_POSE_LINK_ORIENTATION_ID,
                                          CONFIG_LINK_REQUEST_ID};
     unsigned pick = selector & 0x0fu;
     if (pick < 5u) {
@@ -170,8 +169,8 @@ static bool model_hand_pose(model_t *m, const hal_can_frame_t *f)
     }
     hand_pose_half_t half = wrist ? HAND_POSE_HALF_WRIST : HAND_POSE_HALF_ORIENTATION;
     uint8_t counter = f->data[6] & 0x0fu;
-    bool pairs = m->pending != HAND_POSE_HALF_NONE && m->pending != half &&
-                 m->pending_counter == counter;
+    bool pairs =
+        m->pending != HAND_POSE_HALF_NONE && m->pending != half && m->pending_counter == counter;
     if (!pairs && m->pending != HAND_POSE_HALF_NONE) {
         model_add(m, CAN_REJECT_ORPHAN_HALF);
     }
@@ -186,8 +185,8 @@ static void check_request(const can_config_request_t *req, const hal_can_frame_t
     FUZZ_CHECK(req->operation == (f->data[0] & 0x0fu));
     FUZZ_CHECK(req->parameter_id == f->data[1]);
     FUZZ_CHECK(req->counter == (f->data[6] & 0x0fu) && req->counter <= 15u);
-    uint32_t bits = (uint32_t)f->data[2] | (uint32_t)f->data[3] << 8 |
-                    (uint32_t)f->data[4] << 16 | (uint32_t)f->data[5] << 24;
+    uint32_t bits = (uint32_t)f->data[2] | (uint32_t)f->data[3] << 8 | (uint32_t)f->data[4] << 16 |
+                    (uint32_t)f->data[5] << 24;
     float sent;
     memcpy(&sent, &bits, sizeof sent);
     uint32_t got_bits;
@@ -223,8 +222,8 @@ static void run(const uint8_t *data, size_t size, bool record)
     model_t m;
     memset(&m, 0, sizeof m);
     m.wrist = (model_channel_t){HAND_POSE_LINK_WRIST_ID, HAND_POSE_LINK_MAX_COUNTER_STEP, false, 0};
-    m.orientation = (model_channel_t){HAND_POSE_LINK_ORIENTATION_ID,
-                                      HAND_POSE_LINK_MAX_COUNTER_STEP, false, 0};
+    m.orientation =
+        (model_channel_t){HAND_POSE_LINK_ORIENTATION_ID, HAND_POSE_LINK_MAX_COUNTER_STEP, false, 0};
     m.config = (model_channel_t){CONFIG_LINK_REQUEST_ID, CONFIG_LINK_MAX_COUNTER_STEP, false, 0};
     for (unsigned i = 0; i < CAN_REJECT_COUNT; i++) {
         FUZZ_CHECK(rx.rejects.count[i] == 0u);

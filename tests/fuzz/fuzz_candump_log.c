@@ -48,8 +48,8 @@ static char session_text[1024u + ROWS_MAX * 128u];
 /* The log's lines, split at '\n' here rather than by the reader. */
 typedef struct {
     const char *text;
-    size_t length;     /* up to the first NUL or the end of the line */
-    size_t full;       /* up to the end of the line, '\n' not counted */
+    size_t length; /* up to the first NUL or the end of the line */
+    size_t full;   /* up to the end of the line, '\n' not counted */
 } line_t;
 
 static line_t lines[1u << 15];
@@ -95,9 +95,8 @@ static bool split(const char *text, size_t size)
         const char *newline = memchr(text + start, '\n', size - start);
         size_t end = newline != NULL ? (size_t)(newline - text) : size;
         const char *nul = memchr(text + start, '\0', end - start);
-        lines[line_count++] = (line_t){text + start,
-                                       nul != NULL ? (size_t)(nul - (text + start)) : end - start,
-                                       end - start};
+        lines[line_count++] = (line_t){
+            text + start, nul != NULL ? (size_t)(nul - (text + start)) : end - start, end - start};
         start = end + 1;
     }
     return true;
@@ -114,12 +113,12 @@ static bool printable(const char *message)
 }
 
 /* FUZZ_CHECK that shows the message it judges. */
-#define MESSAGE_CHECK(cond, message)                                                       \
-    do {                                                                                   \
-        if (!(cond)) {                                                                     \
-            fprintf(stderr, "message: %s\n", message);                                     \
-            FUZZ_CHECK(cond);                                                              \
-        }                                                                                  \
+#define MESSAGE_CHECK(cond, message)                   \
+    do {                                               \
+        if (!(cond)) {                                 \
+            fprintf(stderr, "message: %s\n", message); \
+            FUZZ_CHECK(cond);                          \
+        }                                              \
     } while (0)
 
 /* "PATH:LINE: ..." about a line of the log: one the reader parses (starting with '('), one
@@ -211,8 +210,8 @@ static void write_session(unsigned rows, uint32_t period_us)
     for (unsigned r = 0; r < rows; r++) {
         uint64_t us = 500000u + (uint64_t)r * period_us;
         used += (size_t)snprintf(session_text + used, sizeof session_text - used,
-                                 "\n%lu.%06lu,0.3,0.1,-0.2,1,0,0,0",
-                                 (unsigned long)(us / 1000000u), (unsigned long)(us % 1000000u));
+                                 "\n%lu.%06lu,0.3,0.1,-0.2,1,0,0,0", (unsigned long)(us / 1000000u),
+                                 (unsigned long)(us % 1000000u));
         for (unsigned ch = 0; ch < SESSION_ADC_COLUMNS; ch++) {
             used += (size_t)snprintf(session_text + used, sizeof session_text - used, ",%u",
                                      8000u + ch);
@@ -301,8 +300,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             if (hal_sampling_take(&adc)) {
                 released++;
                 FUZZ_CHECK(adc.sequence == released);
-                FUZZ_CHECK(adc.time_us == 500000u + (uint64_t)(released - 1u) *
-                                                        periods_us[h1 & 3u]);
+                FUZZ_CHECK(adc.time_us ==
+                           500000u + (uint64_t)(released - 1u) * periods_us[h1 & 3u]);
                 FUZZ_CHECK(released == 1u || adc.time_us > last_time_us);
                 last_time_us = adc.time_us;
             } else {
@@ -314,7 +313,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         const host_can_counts_t *after = host_can_counts();
         FUZZ_CHECK(after->received - before.received == delivered);
         FUZZ_CHECK((uint64_t)delivered + (after->filtered - before.filtered) +
-                       (after->error_frames - before.error_frames) <= frame_lines);
+                       (after->error_frames - before.error_frames) <=
+                   frame_lines);
         const char *message;
         if (host_can_log_failed(log, &message)) {
             check_line_message(message);

@@ -50,8 +50,7 @@ static bool unit(fx_quat_t q)
 
 static bool same_posture(const fx_estimator_output_t *a, const fx_estimator_output_t *b)
 {
-    return memcmp(&a->qs, &b->qs, sizeof a->qs) == 0 &&
-           memcmp(&a->qe, &b->qe, sizeof a->qe) == 0 &&
+    return memcmp(&a->qs, &b->qs, sizeof a->qs) == 0 && memcmp(&a->qe, &b->qe, sizeof a->qe) == 0 &&
            memcmp(&a->qw, &b->qw, sizeof a->qw) == 0 &&
            memcmp(a->theta, b->theta, sizeof a->theta) == 0 &&
            memcmp(&a->gyro_bias, &b->gyro_bias, sizeof a->gyro_bias) == 0;
@@ -101,8 +100,7 @@ static void check_step(const fuzz_estimator_input_t *source, const estimator_sam
     CHECK(unit(out->qe));
     CHECK(unit(out->qw));
     for (int i = 0; i < 7; i++) {
-        CHECK(out->theta[i] <= FX_POSTURE_ANGLE_LIMIT &&
-              out->theta[i] >= -FX_POSTURE_ANGLE_LIMIT);
+        CHECK(out->theta[i] <= FX_POSTURE_ANGLE_LIMIT && out->theta[i] >= -FX_POSTURE_ANGLE_LIMIT);
     }
     estimator_output_t as_float;
     fx_estimator_output_to_float(out, &as_float);
@@ -155,16 +153,16 @@ static void run(const uint8_t *data, size_t size, bool record)
         uint32_t returned = fx_estimator_update(&estimator, &q, &out);
         if (trace && record) {
             const double u = ldexp(1.0, -FX_UNIT_FRAC);
-            fprintf(stderr, "step %lu: -> flags 0x%03lx qs %.10f %.10f %.10f %.10f "
-                    "|qs|-1 %.3g |qe|-1 %.3g |qw|-1 %.3g\n", (unsigned long)at_step,
-                    (unsigned long)returned, out.qs.w * u, out.qs.x * u, out.qs.y * u,
-                    out.qs.z * u,
+            fprintf(stderr,
+                    "step %lu: -> flags 0x%03lx qs %.10f %.10f %.10f %.10f "
+                    "|qs|-1 %.3g |qe|-1 %.3g |qw|-1 %.3g\n",
+                    (unsigned long)at_step, (unsigned long)returned, out.qs.w * u, out.qs.x * u,
+                    out.qs.y * u, out.qs.z * u,
                     fuzz_quat_norm_error(out.qs.w * u, out.qs.x * u, out.qs.y * u, out.qs.z * u),
                     fuzz_quat_norm_error(out.qe.w * u, out.qe.x * u, out.qe.y * u, out.qe.z * u),
                     fuzz_quat_norm_error(out.qw.w * u, out.qw.x * u, out.qw.y * u, out.qw.z * u));
         }
-        check_step(&source, &sample, started_before, estimator.started, returned, &out,
-                   &previous);
+        check_step(&source, &sample, started_before, estimator.started, returned, &out, &previous);
         uint64_t h = fnv1a(&out, sizeof out);
         if (record) {
             trail[at_step] = h;

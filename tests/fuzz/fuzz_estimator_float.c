@@ -59,8 +59,7 @@ static bool unit(quat_t q)
 /* The part of an output that a rejected sample repeats. */
 static bool same_posture(const estimator_output_t *a, const estimator_output_t *b)
 {
-    return memcmp(&a->qs, &b->qs, sizeof a->qs) == 0 &&
-           memcmp(&a->qe, &b->qe, sizeof a->qe) == 0 &&
+    return memcmp(&a->qs, &b->qs, sizeof a->qs) == 0 && memcmp(&a->qe, &b->qe, sizeof a->qe) == 0 &&
            memcmp(&a->qw, &b->qw, sizeof a->qw) == 0 &&
            memcmp(a->theta_rad, b->theta_rad, sizeof a->theta_rad) == 0 &&
            memcmp(&a->gyro_bias_radps, &b->gyro_bias_radps, sizeof a->gyro_bias_radps) == 0;
@@ -132,14 +131,15 @@ static void run(const uint8_t *data, size_t size, bool record)
         memset(&out, 0x5a, sizeof out);
         uint32_t returned = estimator_update(&estimator, &sample, &out);
         if (trace && record) {
-            fprintf(stderr, "step %lu: -> flags 0x%03lx qs %.8f %.8f %.8f %.8f "
-                    "|qs|-1 %.3g |qe|-1 %.3g |qw|-1 %.3g\n", (unsigned long)at_step,
-                    (unsigned long)returned, (double)out.qs.w, (double)out.qs.x,
-                    (double)out.qs.y, (double)out.qs.z, norm_error(out.qs), norm_error(out.qe),
-                    norm_error(out.qw));
+            fprintf(stderr,
+                    "step %lu: -> flags 0x%03lx qs %.8f %.8f %.8f %.8f "
+                    "|qs|-1 %.3g |qe|-1 %.3g |qw|-1 %.3g\n",
+                    (unsigned long)at_step, (unsigned long)returned, (double)out.qs.w,
+                    (double)out.qs.x, (double)out.qs.y, (double)out.qs.z, norm_error(out.qs),
+                    norm_error(out.qe), norm_error(out.qw));
         }
-        check_step(&source, &sample, started_before, estimator_started(&estimator), returned,
-                   &out, &previous);
+        check_step(&source, &sample, started_before, estimator_started(&estimator), returned, &out,
+                   &previous);
         uint64_t h = fnv1a(&out, sizeof out);
         if (record) {
             trail[at_step] = h;

@@ -27,36 +27,36 @@ static void configure(uint8_t header, estimator_config_t *c)
 {
     estimator_config_default(c);
     switch (header & 7u) {
-    case 0:
-        break;
-    case 1:
-        c->gate_enabled = false;
-        break;
-    case 2: /* the paper's eq 39: a fixed attitude noise instead of the fit's own */
-        c->attitude_noise_from_fit = false;
-        break;
-    case 3: /* no output filters to invert */
-        c->accel_filter_hz = 0.0f;
-        c->gyro_filter_hz = 0.0f;
-        break;
-    case 4: /* another patient and board */
-        c->upper_arm_m = 0.33f;
-        c->forearm_m = 0.29f;
-        c->accel_a_m = (vec3_t){0.0f, 0.0f, -0.08f};
-        c->accel_b_m = (vec3_t){0.0f, 0.0f, -0.25f};
-        break;
-    case 5:
-        c->handle_offset = quat_normalise((quat_t){0.9f, 0.1f, -0.3f, 0.2f});
-        break;
-    case 6: /* longer gaps, a longer hold-off */
-        c->max_gap_s = 0.5f;
-        c->gate_holdoff_s = 0.2f;
-        break;
-    default: /* more iterations, more damping */
-        c->gn_iterations = 3u;
-        c->gn_initial_iterations = 8u;
-        c->gn_damping = 1e-3f;
-        break;
+        case 0:
+            break;
+        case 1:
+            c->gate_enabled = false;
+            break;
+        case 2: /* the paper's eq 39: a fixed attitude noise instead of the fit's own */
+            c->attitude_noise_from_fit = false;
+            break;
+        case 3: /* no output filters to invert */
+            c->accel_filter_hz = 0.0f;
+            c->gyro_filter_hz = 0.0f;
+            break;
+        case 4: /* another patient and board */
+            c->upper_arm_m = 0.33f;
+            c->forearm_m = 0.29f;
+            c->accel_a_m = (vec3_t){0.0f, 0.0f, -0.08f};
+            c->accel_b_m = (vec3_t){0.0f, 0.0f, -0.25f};
+            break;
+        case 5:
+            c->handle_offset = quat_normalise((quat_t){0.9f, 0.1f, -0.3f, 0.2f});
+            break;
+        case 6: /* longer gaps, a longer hold-off */
+            c->max_gap_s = 0.5f;
+            c->gate_holdoff_s = 0.2f;
+            break;
+        default: /* more iterations, more damping */
+            c->gn_iterations = 3u;
+            c->gn_initial_iterations = 8u;
+            c->gn_damping = 1e-3f;
+            break;
     }
     if (header & 8u) {
         c->settle_time_s = 0.02f;
@@ -104,38 +104,38 @@ static float changed_value(fuzz_input_t *in, uint8_t how, float value)
 {
     float sign = (how & 0x10u) ? -1.0f : 1.0f;
     switch (how & 0x0fu) {
-    case 0:
-        return NAN;
-    case 1:
-        return INFINITY;
-    case 2:
-        return -INFINITY;
-    case 3:
-        return FLT_MIN * 0x1p-10f * (float)(1u + (how >> 4));
-    case 4:
-        return -FLT_MIN * 0x1p-3f / (float)(1u + (how >> 4));
-    case 5:
-        return 0.0f;
-    case 6:
-        return -0.0f;
-    case 7:
-        return sign * 1e18f;
-    case 8:
-        return sign * FLT_MAX;
-    case 9:
-        return sign * 1e-30f;
-    case 10:
-        return bits_to_float(fuzz_u32(in));
-    case 11:
-        return value + signed_byte(fuzz_u8(in)) * 1e-4f;
-    case 12:
-        return value + signed_byte(fuzz_u8(in)) * 1e-2f;
-    case 13:
-        return value + signed_byte(fuzz_u8(in));
-    case 14:
-        return value * ldexpf(1.0f, (int)(how >> 4) - 8);
-    default:
-        return (float)((int)(how >> 4) - 8) * 0.25f;
+        case 0:
+            return NAN;
+        case 1:
+            return INFINITY;
+        case 2:
+            return -INFINITY;
+        case 3:
+            return FLT_MIN * 0x1p-10f * (float)(1u + (how >> 4));
+        case 4:
+            return -FLT_MIN * 0x1p-3f / (float)(1u + (how >> 4));
+        case 5:
+            return 0.0f;
+        case 6:
+            return -0.0f;
+        case 7:
+            return sign * 1e18f;
+        case 8:
+            return sign * FLT_MAX;
+        case 9:
+            return sign * 1e-30f;
+        case 10:
+            return bits_to_float(fuzz_u32(in));
+        case 11:
+            return value + signed_byte(fuzz_u8(in)) * 1e-4f;
+        case 12:
+            return value + signed_byte(fuzz_u8(in)) * 1e-2f;
+        case 13:
+            return value + signed_byte(fuzz_u8(in));
+        case 14:
+            return value * ldexpf(1.0f, (int)(how >> 4) - 8);
+        default:
+            return (float)((int)(how >> 4) - 8) * 0.25f;
     }
 }
 
@@ -160,19 +160,19 @@ static void apply_change(estimator_sample_t *s, unsigned target, uint8_t how, fu
     if (target >= 16u && target < 20u) {
         float f = changed_value(in, how, 1.0f);
         switch (target) {
-        case 16:
-            s->hand = (quat_t){s->hand.w * f, s->hand.x * f, s->hand.y * f, s->hand.z * f};
-            break;
-        case 17:
-            s->wrist_m = scaled(s->wrist_m, f);
-            break;
-        case 18:
-            s->accel_a_mps2 = scaled(s->accel_a_mps2, f);
-            s->accel_b_mps2 = scaled(s->accel_b_mps2, f);
-            break;
-        default:
-            s->gyro_radps = scaled(s->gyro_radps, f);
-            break;
+            case 16:
+                s->hand = (quat_t){s->hand.w * f, s->hand.x * f, s->hand.y * f, s->hand.z * f};
+                break;
+            case 17:
+                s->wrist_m = scaled(s->wrist_m, f);
+                break;
+            case 18:
+                s->accel_a_mps2 = scaled(s->accel_a_mps2, f);
+                s->accel_b_mps2 = scaled(s->accel_b_mps2, f);
+                break;
+            default:
+                s->gyro_radps = scaled(s->gyro_radps, f);
+                break;
         }
         return;
     }
@@ -184,38 +184,38 @@ static float dt_of(fuzz_estimator_input_t *source)
 {
     const float max_gap = source->config.max_gap_s;
     switch (source->dt_class) {
-    case 0:
-        return 0.0f;
-    case 1:
-        return 1e-10f;
-    case 2:
-        return FLT_MIN * 0x1p-4f;
-    case 3:
-        return -1e-3f;
-    case 4:
-        return NAN;
-    case 5:
-        return INFINITY;
-    case 6:
-        return -INFINITY;
-    case 7:
-    case 8:
-        return 1e-3f;
-    case 9: /* an xorshift step: a different period for every repeat */
-        source->jitter ^= source->jitter << 13;
-        source->jitter ^= source->jitter >> 17;
-        source->jitter ^= source->jitter << 5;
-        return 1e-3f * (0.5f + (float)(source->jitter >> 24) / 256.0f);
-    case 10:
-        return max_gap * 0.99f;
-    case 11:
-        return max_gap * 2.5f;
-    case 12:
-        return 5e-5f;
-    case 13:
-        return 1e-4f;
-    default:
-        return 1e30f;
+        case 0:
+            return 0.0f;
+        case 1:
+            return 1e-10f;
+        case 2:
+            return FLT_MIN * 0x1p-4f;
+        case 3:
+            return -1e-3f;
+        case 4:
+            return NAN;
+        case 5:
+            return INFINITY;
+        case 6:
+            return -INFINITY;
+        case 7:
+        case 8:
+            return 1e-3f;
+        case 9: /* an xorshift step: a different period for every repeat */
+            source->jitter ^= source->jitter << 13;
+            source->jitter ^= source->jitter >> 17;
+            source->jitter ^= source->jitter << 5;
+            return 1e-3f * (0.5f + (float)(source->jitter >> 24) / 256.0f);
+        case 10:
+            return max_gap * 0.99f;
+        case 11:
+            return max_gap * 2.5f;
+        case 12:
+            return 5e-5f;
+        case 13:
+            return 1e-4f;
+        default:
+            return 1e30f;
     }
 }
 
@@ -325,12 +325,12 @@ void fuzz_estimator_trace(uint32_t step, const estimator_sample_t *s)
     fprintf(stderr,
             "step %lu: dt %a gyro %a %a %a accel A %a %a %a B %a %a %a wrist %a %a %a "
             "hand %a %a %a %a sensor_flags 0x%08lx\n",
-            (unsigned long)step, (double)s->dt_s, (double)s->gyro_radps.x,
-            (double)s->gyro_radps.y, (double)s->gyro_radps.z, (double)s->accel_a_mps2.x,
-            (double)s->accel_a_mps2.y, (double)s->accel_a_mps2.z, (double)s->accel_b_mps2.x,
-            (double)s->accel_b_mps2.y, (double)s->accel_b_mps2.z, (double)s->wrist_m.x,
-            (double)s->wrist_m.y, (double)s->wrist_m.z, (double)s->hand.w, (double)s->hand.x,
-            (double)s->hand.y, (double)s->hand.z, (unsigned long)s->sensor_flags);
+            (unsigned long)step, (double)s->dt_s, (double)s->gyro_radps.x, (double)s->gyro_radps.y,
+            (double)s->gyro_radps.z, (double)s->accel_a_mps2.x, (double)s->accel_a_mps2.y,
+            (double)s->accel_a_mps2.z, (double)s->accel_b_mps2.x, (double)s->accel_b_mps2.y,
+            (double)s->accel_b_mps2.z, (double)s->wrist_m.x, (double)s->wrist_m.y,
+            (double)s->wrist_m.z, (double)s->hand.w, (double)s->hand.x, (double)s->hand.y,
+            (double)s->hand.z, (unsigned long)s->sensor_flags);
 }
 
 /* Bits 0-11 of the status word (estimator_types.h), MODEL_MISMATCH the last. */

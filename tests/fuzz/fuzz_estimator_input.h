@@ -46,11 +46,11 @@
 typedef struct {
     fuzz_input_t in;
     estimator_config_t config;
-    estimator_sample_t base;      /* the resting arm, with the changes that stay */
-    estimator_sample_t current;   /* the record being repeated */
+    estimator_sample_t base;    /* the resting arm, with the changes that stay */
+    estimator_sample_t current; /* the record being repeated */
     uint32_t repeats_left;
     uint32_t steps;
-    uint32_t jitter;              /* state of the dt jitter */
+    uint32_t jitter; /* state of the dt jitter */
     uint8_t dt_class;
 } fuzz_estimator_input_t;
 
@@ -62,24 +62,23 @@ bool fuzz_estimator_next(fuzz_estimator_input_t *source, estimator_sample_t *sam
 /* Which documented rule a sample breaks, judged in double with a margin of 1e-4 relative
  * so that a value at the edge may go either way: the sample must then be rejected.
  * started: the estimator had started before this sample (dt is checked from then on). */
-bool fuzz_estimator_must_reject(const estimator_config_t *config,
-                                const estimator_sample_t *sample, bool started);
+bool fuzz_estimator_must_reject(const estimator_config_t *config, const estimator_sample_t *sample,
+                                bool started);
 
 /* What a step did, for the checks both arithmetics share. */
 typedef struct {
-    uint32_t index;               /* from 0, for the messages */
-    bool started_before;          /* estimator_started before the update */
+    uint32_t index;      /* from 0, for the messages */
+    bool started_before; /* estimator_started before the update */
     bool started_after;
-    bool must_reject;             /* the sample breaks a rule of this arithmetic */
-    uint32_t flags;               /* the output's */
-    uint32_t previous_flags;      /* the previous output's (INITIALISING before the first) */
+    bool must_reject;        /* the sample breaks a rule of this arithmetic */
+    uint32_t flags;          /* the output's */
+    uint32_t previous_flags; /* the previous output's (INITIALISING before the first) */
 } fuzz_estimator_step_t;
 
 /* The status word's invariants (see the targets' top comments): documented bits only,
  * exactly one state bit, a rejection where one is due that keeps the state bit and neither
  * starts nor restarts, and for an accepted sample the flags its input implies. */
-void fuzz_estimator_check_flags(const estimator_config_t *config,
-                                const estimator_sample_t *sample,
+void fuzz_estimator_check_flags(const estimator_config_t *config, const estimator_sample_t *sample,
                                 const fuzz_estimator_step_t *step);
 
 /* One line on stderr: the step and every value of its sample, exactly (%a). */

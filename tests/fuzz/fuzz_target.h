@@ -13,23 +13,23 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
-#define FUZZ_CHECK(cond)                                                                   \
-    do {                                                                                   \
-        if (!(cond)) {                                                                     \
-            fprintf(stderr, "%s:%d: invariant failed: %s\n", __FILE__, __LINE__, #cond);   \
-            abort();                                                                       \
-        }                                                                                  \
+#define FUZZ_CHECK(cond)                                                                 \
+    do {                                                                                 \
+        if (!(cond)) {                                                                   \
+            fprintf(stderr, "%s:%d: invariant failed: %s\n", __FILE__, __LINE__, #cond); \
+            abort();                                                                     \
+        }                                                                                \
     } while (0)
 
 /* FUZZ_CHECK for the targets that run a sequence: the message names the step (from 0) at
  * which the invariant broke, so that a crash says where in its input to look. */
-#define FUZZ_CHECK_STEP(cond, step)                                                        \
-    do {                                                                                   \
-        if (!(cond)) {                                                                     \
+#define FUZZ_CHECK_STEP(cond, step)                                                          \
+    do {                                                                                     \
+        if (!(cond)) {                                                                       \
             fprintf(stderr, "%s:%d: invariant failed at step %lu: %s\n", __FILE__, __LINE__, \
-                    (unsigned long)(step), #cond);                                         \
-            abort();                                                                       \
-        }                                                                                  \
+                    (unsigned long)(step), #cond);                                           \
+            abort();                                                                         \
+        }                                                                                    \
     } while (0)
 
 /* The input as a stream: a read past the end yields zeros, so any length is an input. */

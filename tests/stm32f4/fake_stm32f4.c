@@ -27,20 +27,20 @@ void fake_stm32f4_reset(void)
     bus_count = 0u;
     flash_flags = 0u;
     /* RM0090 reset values. */
-    fake_regs.rcc.CR = 0x00000083u;               /* HSION, HSIRDY, trim 16 */
+    fake_regs.rcc.CR = 0x00000083u; /* HSION, HSIRDY, trim 16 */
     fake_regs.rcc.PLLCFGR = 0x24003010u;
-    fake_regs.rcc.CSR = 0x0E000000u;              /* BOR, PIN, POR flags */
+    fake_regs.rcc.CSR = 0x0E000000u; /* BOR, PIN, POR flags */
     fake_regs.flash_if.CR = STM32F4_FLASH_CR_LOCK;
     fake_regs.pwr.CR = STM32F4_PWR_CR_VOS;
-    fake_regs.gpio[0][0] = 0xA8000000u;           /* PA13-15 debug port */
+    fake_regs.gpio[0][0] = 0xA8000000u; /* PA13-15 debug port */
     fake_regs.gpio[0][3] = 0x64000000u;
-    fake_regs.gpio[1][0] = 0x00000280u;           /* PB3-4 debug port */
+    fake_regs.gpio[1][0] = 0x00000280u; /* PB3-4 debug port */
     fake_regs.gpio[1][3] = 0x00000100u;
     fake_regs.dma2.S[0].FCR = 0x00000021u;
-    fake_regs.can1.MCR = 0x00010002u;             /* SLEEP, DBF */
-    fake_regs.can1.MSR = 0x00000C02u;             /* SLAK */
-    fake_regs.can1.TSR = 0x1C000000u;             /* every mailbox empty */
-    fake_regs.can1.FMR = 0x2A1C0E01u;             /* FINIT, CAN2SB 14 */
+    fake_regs.can1.MCR = 0x00010002u; /* SLEEP, DBF */
+    fake_regs.can1.MSR = 0x00000C02u; /* SLAK */
+    fake_regs.can1.TSR = 0x1C000000u; /* every mailbox empty */
+    fake_regs.can1.FMR = 0x2A1C0E01u; /* FINIT, CAN2SB 14 */
     fake_regs.iwdg.RLR = 0xFFFu;
     fake_flash_fill(0xFFu);
 }
@@ -168,8 +168,7 @@ static void flash_react(void)
     if (unlocked && (cr & STM32F4_FLASH_CR_STRT) != 0u && (cr & STM32F4_FLASH_CR_SER) != 0u) {
         uint32_t sector = (cr & STM32F4_FLASH_CR_SNB_MASK) >> STM32F4_FLASH_CR_SNB_SHIFT;
         fake.erases[sector]++;
-        if (sector >= STM32F4_CONFIG_FIRST_SECTOR &&
-            sector < STM32F4_CONFIG_FIRST_SECTOR + 2u) {
+        if (sector >= STM32F4_CONFIG_FIRST_SECTOR && sector < STM32F4_CONFIG_FIRST_SECTOR + 2u) {
             flash_fill_sector(sector);
         }
         flash_apply_stuck_bits();

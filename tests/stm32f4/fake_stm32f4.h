@@ -36,7 +36,7 @@
 
 #include "stm32f4_regs.h"
 
-#define FAKE_GPIO_PORTS 3u                       /* A-C, 0x400 bytes apart */
+#define FAKE_GPIO_PORTS 3u /* A-C, 0x400 bytes apart */
 #define FAKE_CONFIG_WORDS (2u * STM32F4_CONFIG_SLOT_SIZE / 4u)
 
 typedef struct {
@@ -76,19 +76,19 @@ typedef struct {
     bool iwdg_stuck;
     /* Flash: error flags the next operation ends with; bits of one word that stay 0. */
     uint32_t flash_error;
-    uint32_t flash_stuck_word;                   /* index into config_flash */
+    uint32_t flash_stuck_word; /* index into config_flash */
     uint32_t flash_stuck_zero_bits;
     /* Observations. */
     uint32_t polls;
     uint32_t wfe_calls;
-    uint32_t erases[16];                         /* per sector number */
+    uint32_t erases[16]; /* per sector number */
     uint32_t words_programmed;
-    uint32_t flash_bad_writes;                   /* changed without PG and PSIZE x32 */
+    uint32_t flash_bad_writes; /* changed without PG and PSIZE x32 */
     bool irq_masked;
     /* bxCAN receive FIFO 0 as the controller holds it. */
     fake_can_frame_t can_fifo[FAKE_CAN_FIFO_DEPTH];
     uint32_t can_fifo_count;
-    uint32_t can_rx_flags;                       /* FULL, FOVR as the controller set them */
+    uint32_t can_rx_flags; /* FULL, FOVR as the controller set them */
 } fake_state_t;
 
 extern fake_state_t fake;

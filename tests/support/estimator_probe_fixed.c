@@ -12,8 +12,8 @@ static float from_q(int32_t raw, int frac)
 quat_t estimator_probe_attitude(const estimator_t *estimator)
 {
     const fx_quat_t q = estimator->fixed.ekf.q;
-    return (quat_t){from_q(q.w, FX_UNIT_FRAC), from_q(q.x, FX_UNIT_FRAC),
-                    from_q(q.y, FX_UNIT_FRAC), from_q(q.z, FX_UNIT_FRAC)};
+    return (quat_t){from_q(q.w, FX_UNIT_FRAC), from_q(q.x, FX_UNIT_FRAC), from_q(q.y, FX_UNIT_FRAC),
+                    from_q(q.z, FX_UNIT_FRAC)};
 }
 
 static vec3_t rate_of(const fx_rate_t v[3])

@@ -14,8 +14,8 @@
 
 void scenario_mounted_board_converges(scenario_step_t step, void *estimator)
 {
-    estimator_sample_t sample = resting_sample_mounted(resting_theta, resting_mount,
-                                                       resting_shoulder);
+    estimator_sample_t sample =
+        resting_sample_mounted(resting_theta, resting_mount, resting_shoulder);
     estimator_output_t out;
     for (int i = 0; i < 3500; i++) {
         step(estimator, &sample, &out);
@@ -31,8 +31,8 @@ void scenario_mounted_board_converges(scenario_step_t step, void *estimator)
 void scenario_slipped_board_is_flagged(scenario_step_t step, void *estimator)
 {
     const quat_t slipped = test_quat_axis_angle((vec3_t){0.0f, 0.0f, 1.0f}, 5.0 * DEG_RAD);
-    estimator_sample_t sample = resting_sample_mounted(resting_theta, slipped,
-                                                       (vec3_t){0.0f, 0.0f, 0.0f});
+    estimator_sample_t sample =
+        resting_sample_mounted(resting_theta, slipped, (vec3_t){0.0f, 0.0f, 0.0f});
     estimator_output_t out;
     int flagged_at = -1;
     for (int i = 0; i < 1000 && flagged_at < 0; i++) {
@@ -47,8 +47,8 @@ void scenario_slipped_board_is_flagged(scenario_step_t step, void *estimator)
     estimator_sample_t rejected = sample;
     rejected.gyro_radps.x = NAN;
     assert_int_equal(step(estimator, &rejected, &out), ESTIMATOR_FLAG_TRACKING |
-                                                          ESTIMATOR_FLAG_INPUT_REJECTED |
-                                                          ESTIMATOR_FLAG_MODEL_MISMATCH);
+                                                           ESTIMATOR_FLAG_INPUT_REJECTED |
+                                                           ESTIMATOR_FLAG_MODEL_MISMATCH);
     sample = resting_sample(resting_theta);
     uint32_t flags = 0;
     for (int i = 0; i < 3000; i++) {
@@ -112,8 +112,8 @@ void scenario_off_axis_config(estimator_config_t *config)
  * rigid body's alpha x p + omega x (omega x p). */
 static vec3_t point_reading(vec3_t gravity, vec3_t omega, vec3_t alpha, vec3_t p)
 {
-    return vec3_add(gravity, vec3_add(vec3_cross(alpha, p),
-                                      vec3_cross(omega, vec3_cross(omega, p))));
+    return vec3_add(gravity,
+                    vec3_add(vec3_cross(alpha, p), vec3_cross(omega, vec3_cross(omega, p))));
 }
 
 estimator_sample_t scenario_off_axis_swing_sample(int k, quat_t mount, float theta[7])

@@ -13,7 +13,7 @@
 
 typedef struct {
     double t;
-    estimator_sample_t sample;    /* dt_s 0: the reader does not know the previous row */
+    estimator_sample_t sample; /* dt_s 0: the reader does not know the previous row */
     float theta[7];
     quat_t qs;
     vec3_t bias;
@@ -27,9 +27,9 @@ bool golden_read_row(FILE *f, golden_row_t *row);
 /* How an estimator's outputs compare with the twin's over a whole file. */
 typedef struct {
     int rows;
-    int flag_mismatches;          /* rows whose status word differs from the twin's */
-    double worst_joint_rms_rad;   /* the worst joint's RMS difference */
-    double worst_qs_rad;          /* the largest angle between the two Q_s */
+    int flag_mismatches;        /* rows whose status word differs from the twin's */
+    double worst_joint_rms_rad; /* the worst joint's RMS difference */
+    double worst_qs_rad;        /* the largest angle between the two Q_s */
 } golden_score_t;
 
 typedef uint32_t (*golden_step_t)(void *context, const estimator_sample_t *sample,

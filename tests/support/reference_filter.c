@@ -5,8 +5,7 @@
 
 #define N REFERENCE_N
 
-void reference_predict_rate(double x[N], double p[N][N], double a, double rate_var,
-                            double bias_var)
+void reference_predict_rate(double x[N], double p[N][N], double a, double rate_var, double bias_var)
 {
     for (int i = 0; i < 3; i++) {
         if (x != NULL) {
@@ -24,10 +23,14 @@ void reference_predict_rate(double x[N], double p[N][N], double a, double rate_v
 void reference_attitude_transition(quat_d q, quat_d dq, double dt, double f[N][N])
 {
     double h = 0.5 * dt;
-    const double b[4][3] = {{-h * q.x, -h * q.y, -h * q.z}, {h * q.w, -h * q.z, h * q.y},
-                            {h * q.z, h * q.w, -h * q.x}, {-h * q.y, h * q.x, h * q.w}};
-    const double m[4][4] = {{dq.w, -dq.x, -dq.y, -dq.z}, {dq.x, dq.w, dq.z, -dq.y},
-                            {dq.y, -dq.z, dq.w, dq.x}, {dq.z, dq.y, -dq.x, dq.w}};
+    const double b[4][3] = {{-h * q.x, -h * q.y, -h * q.z},
+                            {h * q.w, -h * q.z, h * q.y},
+                            {h * q.z, h * q.w, -h * q.x},
+                            {-h * q.y, h * q.x, h * q.w}};
+    const double m[4][4] = {{dq.w, -dq.x, -dq.y, -dq.z},
+                            {dq.x, dq.w, dq.z, -dq.y},
+                            {dq.y, -dq.z, dq.w, dq.x},
+                            {dq.z, dq.y, -dq.x, dq.w}};
     for (int i = 0; i < N; i++) {
         for (int j = 0; j < N; j++) {
             f[i][j] = i == j ? 1.0 : 0.0;

@@ -44,28 +44,82 @@ void resting_mounted_config(estimator_config_t *config)
     config->shoulder_m = resting_shoulder;
 }
 
-static void nan_gyro(estimator_sample_t *s) { s->gyro_radps.y = NAN; }
-static void infinite_accel(estimator_sample_t *s) { s->accel_b_mps2.z = INFINITY; }
-static void nan_wrist(estimator_sample_t *s) { s->wrist_m.x = NAN; }
-static void nan_hand(estimator_sample_t *s) { s->hand.z = NAN; }
-static void huge_accel(estimator_sample_t *s) { s->accel_a_mps2.x = 21.0f * 9.81f; }
-static void huge_rate(estimator_sample_t *s) { s->gyro_radps.z = 20.5f; }
-static void long_hand(estimator_sample_t *s) { s->hand.w *= 1.2f; s->hand.x *= 1.2f; s->hand.y *= 1.2f; s->hand.z *= 1.2f; }
-static void zero_hand(estimator_sample_t *s) { s->hand = (quat_t){0.0f, 0.0f, 0.0f, 0.0f}; }
-static void wrist_at_origin(estimator_sample_t *s) { s->wrist_m = (vec3_t){0.0f, 0.0f, 0.0f}; }
-static void zero_dt(estimator_sample_t *s) { s->dt_s = 0.0f; }
-static void negative_dt(estimator_sample_t *s) { s->dt_s = -1e-3f; }
-static void nan_dt(estimator_sample_t *s) { s->dt_s = NAN; }
+static void nan_gyro(estimator_sample_t *s)
+{
+    s->gyro_radps.y = NAN;
+}
+static void infinite_accel(estimator_sample_t *s)
+{
+    s->accel_b_mps2.z = INFINITY;
+}
+static void nan_wrist(estimator_sample_t *s)
+{
+    s->wrist_m.x = NAN;
+}
+static void nan_hand(estimator_sample_t *s)
+{
+    s->hand.z = NAN;
+}
+static void huge_accel(estimator_sample_t *s)
+{
+    s->accel_a_mps2.x = 21.0f * 9.81f;
+}
+static void huge_rate(estimator_sample_t *s)
+{
+    s->gyro_radps.z = 20.5f;
+}
+static void long_hand(estimator_sample_t *s)
+{
+    s->hand.w *= 1.2f;
+    s->hand.x *= 1.2f;
+    s->hand.y *= 1.2f;
+    s->hand.z *= 1.2f;
+}
+static void zero_hand(estimator_sample_t *s)
+{
+    s->hand = (quat_t){0.0f, 0.0f, 0.0f, 0.0f};
+}
+static void wrist_at_origin(estimator_sample_t *s)
+{
+    s->wrist_m = (vec3_t){0.0f, 0.0f, 0.0f};
+}
+static void zero_dt(estimator_sample_t *s)
+{
+    s->dt_s = 0.0f;
+}
+static void negative_dt(estimator_sample_t *s)
+{
+    s->dt_s = -1e-3f;
+}
+static void nan_dt(estimator_sample_t *s)
+{
+    s->dt_s = NAN;
+}
 /* Positive but below ESTIMATOR_MIN_DT_S: the filter inversion's gain would run away. */
-static void tiny_dt(estimator_sample_t *s) { s->dt_s = 1e-10f; }
-static void short_dt(estimator_sample_t *s) { s->dt_s = 1e-7f; }
+static void tiny_dt(estimator_sample_t *s)
+{
+    s->dt_s = 1e-10f;
+}
+static void short_dt(estimator_sample_t *s)
+{
+    s->dt_s = 1e-7f;
+}
 /* 0.7 m from the shoulder: 0.13 m beyond the 0.57 m arm, past the 0.05 m margin. */
-static void wrist_out_of_reach(estimator_sample_t *s) { s->wrist_m = vec3_scale(s->wrist_m, 0.7f / vec3_norm(s->wrist_m)); }
-static void wrist_far_away(estimator_sample_t *s) { s->wrist_m.x = 4.5e18f; }
+static void wrist_out_of_reach(estimator_sample_t *s)
+{
+    s->wrist_m = vec3_scale(s->wrist_m, 0.7f / vec3_norm(s->wrist_m));
+}
+static void wrist_far_away(estimator_sample_t *s)
+{
+    s->wrist_m.x = 4.5e18f;
+}
 /* Within reach, but 3 cm in 1 ms: 30 m/s, beyond the 10 m/s bound. */
-static void wrist_jump(estimator_sample_t *s) { s->wrist_m.z += 0.03f; }
+static void wrist_jump(estimator_sample_t *s)
+{
+    s->wrist_m.z += 0.03f;
+}
 
 const sample_change_t rejected_sample_changes[REJECTED_SAMPLE_CHANGES] = {
-    nan_gyro, infinite_accel, nan_wrist, nan_hand, huge_accel, huge_rate,
-    long_hand, zero_hand, wrist_at_origin, zero_dt, negative_dt, nan_dt,
-    tiny_dt, short_dt, wrist_out_of_reach, wrist_far_away, wrist_jump};
+    nan_gyro,  infinite_accel, nan_wrist,          nan_hand,       huge_accel,  huge_rate,
+    long_hand, zero_hand,      wrist_at_origin,    zero_dt,        negative_dt, nan_dt,
+    tiny_dt,   short_dt,       wrist_out_of_reach, wrist_far_away, wrist_jump};

@@ -94,9 +94,8 @@ void assert_near_impl(float actual, float expected, float tolerance, const char 
                       const char *file, int line)
 {
     if (!(fabsf(actual - expected) <= tolerance)) {
-        print_error("%s = %.9g, expected %.9g within %.3g (off by %.3g)\n", what,
-                    (double)actual, (double)expected, (double)tolerance,
-                    (double)fabsf(actual - expected));
+        print_error("%s = %.9g, expected %.9g within %.3g (off by %.3g)\n", what, (double)actual,
+                    (double)expected, (double)tolerance, (double)fabsf(actual - expected));
         _fail(file, line);
     }
 }
@@ -105,13 +104,15 @@ void assert_same_rotation_impl(quat_t actual, quat_t expected, float tolerance, 
                                int line)
 {
     float sign = quat_dot(actual, expected) < 0.0f ? -1.0f : 1.0f;
-    float worst = fmaxf(fmaxf(fabsf(sign * actual.w - expected.w), fabsf(sign * actual.x - expected.x)),
-                        fmaxf(fabsf(sign * actual.y - expected.y), fabsf(sign * actual.z - expected.z)));
+    float worst =
+        fmaxf(fmaxf(fabsf(sign * actual.w - expected.w), fabsf(sign * actual.x - expected.x)),
+              fmaxf(fabsf(sign * actual.y - expected.y), fabsf(sign * actual.z - expected.z)));
     if (!(worst <= tolerance)) {
-        print_error("quaternion [%.9g %.9g %.9g %.9g], expected [%.9g %.9g %.9g %.9g] within %.3g\n",
-                    (double)actual.w, (double)actual.x, (double)actual.y, (double)actual.z,
-                    (double)expected.w, (double)expected.x, (double)expected.y,
-                    (double)expected.z, (double)tolerance);
+        print_error(
+            "quaternion [%.9g %.9g %.9g %.9g], expected [%.9g %.9g %.9g %.9g] within %.3g\n",
+            (double)actual.w, (double)actual.x, (double)actual.y, (double)actual.z,
+            (double)expected.w, (double)expected.x, (double)expected.y, (double)expected.z,
+            (double)tolerance);
         _fail(file, line);
     }
 }
@@ -125,8 +126,8 @@ void assert_quat_near_impl(quat_t actual, quat_t expected, float tolerance, cons
         print_error("%s = [%.9g %.9g %.9g %.9g], expected [%.9g %.9g %.9g %.9g] within %.3g "
                     "(off by %.3g)\n",
                     what, (double)actual.w, (double)actual.x, (double)actual.y, (double)actual.z,
-                    (double)expected.w, (double)expected.x, (double)expected.y,
-                    (double)expected.z, (double)tolerance, (double)worst);
+                    (double)expected.w, (double)expected.x, (double)expected.y, (double)expected.z,
+                    (double)tolerance, (double)worst);
         _fail(file, line);
     }
 }
@@ -139,8 +140,8 @@ void test_fit_information_d(const double g[3], const double w0[3], double info[3
     double nw = w0[0] * w0[0] + w0[1] * w0[1] + w0[2] * w0[2];
     for (int i = 0; i < 3; i++) {
         for (int j = 0; j < 3; j++) {
-            info[i][j] = wg2 * ((i == j ? ng : 0) - g[i] * g[j]) +
-                         ww2 * ((i == j ? nw : 0) - w0[i] * w0[j]);
+            info[i][j] =
+                wg2 * ((i == j ? ng : 0) - g[i] * g[j]) + ww2 * ((i == j ? nw : 0) - w0[i] * w0[j]);
         }
     }
     double trace_damping = damping * (info[0][0] + info[1][1] + info[2][2]) / 3;

@@ -49,8 +49,8 @@ quat_d quat_d_from_rotation_vector(const double r[3]);
 void assert_near_impl(float actual, float expected, float tolerance, const char *what,
                       const char *file, int line);
 /* |q - r| or |q + r| within tolerance per component (double cover). */
-void assert_same_rotation_impl(quat_t actual, quat_t expected, float tolerance,
-                               const char *file, int line);
+void assert_same_rotation_impl(quat_t actual, quat_t expected, float tolerance, const char *file,
+                               int line);
 
 /* Every component within tolerance, no sign folding. */
 void assert_quat_near_impl(quat_t actual, quat_t expected, float tolerance, const char *what,
@@ -60,12 +60,12 @@ void assert_quat_near_impl(quat_t actual, quat_t expected, float tolerance, cons
     assert_quat_near_impl((actual), (expected), (tolerance), #actual, __FILE__, __LINE__)
 #define assert_near(actual, expected, tolerance) \
     assert_near_impl((actual), (expected), (tolerance), #actual, __FILE__, __LINE__)
-#define assert_vec3_near(actual, expected, tolerance)                                   \
-    do {                                                                                \
-        vec3_t a_ = (actual), e_ = (expected);                                          \
-        assert_near_impl(a_.x, e_.x, (tolerance), #actual ".x", __FILE__, __LINE__);    \
-        assert_near_impl(a_.y, e_.y, (tolerance), #actual ".y", __FILE__, __LINE__);    \
-        assert_near_impl(a_.z, e_.z, (tolerance), #actual ".z", __FILE__, __LINE__);    \
+#define assert_vec3_near(actual, expected, tolerance)                                \
+    do {                                                                             \
+        vec3_t a_ = (actual), e_ = (expected);                                       \
+        assert_near_impl(a_.x, e_.x, (tolerance), #actual ".x", __FILE__, __LINE__); \
+        assert_near_impl(a_.y, e_.y, (tolerance), #actual ".y", __FILE__, __LINE__); \
+        assert_near_impl(a_.z, e_.z, (tolerance), #actual ".z", __FILE__, __LINE__); \
     } while (0)
 #define assert_same_rotation(actual, expected, tolerance) \
     assert_same_rotation_impl((actual), (expected), (tolerance), __FILE__, __LINE__)
