@@ -169,8 +169,8 @@ static void test_reordered_and_extra_columns(void **state)
                       "adc_gyro_x,t,true_theta1\n"
                       "0.4,hello,0.3,0.2,0.1,-3,-2,-1,9,8,7,6,5,4,3,2,1,8243,2.5,not-a-number\n"),
         SESSION_OK);
-    assert_int_equal(f.reader.field_count, 20);
-    assert_int_equal(f.reader.slot_field[SESSION_COL_T], 19);
+    assert_int_equal(f.reader.stream.field_count, 20);
+    assert_int_equal(f.reader.stream.slot_field[SESSION_COL_T], 19);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     assert_same_double(row.t, 2.5);
     assert_true(row.sample.gyro_radps.x == 1.0f && row.sample.gyro_radps.y == 2.0f &&
@@ -352,7 +352,7 @@ static void test_longest_line(void **state)
         memcpy(text + pad + 1, HEADER, header_length);
         strcpy(text + SESSION_MAX_LINE, crlf ? "\r\n" ROW_AT("0") : "\n" ROW_AT("0"));
         assert_int_equal(open_text(&f, text), SESSION_OK);
-        assert_int_equal(f.reader.field_count, 18);
+        assert_int_equal(f.reader.stream.field_count, 18);
         assert_int_equal(drain(&f, &rows), SESSION_ERROR); /* ROW_AT has no pad column */
         assert_string_equal(session_reader_error(&f.reader)->message,
                             "session.csv:2: 17 fields, the header has 18 (truncated file?)");
@@ -683,8 +683,8 @@ static void test_adc_mode_columns(void **state)
                      "14,hi,not-a-number,13,12,11,10,9,8,7,6,5,4,003,\t2, 1 ,0.4,0.3,0.2,"
                      "0.1,-3,-2,-1,2.5,x\n"),
         SESSION_OK);
-    assert_int_equal(f.reader.slot_field[SESSION_COL_T], 24);
-    assert_int_equal(f.reader.slot_field[SESSION_COL_GYRO_X], 0); /* not looked for */
+    assert_int_equal(f.reader.stream.slot_field[SESSION_COL_T], 24);
+    assert_int_equal(f.reader.stream.slot_field[SESSION_COL_GYRO_X], 0); /* not looked for */
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     for (unsigned i = 0; i < SESSION_ADC_COLUMNS; i++) {
         assert_int_equal(row.adc[i], i + 1u);

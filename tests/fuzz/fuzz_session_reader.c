@@ -1,4 +1,5 @@
-/* Fuzz target: the session CSV reader (host_sim/session_reader.h) over a memory stream.
+/* Fuzz target: the session CSV reader (replay/session_stream.h, through
+ * host_sim/session_reader.h) over a memory stream.
  *
  * Input: one header byte (bit 0: ADC mode, else the SI mode), then the file's bytes.
  *
@@ -9,8 +10,8 @@
  *     with a line the file has and a column within the row, fits its buffer, and is
  *     printable ASCII only: whatever the file holds is escaped before it is shown;
  *   - every accepted row against the file's text, split independently here: the line it
- *     came from (reader.line) has as many fields as the header, each column the reader
- *     takes is a number of replay/number_text.h whose value the row holds (floats
+ *     came from (reader.stream.line) has as many fields as the header, each column the
+ *     reader takes is a number of replay/number_text.h whose value the row holds (floats
  *     rounded as the reader promises: beyond the float range is +-inf), t is finite and
  *     strictly increasing, dt_s and sensor_flags are 0; in ADC mode the counts are the
  *     fields' digits, t is the frame time in whole microseconds and the SI values are 0; in
@@ -86,7 +87,8 @@ static void check_error(const session_reader_t *reader, size_t line_count)
     FUZZ_CHECK(e->line <= line_count);
     if (e->column > 0) {
         FUZZ_CHECK((size_t)e->column <= SESSION_MAX_COLUMNS);
-        FUZZ_CHECK(reader->field_count == 0u || (size_t)e->column <= reader->field_count);
+        FUZZ_CHECK(reader->stream.field_count == 0u ||
+                   (size_t)e->column <= reader->stream.field_count);
     }
 }
 
@@ -139,8 +141,8 @@ static bool same_float(float a, float b)
 
 static double column_value(const session_reader_t *reader, line_t line, unsigned slot)
 {
-    long field = reader->slot_field[slot];
-    FUZZ_CHECK(field >= 1 && (size_t)field <= reader->field_count);
+    long field = reader->stream.slot_field[slot];
+    FUZZ_CHECK(field >= 1 && (size_t)field <= reader->stream.field_count);
     line_t text = field_of(line, (size_t)field - 1u);
     double value = 0.0;
     FUZZ_CHECK(number_text_parse_double(text.text, text.length, &value));
@@ -150,7 +152,7 @@ static double column_value(const session_reader_t *reader, line_t line, unsigned
 static void check_row(const session_reader_t *reader, const session_row_t *row, line_t line,
                       bool adc, bool have_previous, double previous_t)
 {
-    FUZZ_CHECK(fields_in(line) == reader->field_count);
+    FUZZ_CHECK(fields_in(line) == reader->stream.field_count);
     FUZZ_CHECK(isfinite(row->t));
     FUZZ_CHECK(!have_previous || row->t > previous_t);
     FUZZ_CHECK(column_value(reader, line, SESSION_COL_T) == row->t);
@@ -174,7 +176,7 @@ static void check_row(const session_reader_t *reader, const session_row_t *row, 
             FUZZ_CHECK(*sensors[i] == 0.0f);
         }
         for (unsigned ch = 0; ch < SESSION_ADC_COLUMNS; ch++) {
-            long field = reader->slot_field[SESSION_COL_COUNT + ch];
+            long field = reader->stream.slot_field[SESSION_COL_COUNT + ch];
             FUZZ_CHECK(field >= 1);
             line_t text = field_of(line, (size_t)field - 1u);
             uint32_t count = 0;
@@ -216,7 +218,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (status == SESSION_ERROR) {
         check_error(&reader, line_count);
     } else {
-        FUZZ_CHECK(reader.field_count >= 1u && reader.field_count <= SESSION_MAX_COLUMNS);
+        FUZZ_CHECK(reader.stream.field_count >= 1u &&
+                   reader.stream.field_count <= SESSION_MAX_COLUMNS);
         bool have_previous = false;
         double previous_t = 0.0;
         size_t rows = 0;
@@ -229,8 +232,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             }
             rows++;
             FUZZ_CHECK(rows < line_count);
-            FUZZ_CHECK(reader.line >= 2u && reader.line <= line_count);
-            check_row(&reader, &row, lines[reader.line - 1u], adc, have_previous, previous_t);
+            FUZZ_CHECK(reader.stream.line >= 2u && reader.stream.line <= line_count);
+            check_row(&reader, &row, lines[reader.stream.line - 1u], adc, have_previous,
+                      previous_t);
             have_previous = true;
             previous_t = row.t;
         }
