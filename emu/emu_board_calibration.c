@@ -23,7 +23,6 @@
 #include "app_calibration.h"
 #include "app_replay.h"
 #include "emu_figure.h"
-#include "emu_session.h"
 #include "hal_storage.h"
 #include "semihosting.h"
 #include "settings_store.h"
@@ -34,7 +33,7 @@
 
 static calibration_t store;
 static app_replay_t replay;
-static emu_session_t session;
+static session_stream_t session;
 static uint8_t flash[HAL_STORAGE_SLOTS][SLOT_BYTES];
 static uint32_t passes;
 
@@ -166,8 +165,8 @@ int main(void)
     app_settings_t settings, restarted;
     settings_store_t flash_store;
     app_calibration_t calibration;
-    emu_row_t row;
-    emu_session_status_t status;
+    session_values_t row;
+    session_status_t status;
     int32_t input;
     uint32_t collected_rows = 0;
 
@@ -185,12 +184,11 @@ int main(void)
     }
     app_calibration_init(&calibration, &store);
     input = sh_open(path, SH_MODE_READ_BINARY);
-    if (input < 0 || emu_session_open(&session, path, EMU_SESSION_MODE_ADC, emu_read_semihosting,
-                                      &input) != EMU_SESSION_OK) {
-        fail(input < 0 ? "cannot open the session" : session.message);
+    if (input < 0 || emu_open_session(&session, &input, path, SESSION_MODE_ADC) != SESSION_OK) {
+        fail(input < 0 ? "cannot open the session" : session_stream_error(&session)->message);
         return 1;
     }
-    while ((status = emu_session_next(&session, &row)) == EMU_SESSION_OK) {
+    while ((status = session_stream_next(&session, &row)) == SESSION_OK) {
         const double *v = row.value;
         app_step_result_t result;
         if (row_index++ == start_row &&
@@ -198,10 +196,10 @@ int main(void)
             fail("the calibration did not start");
             return 1;
         }
-        vec3_t wrist = {(float)v[EMU_COL_WRIST_X], (float)v[EMU_COL_WRIST_Y],
-                        (float)v[EMU_COL_WRIST_Z]};
-        quat_t hand = {(float)v[EMU_COL_HAND_Q0], (float)v[EMU_COL_HAND_Q1],
-                       (float)v[EMU_COL_HAND_Q2], (float)v[EMU_COL_HAND_Q3]};
+        vec3_t wrist = {(float)v[SESSION_COL_WRIST_X], (float)v[SESSION_COL_WRIST_Y],
+                        (float)v[SESSION_COL_WRIST_Z]};
+        quat_t hand = {(float)v[SESSION_COL_HAND_Q0], (float)v[SESSION_COL_HAND_Q1],
+                       (float)v[SESSION_COL_HAND_Q2], (float)v[SESSION_COL_HAND_Q3]};
         app_replay_row(&replay, row.time_us, row.adc, wrist, hand, &result);
         if (result.estimated && calibration.state == APP_CALIBRATION_COLLECTING) {
             app_calibration_add(&calibration, &result.sample);
@@ -209,8 +207,8 @@ int main(void)
         }
     }
     (void)sh_close(input);
-    if (status != EMU_SESSION_END) {
-        fail(session.message);
+    if (status != SESSION_END) {
+        fail(session_stream_error(&session)->message);
         return 1;
     }
     emu_figure("emu_rows_collected", collected_rows, "rows");

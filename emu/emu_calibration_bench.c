@@ -20,7 +20,6 @@
 #include "calibration.h"
 #include "emu_counter.h"
 #include "emu_figure.h"
-#include "emu_session.h"
 #include "emu_stat.h"
 #include "semihosting.h"
 
@@ -35,9 +34,9 @@
 #define PATH_MAX_LENGTH 512u
 
 static calibration_t calibration;
-static emu_session_t session;
+static session_stream_t session;
 
-static vec3_t column_vector(const double *v, emu_column_t first)
+static vec3_t column_vector(const double *v, session_column_t first)
 {
     return (vec3_t){(float)v[first], (float)v[first + 1], (float)v[first + 2]};
 }
@@ -79,8 +78,8 @@ int main(void)
     estimator_config_t nominal;
     calibration_result_t result;
     emu_stat_t add = {0};
-    emu_row_t row;
-    emu_session_status_t status;
+    session_values_t row;
+    session_status_t status;
     double previous_t = 0.0;
     uint32_t rows = 0, fine_start, coarse_start, fine, coarse;
     uint64_t solve, collect = 0;
@@ -108,27 +107,27 @@ int main(void)
     estimator_config_default(&nominal);
     (void)calibration_initialise(&calibration, &nominal);
     input = sh_open(path, SH_MODE_READ_BINARY);
-    if (input < 0 || emu_session_open(&session, path, EMU_SESSION_MODE_SI, emu_read_semihosting,
-                                      &input) != EMU_SESSION_OK) {
-        sh_puts_stderr(input < 0 ? "cannot open the session\n" : session.message);
+    if (input < 0 || emu_open_session(&session, &input, path, SESSION_MODE_SI) != SESSION_OK) {
+        sh_puts_stderr(input < 0 ? "cannot open the session\n"
+                                 : session_stream_error(&session)->message);
         sh_puts_stderr("\n");
         return 1;
     }
-    while ((status = emu_session_next(&session, &row)) == EMU_SESSION_OK) {
+    while ((status = session_stream_next(&session, &row)) == SESSION_OK) {
         const double *v = row.value;
         estimator_sample_t sample;
         uint32_t start;
         memset(&sample, 0, sizeof sample);
-        sample.gyro_radps = column_vector(v, EMU_COL_GYRO_X);
-        sample.accel_a_mps2 = column_vector(v, EMU_COL_ACC_A_X);
-        sample.accel_b_mps2 = column_vector(v, EMU_COL_ACC_B_X);
-        sample.wrist_m = column_vector(v, EMU_COL_WRIST_X);
-        sample.hand = (quat_t){(float)v[EMU_COL_HAND_Q0], (float)v[EMU_COL_HAND_Q1],
-                               (float)v[EMU_COL_HAND_Q2], (float)v[EMU_COL_HAND_Q3]};
+        sample.gyro_radps = column_vector(v, SESSION_COL_GYRO_X);
+        sample.accel_a_mps2 = column_vector(v, SESSION_COL_ACC_A_X);
+        sample.accel_b_mps2 = column_vector(v, SESSION_COL_ACC_B_X);
+        sample.wrist_m = column_vector(v, SESSION_COL_WRIST_X);
+        sample.hand = (quat_t){(float)v[SESSION_COL_HAND_Q0], (float)v[SESSION_COL_HAND_Q1],
+                               (float)v[SESSION_COL_HAND_Q2], (float)v[SESSION_COL_HAND_Q3]};
         if (rows > 0u) {
-            sample.dt_s = (float)(v[EMU_COL_T] - previous_t);
+            sample.dt_s = (float)(v[SESSION_COL_T] - previous_t);
         }
-        previous_t = v[EMU_COL_T];
+        previous_t = v[SESSION_COL_T];
         start = emu_counter_read();
         (void)calibration_add(&calibration, &sample);
         {
@@ -139,8 +138,8 @@ int main(void)
         rows++;
     }
     (void)sh_close(input);
-    if (status != EMU_SESSION_END) {
-        sh_puts_stderr(session.message);
+    if (status != SESSION_END) {
+        sh_puts_stderr(session_stream_error(&session)->message);
         sh_puts_stderr("\n");
         return 1;
     }

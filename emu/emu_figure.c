@@ -1,4 +1,4 @@
-/* Benchmark and harness figures over semihosting (emu_figure.h). */
+/* Benchmark and harness figures, and the session reader, over semihosting (emu_figure.h). */
 #include "emu_figure.h"
 
 #include "semihosting.h"
@@ -24,7 +24,17 @@ void emu_figure(const char *name, int64_t value, const char *unit)
     sh_puts_stdout("\n");
 }
 
-int32_t emu_read_semihosting(void *context, char *buffer, uint32_t size)
+static int32_t read_semihosting(session_source_t *source, char *buffer, uint32_t size)
 {
-    return sh_read(*(const int32_t *)context, buffer, size);
+    return sh_read(*(const int32_t *)source->context, buffer, size);
+}
+
+session_status_t emu_open_session(session_stream_t *session, int32_t *handle, const char *path,
+                                  session_mode_t mode)
+{
+    static char buffer[EMU_SESSION_BUFFER];
+    static session_source_t source;
+    const session_stream_config_t config = {buffer, sizeof buffer, NULL};
+    source = (session_source_t){read_semihosting, handle, false, NULL};
+    return session_stream_open(session, &source, &config, path, mode);
 }

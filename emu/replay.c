@@ -55,8 +55,8 @@
 
 #include "app_replay.h"
 #include "emu_counter.h"
+#include "emu_figure.h"
 #include "emu_format.h"
-#include "emu_session.h"
 #include "emu_stat.h"
 #include "estimator.h"
 #include "number_text.h"
@@ -74,6 +74,14 @@ emu_profile_t emu_profile;
 #endif
 
 #define PROGRAM "armpose-emu"
+
+/* The profile's front-end cost needs the adc_* sums of an SI replay; the other images read
+ * the SI mode as armpose-sim does. */
+#ifdef EMU_PROFILE
+#define EMU_SI_MODE SESSION_MODE_SI_PLUS_ADC
+#else
+#define EMU_SI_MODE SESSION_MODE_SI
+#endif
 
 /* Benchmark figure names start with the core and build they measure. */
 #ifndef EMU_FIGURE_PREFIX
@@ -337,11 +345,6 @@ static bool output_text(output_t *out, const char *text, uint32_t length)
 /* ---------------------------------------------------------------------------------------
  * Replay */
 
-static int32_t read_host(void *context, char *buffer, uint32_t size)
-{
-    return sh_read(*(const int32_t *)context, buffer, size);
-}
-
 static float to_float(double value)
 {
     /* As the host reader: beyond the float range is inf, which the estimator rejects. */
@@ -354,20 +357,20 @@ static float to_float(double value)
     return (float)value;
 }
 
-static void row_to_sample(const emu_row_t *row, estimator_sample_t *s)
+static void row_to_sample(const session_values_t *row, estimator_sample_t *s)
 {
     const double *v = row->value;
     memset(s, 0, sizeof *s);
-    s->gyro_radps = (vec3_t){to_float(v[EMU_COL_GYRO_X]), to_float(v[EMU_COL_GYRO_Y]),
-                             to_float(v[EMU_COL_GYRO_Z])};
-    s->accel_a_mps2 = (vec3_t){to_float(v[EMU_COL_ACC_A_X]), to_float(v[EMU_COL_ACC_A_Y]),
-                               to_float(v[EMU_COL_ACC_A_Z])};
-    s->accel_b_mps2 = (vec3_t){to_float(v[EMU_COL_ACC_B_X]), to_float(v[EMU_COL_ACC_B_Y]),
-                               to_float(v[EMU_COL_ACC_B_Z])};
-    s->wrist_m = (vec3_t){to_float(v[EMU_COL_WRIST_X]), to_float(v[EMU_COL_WRIST_Y]),
-                          to_float(v[EMU_COL_WRIST_Z])};
-    s->hand = (quat_t){to_float(v[EMU_COL_HAND_Q0]), to_float(v[EMU_COL_HAND_Q1]),
-                       to_float(v[EMU_COL_HAND_Q2]), to_float(v[EMU_COL_HAND_Q3])};
+    s->gyro_radps = (vec3_t){to_float(v[SESSION_COL_GYRO_X]), to_float(v[SESSION_COL_GYRO_Y]),
+                             to_float(v[SESSION_COL_GYRO_Z])};
+    s->accel_a_mps2 = (vec3_t){to_float(v[SESSION_COL_ACC_A_X]), to_float(v[SESSION_COL_ACC_A_Y]),
+                               to_float(v[SESSION_COL_ACC_A_Z])};
+    s->accel_b_mps2 = (vec3_t){to_float(v[SESSION_COL_ACC_B_X]), to_float(v[SESSION_COL_ACC_B_Y]),
+                               to_float(v[SESSION_COL_ACC_B_Z])};
+    s->wrist_m = (vec3_t){to_float(v[SESSION_COL_WRIST_X]), to_float(v[SESSION_COL_WRIST_Y]),
+                          to_float(v[SESSION_COL_WRIST_Z])};
+    s->hand = (quat_t){to_float(v[SESSION_COL_HAND_Q0]), to_float(v[SESSION_COL_HAND_Q1]),
+                       to_float(v[SESSION_COL_HAND_Q2]), to_float(v[SESSION_COL_HAND_Q3])};
 }
 
 typedef struct {
@@ -425,14 +428,14 @@ static void profile_step(replay_stats_t *stats, uint32_t whole)
 /* The robot pose of a row, as the application receives it. */
 static vec3_t row_wrist(const double *v)
 {
-    return (vec3_t){to_float(v[EMU_COL_WRIST_X]), to_float(v[EMU_COL_WRIST_Y]),
-                    to_float(v[EMU_COL_WRIST_Z])};
+    return (vec3_t){to_float(v[SESSION_COL_WRIST_X]), to_float(v[SESSION_COL_WRIST_Y]),
+                    to_float(v[SESSION_COL_WRIST_Z])};
 }
 
 static quat_t row_hand(const double *v)
 {
-    return (quat_t){to_float(v[EMU_COL_HAND_Q0]), to_float(v[EMU_COL_HAND_Q1]),
-                    to_float(v[EMU_COL_HAND_Q2]), to_float(v[EMU_COL_HAND_Q3])};
+    return (quat_t){to_float(v[SESSION_COL_HAND_Q0]), to_float(v[SESSION_COL_HAND_Q1]),
+                    to_float(v[SESSION_COL_HAND_Q2]), to_float(v[SESSION_COL_HAND_Q3])};
 }
 
 typedef enum {
@@ -441,7 +444,7 @@ typedef enum {
     ROW_RANGE_ERROR               /* reported here */
 } row_write_t;
 
-static row_write_t write_row(const emu_session_t *session, output_t *out, double t,
+static row_write_t write_row(const session_stream_t *session, output_t *out, double t,
                              const estimator_output_t *posture, uint32_t *nonfinite)
 {
     char line[EMU_ROW_MAX];
@@ -455,11 +458,11 @@ static row_write_t write_row(const emu_session_t *session, output_t *out, double
 }
 
 /* After the last row (or a failed one): the reader's error, the output's, the warning. */
-static int finish_replay(const emu_session_t *session, emu_session_status_t status,
+static int finish_replay(const session_stream_t *session, session_status_t status,
                          output_t *out, uint32_t nonfinite)
 {
-    if (status == EMU_SESSION_ERROR) {
-        error_message(session->message, NULL, NULL);
+    if (status == SESSION_ERROR) {
+        error_message(session_stream_error(session)->message, NULL, NULL);
         return EXIT_DATA;
     }
     if (!output_drain(out)) {
@@ -473,27 +476,27 @@ static int finish_replay(const emu_session_t *session, emu_session_status_t stat
     return EXIT_OK;
 }
 
-static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
+static int replay(session_stream_t *session, estimator_t *estimator, output_t *out,
                   replay_stats_t *stats)
 {
-    emu_row_t row;
+    session_values_t row;
     estimator_output_t posture;
     double previous_t = 0.0;
     uint32_t nonfinite = 0;
-    emu_session_status_t status;
+    session_status_t status;
 
 #ifdef EMU_PROFILE
     stats->residual = profile_residual();
     stats->frontend_ok = emu_frontend_init();
 #endif
-    while ((status = emu_session_next(session, &row)) == EMU_SESSION_OK) {
+    while ((status = session_stream_next(session, &row)) == SESSION_OK) {
         estimator_sample_t sample;
         row_to_sample(&row, &sample);
         if (stats->samples > 0) {
-            double dt = row.value[EMU_COL_T] - previous_t;
+            double dt = row.value[SESSION_COL_T] - previous_t;
             sample.dt_s = dt < 1e30 ? (float)dt : 1e30f;
         }
-        previous_t = row.value[EMU_COL_T];
+        previous_t = row.value[SESSION_COL_T];
 
         /* Everything used since the last paint (reader, formatter, the last step). */
         uint32_t program = stack_high_water_bytes();
@@ -544,9 +547,9 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
 #endif
         }
 #ifdef EMU_PROFILE
-        if (stats->frontend_ok && emu_session_has(session, EMU_COL_ADC_FIRST)) {
+        if (stats->frontend_ok && session_stream_has(session, SESSION_SLOT_ADC_FIRST)) {
             uint32_t cost;
-            if (!emu_frontend_step(&row.value[EMU_COL_ADC_FIRST], &cost)) {
+            if (!emu_frontend_step(&row.value[SESSION_SLOT_ADC_FIRST], &cost)) {
                 error_message(session->name, ": an adc_* value is not a count", NULL);
                 return EXIT_DATA;
             }
@@ -558,7 +561,8 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
         stats->gyro_only += (flags & ESTIMATOR_FLAG_GYRO_ONLY) != 0;
         stats->restarts += (flags & ESTIMATOR_FLAG_RESTARTED) != 0;
 
-        row_write_t written = write_row(session, out, row.value[EMU_COL_T], &posture, &nonfinite);
+        row_write_t written = write_row(session, out, row.value[SESSION_COL_T], &posture,
+                                        &nonfinite);
         if (written == ROW_RANGE_ERROR) {
             return EXIT_DATA;
         }
@@ -570,19 +574,19 @@ static int replay(emu_session_t *session, estimator_t *estimator, output_t *out,
 }
 
 /* ADC mode: every row through the board application. */
-static int replay_adc(emu_session_t *session, app_replay_t *app, output_t *out)
+static int replay_adc(session_stream_t *session, app_replay_t *app, output_t *out)
 {
-    emu_row_t row;
+    session_values_t row;
     app_step_result_t result;
     uint32_t nonfinite = 0;
-    emu_session_status_t status;
+    session_status_t status;
 
-    while ((status = emu_session_next(session, &row)) == EMU_SESSION_OK) {
+    while ((status = session_stream_next(session, &row)) == SESSION_OK) {
         const double *v = row.value;
         vec3_t wrist = row_wrist(v);
         quat_t hand = row_hand(v);
         app_replay_row(app, row.time_us, row.adc, wrist, hand, &result);
-        row_write_t written = write_row(session, out, v[EMU_COL_T], &result.output, &nonfinite);
+        row_write_t written = write_row(session, out, v[SESSION_COL_T], &result.output, &nonfinite);
         if (written == ROW_RANGE_ERROR) {
             return EXIT_DATA;
         }
@@ -645,16 +649,16 @@ static void print_bench(const replay_stats_t *s)
 
 #ifdef EMU_BOARD_BENCH
 /* ADC mode with the board's CAN work around each step, every part counted. */
-static int replay_board(emu_session_t *session, app_replay_t *app, output_t *out,
+static int replay_board(session_stream_t *session, app_replay_t *app, output_t *out,
                         emu_board_bench_t *bench)
 {
-    emu_row_t row;
+    session_values_t row;
     app_step_result_t result;
     uint32_t nonfinite = 0;
-    emu_session_status_t status;
+    session_status_t status;
 
     emu_board_bench_init(bench);
-    while ((status = emu_session_next(session, &row)) == EMU_SESSION_OK) {
+    while ((status = session_stream_next(session, &row)) == SESSION_OK) {
         const double *v = row.value;
         vec3_t wrist = row_wrist(v);
         quat_t hand = row_hand(v);
@@ -669,7 +673,7 @@ static int replay_board(emu_session_t *session, app_replay_t *app, output_t *out
                           NULL);
             return EXIT_DATA;
         }
-        row_write_t written = write_row(session, out, v[EMU_COL_T], &result.output, &nonfinite);
+        row_write_t written = write_row(session, out, v[SESSION_COL_T], &result.output, &nonfinite);
         if (written == ROW_RANGE_ERROR) {
             return EXIT_DATA;
         }
@@ -808,7 +812,7 @@ static int format_check(const options_t *options, output_t *out)
 /* ---------------------------------------------------------------------------------------
  * Main */
 
-static emu_session_t session;
+static session_stream_t session;
 static estimator_t estimator;
 static output_t output;
 static replay_stats_t stats;
@@ -868,10 +872,9 @@ int main(void)
             return EXIT_DATA;
         }
         /* The header first: a wrong file fails before the output is created. */
-        if (emu_session_open(&session, options.input,
-                             options.adc ? EMU_SESSION_MODE_ADC : EMU_SESSION_MODE_SI,
-                             read_host, &input) != EMU_SESSION_OK) {
-            error_message(session.message, NULL, NULL);
+        if (emu_open_session(&session, &input, options.input,
+                             options.adc ? SESSION_MODE_ADC : EMU_SI_MODE) != SESSION_OK) {
+            error_message(session_stream_error(&session)->message, NULL, NULL);
             (void)sh_close(input);
             return EXIT_DATA;
         }

@@ -20,8 +20,8 @@ M3_LDFLAGS  := $(M3_ARCH) -nostartfiles --specs=nano.specs -T emu/m3/mps2_an385.
 M3_UNROLLED_SRC := $(TARGET_UNROLLED_SRC) firmware/fixed/fixed_cov.c firmware/fixed/fixed_ekf.c \
                    firmware/fixed/fixed_attitude.c
 
-M3_HAL_SRC  := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c \
-               emu/emu_platform.c emu/emu_session.c emu/emu_format.c \
+M3_HAL_SRC  := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c emu/emu_figure.c \
+               emu/emu_platform.c emu/emu_format.c \
                emu/replay.c
 
 M3_FIXED     := $(BUILD)/target-m3-fixed

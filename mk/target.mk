@@ -8,7 +8,7 @@
 #                       the estimator's step and one whole frame of the board loop
 #
 # Included from the Makefile; uses its BUILD, HOST, SIM, PYTHON, PYENV, FIRMWARE_SRC and
-# REPLAY_SRC (replay/: the session number text, shared with the host build).
+# REPLAY_SRC (replay/: the session reader and its number text, shared with the host build).
 
 ARM_CC     ?= arm-none-eabi-gcc
 ARM_SIZE   ?= arm-none-eabi-size
@@ -46,7 +46,7 @@ TARGET_LDLIBS   := -lm -lc -lgcc
 # scripts/armpose/emu.py; QEMU_ARM in the environment names another binary.
 
 EMU_HAL_SRC := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c emu/emu_figure.c \
-               emu/emu_platform.c emu/emu_session.c emu/emu_format.c \
+               emu/emu_platform.c emu/emu_format.c \
                emu/replay.c
 EMU_SRC     := $(FIRMWARE_SRC) $(REPLAY_SRC) $(EMU_HAL_SRC)
 EMU_OBJ     := $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(EMU_SRC))

@@ -1,7 +1,8 @@
-/* Decimal text to double and back, for the session replay of both platforms: the Linux host
- * (host_sim/session_reader.c, host_sim/posture_writer.c) and the emulated Cortex-M4F
- * (emu/emu_session.c, emu/emu_format.c) link this one file, so the same session
- * text gives the same doubles and the same posture text on both.
+/* Decimal text to double and back, for the session replay of both platforms: the session
+ * reader they share (replay/session_stream.c) and the posture writers of the Linux host
+ * (host_sim/posture_writer.c) and of the emulated Cortex-M4F (emu/emu_format.c) use this
+ * one file, so the same session text gives the same doubles and the same posture text on
+ * both.
  *
  * Portable C99 with no allocation, no static state, no stdio, no strtod or printf, no
  * locale and no fma: only integer arithmetic and IEEE binary64 `double` operations, which
