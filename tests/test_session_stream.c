@@ -11,16 +11,9 @@
 #include <string.h>
 
 #include "session_stream.h"
+#include "session_text.h"
 #include "test_support.h"
 
-#define HEADER                                                                             \
-    "t,gyro_x,gyro_y,gyro_z,acc_a_x,acc_a_y,acc_a_z,acc_b_x,acc_b_y,acc_b_z,"             \
-    "wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3"
-#define ROW_AT(t) t ",0.1,0.2,0.3,1,2,9.81,1.5,2.5,9.5,0.27,0.01,-0.3,1,0,0,0"
-#define ADC_NAMES                                                                          \
-    "adc_acc_a_x,adc_acc_a_y,adc_acc_a_z,adc_acc_a_x2,adc_acc_b_x,adc_acc_b_y,adc_acc_b_z,"  \
-    "adc_acc_b_x2,adc_gyro_x,adc_gyro_y,adc_gyro_z,adc_gyro_ref_x,adc_gyro_ref_y,"           \
-    "adc_gyro_ref_z"
 #define ADC_COUNTS "1,2,3,4,5,6,7,8,9,10,11,12,13,14"
 
 /* ---------------------------------------------------------------------------------------
@@ -142,8 +135,7 @@ static char *build_text(int which, size_t *length)
         break;
     case 4:                       /* ADC mode's columns after a long one */
         n = snprintf(text, capacity,
-                     "%.300s,t,wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3,"
-                     ADC_NAMES "\n%.700s,0.001,0.27,0.01,-0.3,1,0,0,0," ADC_COUNTS "\n"
+                     "%.300s," ADC_HEADER "\n%.700s,0.001,0.27,0.01,-0.3,1,0,0,0," ADC_COUNTS "\n"
                      "%.300s,0.002,0.27,0.01,-0.3,1,0,0,0," ADC_COUNTS ",9\n",
                      pad, pad, pad);
         break;
