@@ -8,8 +8,8 @@
 #                       the estimator's step and one whole frame of the board loop
 #
 # Included from the Makefile; uses its BUILD, HOST, SIM, PYTHON, PYENV, FIRMWARE_SRC and
-# REPLAY_SRC (replay/: the session number text, shared with the host build), and
-# mk/common.mk's toolchain and Cortex-M4F flags.
+# REPLAY_SRC (replay/: the session reader and its number text, shared with the host build),
+# and mk/common.mk's toolchain and Cortex-M4F flags.
 
 include mk/common.mk
 
@@ -27,7 +27,7 @@ TARGET_CPPFLAGS := $(CORE_INCLUDES) -Ihal/stm32f4 -Iemu $(ARITH_DEFS) -MMD -MP
 # scripts/armpose/emu.py; QEMU_ARM in the environment names another binary.
 
 EMU_HAL_SRC := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c emu/emu_figure.c \
-               emu/emu_platform.c emu/emu_session.c emu/emu_format.c \
+               emu/emu_platform.c emu/emu_format.c \
                emu/replay.c
 EMU_SRC     := $(FIRMWARE_SRC) $(REPLAY_SRC) $(EMU_HAL_SRC)
 EMU_OBJ     := $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(EMU_SRC))

@@ -9,20 +9,11 @@
 #include <string.h>
 
 #include "session_reader.h"
+#include "session_text.h"
 #include "test_support.h"
 
-#define HEADER                                                                             \
-    "t,gyro_x,gyro_y,gyro_z,acc_a_x,acc_a_y,acc_a_z,acc_b_x,acc_b_y,acc_b_z,"             \
-    "wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3"
-#define ROW_AT(t) t ",0.1,0.2,0.3,1,2,9.81,1.5,2.5,9.5,0.27,0.01,-0.3,1,0,0,0"
-
-/* The ADC mode's columns without the SI sensor ones, and a row of them: the 14 counts
- * 1000 .. 13000 in channel order, then 4294967295 for the last. */
-#define ADC_NAMES                                                                          \
-    "adc_acc_a_x,adc_acc_a_y,adc_acc_a_z,adc_acc_a_x2,adc_acc_b_x,adc_acc_b_y,adc_acc_b_z,"  \
-    "adc_acc_b_x2,adc_gyro_x,adc_gyro_y,adc_gyro_z,adc_gyro_ref_x,adc_gyro_ref_y,"           \
-    "adc_gyro_ref_z"
-#define ADC_HEADER "t,wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,hand_q2,hand_q3," ADC_NAMES
+/* A row of the ADC mode's columns: the 14 counts 1000 .. 13000 in channel order, then
+ * 4294967295 for the last. */
 #define ADC_COUNTS "1000,2000,3000,4000,5000,6000,7000,8000,9000,10000,11000,12000,13000"
 #define ADC_ROW_AT(t) t ",0.27,0.01,-0.3,1,0,0,0," ADC_COUNTS ",4294967295"
 
@@ -169,8 +160,8 @@ static void test_reordered_and_extra_columns(void **state)
                       "adc_gyro_x,t,true_theta1\n"
                       "0.4,hello,0.3,0.2,0.1,-3,-2,-1,9,8,7,6,5,4,3,2,1,8243,2.5,not-a-number\n"),
         SESSION_OK);
-    assert_int_equal(f.reader.field_count, 20);
-    assert_int_equal(f.reader.slot_field[SESSION_COL_T], 19);
+    assert_int_equal(f.reader.stream.field_count, 20);
+    assert_int_equal(f.reader.stream.slot_field[SESSION_COL_T], 19);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     assert_same_double(row.t, 2.5);
     assert_true(row.sample.gyro_radps.x == 1.0f && row.sample.gyro_radps.y == 2.0f &&
@@ -352,7 +343,7 @@ static void test_longest_line(void **state)
         memcpy(text + pad + 1, HEADER, header_length);
         strcpy(text + SESSION_MAX_LINE, crlf ? "\r\n" ROW_AT("0") : "\n" ROW_AT("0"));
         assert_int_equal(open_text(&f, text), SESSION_OK);
-        assert_int_equal(f.reader.field_count, 18);
+        assert_int_equal(f.reader.stream.field_count, 18);
         assert_int_equal(drain(&f, &rows), SESSION_ERROR); /* ROW_AT has no pad column */
         assert_string_equal(session_reader_error(&f.reader)->message,
                             "session.csv:2: 17 fields, the header has 18 (truncated file?)");
@@ -683,8 +674,8 @@ static void test_adc_mode_columns(void **state)
                      "14,hi,not-a-number,13,12,11,10,9,8,7,6,5,4,003,\t2, 1 ,0.4,0.3,0.2,"
                      "0.1,-3,-2,-1,2.5,x\n"),
         SESSION_OK);
-    assert_int_equal(f.reader.slot_field[SESSION_COL_T], 24);
-    assert_int_equal(f.reader.slot_field[SESSION_COL_GYRO_X], 0); /* not looked for */
+    assert_int_equal(f.reader.stream.slot_field[SESSION_COL_T], 24);
+    assert_int_equal(f.reader.stream.slot_field[SESSION_COL_GYRO_X], 0); /* not looked for */
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     for (unsigned i = 0; i < SESSION_ADC_COLUMNS; i++) {
         assert_int_equal(row.adc[i], i + 1u);
