@@ -50,8 +50,8 @@ session_status_t session_reader_open(session_reader_t *reader, FILE *file, const
     return session_reader_open_mode(reader, file, name, SESSION_MODE_SI);
 }
 
-session_status_t session_reader_open_mode(session_reader_t *reader, FILE *file,
-                                          const char *name, session_mode_t mode)
+session_status_t session_reader_open_mode(session_reader_t *reader, FILE *file, const char *name,
+                                          session_mode_t mode)
 {
     session_stream_config_t config;
 

@@ -38,9 +38,8 @@ static inline void end_row(app_replay_t *replay, const app_step_result_t *result
     }
 }
 
-void app_replay_row(app_replay_t *replay, uint64_t time_us,
-                    const uint32_t sums[HAL_ADC_CHANNELS], vec3_t wrist_m, quat_t hand,
-                    app_step_result_t *result)
+void app_replay_row(app_replay_t *replay, uint64_t time_us, const uint32_t sums[HAL_ADC_CHANNELS],
+                    vec3_t wrist_m, quat_t hand, app_step_result_t *result)
 {
     hal_adc_frame_t frame;
     begin_row(replay, time_us, sums, &wrist_m, &hand, &frame);

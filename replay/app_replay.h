@@ -22,7 +22,7 @@
 typedef struct {
     app_t app;
     uint32_t rows;
-    uint32_t gyro_only;           /* rows whose estimator step ran gyro-only */
+    uint32_t gyro_only; /* rows whose estimator step ran gyro-only */
 } app_replay_t;
 
 /* app_init with the settings, then app_start. On an error the replay is unusable. */
@@ -31,9 +31,8 @@ app_error_t app_replay_init(app_replay_t *replay, const app_settings_t *settings
 
 /* One session row: pose, then frame. *result is app_step's; result->output is the posture
  * to write (the last one the estimator produced, repeated while it does not run). */
-void app_replay_row(app_replay_t *replay, uint64_t time_us,
-                    const uint32_t sums[HAL_ADC_CHANNELS], vec3_t wrist_m, quat_t hand,
-                    app_step_result_t *result);
+void app_replay_row(app_replay_t *replay, uint64_t time_us, const uint32_t sums[HAL_ADC_CHANNELS],
+                    vec3_t wrist_m, quat_t hand, app_step_result_t *result);
 
 /* app_replay_row in the pieces around its app_step, for a caller that times the step on
  * its own (emu/replay.c --adc --bench); app_replay_row is exactly

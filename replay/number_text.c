@@ -7,11 +7,11 @@
 
 /* Everything below assumes IEEE 754 binary64 doubles, stored in the byte order of a
  * uint64_t (true on x86-64 and on the Cortex-M4F). */
-typedef char number_text_needs_binary64[(FLT_RADIX == 2 && DBL_MANT_DIG == 53 &&
-                                         DBL_MAX_EXP == 1024 && DBL_MIN_EXP == -1021 &&
-                                         sizeof(double) == sizeof(uint64_t))
-                                            ? 1
-                                            : -1];
+typedef char
+    number_text_needs_binary64[(FLT_RADIX == 2 && DBL_MANT_DIG == 53 && DBL_MAX_EXP == 1024 &&
+                                DBL_MIN_EXP == -1021 && sizeof(double) == sizeof(uint64_t))
+                                   ? 1
+                                   : -1];
 
 #define FRACTION_BITS 52
 #define FRACTION_MASK ((UINT64_C(1) << FRACTION_BITS) - 1u)
@@ -33,14 +33,14 @@ typedef char number_text_needs_binary64[(FLT_RADIX == 2 && DBL_MANT_DIG == 53 &&
 
 /* Exactly representable powers of ten: 10^22 is the largest (5^22 < 2^53). */
 static const double exact_pow10[23] = {
-    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11,
+    1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
     1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
 };
-static const uint32_t pow10_u32[10] = {1u, 10u, 100u, 1000u, 10000u, 100000u, 1000000u,
-                                       10000000u, 100000000u, 1000000000u};
-static const uint32_t pow5_u32[14] = {1u, 5u, 25u, 125u, 625u, 3125u, 15625u, 78125u,
-                                      390625u, 1953125u, 9765625u, 48828125u, 244140625u,
-                                      1220703125u};
+static const uint32_t pow10_u32[10] = {1u,      10u,      100u,      1000u,      10000u,
+                                       100000u, 1000000u, 10000000u, 100000000u, 1000000000u};
+static const uint32_t pow5_u32[14] = {1u,       5u,        25u,        125u,       625u,
+                                      3125u,    15625u,    78125u,     390625u,    1953125u,
+                                      9765625u, 48828125u, 244140625u, 1220703125u};
 
 static double double_from_bits(uint64_t bits)
 {
@@ -124,7 +124,7 @@ static const char *scan_exponent(const char *p, const char *end, char marker, lo
         q++;
     }
     if (q == end || !is_digit(*q)) {
-        return p;                 /* "1e", "1e+": the number ends before the e */
+        return p; /* "1e", "1e+": the number ends before the e */
     }
     q = scan_exponent_digits(q, end, &exponent);
     *power += negative ? -exponent : exponent;
@@ -146,7 +146,7 @@ static const char *scan_exponent(const char *p, const char *end, char marker, lo
 
 typedef struct {
     uint32_t word[BIG_WORDS];
-    unsigned used;                /* word[used - 1] != 0, or used == 0 for zero */
+    unsigned used; /* word[used - 1] != 0, or used == 0 for zero */
     bool overflow;
 } big_t;
 
@@ -209,8 +209,8 @@ static void big_shift_left(big_t *b, unsigned long bits)
         b->word[b->used + words] = spill;
     }
     for (i = b->used - 1; i > 0; i--) {
-        b->word[i + words] = shift > 0 ? b->word[i] << shift | b->word[i - 1] >> (32u - shift)
-                                       : b->word[i];
+        b->word[i + words] =
+            shift > 0 ? b->word[i] << shift | b->word[i - 1] >> (32u - shift) : b->word[i];
     }
     b->word[words] = b->word[0] << shift;
     for (i = 0; i < words; i++) {
@@ -272,7 +272,7 @@ static uint64_t round_binary(uint64_t m, long exponent2, bool sticky)
     while (bit_length < 64 && (m >> bit_length) != 0) {
         bit_length++;
     }
-    top = exponent2 + bit_length - 1;          /* value in [2^top, 2^(top+1)) */
+    top = exponent2 + bit_length - 1; /* value in [2^top, 2^(top+1)) */
     if (top > 1023) {
         return INFINITY_BITS;
     }
@@ -280,7 +280,7 @@ static uint64_t round_binary(uint64_t m, long exponent2, bool sticky)
     lowest = top - FRACTION_BITS > SUBNORMAL_EXPONENT ? top - FRACTION_BITS : SUBNORMAL_EXPONENT;
     drop = lowest - exponent2;
     if (drop <= 0) {
-        kept = m << -drop;                     /* exact: at most 53 bits */
+        kept = m << -drop; /* exact: at most 53 bits */
     } else {
         if (drop < 64) {
             kept = m >> drop;
@@ -293,7 +293,7 @@ static uint64_t round_binary(uint64_t m, long exponent2, bool sticky)
             half = drop == 64 ? UINT64_C(1) << 63 : 0;
         }
         if (half != 0 && (rest > half || (rest == half && (sticky || (kept & 1u) != 0)))) {
-            kept++;                            /* may carry into the next binade: still right */
+            kept++; /* may carry into the next binade: still right */
         }
     }
     /* kept * 2^lowest: a normal kept has its hidden bit at 2^52, which adds the one the
@@ -307,22 +307,21 @@ static uint64_t round_binary(uint64_t m, long exponent2, bool sticky)
  * Decimal significand to double */
 
 typedef struct {
-    const char *begin;            /* the significand's text: digits and at most one '.' */
+    const char *begin; /* the significand's text: digits and at most one '.' */
     const char *end;
-    unsigned significant;         /* digits from the first non-zero one */
-    uint64_t head;                /* the first HEAD_DIGITS_MAX of them */
+    unsigned significant; /* digits from the first non-zero one */
+    uint64_t head;        /* the first HEAD_DIGITS_MAX of them */
     unsigned head_digits;
-    long power;                   /* value = (all significant digits) * 10^power */
+    long power; /* value = (all significant digits) * 10^power */
 } decimal_t;
 
 /* Digits from p on, with the first HEAD_DIGITS_MAX significant ones accumulated into *head;
  * *significant counts them all. Returns where the digits stop. */
-static const char *scan_digits(const char *p, const char *end, uint64_t *head,
-                               size_t *significant)
+static const char *scan_digits(const char *p, const char *end, uint64_t *head, size_t *significant)
 {
     if (*significant == 0) {
         while (p < end && *p == '0') {
-            p++;                  /* leading zeros carry no information */
+            p++; /* leading zeros carry no information */
         }
     }
     for (; p < end && is_digit(*p); p++) {
@@ -388,15 +387,14 @@ static double scale_by_pow10(double value, long power)
 
 /* Sign of digits * 10^power - h, h the halfway point between the positive double `bits`
  * and the next one up, (2m + 1) * 2^(k-1). */
-static int compare_with_halfway(const big_t *digits, long power, uint64_t bits,
-                                bool *overflow)
+static int compare_with_halfway(const big_t *digits, long power, uint64_t bits, bool *overflow)
 {
     uint64_t biased = bits >> FRACTION_BITS;
     uint64_t m = bits & FRACTION_MASK;
     long k = SUBNORMAL_EXPONENT;
     big_t lhs = *digits;
     big_t rhs;
-    long lhs_two = 0;             /* powers of two still owed to each side */
+    long lhs_two = 0; /* powers of two still owed to each side */
     long rhs_two;
     long common;
 
@@ -406,10 +404,10 @@ static int compare_with_halfway(const big_t *digits, long power, uint64_t bits,
     }
     big_set(&rhs, 2u * m + 1u);
     rhs_two = k - 1;
-    if (power >= 0) {             /* digits * 5^p * 2^p */
+    if (power >= 0) { /* digits * 5^p * 2^p */
         big_mul_pow5(&lhs, (unsigned long)power);
         lhs_two = power;
-    } else {                      /* both sides times 10^-p */
+    } else { /* both sides times 10^-p */
         big_mul_pow5(&rhs, (unsigned long)-power);
         rhs_two -= power;
     }
@@ -439,7 +437,7 @@ static uint64_t nearest_bits(const big_t *digits, long power, uint64_t bits, boo
         return c == 0 ? bits + (bits & 1u) : bits;
     }
     if (c == 0) {
-        return bits + (bits & 1u);             /* a tie: the even neighbour */
+        return bits + (bits & 1u); /* a tie: the even neighbour */
     }
     while (bits > 0 && !*overflow) {
         c = compare_with_halfway(digits, power, bits - 1u, overflow);
@@ -498,13 +496,13 @@ static bool decimal_to_double(const decimal_t *d, double *value)
         }
     }
 
-    lead = power + (long)d->significant - 1;  /* value in [10^lead, 10^(lead+1)) */
+    lead = power + (long)d->significant - 1; /* value in [10^lead, 10^(lead+1)) */
     if (lead > 308) {
-        *value = HUGE_VAL;                     /* >= 10^309 > DBL_MAX */
+        *value = HUGE_VAL; /* >= 10^309 > DBL_MAX */
         return true;
     }
     if (lead < -324) {
-        *value = 0.0;                          /* < 10^-324, below half the least subnormal */
+        *value = 0.0; /* < 10^-324, below half the least subnormal */
         return true;
     }
 
@@ -530,7 +528,7 @@ static bool decimal_to_double(const decimal_t *d, double *value)
     guess = bits_from_double(
         scale_by_pow10((double)head, power + (long)(d->significant - d->head_digits)));
     if (guess >= INFINITY_BITS) {
-        guess = INFINITY_BITS - 1u;            /* the largest finite double */
+        guess = INFINITY_BITS - 1u; /* the largest finite double */
     }
     guess = nearest_bits(&digits, power, guess, &overflow);
     *value = double_from_bits(guess);
@@ -545,7 +543,7 @@ static bool decimal_to_double(const decimal_t *d, double *value)
 static const char *scan_hex(const char *p, const char *end, double *value)
 {
     uint64_t m = 0;
-    unsigned stored = 0;          /* significant hex digits in m: 15 keep m >= 2^56 */
+    unsigned stored = 0; /* significant hex digits in m: 15 keep m >= 2^56 */
     bool sticky = false;
     bool any_digit = false;
     bool fraction = false;
@@ -612,7 +610,7 @@ size_t number_text_scan_double(const char *text, size_t length, double *value)
         if (*p == '0' && end - p >= 2 && (p[1] == 'x' || p[1] == 'X')) {
             stop = scan_hex(p + 2, end, &magnitude);
         }
-        if (stop == NULL) {       /* not hex ("0x" alone is the number 0) */
+        if (stop == NULL) { /* not hex ("0x" alone is the number 0) */
             stop = scan_decimal(p, end, &decimal);
             if (stop == NULL || !decimal_to_double(&decimal, &magnitude)) {
                 return 0;
@@ -631,7 +629,7 @@ size_t number_text_scan_double(const char *text, size_t length, double *value)
                  q++) {
             }
             if (q < end && *q == ')') {
-                p = q + 1;        /* nan(chars); without the ')' only "nan" is a number */
+                p = q + 1; /* nan(chars); without the ')' only "nan" is a number */
             }
         }
         magnitude = (double)NAN;
@@ -725,7 +723,7 @@ static uint32_t scaled_fraction(double fraction, double scale)
 {
     double product = fraction * scale;
     double rounded = round_to_integer(product);
-    double excess = product - rounded;         /* exact (Sterbenz) */
+    double excess = product - rounded; /* exact (Sterbenz) */
     if (excess == 0.5 || excess == -0.5) {
         double error = product_error(fraction, scale, product);
         if (excess == 0.5 && error > 0.0) {
@@ -775,7 +773,7 @@ size_t number_text_format_fixed(char *out, double value, unsigned decimals)
         decimals = NUMBER_TEXT_DECIMALS_MAX;
     }
     if (signbit(value)) {
-        out[length++] = '-';      /* printf keeps the sign of -0.0 and of -0.0000000001 */
+        out[length++] = '-'; /* printf keeps the sign of -0.0 and of -0.0000000001 */
     }
     magnitude = fabs(value);
     if (!(magnitude < TWO_POW_64)) {
@@ -799,7 +797,7 @@ size_t number_text_format_fixed(char *out, double value, unsigned decimals)
     }
     scaled = scaled_fraction(fraction, exact_pow10[decimals]);
     if (scaled == pow10_u32[decimals]) {
-        integer++;                /* 0.9999999996 -> 1.000000000; only below 2^52 */
+        integer++; /* 0.9999999996 -> 1.000000000; only below 2^52 */
         scaled = 0;
     }
     length += number_text_format_unsigned(out + length, integer);

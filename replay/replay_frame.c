@@ -4,10 +4,8 @@
 #include <float.h>
 #include <string.h>
 
-typedef char replay_frame_needs_binary64[(FLT_RADIX == 2 && DBL_MANT_DIG == 53 &&
-                                          sizeof(double) == sizeof(uint64_t))
-                                             ? 1
-                                             : -1];
+typedef char replay_frame_needs_binary64
+    [(FLT_RADIX == 2 && DBL_MANT_DIG == 53 && sizeof(double) == sizeof(uint64_t)) ? 1 : -1];
 
 #define FRACTION_BITS 52
 #define FRACTION_MASK ((UINT64_C(1) << FRACTION_BITS) - 1u)
@@ -31,7 +29,7 @@ bool replay_frame_time_us(double t_s, uint64_t *time_us)
         return false;
     }
     if (biased == 0u && m == 0u) {
-        *time_us = 0u;            /* +0 and -0 */
+        *time_us = 0u; /* +0 and -0 */
         return true;
     }
     if (negative) {
@@ -52,12 +50,12 @@ bool replay_frame_time_us(double t_s, uint64_t *time_us)
     }
     unsigned shift = (unsigned)-shift_left;
 
-    uint64_t high_part = (m >> 32) * MICRO_ODD;       /* < 2^35 */
+    uint64_t high_part = (m >> 32) * MICRO_ODD;        /* < 2^35 */
     uint64_t low_part = (m & 0xffffffffu) * MICRO_ODD; /* < 2^46 */
     uint64_t lo = (high_part << 32) + low_part;
     uint64_t hi = (high_part >> 32) + (lo < low_part ? 1u : 0u);
     if (shift > 67u) {
-        *time_us = 0u;            /* below half a microsecond */
+        *time_us = 0u; /* below half a microsecond */
         return true;
     }
     /* The bit just below the point decides the rounding: halves go up. */
@@ -68,9 +66,9 @@ bool replay_frame_time_us(double t_s, uint64_t *time_us)
         half_bit = (unsigned)(shift == 64u ? lo >> 63 : hi >> (shift - 65u)) & 1u;
     } else {
         if ((hi >> shift) != 0u) {
-            return false;         /* the quotient needs more than 64 bits */
+            return false; /* the quotient needs more than 64 bits */
         }
-        quotient = (lo >> shift) | (hi << (64u - shift));   /* 1 <= shift <= 63 */
+        quotient = (lo >> shift) | (hi << (64u - shift)); /* 1 <= shift <= 63 */
         half_bit = (unsigned)(lo >> (shift - 1u)) & 1u;
     }
     quotient += half_bit;
@@ -93,7 +91,7 @@ bool replay_frame_count(const char *text, size_t length, uint32_t *count)
         }
         value = value * 10u + (uint64_t)(text[i] - '0');
         if (value > UINT32_MAX) {
-            return false;         /* also stops the accumulation long before it wraps */
+            return false; /* also stops the accumulation long before it wraps */
         }
     }
     *count = (uint32_t)value;

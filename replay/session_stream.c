@@ -28,15 +28,36 @@
 /* By slot: the SI mode's columns, then the count sums in SENSOR_CHANNEL_* order. */
 static const char *const column_names[SESSION_SLOT_COUNT] = {
     "t",
-    "gyro_x", "gyro_y", "gyro_z",
-    "acc_a_x", "acc_a_y", "acc_a_z",
-    "acc_b_x", "acc_b_y", "acc_b_z",
-    "wrist_x", "wrist_y", "wrist_z",
-    "hand_q0", "hand_q1", "hand_q2", "hand_q3",
-    "adc_acc_a_x", "adc_acc_a_y", "adc_acc_a_z", "adc_acc_a_x2",
-    "adc_acc_b_x", "adc_acc_b_y", "adc_acc_b_z", "adc_acc_b_x2",
-    "adc_gyro_x", "adc_gyro_y", "adc_gyro_z",
-    "adc_gyro_ref_x", "adc_gyro_ref_y", "adc_gyro_ref_z",
+    "gyro_x",
+    "gyro_y",
+    "gyro_z",
+    "acc_a_x",
+    "acc_a_y",
+    "acc_a_z",
+    "acc_b_x",
+    "acc_b_y",
+    "acc_b_z",
+    "wrist_x",
+    "wrist_y",
+    "wrist_z",
+    "hand_q0",
+    "hand_q1",
+    "hand_q2",
+    "hand_q3",
+    "adc_acc_a_x",
+    "adc_acc_a_y",
+    "adc_acc_a_z",
+    "adc_acc_a_x2",
+    "adc_acc_b_x",
+    "adc_acc_b_y",
+    "adc_acc_b_z",
+    "adc_acc_b_x2",
+    "adc_gyro_x",
+    "adc_gyro_y",
+    "adc_gyro_z",
+    "adc_gyro_ref_x",
+    "adc_gyro_ref_y",
+    "adc_gyro_ref_z",
 };
 
 const char *session_column_name(session_column_t column)
@@ -58,15 +79,13 @@ static bool slot_wanted(session_mode_t mode, unsigned slot)
     if (mode == SESSION_MODE_SI_PLUS_ADC) {
         return slot < SESSION_SLOT_COUNT;
     }
-    return slot == SESSION_COL_T ||
-           (slot >= SESSION_COL_WRIST_X && slot <= SESSION_COL_HAND_Q3) ||
+    return slot == SESSION_COL_T || (slot >= SESSION_COL_WRIST_X && slot <= SESSION_COL_HAND_Q3) ||
            (slot >= SESSION_SLOT_ADC_FIRST && slot < SESSION_SLOT_COUNT);
 }
 
 static bool slot_required(session_mode_t mode, unsigned slot)
 {
-    return mode == SESSION_MODE_SI_PLUS_ADC ? slot < SESSION_COL_COUNT
-                                            : slot_wanted(mode, slot);
+    return mode == SESSION_MODE_SI_PLUS_ADC ? slot < SESSION_COL_COUNT : slot_wanted(mode, slot);
 }
 
 bool session_stream_has(const session_stream_t *s, unsigned slot)
@@ -221,7 +240,7 @@ static void scan_line(session_stream_t *s)
     s->unterminated = newline == NULL;
     s->next = newline != NULL ? stop + 1u : stop;
     if (stop > s->line_start && s->buffer[stop - 1u] == '\r') {
-        stop--;                   /* CRLF, or a CR ending the input */
+        stop--; /* CRLF, or a CR ending the input */
     }
     s->stop = stop;
 }
@@ -286,8 +305,8 @@ static session_status_t read_more(session_stream_t *s, size_t keep)
         s->end -= keep;
     }
     room = s->size - s->end;
-    got = s->source->read(s->source, s->buffer + s->end,
-                          room > READ_MAX ? READ_MAX : (uint32_t)room);
+    got =
+        s->source->read(s->source, s->buffer + s->end, room > READ_MAX ? READ_MAX : (uint32_t)room);
     if (got < 0 || (uint32_t)got > room) {
         (void)fail_at(s, 0, 0);
         append_text(s, "read error");
@@ -336,7 +355,7 @@ static session_status_t load_line(session_stream_t *s)
             return long_line(s);
         }
         if (s->line_start == 0 && s->end == s->size) {
-            s->line++;            /* in pieces: a buffer smaller than SESSION_LINE_BUFFER */
+            s->line++; /* in pieces: a buffer smaller than SESSION_LINE_BUFFER */
             return SESSION_OK;
         }
         status = read_more(s, s->line_start);
@@ -498,9 +517,8 @@ typedef enum {
 
 /* A header error at the 0-based `field` (start at its first byte): too many columns is
  * reported before any name's problem, so the line is counted to its end first. */
-static session_status_t header_error(session_stream_t *s, uint32_t field,
-                                     name_problem_t problem, const char *quoted,
-                                     uint32_t earlier)
+static session_status_t header_error(session_stream_t *s, uint32_t field, name_problem_t problem,
+                                     const char *quoted, uint32_t earlier)
 {
     size_t commas = 0;
     size_t fields;
@@ -537,8 +555,7 @@ static session_status_t header_error(session_stream_t *s, uint32_t field,
 }
 
 /* One header name at start, trimmed and held: its checks and the column it names. */
-static session_status_t header_name(session_stream_t *s, uint32_t field, size_t first,
-                                    size_t end)
+static session_status_t header_name(session_stream_t *s, uint32_t field, size_t first, size_t end)
 {
     const char *name = s->buffer + s->start;
     size_t length = end - s->start;
@@ -578,7 +595,7 @@ static session_status_t header_name(session_stream_t *s, uint32_t field, size_t 
 
 static session_status_t parse_header(session_stream_t *s)
 {
-    const size_t first = s->start;   /* whole lines only: where the names start */
+    const size_t first = s->start; /* whole lines only: where the names start */
     uint32_t field = 0;
     unsigned missing = 0;
     unsigned slot;
@@ -601,14 +618,14 @@ static session_status_t parse_header(session_stream_t *s)
             }
         } else if (s->buffer[s->start] == '"') {
             return header_error(s, field, NAME_QUOTED, NULL, 0);
-        } else if (skip_field(s) != SESSION_OK) {   /* longer than any name looked for */
+        } else if (skip_field(s) != SESSION_OK) { /* longer than any name looked for */
             return SESSION_ERROR;
         }
         field++;
         if (at_line_end(s)) {
             break;
         }
-        s->start++;               /* the comma */
+        s->start++; /* the comma */
     }
     if (end_line(s) != SESSION_OK) {
         return SESSION_ERROR;
@@ -661,8 +678,9 @@ session_status_t session_stream_open(session_stream_t *s, session_source_t *sour
         size_t commas;
         session_status_t status = load_line(s);
         if (status == SESSION_END) {
-            return fail(s, 0, s->line == 0 ? "empty file: no header row"
-                                           : "no header row (only comments or blank lines)");
+            return fail(s, 0,
+                        s->line == 0 ? "empty file: no header row"
+                                     : "no header row (only comments or blank lines)");
         }
         if (status != SESSION_OK) {
             return status;
@@ -678,7 +696,7 @@ session_status_t session_stream_open(session_stream_t *s, session_source_t *sour
         if (!at_line_end(s) && s->buffer[s->start] != '#') {
             return parse_header(s);
         }
-        if (finish_line(s, &commas) != SESSION_OK) {   /* a comment or a blank line */
+        if (finish_line(s, &commas) != SESSION_OK) { /* a comment or a blank line */
             return SESSION_ERROR;
         }
     }
@@ -687,8 +705,7 @@ session_status_t session_stream_open(session_stream_t *s, session_source_t *sour
 /* ---------------------------------------------------------------------------------------
  * Rows */
 
-static session_status_t field_count_error(session_stream_t *s, unsigned long line,
-                                          size_t fields)
+static session_status_t field_count_error(session_stream_t *s, unsigned long line, size_t fields)
 {
     (void)fail_at(s, line, 0);
     append_unsigned(s, fields);
@@ -720,7 +737,7 @@ static session_status_t bad_value(session_stream_t *s, uint32_t field, unsigned 
     size_t fields = 0;
     unsigned long line = s->line;
 
-    quote(quoted, text, length, '"');   /* before the rest of the line may push it out */
+    quote(quoted, text, length, '"'); /* before the rest of the line may push it out */
     if (count_fields(s, field, &fields) != SESSION_OK) {
         return SESSION_ERROR;
     }
@@ -740,8 +757,8 @@ static session_status_t bad_value(session_stream_t *s, uint32_t field, unsigned 
 
 /* The value of the field at text (its blanks skipped), which ends before end: where the
  * conversion stopped, past the blanks after it. NULL after reporting a bad value. */
-static const char *take_value(session_stream_t *s, uint32_t field, unsigned slot,
-                              const char *text, const char *end, session_values_t *row)
+static const char *take_value(session_stream_t *s, uint32_t field, unsigned slot, const char *text,
+                              const char *end, session_values_t *row)
 {
     double value = 0.0;
     size_t taken = number_text_scan_double(text, (size_t)(end - text), &value);
@@ -848,7 +865,7 @@ static session_status_t parse_row(session_stream_t *s, session_values_t *row)
     const char *p = base + s->start;
     const char *end = base + text_limit(s);
     uint32_t field = 0;
-    unsigned next = 0;            /* into order[]: the next column to convert */
+    unsigned next = 0; /* into order[]: the next column to convert */
     size_t fields = 0;
 
     memset(row, 0, sizeof *row);
@@ -904,7 +921,7 @@ static session_status_t parse_row(session_stream_t *s, session_values_t *row)
             fields = field;
             break;
         }
-        p++;                      /* the comma; an empty last field follows a final one */
+        p++; /* the comma; an empty last field follows a final one */
     }
     if (fields != s->field_count) {
         return field_count_error(s, line, fields);

@@ -86,8 +86,8 @@
 
 typedef enum {
     SESSION_OK = 0,
-    SESSION_END,                  /* no more rows; not an error */
-    SESSION_ERROR                 /* see session_stream_error() */
+    SESSION_END,  /* no more rows; not an error */
+    SESSION_ERROR /* see session_stream_error() */
 } session_status_t;
 
 /* The columns of the SI mode, in the order of session_column_name(). */
@@ -120,8 +120,8 @@ typedef enum {
 #define SESSION_SLOT_COUNT (SESSION_SLOT_ADC_FIRST + SESSION_ADC_COLUMNS)
 
 typedef enum {
-    SESSION_MODE_SI = 0,          /* the estimator's SI inputs (docs/host-simulator.md) */
-    SESSION_MODE_ADC,             /* t, the robot pose and the raw ADC count sums */
+    SESSION_MODE_SI = 0, /* the estimator's SI inputs (docs/host-simulator.md) */
+    SESSION_MODE_ADC,    /* t, the robot pose and the raw ADC count sums */
     /* The SI mode, and the adc_* columns that are present read as numbers (not checked as
      * counts): the emulated profile's front-end cost, which needs the sums of an SI replay. */
     SESSION_MODE_SI_PLUS_ADC
@@ -133,24 +133,24 @@ typedef enum {
 typedef struct session_source session_source_t;
 struct session_source {
     int32_t (*read)(session_source_t *source, char *buffer, uint32_t size);
-    void *context;                /* the callback's: a FILE, a semihosting handle */
-    bool stream;                  /* the end may be a writer that stopped (see above) */
-    const char *error;            /* set by read on failure, or left NULL */
+    void *context;     /* the callback's: a FILE, a semihosting handle */
+    bool stream;       /* the end may be a writer that stopped (see above) */
+    const char *error; /* set by read on failure, or left NULL */
 };
 
 /* Writes t as a message shows it, terminated, into out[SESSION_TIME_TEXT]. */
 typedef void (*session_time_format_t)(char *out, double t);
 
 typedef struct {
-    char *buffer;                 /* the caller's; NULL stands for a failed allocation */
-    size_t size;                  /* bytes, SESSION_MIN_BUFFER or more */
+    char *buffer;                      /* the caller's; NULL stands for a failed allocation */
+    size_t size;                       /* bytes, SESSION_MIN_BUFFER or more */
     session_time_format_t format_time; /* NULL: t as written */
 } session_stream_config_t;
 
 typedef struct {
-    unsigned long line;           /* 1-based; 0 when the error is not about a line */
-    long column;                  /* 1-based field number; 0 when not about one field */
-    char message[512];            /* complete: "NAME:LINE: column 'x': ..." */
+    unsigned long line; /* 1-based; 0 when the error is not about a line */
+    long column;        /* 1-based field number; 0 when not about one field */
+    char message[512];  /* complete: "NAME:LINE: column 'x': ..." */
 } session_error_t;
 
 /* One data row, by slot: the columns the mode reads; every other value 0. */
@@ -165,18 +165,18 @@ typedef struct {
  * caller's buffer (the targets' 512 bytes, the host's 1 MiB) and the caller's 312-byte row.
  * Read-only for the caller, but for `opened`, which one that frees the buffer clears. */
 typedef struct {
-    session_source_t *source;     /* not owned */
-    const char *name;             /* for messages, as given; not copied */
+    session_source_t *source; /* not owned */
+    const char *name;         /* for messages, as given; not copied */
     session_mode_t mode;
     session_time_format_t format_time;
-    char *buffer;                 /* the window on the input: [start, end) is unread */
+    char *buffer; /* the window on the input: [start, end) is unread */
     size_t size;
     size_t start;
     size_t end;
     bool eof;
-    bool nul_read;                /* some byte read so far was a NUL */
+    bool nul_read; /* some byte read so far was a NUL */
     bool failed;
-    bool opened;                  /* the header was read */
+    bool opened; /* the header was read */
     /* The current line. Its bytes still held start at line_start; line_dropped more went
      * before them (a line in pieces). [line_start, scanned) was searched for its end and
      * NUL; once it is whole, its text ends at stop (CR excluded) and the next line starts
@@ -186,20 +186,20 @@ typedef struct {
     size_t scanned;
     size_t stop;
     size_t next;
-    size_t nul_at;                /* 1-based byte of its first NUL, 0 if none seen */
+    size_t nul_at; /* 1-based byte of its first NUL, 0 if none seen */
     bool whole;
-    bool checked;                 /* its NUL and length rules were applied */
-    bool unterminated;            /* it ended with the input, without a newline */
-    unsigned long line;           /* lines taken so far: the current one's number */
+    bool checked;                     /* its NUL and length rules were applied */
+    bool unterminated;                /* it ended with the input, without a newline */
+    unsigned long line;               /* lines taken so far: the current one's number */
     unsigned long pending_blank_line; /* first blank line after the header, if any */
-    uint32_t field_count;         /* of the header */
+    uint32_t field_count;             /* of the header */
     /* 1-based field number of each slot looked for, 0 if absent or not looked for. */
     uint32_t slot_field[SESSION_SLOT_COUNT];
     uint8_t order[SESSION_SLOT_COUNT]; /* the slots present, by field number */
     uint8_t present;
     bool have_previous_t;
     double previous_t;
-    char t_text[SESSION_TIME_TEXT];          /* this row's t as written */
+    char t_text[SESSION_TIME_TEXT]; /* this row's t as written */
     char previous_t_text[SESSION_TIME_TEXT];
     session_error_t error;
 } session_stream_t;

@@ -83,14 +83,12 @@ static void expect_error_in(session_mode_t mode, const char *text, const char *m
     done(&f);
 }
 
-static void expect_error(const char *text, const char *message, unsigned long line,
-                         long column)
+static void expect_error(const char *text, const char *message, unsigned long line, long column)
 {
     expect_error_in(SESSION_MODE_SI, text, message, line, column);
 }
 
-static void expect_adc_error(const char *text, const char *message, unsigned long line,
-                             long column)
+static void expect_adc_error(const char *text, const char *message, unsigned long line, long column)
 {
     expect_error_in(SESSION_MODE_ADC, text, message, line, column);
 }
@@ -184,8 +182,8 @@ static void test_crlf_is_accepted(void **state)
     fixture_t f;
     session_row_t row;
     (void)state;
-    assert_int_equal(open_text(&f, "# from Windows\r\n" HEADER "\r\n" ROW_AT("0.5") "\r\n"
-                                   ROW_AT("0.75") "\r\n"),
+    assert_int_equal(open_text(&f, "# from Windows\r\n" HEADER
+                                   "\r\n" ROW_AT("0.5") "\r\n" ROW_AT("0.75") "\r\n"),
                      SESSION_OK);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     assert_same_double(row.t, 0.5);
@@ -210,13 +208,13 @@ static void test_blanks_bom_and_missing_final_newline(void **state)
     session_row_t row;
     unsigned long rows = 0;
     (void)state;
-    assert_int_equal(open_text(&f, "\xef\xbb\xbf# bom\n\n   \n  # indented comment\n"
-                                   " t , gyro_x,gyro_y,gyro_z,acc_a_x,acc_a_y,acc_a_z,acc_b_x,"
-                                   "acc_b_y,acc_b_z,wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,"
-                                   "hand_q2,\thand_q3\t\n"
-                                   " 0.25 , +1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,\t16 \n"
-                                   ROW_AT("0.5")),
-                     SESSION_OK);
+    assert_int_equal(
+        open_text(&f, "\xef\xbb\xbf# bom\n\n   \n  # indented comment\n"
+                      " t , gyro_x,gyro_y,gyro_z,acc_a_x,acc_a_y,acc_a_z,acc_b_x,"
+                      "acc_b_y,acc_b_z,wrist_x,wrist_y,wrist_z,hand_q0,hand_q1,"
+                      "hand_q2,\thand_q3\t\n"
+                      " 0.25 , +1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,\t16 \n" ROW_AT("0.5")),
+        SESSION_OK);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     assert_same_double(row.t, 0.25);
     assert_true(row.sample.gyro_radps.x == 1.0f);
@@ -246,7 +244,7 @@ static void test_non_finite_values_pass_through(void **state)
     session_row_t row;
     (void)state;
     assert_int_equal(open_text(&f, HEADER "\n"
-                                   "0,nan,inf,-inf,1e39,-1e39,NaN,1,1,1,1,1,1,1,0,0,0\n"),
+                                          "0,nan,inf,-inf,1e39,-1e39,NaN,1,1,1,1,1,1,1,0,0,0\n"),
                      SESSION_OK);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     assert_true(isnan(row.sample.gyro_radps.x));
@@ -267,9 +265,9 @@ static void test_numbers_in_fields(void **state)
     session_row_t row;
     (void)state;
     assert_int_equal(open_text(&f, HEADER "\n"
-                                   "0.30000000000000004, 0x1p-3 ,+.5e1,\t-0X1.8P1,"
-                                   "1.00000000000000000000001,nan(1),-0,12e30,"
-                                   "0.12345678901234567,1e-400,1E3,5.,7,1,1,0,0\n"),
+                                          "0.30000000000000004, 0x1p-3 ,+.5e1,\t-0X1.8P1,"
+                                          "1.00000000000000000000001,nan(1),-0,12e30,"
+                                          "0.12345678901234567,1e-400,1E3,5.,7,1,1,0,0\n"),
                      SESSION_OK);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     assert_same_double(row.t, strtod("0.30000000000000004", NULL));
@@ -444,8 +442,8 @@ static void test_error_names_are_escaped(void **state)
     /* The file's name goes into every message: a control character in it must not reach a
      * terminal as itself. */
     (void)state;
-    expect_bytes_error("", 0, "a\x1b[31mb\\.csv",
-                       "a\\x1b[31mb\\\\.csv: empty file: no header row", 0);
+    expect_bytes_error("", 0, "a\x1b[31mb\\.csv", "a\\x1b[31mb\\\\.csv: empty file: no header row",
+                       0);
 }
 
 static void test_error_missing_columns(void **state)
@@ -511,8 +509,7 @@ static void test_error_not_a_number(void **state)
         used += (size_t)snprintf(text + used, sizeof text - used,
                                  "%d,0,0,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,0,0,0\n", i);
     }
-    snprintf(text + used, sizeof text - used,
-             "55,0,abc,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,0,0,0\n");
+    snprintf(text + used, sizeof text - used, "55,0,abc,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,0,0,0\n");
     expect_error(text, "session.csv:57: column 'gyro_y': not a number: \"abc\"", 57, 3);
 
     expect_error(HEADER "\n0,0,,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,0,0,0\n",
@@ -523,8 +520,7 @@ static void test_error_not_a_number(void **state)
                  "session.csv:2: column 'wrist_x': not a number: \"0.27 0.1\"", 2, 11);
     /* Control and non-ASCII bytes are escaped, long fields cut. */
     expect_error(HEADER "\n0,0,0,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,1,\x01\"\xc3\xa9,0,0\n",
-                 "session.csv:2: column 'hand_q1': not a number: \"\\x01\\\"\\xc3\\xa9\"", 2,
-                 15);
+                 "session.csv:2: column 'hand_q1': not a number: \"\\x01\\\"\\xc3\\xa9\"", 2, 15);
     expect_error(HEADER "\n0,0,0,0,0,0,9.81,0,0,9.81,0.27,0,-0.3,"
                         "1234567890123456789012345678901234567890123456789x,0,0,0\n",
                  "session.csv:2: column 'hand_q0': not a number: "
@@ -559,8 +555,7 @@ static void test_error_time(void **state)
      * twice: the repeat is line 121. */
     used = (size_t)snprintf(text, sizeof text, "# c\n%s\n", HEADER);
     for (i = 0; i < 117; i++) {
-        used += (size_t)snprintf(text + used, sizeof text - used, ROW_AT("%.3f") "\n",
-                                 0.001 * i);
+        used += (size_t)snprintf(text + used, sizeof text - used, ROW_AT("%.3f") "\n", 0.001 * i);
     }
     snprintf(text + used, sizeof text - used, ROW_AT("0.119") "\n" ROW_AT("0.119") "\n");
     expect_error(text, "session.csv:121: t=0.119 does not increase (previous 0.119)", 121, 1);
@@ -574,8 +569,7 @@ static void test_error_time(void **state)
     expect_error(HEADER "\n" ROW_AT("0") "\n" ROW_AT("inf") "\n",
                  "session.csv:3: column 't': time must be finite, got inf", 3, 1);
     /* Shortest round-trip text: not 0.10000000000000001. */
-    expect_error(HEADER "\n" ROW_AT("0.1") "\n" ROW_AT("0.1000000000000000055511151231257827")
-                     "\n",
+    expect_error(HEADER "\n" ROW_AT("0.1") "\n" ROW_AT("0.1000000000000000055511151231257827") "\n",
                  "session.csv:3: t=0.1 does not increase (previous 0.1)", 3, 1);
 }
 
@@ -583,8 +577,7 @@ static void test_error_blank_line_inside_data(void **state)
 {
     (void)state;
     expect_error(HEADER "\n" ROW_AT("0") "\n\n  \n" ROW_AT("1") "\n",
-                 "session.csv:3: blank line inside the data (more rows follow at line 5)", 3,
-                 0);
+                 "session.csv:3: blank line inside the data (more rows follow at line 5)", 3, 0);
 }
 
 static void test_error_is_sticky(void **state)
@@ -592,8 +585,7 @@ static void test_error_is_sticky(void **state)
     fixture_t f;
     session_row_t row;
     (void)state;
-    assert_int_equal(open_text(&f, HEADER "\n0,x,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0\n" ROW_AT("1")
-                                          "\n"),
+    assert_int_equal(open_text(&f, HEADER "\n0,x,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0\n" ROW_AT("1") "\n"),
                      SESSION_OK);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_ERROR);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_ERROR);
@@ -632,9 +624,10 @@ static void test_adc_mode_reads_counts_and_frame_times(void **state)
     session_row_t row;
     unsigned i;
     (void)state;
-    assert_int_equal(open_adc(&f, "# board recording\n" ADC_HEADER "\n" ADC_ROW_AT("0") "\n"
-                                  ADC_ROW_AT("0.001") "\n" ADC_ROW_AT("12345.678901") "\n"),
-                     SESSION_OK);
+    assert_int_equal(
+        open_adc(&f, "# board recording\n" ADC_HEADER "\n" ADC_ROW_AT("0") "\n" ADC_ROW_AT(
+                         "0.001") "\n" ADC_ROW_AT("12345.678901") "\n"),
+        SESSION_OK);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     assert_same_double(row.t, 0.0);
     assert_true(row.time_us == 0u);
@@ -652,7 +645,7 @@ static void test_adc_mode_reads_counts_and_frame_times(void **state)
     assert_true(row.sample.accel_a_mps2.z == 0.0f && row.sample.accel_b_mps2.z == 0.0f);
     assert_true(row.sample.dt_s == 0.0f && row.sample.sensor_flags == 0u);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
-    assert_true(row.time_us == 1000u);  /* 0.001 is a little above or below: rounded */
+    assert_true(row.time_us == 1000u); /* 0.001 is a little above or below: rounded */
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     assert_true(row.time_us == 12345678901u);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_END);
@@ -686,9 +679,10 @@ static void test_adc_mode_columns(void **state)
     done(&f);
 
     /* A full simulator header: the SI sensor columns present and unused. */
-    assert_int_equal(open_adc(&f, HEADER "," ADC_NAMES "\n"
-                                  "0.002,0.1,0.2,0.3,1,2,9.81,1.5,2.5,9.5,0.27,0.01,-0.3,1,0,"
-                                  "0,0," ADC_COUNTS ",0\n"),
+    assert_int_equal(open_adc(&f,
+                              HEADER "," ADC_NAMES "\n"
+                                     "0.002,0.1,0.2,0.3,1,2,9.81,1.5,2.5,9.5,0.27,0.01,-0.3,1,0,"
+                                     "0,0," ADC_COUNTS ",0\n"),
                      SESSION_OK);
     assert_int_equal(session_reader_next(&f.reader, &row), SESSION_OK);
     assert_true(row.time_us == 2000u && row.adc[0] == 1000u && row.adc[13] == 0u);
@@ -757,7 +751,7 @@ static void test_adc_mode_bad_counts(void **state)
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         snprintf(text, sizeof text,
                  ADC_HEADER "\n" ADC_ROW_AT("0") "\n0.001,0.27,0.01,-0.3,1,0,0,0,%s,"
-                            "2,3,4,5,6,7,8,9,10,11,12,13,14\n",
+                                                 "2,3,4,5,6,7,8,9,10,11,12,13,14\n",
                  cases[i].count);
         snprintf(message, sizeof message, "session.csv:3: column 'adc_acc_a_x': %s",
                  cases[i].message);
@@ -776,13 +770,11 @@ static void test_adc_mode_time_range(void **state)
 {
     (void)state;
     expect_adc_error(ADC_HEADER "\n" ADC_ROW_AT("-0.001") "\n",
-                     "session.csv:2: column 't': ADC mode needs 0 <= t < 2^53 us, got -0.001",
-                     2, 1);
+                     "session.csv:2: column 't': ADC mode needs 0 <= t < 2^53 us, got -0.001", 2,
+                     1);
     expect_adc_error(ADC_HEADER "\n" ADC_ROW_AT("0") "\n" ADC_ROW_AT("1e10") "\n",
-                     "session.csv:3: column 't': ADC mode needs 0 <= t < 2^53 us, got 1e10",
-                     3, 1);
-    expect_adc_error(ADC_HEADER "\n" ADC_ROW_AT("0") "\n" ADC_ROW_AT(" 9007199254.740993 ")
-                                                       "\n",
+                     "session.csv:3: column 't': ADC mode needs 0 <= t < 2^53 us, got 1e10", 3, 1);
+    expect_adc_error(ADC_HEADER "\n" ADC_ROW_AT("0") "\n" ADC_ROW_AT(" 9007199254.740993 ") "\n",
                      "session.csv:3: column 't': ADC mode needs 0 <= t < 2^53 us, got "
                      "9007199254.740993",
                      3, 1);

@@ -24,7 +24,7 @@ typedef struct {
     size_t length;
     size_t at;
     size_t chunk;
-    bool fail;                    /* a read error once the text is read */
+    bool fail; /* a read error once the text is read */
 } text_source_t;
 
 static int32_t read_text(session_source_t *source, char *buffer, uint32_t size)
@@ -73,8 +73,7 @@ static char *transcript(const char *text, size_t length, size_t size, size_t chu
     session_values_t row;
     session_status_t status = open_reader(&r, text, length, size, chunk, mode);
     assert_non_null(out);
-    while (status == SESSION_OK &&
-           (status = session_stream_next(&r.stream, &row)) == SESSION_OK) {
+    while (status == SESSION_OK && (status = session_stream_next(&r.stream, &row)) == SESSION_OK) {
         unsigned i;
         used += (size_t)snprintf(out + used, capacity - used, "line %lu:", r.stream.line);
         for (i = 0; i < SESSION_SLOT_COUNT; i++) {
@@ -109,49 +108,52 @@ static char *build_text(int which, size_t *length)
     memset(pad, 'n', sizeof pad - 1);
     pad[sizeof pad - 1] = '\0';
     switch (which) {
-    case 0:                       /* a long ignored column first, CRLF, a long comment */
-        n = snprintf(text, capacity,
-                     "\xef\xbb\xbf# %.700s\r\n\r\n   \t \r\nnote," HEADER "\r\n"
-                     "%.900s," ROW_AT("0") "\r\n%.300s," ROW_AT("0.001") "\r\n"
-                     "x," ROW_AT("0.002") "\r\n\r\n  \r\n",
-                     pad, pad, pad);
-        break;
-    case 1:                       /* blanks around values, a long tail, no final newline */
-        n = snprintf(text, capacity,
-                     HEADER ",note\n"
-                     "  0.25  ,   +1 ,2,3,4,5,6,7,8,9,10,11,12,13,14,15,\t16\t,%.1000s\n"
-                     ROW_AT("0.5") ",%.999s\r\n" ROW_AT("0.75") ",%.600s",
-                     pad, pad, pad);
-        break;
-    case 2:                       /* a NUL far into the ignored tail */
-        n = snprintf(text, capacity, HEADER ",note\n" ROW_AT("0") ",%.1000s", pad);
-        text[n - 3] = '\0';
-        n += snprintf(text + n, capacity - (size_t)n, "\n" ROW_AT("0.001") "\n");
-        break;
-    case 3:                       /* a bad value, then a wrong field count, in a long line */
-        n = snprintf(text, capacity,
-                     "%.400s," HEADER "\n%.400s," ROW_AT("0") "\n%.500s,0,x,0,0\n", pad, pad,
-                     pad);
-        break;
-    case 4:                       /* ADC mode's columns after a long one */
-        n = snprintf(text, capacity,
-                     "%.300s," ADC_HEADER "\n%.700s,0.001,0.27,0.01,-0.3,1,0,0,0," ADC_COUNTS "\n"
-                     "%.300s,0.002,0.27,0.01,-0.3,1,0,0,0," ADC_COUNTS ",9\n",
-                     pad, pad, pad);
-        break;
-    case 5:                       /* a blank line of many blanks inside the data */
-        n = snprintf(text, capacity, HEADER "\n" ROW_AT("0") "\n%*s\r\n" ROW_AT("1") "\n",
-                     700, "");
-        break;
-    default: {                    /* a line beyond SESSION_MAX_LINE */
-        size_t i;
-        n = snprintf(text, capacity, HEADER ",note\n" ROW_AT("0") ",");
-        for (i = 0; i < 70000; i++) {
-            text[n++] = 'z';
+        case 0: /* a long ignored column first, CRLF, a long comment */
+            n = snprintf(text, capacity,
+                         "\xef\xbb\xbf# %.700s\r\n\r\n   \t \r\nnote," HEADER "\r\n"
+                         "%.900s," ROW_AT("0") "\r\n%.300s," ROW_AT(
+                             "0.001") "\r\n"
+                                      "x," ROW_AT("0.002") "\r\n\r\n  \r\n",
+                         pad, pad, pad);
+            break;
+        case 1: /* blanks around values, a long tail, no final newline */
+            n = snprintf(
+                text, capacity,
+                HEADER ",note\n"
+                       "  0.25  ,   +1 ,2,3,4,5,6,7,8,9,10,11,12,13,14,15,\t16\t,%.1000s\n" ROW_AT(
+                           "0.5") ",%.999s\r\n" ROW_AT("0.75") ",%.600s",
+                pad, pad, pad);
+            break;
+        case 2: /* a NUL far into the ignored tail */
+            n = snprintf(text, capacity, HEADER ",note\n" ROW_AT("0") ",%.1000s", pad);
+            text[n - 3] = '\0';
+            n += snprintf(text + n, capacity - (size_t)n, "\n" ROW_AT("0.001") "\n");
+            break;
+        case 3: /* a bad value, then a wrong field count, in a long line */
+            n = snprintf(text, capacity,
+                         "%.400s," HEADER "\n%.400s," ROW_AT("0") "\n%.500s,0,x,0,0\n", pad, pad,
+                         pad);
+            break;
+        case 4: /* ADC mode's columns after a long one */
+            n = snprintf(text, capacity,
+                         "%.300s," ADC_HEADER "\n%.700s,0.001,0.27,0.01,-0.3,1,0,0,0," ADC_COUNTS
+                         "\n"
+                         "%.300s,0.002,0.27,0.01,-0.3,1,0,0,0," ADC_COUNTS ",9\n",
+                         pad, pad, pad);
+            break;
+        case 5: /* a blank line of many blanks inside the data */
+            n = snprintf(text, capacity, HEADER "\n" ROW_AT("0") "\n%*s\r\n" ROW_AT("1") "\n", 700,
+                         "");
+            break;
+        default: { /* a line beyond SESSION_MAX_LINE */
+            size_t i;
+            n = snprintf(text, capacity, HEADER ",note\n" ROW_AT("0") ",");
+            for (i = 0; i < 70000; i++) {
+                text[n++] = 'z';
+            }
+            n += snprintf(text + n, capacity - (size_t)n, "\n");
+            break;
         }
-        n += snprintf(text + n, capacity - (size_t)n, "\n");
-        break;
-    }
     }
     assert_true(n > 0 && (size_t)n < capacity);
     *length = (size_t)n;
@@ -175,8 +177,8 @@ static void test_pieces_give_what_whole_lines_give(void **state)
             for (j = 0; j < sizeof chunks / sizeof chunks[0]; j++) {
                 char *pieces = transcript(text, length, sizes[i], chunks[j], mode);
                 if (strcmp(pieces, whole) != 0) {
-                    fail_msg("text %d, buffer %zu, reads of %zu:\n%s\nwhole:\n%s", which,
-                             sizes[i], chunks[j], pieces, whole);
+                    fail_msg("text %d, buffer %zu, reads of %zu:\n%s\nwhole:\n%s", which, sizes[i],
+                             chunks[j], pieces, whole);
                 }
                 free(pieces);
             }
@@ -189,8 +191,7 @@ static void test_pieces_give_what_whole_lines_give(void **state)
 /* ---------------------------------------------------------------------------------------
  * The documented differences */
 
-static void expect_message(const char *text, size_t size, session_mode_t mode,
-                           const char *message)
+static void expect_message(const char *text, size_t size, session_mode_t mode, const char *message)
 {
     char *got = transcript(text, strlen(text), size, 1u << 30, mode);
     const char *last = strstr(got, "status ");
@@ -204,8 +205,8 @@ static void test_a_converted_field_must_fit_in_the_buffer(void **state)
     /* 80 digits: a number, too long for 64 bytes. */
     static const char text[] =
         HEADER "\n0.1,"
-        "00000000000000000000000000000000000000000000000000000000000000000000000000000001"
-        ",0.2,0.3,1,2,9.81,1.5,2.5,9.5,0.27,0.01,-0.3,1,0,0,0\n";
+               "00000000000000000000000000000000000000000000000000000000000000000000000000000001"
+               ",0.2,0.3,1,2,9.81,1.5,2.5,9.5,0.27,0.01,-0.3,1,0,0,0\n";
     (void)state;
     expect_message(text, SESSION_MIN_BUFFER, SESSION_MODE_SI,
                    "2, 2:2 s.csv:2: column 'gyro_x': field too long: "
@@ -227,8 +228,8 @@ static void test_duplicates_among_ignored_names_need_the_whole_header(void **sta
 static void test_t_as_written_without_a_formatter(void **state)
 {
     (void)state;
-    expect_message(HEADER "\n" ROW_AT("0.1") "\n" ROW_AT("0.1000000000000000055511151231257827")
-                       "\n",
+    expect_message(HEADER
+                   "\n" ROW_AT("0.1") "\n" ROW_AT("0.1000000000000000055511151231257827") "\n",
                    512, SESSION_MODE_SI,
                    "2, 3:1 s.csv:3: t=0.1000000000000000055511151231257827 does not increase "
                    "(previous 0.1)\n");
@@ -248,8 +249,7 @@ static void test_si_plus_adc_reads_the_sums_that_are_there(void **state)
     session_values_t row;
     const char *text = HEADER ",adc_gyro_x,adc_acc_a_x\n" ROW_AT("0") ",8274.5,-3\n";
     (void)state;
-    assert_int_equal(open_reader(&r, text, strlen(text), 512, 1u << 30,
-                                 SESSION_MODE_SI_PLUS_ADC),
+    assert_int_equal(open_reader(&r, text, strlen(text), 512, 1u << 30, SESSION_MODE_SI_PLUS_ADC),
                      SESSION_OK);
     assert_true(session_stream_has(&r.stream, SESSION_SLOT_ADC_FIRST));
     assert_false(session_stream_has(&r.stream, SESSION_SLOT_ADC_FIRST + 1u));
