@@ -13,7 +13,10 @@
 #include "emu_counter.h"
 #include "hand_pose_link.h"
 
-enum { WRIST_FRAME = 0, ORIENTATION_FRAME = 1 };
+enum {
+    WRIST_FRAME = 0,
+    ORIENTATION_FRAME = 1
+};
 
 __attribute__((noinline)) uint32_t emu_board_counter_overhead(void)
 {
@@ -55,8 +58,7 @@ static float unit_clamped(float value)
 
 /* As robot_sim.py: the sign that makes q0 >= 0, since the board rebuilds q0 as the positive
  * root, and q1..q3 of the normalised quaternion (clamped: rounding may leave 1 + ulp). */
-static bool robot_frames(vec3_t wrist_m, quat_t hand, uint8_t counter,
-                         hal_can_frame_t frames[2])
+static bool robot_frames(vec3_t wrist_m, quat_t hand, uint8_t counter, hal_can_frame_t frames[2])
 {
     if (!armpose_can_hand_pose_wrist_wrist_x_is_in_phys_range(wrist_m.x) ||
         !armpose_can_hand_pose_wrist_wrist_y_is_in_phys_range(wrist_m.y) ||
@@ -97,11 +99,11 @@ static bool robot_frames(vec3_t wrist_m, quat_t hand, uint8_t counter,
  * The board's side */
 
 typedef struct {
-    uint32_t whole;               /* both frames through the receiver */
+    uint32_t whole; /* both frames through the receiver */
     /* Its parts, timed again on their own on the same frames: */
-    uint32_t check;               /* both frames */
-    uint32_t decode;              /* both halves */
-    uint32_t crc;                 /* one frame's */
+    uint32_t check;  /* both frames */
+    uint32_t decode; /* both halves */
+    uint32_t crc;    /* one frame's */
 } receive_cost_t;
 
 static emu_board_row_t receive_pose(emu_board_bench_t *bench, vec3_t wrist_m, quat_t hand,
@@ -117,17 +119,16 @@ static emu_board_row_t receive_pose(emu_board_bench_t *bench, vec3_t wrist_m, qu
     bench->pose_counter = can_counter_next(counter);
 
     uint32_t start = emu_counter_read();
-    can_receiver_event_t first = can_receiver_process(&bench->receiver, &frames[WRIST_FRAME],
-                                                      &pose, &request);
+    can_receiver_event_t first =
+        can_receiver_process(&bench->receiver, &frames[WRIST_FRAME], &pose, &request);
     cost->whole = counted_since(bench, start);
     start = emu_counter_read();
-    can_receiver_event_t second = can_receiver_process(
-        &bench->receiver, &frames[ORIENTATION_FRAME], &pose, &request);
+    can_receiver_event_t second =
+        can_receiver_process(&bench->receiver, &frames[ORIENTATION_FRAME], &pose, &request);
     cost->whole += counted_since(bench, start);
     /* Anything else would time the reject paths instead of the board's normal work. */
     if (first != CAN_RECEIVER_NOTHING || second != CAN_RECEIVER_HAND_POSE ||
-        pose.counter != counter ||
-        can_reject_counters_frames(&bench->receiver.rejects) != 0u ||
+        pose.counter != counter || can_reject_counters_frames(&bench->receiver.rejects) != 0u ||
         bench->receiver.rejects.count[CAN_REJECT_ORPHAN_HALF] != 0u) {
         return EMU_BOARD_ROW_POSE_NOT_TAKEN;
     }
@@ -148,8 +149,8 @@ static emu_board_row_t receive_pose(emu_board_bench_t *bench, vec3_t wrist_m, qu
     quat_t decoded_hand;
     uint8_t wrist_counter, orientation_counter;
     start = emu_counter_read();
-    can_reject_t wrist_reject = hand_pose_decode_wrist(frames[WRIST_FRAME].data, &decoded_wrist,
-                                                       &wrist_counter);
+    can_reject_t wrist_reject =
+        hand_pose_decode_wrist(frames[WRIST_FRAME].data, &decoded_wrist, &wrist_counter);
     cost->decode = counted_since(bench, start);
     start = emu_counter_read();
     can_reject_t orientation_reject = hand_pose_decode_orientation(
@@ -164,9 +165,8 @@ static emu_board_row_t receive_pose(emu_board_bench_t *bench, vec3_t wrist_m, qu
  * the bus status is all clear, there being no CAN controller to ask. Returns the
  * instructions of the encoders the step asked for; *posture_cost and *status_cost are 0 for
  * one that did not run. */
-static uint32_t publish(emu_board_bench_t *bench, const app_t *app,
-                        const app_step_result_t *result, uint32_t *posture_cost,
-                        uint32_t *status_cost)
+static uint32_t publish(emu_board_bench_t *bench, const app_t *app, const app_step_result_t *result,
+                        uint32_t *posture_cost, uint32_t *status_cost)
 {
     *posture_cost = 0u;
     *status_cost = 0u;

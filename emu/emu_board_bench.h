@@ -1,6 +1,6 @@
 /* What one 1 kHz frame of the board loop (firmware/app/app_loop.c) costs on the emulated
  * target, part by part, counted with the instruction counter (emu_counter.h); linked only
- * into the board bench image (replay.c's --adc --bench, EMU_BOARD_BENCH). The session's
+ * into the board bench image (armpose_emu_board.c, --adc --bench). The session's
  * ADC mode (replay/app_replay.c) with, per row and in the board's order,
  *   - the robot's two hand pose frames of the row (HandPoseWrist, then HandPoseOrientation,
  *     with the row's counter), built here as scripts/armpose/robot_sim.py builds them and
@@ -32,28 +32,28 @@
 
 typedef enum {
     EMU_BOARD_ROW_OK = 0,
-    EMU_BOARD_ROW_POSE_UNSENDABLE,   /* not finite, or a wrist beyond the DBC's range */
-    EMU_BOARD_ROW_POSE_NOT_TAKEN     /* the receiver rejected a frame or did not pair them */
+    EMU_BOARD_ROW_POSE_UNSENDABLE, /* not finite, or a wrist beyond the DBC's range */
+    EMU_BOARD_ROW_POSE_NOT_TAKEN   /* the receiver rejected a frame or did not pair them */
 } emu_board_row_t;
 
 typedef struct {
     can_receiver_t receiver;
     /* The frame check's own history, fed the same frames, for its share of the receive. */
     can_counter_channel_t check_channel[2];
-    uint8_t pose_counter;           /* the robot's */
-    uint8_t posture_counter;        /* the board's, as app_loop.c advances them */
+    uint8_t pose_counter;    /* the robot's */
+    uint8_t posture_counter; /* the board's, as app_loop.c advances them */
     uint8_t status_counter;
-    uint32_t overhead;              /* subtracted from every count */
-    uint32_t fit_frames;            /* left out: the step ran the global initial fit */
+    uint32_t overhead;   /* subtracted from every count */
+    uint32_t fit_frames; /* left out: the step ran the global initial fit */
     emu_stat_t app_step;
-    emu_stat_t receive;             /* both frames of a sample through can_receiver_process */
-    emu_stat_t frame_check;         /* can_frame_check of both: identifier, DLC, CRC, counter */
-    emu_stat_t decode;              /* hand_pose_decode_wrist + hand_pose_decode_orientation */
-    emu_stat_t crc;                 /* can_crc8_frame of one received frame */
-    emu_stat_t posture;             /* per can_publish_posture call */
-    emu_stat_t status;              /* per can_publish_status call */
-    emu_stat_t publish;             /* per frame, 0 on a frame that publishes nothing */
-    emu_stat_t frame;               /* per frame: app step + receive + publish */
+    emu_stat_t receive;     /* both frames of a sample through can_receiver_process */
+    emu_stat_t frame_check; /* can_frame_check of both: identifier, DLC, CRC, counter */
+    emu_stat_t decode;      /* hand_pose_decode_wrist + hand_pose_decode_orientation */
+    emu_stat_t crc;         /* can_crc8_frame of one received frame */
+    emu_stat_t posture;     /* per can_publish_posture call */
+    emu_stat_t status;      /* per can_publish_status call */
+    emu_stat_t publish;     /* per frame, 0 on a frame that publishes nothing */
+    emu_stat_t frame;       /* per frame: app step + receive + publish */
 } emu_board_bench_t;
 
 /* Instructions that two back-to-back counter reads count. */

@@ -177,7 +177,7 @@ int main(void)
     (void)hal_storage_erase(0);
     (void)hal_storage_erase(1);
     emu_figure("emu_boot_source", (int64_t)settings_store_load(&flash_store, &settings),
-           "(0 flash, 1 defaults: empty, 2 defaults: invalid)");
+               "(0 flash, 1 defaults: empty, 2 defaults: invalid)");
     if (app_replay_init(&replay, &settings) != APP_OK) {
         fail("the application refused its settings");
         return 1;
@@ -222,7 +222,7 @@ int main(void)
     emu_figure("emu_solve_passes", passes, "passes");
     emu_figure("emu_state_after_solve", calibration.state, "(3 result)");
     emu_figure("emu_calibration_good", app_calibration_result_good(&calibration) ? 1 : 0,
-           "(1 good)");
+               "(1 good)");
     emu_figure("emu_calibration_samples_used", calibration.result.samples_used, "samples");
     if (app_calibration_accept(&calibration, &settings) != APP_CALIBRATION_OK) {
         fail("the result was not accepted");
@@ -234,7 +234,7 @@ int main(void)
     /* The restart: nothing but the flash carries over. */
     memset(&restarted, 0, sizeof restarted);
     emu_figure("emu_restart_source", (int64_t)settings_store_load(&flash_store, &restarted),
-           "(0 flash)");
+               "(0 flash)");
     print_geometry(&restarted);
     return 0;
 }

@@ -168,9 +168,8 @@ int main(void)
     emu_figure("m4f_calibration_samples_used", result.samples_used, "samples");
     emu_figure("m4f_calibration_good", calibration_good(&result) ? 1 : 0, "(1 good, 0 poor)");
     /* The fitted lengths to the micrometre, to set beside the host's. */
-    emu_figure("m4f_calibration_upper_arm_um",
-               (int64_t)(result.value.upper_arm_m * 1e6f + 0.5f), "um");
-    emu_figure("m4f_calibration_forearm_um", (int64_t)(result.value.forearm_m * 1e6f + 0.5f),
+    emu_figure("m4f_calibration_upper_arm_um", (int64_t)(result.value.upper_arm_m * 1e6f + 0.5f),
                "um");
+    emu_figure("m4f_calibration_forearm_um", (int64_t)(result.value.forearm_m * 1e6f + 0.5f), "um");
     return 0;
 }

@@ -12,6 +12,11 @@
  * this passes through it in pieces (replay/session_stream.h). */
 #define EMU_SESSION_BUFFER 512u
 
+/* Figure names start with the core and build they measure (mk/m3.mk names its own). */
+#ifndef EMU_FIGURE_PREFIX
+#define EMU_FIGURE_PREFIX "m4f_"
+#endif
+
 /* "name: value unit\n", value in decimal with its sign. */
 void emu_figure(const char *name, int64_t value, const char *unit);
 

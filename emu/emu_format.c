@@ -16,7 +16,7 @@ size_t emu_format_value(char *out, double value, unsigned decimals)
         decimals = NUMBER_TEXT_DECIMALS_MAX;
     }
     for (i = 0; i < decimals; i++) {
-        scale *= 10.0;            /* exact */
+        scale *= 10.0; /* exact */
     }
     /* Near the limit the product's rounding is far below one unit: the same test as on the
      * rounded scaled value. */
@@ -27,8 +27,7 @@ size_t emu_format_value(char *out, double value, unsigned decimals)
 }
 
 /* ",value"; false if out of range. */
-static bool put_value(char *out, size_t *n, double value, unsigned decimals,
-                      uint32_t *nonfinite)
+static bool put_value(char *out, size_t *n, double value, unsigned decimals, uint32_t *nonfinite)
 {
     size_t length;
     if (!isfinite(value)) {
@@ -43,12 +42,28 @@ static bool put_value(char *out, size_t *n, double value, unsigned decimals,
 size_t emu_format_row(char *out, double t, const estimator_output_t *o, uint32_t *nonfinite)
 {
     const float values[22] = {
-        o->qs.w, o->qs.x, o->qs.y, o->qs.z,
-        o->qe.w, o->qe.x, o->qe.y, o->qe.z,
-        o->qw.w, o->qw.x, o->qw.y, o->qw.z,
-        o->theta_rad[0], o->theta_rad[1], o->theta_rad[2], o->theta_rad[3],
-        o->theta_rad[4], o->theta_rad[5], o->theta_rad[6],
-        o->gyro_bias_radps.x, o->gyro_bias_radps.y, o->gyro_bias_radps.z,
+        o->qs.w,
+        o->qs.x,
+        o->qs.y,
+        o->qs.z,
+        o->qe.w,
+        o->qe.x,
+        o->qe.y,
+        o->qe.z,
+        o->qw.w,
+        o->qw.x,
+        o->qw.y,
+        o->qw.z,
+        o->theta_rad[0],
+        o->theta_rad[1],
+        o->theta_rad[2],
+        o->theta_rad[3],
+        o->theta_rad[4],
+        o->theta_rad[5],
+        o->theta_rad[6],
+        o->gyro_bias_radps.x,
+        o->gyro_bias_radps.y,
+        o->gyro_bias_radps.z,
     };
     size_t n;
     size_t i;

@@ -18,8 +18,8 @@
 
 #include "estimator.h"
 
-#define EMU_POSTURE_HEADER                                                                 \
-    "t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3,"                                 \
+#define EMU_POSTURE_HEADER                               \
+    "t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3," \
     "theta1,theta2,theta3,theta4,theta5,theta6,theta7,bias_x,bias_y,bias_z,flags\n"
 
 #define EMU_TIME_DECIMALS 6u
@@ -35,7 +35,6 @@
 size_t emu_format_value(char *out, double value, unsigned decimals);
 /* One posture row with its newline (<= EMU_ROW_MAX bytes, no terminator), or 0 if a value
  * is beyond the range. Adds the number of non-finite values to *nonfinite. */
-size_t emu_format_row(char *out, double t, const estimator_output_t *output,
-                      uint32_t *nonfinite);
+size_t emu_format_row(char *out, double t, const estimator_output_t *output, uint32_t *nonfinite);
 
 #endif

@@ -6,8 +6,8 @@
  * The bookkeeping between the two counter reads is not charged to any stage; it is summed
  * in emu_profile_excluded so the caller can take it out of the whole step. What remains of
  * the hook in the charged stretches (the store of the mark, the load of the counter's
- * address: a few instructions per call) is measured by replay.c's calibration and
- * subtracted per call. */
+ * address: a few instructions per call) is measured by the profiling image
+ * (emu/armpose_emu_profile.c) and subtracted per call. */
 #ifndef ARMPOSE_EMU_PROFILE_H
 #define ARMPOSE_EMU_PROFILE_H
 
@@ -17,9 +17,9 @@
 #include "estimator.h"
 
 typedef struct {
-    uint32_t mark;                /* counter after the last hook (or the step start) */
-    uint32_t last_entry;          /* counter on entry to the last hook */
-    uint32_t excluded;            /* bookkeeping this step, between entry and mark */
+    uint32_t mark;       /* counter after the last hook (or the step start) */
+    uint32_t last_entry; /* counter on entry to the last hook */
+    uint32_t excluded;   /* bookkeeping this step, between entry and mark */
     uint32_t charged[ESTIMATOR_STAGE_COUNT];
     uint32_t calls[ESTIMATOR_STAGE_COUNT];
 } emu_profile_t;

@@ -73,8 +73,8 @@ bool sh_remove(const char *path)
 
 bool sh_rename(const char *from, const char *to)
 {
-    uint32_t block[4] = {(uint32_t)(uintptr_t)from, (uint32_t)strlen(from),
-                         (uint32_t)(uintptr_t)to, (uint32_t)strlen(to)};
+    uint32_t block[4] = {(uint32_t)(uintptr_t)from, (uint32_t)strlen(from), (uint32_t)(uintptr_t)to,
+                         (uint32_t)strlen(to)};
     return semihost(SYS_RENAME, block) == 0u;
 }
 
@@ -102,8 +102,8 @@ void sh_exit(int status)
     uint32_t block[2] = {ADP_STOPPED_APPLICATION_EXIT, (uint32_t)status};
     (void)semihost(SYS_EXIT_EXTENDED, block);
     /* A host without the extension: the plain call can only say success or failure. */
-    (void)semihost(SYS_EXIT, (const void *)(uintptr_t)(status == 0 ? ADP_STOPPED_APPLICATION_EXIT
-                                                                     : 0x20023u));
+    (void)semihost(
+        SYS_EXIT, (const void *)(uintptr_t)(status == 0 ? ADP_STOPPED_APPLICATION_EXIT : 0x20023u));
     for (;;) {
     }
 }

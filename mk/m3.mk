@@ -5,7 +5,7 @@
 #   make firmware-m3   build/target-m3-fixed/armpose-m3.elf, build/target-m3-softfloat/...
 #   make bench-m3      m3_fixed_* and m3_softfloat_* figures (also part of `make bench`)
 #
-# The images are mk/target.mk's replay program (emu/replay.c over semihosting) on the
+# The images are mk/target.mk's replay program (emu/emu_replay.h over semihosting) on the
 # MPS2's memory map (emu/m3/mps2_an385.ld) and counter (emu/m3/mps2_counter.h). Both use
 # -O2 with the Cortex-M4F images' unrolled files, so the comparison is between arithmetics,
 # not optimisation settings. Included from the Makefile; uses its BUILD, PYTHON, PYENV,
@@ -25,8 +25,7 @@ M3_UNROLLED_SRC := $(TARGET_UNROLLED_SRC) firmware/fixed/fixed_cov.c firmware/fi
                    firmware/fixed/fixed_attitude.c
 
 M3_HAL_SRC  := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c emu/emu_figure.c \
-               emu/emu_platform.c emu/emu_format.c \
-               emu/replay.c
+               emu/emu_platform.c emu/emu_format.c emu/emu_replay.c emu/emu_step_replay.c
 
 M3_FIXED     := $(BUILD)/target-m3-fixed
 M3_SOFTFLOAT := $(BUILD)/target-m3-softfloat
@@ -67,12 +66,15 @@ endef
 $(eval $(call m3_rules,$(M3_FIXED)))
 $(eval $(call m3_rules,$(M3_SOFTFLOAT)))
 
-$(M3_FIXED_ELF): $(call m3_objs,$(M3_FIXED)/obj,$(M3_FIXED_SRC)) emu/m3/mps2_an385.ld
-$(M3_FIXED_PROFILE_ELF): $(call m3_objs,$(M3_FIXED)/profile,$(M3_FIXED_SRC) \
-                                 emu/emu_frontend_bench.c) emu/m3/mps2_an385.ld
-$(M3_SOFTFLOAT_ELF): $(call m3_objs,$(M3_SOFTFLOAT)/obj,$(M3_SOFTFLOAT_SRC)) emu/m3/mps2_an385.ld
+M3_PROFILE_MAIN := emu/armpose_emu_profile.c emu/emu_frontend_bench.c
+$(M3_FIXED_ELF): $(call m3_objs,$(M3_FIXED)/obj,$(M3_FIXED_SRC) emu/armpose_emu.c) \
+                 emu/m3/mps2_an385.ld
+$(M3_FIXED_PROFILE_ELF): $(call m3_objs,$(M3_FIXED)/profile,$(M3_FIXED_SRC) $(M3_PROFILE_MAIN)) \
+                         emu/m3/mps2_an385.ld
+$(M3_SOFTFLOAT_ELF): $(call m3_objs,$(M3_SOFTFLOAT)/obj,$(M3_SOFTFLOAT_SRC) emu/armpose_emu.c) \
+                     emu/m3/mps2_an385.ld
 $(M3_SOFTFLOAT_PROFILE_ELF): $(call m3_objs,$(M3_SOFTFLOAT)/profile,$(M3_SOFTFLOAT_SRC) \
-                                     emu/emu_frontend_bench.c) emu/m3/mps2_an385.ld
+                                     $(M3_PROFILE_MAIN)) emu/m3/mps2_an385.ld
 $(M3_FIXED_ELF) $(M3_FIXED_PROFILE_ELF) $(M3_SOFTFLOAT_ELF) $(M3_SOFTFLOAT_PROFILE_ELF):
 	$(ARM_CC) $(M3_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(filter %.o,$^) $(TARGET_LDLIBS) -o $@
 

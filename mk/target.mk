@@ -26,30 +26,33 @@ TARGET_CPPFLAGS := $(CORE_INCLUDES) -Ihal/stm32f4 -Iemu $(ARITH_DEFS) -MMD -MP
 # QEMU itself (netduinoplus2, -icount shift=0, semihosting, a timeout) is started by
 # scripts/armpose/emu.py; QEMU_ARM in the environment names another binary.
 
+# Every image: the firmware, the replay code, the port's start-up and the semihosting harness.
 EMU_HAL_SRC := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c emu/emu_figure.c \
-               emu/emu_platform.c emu/emu_format.c \
-               emu/replay.c
-EMU_SRC     := $(FIRMWARE_SRC) $(REPLAY_SRC) $(EMU_HAL_SRC)
-EMU_OBJ     := $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(EMU_SRC))
-# The profiling build: every firmware object with estimator.c's stage hook defined.
-EMU_PROFILE_SRC := $(EMU_SRC) emu/emu_frontend_bench.c
+               emu/emu_platform.c emu/emu_format.c
+EMU_BASE_OBJ := $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(FIRMWARE_SRC) $(REPLAY_SRC) $(EMU_HAL_SRC))
+# The replay program (emu/emu_replay.h) that the plain, profiling and board bench images run,
+# each with its own main.
+EMU_REPLAY_SRC := emu/emu_replay.c emu/emu_step_replay.c
+EMU_OBJ := $(EMU_BASE_OBJ) $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(EMU_REPLAY_SRC) emu/armpose_emu.c)
+# The profiling build: every object with estimator.c's stage hook defined, and the step
+# replay with the stage bookkeeping around the step.
+EMU_PROFILE_SRC := $(FIRMWARE_SRC) $(REPLAY_SRC) $(EMU_HAL_SRC) $(EMU_REPLAY_SRC) \
+                   emu/armpose_emu_profile.c emu/emu_frontend_bench.c
 EMU_PROFILE_OBJ := $(patsubst %.c,$(TARGET_EMU)/profile/%.o,$(EMU_PROFILE_SRC))
-# The board bench build: the plain image's firmware objects, so app_step is the code the
-# plain image runs, with replay.c's --adc --bench (EMU_BOARD_BENCH) and its bench code. An
-# image of its own, so that the plain one and its figures do not carry the bench.
-EMU_BOARD_OBJ := $(filter-out $(TARGET_EMU)/obj/emu/replay.o,$(EMU_OBJ)) \
-                 $(TARGET_EMU)/board/emu/replay.o \
-                 $(TARGET_EMU)/board/emu/emu_board_bench.o
+# The board bench: the plain image's objects, so app_step is the code the plain image runs,
+# with --adc --bench and its bench code. An image of its own, so that the plain one and its
+# figures do not carry the bench.
+EMU_BOARD_OBJ := $(EMU_BASE_OBJ) \
+                 $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(EMU_REPLAY_SRC) emu/armpose_emu_board.c \
+                                                      emu/emu_board_bench.c)
 
 # The calibration bench: its own main (emu/emu_calibration_bench.c) over the plain
 # image's objects, so the fit is the code a board runs; the 67 KB store stays out of the
 # other images.
-EMU_CALIBRATION_OBJ := $(filter-out $(TARGET_EMU)/obj/emu/replay.o,$(EMU_OBJ)) \
-                       $(TARGET_EMU)/obj/emu/emu_calibration_bench.o
+EMU_CALIBRATION_OBJ := $(EMU_BASE_OBJ) $(TARGET_EMU)/obj/emu/emu_calibration_bench.o
 # The board's calibration end to end: the application, its calibration state and the
 # settings store over a RAM flash (emu/emu_board_calibration.c).
-EMU_BOARD_CALIBRATION_OBJ := $(filter-out $(TARGET_EMU)/obj/emu/replay.o,$(EMU_OBJ)) \
-                             $(TARGET_EMU)/obj/emu/emu_board_calibration.o
+EMU_BOARD_CALIBRATION_OBJ := $(EMU_BASE_OBJ) $(TARGET_EMU)/obj/emu/emu_board_calibration.o
 
 $(call target_unrolled,$(TARGET_EMU)/obj) $(call target_unrolled,$(TARGET_EMU)/profile): \
     TARGET_CFLAGS += -funroll-loops
@@ -62,15 +65,11 @@ $(TARGET_EMU)/profile/firmware/%.o: firmware/%.c mk/target.mk mk/common.mk emu/e
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -include emu_profile.h -c $< -o $@
 
-# Everything else of the profiling and board bench images (the port, the harness, the replay
-# code): the firmware rule above has the shorter stem and wins for firmware/.
+# Everything else of the profiling image (the port, the harness, the replay code): the
+# firmware rule above has the shorter stem and wins for firmware/.
 $(TARGET_EMU)/profile/%.o: %.c mk/target.mk mk/common.mk
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -DEMU_PROFILE -c $< -o $@
-
-$(TARGET_EMU)/board/%.o: %.c mk/target.mk mk/common.mk
-	@mkdir -p $(dir $@)
-	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -DEMU_BOARD_BENCH -c $< -o $@
 
 $(EMU_ELF): $(EMU_OBJ) hal/stm32f4/stm32f405.ld
 	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_OBJ) $(TARGET_LDLIBS) -o $@

@@ -1,5 +1,5 @@
 /* The board application (firmware/app/app.h) replayed on a session's raw ADC columns: what
- * the ADC mode of both replays does per row (host_sim/armpose_sim.c and emu/replay.c,
+ * the ADC mode of both replays does per row (host_sim/armpose_sim.c and emu/emu_replay.c,
  * --adc). It lives here, linked by both builds, so that tests/python/test_target.py compares
  * the same sequence of application calls and the same summary text on both platforms.
  *
@@ -35,7 +35,7 @@ void app_replay_row(app_replay_t *replay, uint64_t time_us, const uint32_t sums[
                     vec3_t wrist_m, quat_t hand, app_step_result_t *result);
 
 /* app_replay_row in the pieces around its app_step, for a caller that times the step on
- * its own (emu/replay.c --adc --bench); app_replay_row is exactly
+ * its own (emu/armpose_emu_board.c, --adc --bench); app_replay_row is exactly
  *   app_replay_begin_row(replay, time_us, sums, wrist_m, hand, &frame);
  *   app_step(&replay->app, &frame, result);
  *   app_replay_end_row(replay, result);

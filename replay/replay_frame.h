@@ -1,5 +1,5 @@
 /* A session row as an ADC frame, for the ADC mode of both replays (host_sim/armpose_sim.c
- * and emu/replay.c, --adc): the frame time from the parsed t by exact integer
+ * and emu/emu_replay.c, --adc): the frame time from the parsed t by exact integer
  * arithmetic, the count sums from their text, so that the host and the emulated target
  * build the same frame from the same row whatever their floating-point hardware or libm.
  *

@@ -7,7 +7,7 @@
  * and a 20 s session (~3e8 instructions) is far from the 2^32 counts (1.7e11 instructions)
  * of a wrap. Differences of emu_counter_read are exact to +-40 per reading pair; means over
  * thousands of steps are exact to well under one instruction, since the reading phase
- * varies from step to step. replay.c's counter check (EMU_COUNTER_TOLERANCE) verifies the
+ * varies from step to step. emu_replay.c's counter check (EMU_COUNTER_TOLERANCE) verifies the
  * rate against a loop of known length before any figure is reported. SysTick, also at
  * 25 MHz here, is what the check compares against as well. */
 #ifndef ARMPOSE_MPS2_COUNTER_H
