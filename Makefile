@@ -93,7 +93,7 @@ all: $(SIM)
 help:
 	@echo "make            build $(SIM)"
 	@echo "make check      the quick tier: C suites and host-only Python tests; no root, QEMU or VM"
-	@echo "make check-results  clang: every result firmware/check_result.h marks is used (in check)"
+	@echo "make check-results  clang: every result armpose/check_result.h marks is used (in check)"
 	@echo "make test       every test suite (C with ASan/UBSan, Python, emulated, VM); 'N passed, N failed'"
 	@echo "make demo       simulate a 20 s fast session, replay it, print accuracy, plots in $(BUILD)/demo/"
 	@echo "make bench      speed and memory figures, one 'name: value unit' per line"
@@ -189,7 +189,7 @@ CHECK_PYTEST := $(addprefix tests/python/,test_session.py test_evaluate.py test_
                   test_can_codec.py test_can_codegen.py test_can_tools.py test_docs.py \
                   test_armpose_sim_cli.py test_armpose_sim_files.py test_hostile_sessions.py \
                   test_fuzz_corpus.py test_armpose_sim_can_file.py test_simulate.py \
-                  test_check_results.py test_format.py)
+                  test_check_results.py test_format.py test_core_drop_in.py)
 
 check: venv
 	@$(MAKE) --no-print-directory $(TESTS) $(SIM_SAN) $(SIM) $(CAN_CODEC_TOOL) $(FUZZ_REPLAY)
@@ -197,7 +197,7 @@ check: venv
 	    $(FIXED_ESTIMATOR_TESTS)
 	@JOBS=2 tests/run-suites.sh $(TESTS) $(FIXED_ESTIMATOR_TESTS) -- $(PYTHON) $(CHECK_PYTEST)
 
-# The results that must be looked at (firmware/check_result.h), as clang sees them: the host
+# The results that must be looked at (armpose/check_result.h), as clang sees them: the host
 # build's code in both arithmetics, the tests, the fuzz harnesses and the STM32F4 drivers over
 # their fake registers, compiled for syntax only with that one warning, an error.
 CHECK_RESULTS_CC    ?= clang

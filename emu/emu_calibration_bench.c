@@ -17,7 +17,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#include "calibration.h"
+#include "armpose/calibration.h"
 #include "emu_counter.h"
 #include "emu_figure.h"
 #include "emu_stat.h"

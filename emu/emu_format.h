@@ -16,7 +16,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "estimator.h"
+#include "armpose/estimator.h"
 
 #define EMU_POSTURE_HEADER                               \
     "t,qs0,qs1,qs2,qs3,qe0,qe1,qe2,qe3,qw0,qw1,qw2,qw3," \

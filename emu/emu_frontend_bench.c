@@ -2,7 +2,7 @@
 #include "emu_frontend_bench.h"
 
 #include "emu_counter.h"
-#include "sensor_frontend.h"
+#include "armpose/sensor_frontend.h"
 
 static sensor_frontend_t frontend;
 

@@ -14,7 +14,7 @@
 #include <stdint.h>
 
 #include "emu_counter.h"
-#include "estimator.h"
+#include "armpose/estimator.h"
 
 typedef struct {
     uint32_t mark;       /* counter after the last hook (or the step start) */

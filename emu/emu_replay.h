@@ -39,7 +39,7 @@
 #include <stdint.h>
 
 #include "app_replay.h"
-#include "estimator.h"
+#include "armpose/estimator.h"
 #include "session_stream.h"
 
 enum {

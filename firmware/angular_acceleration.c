@@ -1,4 +1,4 @@
-#include "angular_acceleration.h"
+#include "armpose/angular_acceleration.h"
 
 #include <math.h>
 

@@ -6,7 +6,7 @@
  *   1.9e-8 at tan(pi/8), under a tenth of an ulp of pi/4;
  *   then the octant by pi/2 -+ a or pi - a, with the constants split in two floats (a float
  *   pi alone is 8.7e-8 off, most of an ulp). */
-#include "arctangent.h"
+#include "armpose/arctangent.h"
 
 #include <math.h>
 

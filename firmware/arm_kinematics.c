@@ -1,8 +1,8 @@
-#include "arm_kinematics.h"
+#include "armpose/arm_kinematics.h"
 
 #include <math.h>
 
-#include "euler_zxz.h"
+#include "armpose/euler_zxz.h"
 
 arm_pose_t arm_forward(const float theta_rad[7], float upper_arm_m, float forearm_m)
 {

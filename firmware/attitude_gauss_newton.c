@@ -1,4 +1,4 @@
-#include "attitude_gauss_newton.h"
+#include "armpose/attitude_gauss_newton.h"
 
 #include <math.h>
 

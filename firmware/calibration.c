@@ -1,12 +1,12 @@
 /* Calibration from ordinary movement: collection into windows, and the staged
  * Levenberg-Marquardt fit over them (docs/calibration.md has the model and its reasons). */
-#include "calibration.h"
+#include "armpose/calibration.h"
 
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
 
-#include "arm_kinematics.h"
+#include "armpose/arm_kinematics.h"
 
 /* The fitted parameters, in this order. The mounting is a small rotation (arm axes) applied
  * to the nominal one, and point B lies the board's own axial separation below A. */

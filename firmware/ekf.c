@@ -1,4 +1,4 @@
-#include "ekf.h"
+#include "armpose/ekf.h"
 
 #include <math.h>
 

@@ -1,10 +1,10 @@
-#include "estimator.h"
+#include "armpose/estimator.h"
 
 #include <math.h>
 #include <stddef.h>
 
-#include "angular_acceleration.h"
-#include "arm_kinematics.h"
+#include "armpose/angular_acceleration.h"
+#include "armpose/arm_kinematics.h"
 
 /* The fraction of alpha x p_r the compensation may miss, for the fit's weights. */
 #define LEVER_ALPHA_ERROR 0.5f

@@ -1,4 +1,4 @@
-#include "estimator_types.h"
+#include "armpose/estimator_types.h"
 
 #include <math.h>
 #include <stddef.h>

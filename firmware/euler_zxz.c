@@ -1,5 +1,5 @@
-#include "euler_zxz.h"
-#include "arctangent.h"
+#include "armpose/euler_zxz.h"
+#include "armpose/arctangent.h"
 
 #include <math.h>
 #include <stddef.h>

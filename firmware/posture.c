@@ -1,11 +1,11 @@
-#include "posture.h"
-#include "arctangent.h"
+#include "armpose/posture.h"
+#include "armpose/arctangent.h"
 
 #include <math.h>
 #include <stddef.h>
 
-#include "arm_kinematics.h"
-#include "euler_zxz.h"
+#include "armpose/arm_kinematics.h"
+#include "armpose/euler_zxz.h"
 
 /* |sin(l2)| of T^-1(q) for a unit q, as 2 |sin(l2/2)| |cos(l2/2)|: no sinf of the angle. */
 static float middle_sine(quat_t q)

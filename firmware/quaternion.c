@@ -1,4 +1,4 @@
-#include "quaternion.h"
+#include "armpose/quaternion.h"
 
 #include <math.h>
 

@@ -1,4 +1,4 @@
-#include "sensor_filter.h"
+#include "armpose/sensor_filter.h"
 
 #include <math.h>
 

@@ -1,4 +1,4 @@
-#include "sensor_frontend.h"
+#include "armpose/sensor_frontend.h"
 
 #include <math.h>
 #include <stddef.h>

@@ -1,4 +1,4 @@
-#include "two_point_gravity.h"
+#include "armpose/two_point_gravity.h"
 
 bool two_point_gravity_init(two_point_gravity_t *gravity, vec3_t accel_a_m, vec3_t accel_b_m)
 {

@@ -4,7 +4,7 @@
 
 #include <stdbool.h>
 
-#include "check_result.h"
+#include "armpose/check_result.h"
 #include "hal_status.h"
 
 /* Clock tree and the peripherals' clocks and pins; before any other hal_* call. On the

@@ -5,7 +5,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "check_result.h"
+#include "armpose/check_result.h"
 #include "hal_status.h"
 
 #define HAL_CAN_MAX_DLC 8u

@@ -10,7 +10,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "check_result.h"
+#include "armpose/check_result.h"
 #include "hal_status.h"
 
 #define HAL_ADC_CHANNELS 14u /* in scan order: the front end's channel map applies */

@@ -10,7 +10,7 @@
 
 #include <stdint.h>
 
-#include "check_result.h"
+#include "armpose/check_result.h"
 #include "hal_status.h"
 
 #define HAL_STORAGE_SLOTS 2u

@@ -6,7 +6,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "check_result.h"
+#include "armpose/check_result.h"
 #include "hal_status.h"
 
 /* timeout_ms: 1..4000 (the STM32F4 IWDG at its coarsest prescaler reaches 32 s; the bound

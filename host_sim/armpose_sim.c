@@ -17,9 +17,9 @@
 
 #include "app_replay.h"
 #include "app_settings.h"
-#include "calibration.h"
+#include "armpose/calibration.h"
 #include "calibration_file.h"
-#include "estimator.h"
+#include "armpose/estimator.h"
 #include "host_hal.h"
 #include "hal_storage.h"
 #include "posture_writer.h"

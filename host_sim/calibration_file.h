@@ -9,8 +9,8 @@
 #include <stdbool.h>
 #include <stdio.h>
 
-#include "calibration.h"
-#include "check_result.h"
+#include "armpose/calibration.h"
+#include "armpose/check_result.h"
 
 #define CALIBRATION_FILE_ERROR_MAX 256u
 

@@ -15,7 +15,7 @@
 #include <stddef.h>
 #include <stdio.h>
 
-#include "estimator.h"
+#include "armpose/estimator.h"
 #include "number_text.h"
 
 #define POSTURE_HEADER                                   \

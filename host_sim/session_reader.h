@@ -8,7 +8,7 @@
 #include <stdint.h>
 #include <stdio.h>
 
-#include "estimator.h"
+#include "armpose/estimator.h"
 #include "session_stream.h"
 
 typedef struct {

@@ -14,7 +14,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-#include "estimator.h"
+#include "armpose/estimator.h"
 
 /* Which of the options that set estimator_config_t members were given. */
 typedef struct {

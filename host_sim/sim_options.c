@@ -8,7 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "calibration.h"
+#include "armpose/calibration.h"
 #include "calibration_file.h"
 #include "sim_text.h"
 

@@ -9,7 +9,7 @@
 #include <stdio.h>
 
 #include "calibration_file.h"
-#include "estimator.h"
+#include "armpose/estimator.h"
 #include "host_hal.h"
 #include "sim_config.h"
 #include "sim_text.h"

@@ -5,11 +5,12 @@
 ifndef ARMPOSE_COMMON_MK
 ARMPOSE_COMMON_MK := 1
 
-# Every build's include path starts here: the estimator core, its fixed-point twin, the
-# board application, the CAN layer, the HAL contracts and the replay code. Each build adds
-# its platform's folders (hal/host and host_sim, hal/stm32f4, emu, emu/m3); no header name
-# occurs twice across them, so the order is free.
-CORE_INCLUDES := -Ifirmware -Ifirmware/fixed -Ifirmware/app -Ifirmware/can -Ihal -Ireplay
+# Every build's include path starts here: the estimator core's headers (both arithmetics,
+# included as "armpose/..." so that the core drops into another firmware without a name
+# clash), the board application, the CAN layer, the HAL contracts and the replay code. Each
+# build adds its platform's folders (hal/host and host_sim, hal/stm32f4, emu, emu/m3); no
+# header name occurs twice across them, so the order is free.
+CORE_INCLUDES := -Ifirmware/include -Ifirmware/app -Ifirmware/can -Ihal -Ireplay
 # The unit tests' and fuzz harnesses' helpers and the HAL fakes.
 TEST_INCLUDES := -Itests/support -Itests/fakes
 

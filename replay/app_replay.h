@@ -17,7 +17,7 @@
 #include <stdint.h>
 
 #include "app.h"
-#include "check_result.h"
+#include "armpose/check_result.h"
 
 typedef struct {
     app_t app;

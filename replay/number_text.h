@@ -36,7 +36,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "check_result.h"
+#include "armpose/check_result.h"
 
 /* Most significant decimal digits a number may have. A longer significand is not a number
  * any writer produces (17 digits round-trip any double); the bound keeps the exact

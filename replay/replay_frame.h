@@ -11,7 +11,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "check_result.h"
+#include "armpose/check_result.h"
 
 /* Frame times are whole microseconds below 2^53: every one of them is also exact as a
  * double, so the posture's t and the frame's time never disagree by a rounding. */

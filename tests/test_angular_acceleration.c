@@ -6,7 +6,7 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "angular_acceleration.h"
+#include "armpose/angular_acceleration.h"
 
 #define DT 1e-3f
 #define BANDWIDTH_HZ 50.0f

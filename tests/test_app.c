@@ -9,7 +9,7 @@
 
 #include "adc_encode.h"
 #include "app.h"
-#include "arm_kinematics.h"
+#include "armpose/arm_kinematics.h"
 
 #define DEG 0.01745329251994329577f
 

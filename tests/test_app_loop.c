@@ -9,7 +9,7 @@
 
 #include "adc_encode.h"
 #include "app_loop.h"
-#include "arm_kinematics.h"
+#include "armpose/arm_kinematics.h"
 #include "calibration_link.h"
 #include "generated/armpose_can.h"
 #include "can_frame_guard.h"

@@ -7,7 +7,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "arctangent.h"
+#include "armpose/arctangent.h"
 
 /* |got - ref| in units of the float spacing at ref. */
 static double ulps(float got, double ref)

@@ -8,8 +8,8 @@
 
 #include <math.h>
 
-#include "arm_kinematics.h"
-#include "euler_zxz.h"
+#include "armpose/arm_kinematics.h"
+#include "armpose/euler_zxz.h"
 
 #define PI_F 3.14159265358979323846f
 #define LU 0.30f

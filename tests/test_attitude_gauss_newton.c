@@ -7,8 +7,8 @@
 
 #include <math.h>
 
-#include "arm_kinematics.h"
-#include "attitude_gauss_newton.h"
+#include "armpose/arm_kinematics.h"
+#include "armpose/attitude_gauss_newton.h"
 
 #define G 9.81f
 #define LU 0.30f

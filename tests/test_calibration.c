@@ -10,7 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "calibration.h"
+#include "armpose/calibration.h"
 
 static calibration_t *calibration;
 

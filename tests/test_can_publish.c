@@ -8,7 +8,7 @@
 #include "generated/armpose_can.h"
 #include "can_frame_guard.h"
 #include "can_publish.h"
-#include "sensor_frontend.h"
+#include "armpose/sensor_frontend.h"
 
 #define PI_F 3.14159265358979f
 

@@ -8,7 +8,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "ekf.h"
+#include "armpose/ekf.h"
 #include "reference_filter.h"
 
 #define N EKF_STATE_SIZE

@@ -12,7 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "estimator.h"
+#include "armpose/estimator.h"
 #include "estimator_probe.h"
 #include "estimator_scenarios.h"
 #include "golden_session.h"

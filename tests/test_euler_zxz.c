@@ -9,7 +9,7 @@
 #include <math.h>
 #include <stdlib.h>
 
-#include "euler_zxz.h"
+#include "armpose/euler_zxz.h"
 
 #define PI_F 3.14159265358979323846f
 #define TWO_PI_F 6.28318530717958647692f

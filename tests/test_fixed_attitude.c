@@ -1,4 +1,4 @@
-/* The fixed-point Gauss-Newton attitude (firmware/fixed/fixed_attitude.h) against the float
+/* The fixed-point Gauss-Newton attitude (armpose/fixed/fixed_attitude.h) against the float
  * build it twins (attitude_gauss_newton.c) and against a double-precision copy of the same
  * algorithm, written out below, on the very inputs the fixed code sees (its Q formats,
  * dequantised). The double copy measures the fixed arithmetic's own error; the float build
@@ -15,10 +15,10 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "attitude_gauss_newton.h"
-#include "estimator.h"
-#include "fixed_attitude.h"
-#include "fixed_math.h"
+#include "armpose/attitude_gauss_newton.h"
+#include "armpose/estimator.h"
+#include "armpose/fixed/fixed_attitude.h"
+#include "armpose/fixed/fixed_math.h"
 
 #define PI 3.14159265358979323846
 #define DEG (PI / 180.0)

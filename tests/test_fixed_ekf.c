@@ -1,4 +1,4 @@
-/* The fixed-point Kalman filter (firmware/fixed/fixed_ekf.h) driven side by side with the
+/* The fixed-point Kalman filter (armpose/fixed/fixed_ekf.h) driven side by side with the
  * float one (ekf.c) and with the same algorithm in double, over one synthetic session: a
  * smooth rate trajectory to ~2 rad/s, gyro = rate + bias + white noise, attitude
  * measurements from the true attitude with noise drawn from the information a Gauss-Newton
@@ -15,9 +15,9 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "ekf.h"
-#include "fixed_ekf.h"
-#include "fixed_math.h"
+#include "armpose/ekf.h"
+#include "armpose/fixed/fixed_ekf.h"
+#include "armpose/fixed/fixed_math.h"
 #include "reference_filter.h"
 
 #define PI 3.14159265358979323846

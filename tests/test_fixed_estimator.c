@@ -1,4 +1,4 @@
-/* What only the fixed-point estimator (firmware/fixed/fixed_estimator.h) has: its Q formats'
+/* What only the fixed-point estimator (armpose/fixed/fixed_estimator.h) has: its Q formats'
  * limits, the lever-arm compensation in Q formats, and agreement with the float build run
  * side by side (on the swing and on the golden vectors). The behaviour both builds promise
  * is tests/test_estimator.c, which make test builds and runs for each. */
@@ -10,12 +10,12 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "estimator.h"
-#include "fixed_estimator.h"
+#include "armpose/estimator.h"
+#include "armpose/fixed/fixed_estimator.h"
 #include "estimator_scenarios.h"
 #include "golden_session.h"
 #include "resting_arm.h"
-#include "two_point_gravity.h"
+#include "armpose/two_point_gravity.h"
 
 static uint32_t step(fx_estimator_t *est, const estimator_sample_t *sample, estimator_output_t *out)
 {

@@ -1,4 +1,4 @@
-/* The fixed-point lever-arm compensation (firmware/fixed/fixed_lever.h) against its float
+/* The fixed-point lever-arm compensation (armpose/fixed/fixed_lever.h) against its float
  * originals (angular_acceleration.c, two_point_gravity.c) and a double reference of the
  * same recursion and formula, each printing its measured worst error beside its bound. */
 #include "test_support.h"
@@ -7,9 +7,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "angular_acceleration.h"
-#include "fixed_lever.h"
-#include "two_point_gravity.h"
+#include "armpose/angular_acceleration.h"
+#include "armpose/fixed/fixed_lever.h"
+#include "armpose/two_point_gravity.h"
 
 #define PI 3.14159265358979323846
 

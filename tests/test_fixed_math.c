@@ -1,4 +1,4 @@
-/* The fixed-point numeric functions (firmware/fixed/fixed_math.h) and the covariance
+/* The fixed-point numeric functions (armpose/fixed/fixed_math.h) and the covariance
  * representation (fixed_cov.h), each against double over its whole input range: exhaustive
  * where the domain is small, dense sweeps plus random points otherwise. Every test prints
  * its measured worst error next to the bound it asserts; README.md in firmware/fixed/
@@ -14,9 +14,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "ekf.h"
-#include "fixed_cov.h"
-#include "fixed_math.h"
+#include "armpose/ekf.h"
+#include "armpose/fixed/fixed_cov.h"
+#include "armpose/fixed/fixed_math.h"
 #include "reference_filter.h"
 
 #define PI 3.14159265358979323846

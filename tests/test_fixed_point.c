@@ -1,4 +1,4 @@
-/* The fixed-point numeric layer (firmware/fixed/fixed_point.h): rounding to nearest with
+/* The fixed-point numeric layer (armpose/fixed/fixed_point.h): rounding to nearest with
  * ties toward +infinity, saturation at the int32 limits, the Q formats' range and
  * resolution, and the scaled scalars' relative precision. References are exact integer
  * arithmetic (a 128-bit GCC extension, host only) or double where double is exact. */
@@ -6,7 +6,7 @@
 
 #include <math.h>
 
-#include "fixed_point.h"
+#include "armpose/fixed/fixed_point.h"
 
 __extension__ typedef __int128 wide_t;
 

@@ -1,4 +1,4 @@
-/* The fixed-point posture outputs (firmware/fixed/fixed_posture.h) against their float
+/* The fixed-point posture outputs (armpose/fixed/fixed_posture.h) against their float
  * originals (posture.c, arm_kinematics.c, euler_zxz.c) on the same inputs, and against a
  * double twin of the same algorithms written here (the same branch rules, in double), so
  * that each error figure says how far the fixed build is from the float one and from the
@@ -16,11 +16,11 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "arm_kinematics.h"
-#include "euler_zxz.h"
-#include "fixed_math.h"
-#include "fixed_posture.h"
-#include "posture.h"
+#include "armpose/arm_kinematics.h"
+#include "armpose/euler_zxz.h"
+#include "armpose/fixed/fixed_math.h"
+#include "armpose/fixed/fixed_posture.h"
+#include "armpose/posture.h"
 
 #define PI 3.14159265358979323846
 #define TWO_PI (2.0 * PI)

@@ -9,7 +9,7 @@
 
 #include <math.h>
 
-#include "sensor_filter.h"
+#include "armpose/sensor_filter.h"
 
 #define TWO_PI_D 6.28318530717958647692
 

@@ -21,7 +21,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "sensor_frontend.h"
+#include "armpose/sensor_frontend.h"
 
 /* What a front end that cannot convert reports: both sensors saturated, no gyro axis usable. */
 #define ALL_UNUSABLE                                                     \

@@ -1,8 +1,8 @@
-/* The supervision both pipelines share (firmware/supervision.h): each decision from the
+/* The supervision both pipelines share (armpose/supervision.h): each decision from the
  * judgements it is given, exactly, flag word by flag word. */
 #include "test_support.h"
 
-#include "supervision.h"
+#include "armpose/supervision.h"
 
 static const bool ALL_BELOW[3] = {true, true, true};
 

@@ -13,7 +13,7 @@
 
 #include <math.h>
 
-#include "two_point_gravity.h"
+#include "armpose/two_point_gravity.h"
 
 #define G 9.81f
 #define D_A 0.10f

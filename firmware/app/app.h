@@ -23,10 +23,10 @@
 #include <stdint.h>
 
 #include "app_settings.h"
-#include "check_result.h"
-#include "estimator.h"
+#include "armpose/check_result.h"
+#include "armpose/estimator.h"
 #include "hal_sampling.h"
-#include "sensor_frontend.h"
+#include "armpose/sensor_frontend.h"
 
 typedef enum {
     APP_STATE_BOOT = 0,

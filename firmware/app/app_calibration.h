@@ -21,8 +21,8 @@
 #include <stdint.h>
 
 #include "app_settings.h"
-#include "calibration.h"
-#include "estimator.h"
+#include "armpose/calibration.h"
+#include "armpose/estimator.h"
 
 /* A minute, the fit's design length; within [CALIBRATION_MIN_DURATION_S, the capacity]. */
 #define APP_CALIBRATION_DEFAULT_S 60.0f

@@ -4,7 +4,7 @@
 #include <stddef.h>
 
 #include "can_bus_budget.h"
-#include "estimator.h"
+#include "armpose/estimator.h"
 
 /* Every field 4 bytes, no padding: see app_settings.h. */
 typedef char

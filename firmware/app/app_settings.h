@@ -11,9 +11,9 @@
 
 #include <stdint.h>
 
-#include "check_result.h"
-#include "estimator.h"
-#include "sensor_frontend.h"
+#include "armpose/check_result.h"
+#include "armpose/estimator.h"
+#include "armpose/sensor_frontend.h"
 
 #define APP_FRAME_RATE_HZ 1000u
 #define APP_FRAME_PERIOD_US (1000000u / APP_FRAME_RATE_HZ)

@@ -1,6 +1,6 @@
 /* The board image's entry point (hal/stm32f4/startup.c calls main after reset). */
 #include "app_loop.h"
-#include "calibration.h"
+#include "armpose/calibration.h"
 
 /* Static: the loop's state (estimator, front end, queues) is the largest object in RAM and
  * belongs in .bss, where the memory report counts it, not on the stack. */

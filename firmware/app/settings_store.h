@@ -15,7 +15,7 @@
 #include <stdint.h>
 
 #include "app_settings.h"
-#include "check_result.h"
+#include "armpose/check_result.h"
 #include "hal_status.h"
 
 #define SETTINGS_STORE_MAGIC 0x31535041u

@@ -12,7 +12,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "check_result.h"
+#include "armpose/check_result.h"
 #include "hal_can.h"
 
 #define CAN_FRAME_DLC 8u

@@ -5,7 +5,7 @@
 
 #include "generated/armpose_can.h"
 #include "can_frame_guard.h"
-#include "sensor_frontend.h"
+#include "armpose/sensor_frontend.h"
 
 #define RAD_TO_DEG 57.29577951308232f
 #define FRONTEND_FLAGS_SHIFT 16u

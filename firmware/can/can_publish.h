@@ -15,7 +15,7 @@
 #include <stdint.h>
 
 #include "hal_can.h"
-#include "quaternion.h"
+#include "armpose/quaternion.h"
 
 #define CAN_PUBLISH_POSTURE_FRAMES 5u
 #define CAN_PUBLISH_STATUS_FRAMES 3u

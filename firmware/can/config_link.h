@@ -11,7 +11,7 @@
 #include <stdint.h>
 
 #include "can_frame_guard.h"
-#include "check_result.h"
+#include "armpose/check_result.h"
 #include "hal_can.h"
 
 #define CONFIG_LINK_REQUEST_ID 0x080u

@@ -21,9 +21,9 @@
 #include <stdint.h>
 
 #include "can_frame_guard.h"
-#include "check_result.h"
+#include "armpose/check_result.h"
 #include "hal_can.h"
-#include "quaternion.h"
+#include "armpose/quaternion.h"
 
 #define HAND_POSE_LINK_WRIST_ID 0x100u
 #define HAND_POSE_LINK_ORIENTATION_ID 0x101u

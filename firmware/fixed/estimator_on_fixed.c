@@ -2,7 +2,7 @@
  * outputs cross the float boundary here, so that the board application, the host replay
  * and the tests run either arithmetic unchanged. A board without an FPU would feed
  * fx_estimator_update from its front end directly and skip both conversions. */
-#include "estimator.h"
+#include "armpose/estimator.h"
 
 #ifndef ARMPOSE_ARITH_FIXED
 #error "estimator_on_fixed.c belongs to the ARITH=fixed build (-DARMPOSE_ARITH_FIXED)"

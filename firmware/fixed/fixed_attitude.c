@@ -29,9 +29,9 @@
  * instructions on a Cortex-M3, more than this whole step). With A and b held to 30 bits of
  * their largest entry, either solve is good to ~cond(A) 2^-31 of the step (the float
  * build's to ~cond(A) 2^-24); tests/test_fixed_attitude.c measures it. */
-#include "fixed_attitude.h"
+#include "armpose/fixed/fixed_attitude.h"
 
-#include "fixed_math.h"
+#include "armpose/fixed/fixed_math.h"
 
 #define ONE ((int32_t)1 << 30)
 #define ZERO_EXP FX_SCALED_ZERO_EXP

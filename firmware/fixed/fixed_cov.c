@@ -1,8 +1,8 @@
-#include "fixed_cov.h"
+#include "armpose/fixed/fixed_cov.h"
 
 #include <stddef.h>
 
-#include "fixed_math.h"
+#include "armpose/fixed/fixed_math.h"
 
 /* Every operation works in place on the int32 matrix: positive definiteness bounds each
  * |m_ij| by sqrt(m_ii m_jj) < 2^30, and the few results that can leave int32 (a diagonal

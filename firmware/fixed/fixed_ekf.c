@@ -1,6 +1,6 @@
-#include "fixed_ekf.h"
+#include "armpose/fixed/fixed_ekf.h"
 
-#include "fixed_math.h"
+#include "armpose/fixed/fixed_math.h"
 
 #define N FX_COV_N
 #define ONE FX_ONE_UNIT

@@ -1,9 +1,9 @@
-#include "fixed_estimator.h"
+#include "armpose/fixed/fixed_estimator.h"
 
 #include <math.h>
 #include <stddef.h>
 
-#include "fixed_math.h"
+#include "armpose/fixed/fixed_math.h"
 
 /* The stage hook of estimator.c, with the same meaning. */
 #ifndef ESTIMATOR_PROFILE_STAGE

@@ -1,4 +1,4 @@
-#include "fixed_lever.h"
+#include "armpose/fixed/fixed_lever.h"
 
 #include <math.h>
 

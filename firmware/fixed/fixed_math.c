@@ -1,4 +1,4 @@
-#include "fixed_math.h"
+#include "armpose/fixed/fixed_math.h"
 
 #define ONE ((int32_t)1 << 30)
 #define HALF ((int32_t)1 << 29)

@@ -1,4 +1,4 @@
-#include "fixed_point.h"
+#include "armpose/fixed/fixed_point.h"
 
 #include <math.h>
 

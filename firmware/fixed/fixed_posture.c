@@ -18,11 +18,11 @@
  *     both l2 and posture.c's middle sine, where the float build takes three roots.
  * No division is left on the per-sample path (a 64-bit one is a library call on the M3).
  * fx_posture_compute: 2,850 M3 instructions; posture_compute in soft float: 23,300. */
-#include "fixed_posture.h"
+#include "armpose/fixed/fixed_posture.h"
 
 #include <stddef.h>
 
-#include "fixed_math.h"
+#include "armpose/fixed/fixed_math.h"
 
 #define ONE ((int32_t)1 << 30)
 #define PI_Q29 ((int32_t)1686629713)

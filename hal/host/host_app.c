@@ -5,7 +5,7 @@
 #include <string.h>
 
 #include "app_replay.h"
-#include "calibration.h"
+#include "armpose/calibration.h"
 #include "hal_board.h"
 #include "host_hal.h"
 #include "sim_config.h"

@@ -7,7 +7,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "estimator.h"
+#include "armpose/estimator.h"
 #include "session_reader.h"
 
 static double now_s(void)

@@ -24,7 +24,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fixed_estimator.h"
+#include "armpose/fixed/fixed_estimator.h"
 #include "fuzz_estimator_input.h"
 #include "fuzz_target.h"
 

@@ -28,7 +28,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "estimator.h"
+#include "armpose/estimator.h"
 #include "fuzz_estimator_input.h"
 #include "fuzz_target.h"
 

@@ -6,8 +6,8 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "fixed_estimator.h"
-#include "quaternion.h"
+#include "armpose/fixed/fixed_estimator.h"
+#include "armpose/quaternion.h"
 #include "resting_arm.h"
 
 #define DEG RESTING_DEG

@@ -36,7 +36,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "estimator_types.h"
+#include "armpose/estimator_types.h"
 #include "fuzz_target.h"
 
 /* Samples per input at most: every estimator step costs, and libFuzzer wants fast inputs.

@@ -1,4 +1,4 @@
-"""Every result firmware/check_result.h marks (HAL status, *_init, settings_store_save, the
+"""Every result armpose/check_result.h marks (HAL status, *_init, settings_store_save, the
 decoders) is used or deliberately cast to void: `make check-results` compiles the host code,
 the tests and the STM32F4 drivers with clang, the dropped result an error. And the check can
 fail: a call that drops estimator_init's result is refused, the same call cast to void is
@@ -14,7 +14,7 @@ CLANG = shutil.which('clang')
 needs_clang = pytest.mark.skipif(
     CLANG is None, reason='clang not installed (scripts/apt-packages.txt; make deps installs it)')
 
-DROPPING = '''#include "estimator.h"
+DROPPING = '''#include "armpose/estimator.h"
 void start(estimator_t *estimator, const estimator_config_t *config);
 void start(estimator_t *estimator, const estimator_config_t *config)
 {
@@ -36,7 +36,7 @@ def test_the_tree_uses_every_marked_result():
 def test_a_dropped_result_is_refused(tmp_path, call, refused):
     source = tmp_path / 'caller.c'
     source.write_text(DROPPING.replace('CALL', call))
-    includes = [f'-I{ROOT / d}' for d in ('firmware', 'firmware/fixed', 'hal')]
+    includes = [f'-I{ROOT / d}' for d in ('firmware/include', 'hal')]
     result = subprocess.run([CLANG, '-std=c99', '-fsyntax-only', '-Wno-everything',
                              '-Werror=unused-result', *includes, str(source)],
                             capture_output=True, text=True)

@@ -6,9 +6,9 @@
 
 #include <stdint.h>
 
-#include "arm_kinematics.h"
-#include "estimator.h"
-#include "sensor_frontend.h"
+#include "armpose/arm_kinematics.h"
+#include "armpose/estimator.h"
+#include "armpose/sensor_frontend.h"
 
 /* A resting arm at the given joint angles on the reference geometry (0.30 m, 0.27 m): the
  * robot's pose and what the board's sensors read (R^T [0, 0, g] at both points,

@@ -7,7 +7,7 @@
 
 #include <stdbool.h>
 
-#include "estimator.h"
+#include "armpose/estimator.h"
 
 /* How far from unit length the output's Q_s may be after gyro-only steps: float rounding
  * (1e-6), or the fixed build's Q1.30 products and float conversion (2e-6). */

@@ -3,7 +3,7 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "arm_kinematics.h"
+#include "armpose/arm_kinematics.h"
 #include "resting_arm.h"
 #include "test_support.h"
 

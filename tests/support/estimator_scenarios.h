@@ -5,7 +5,7 @@
 #ifndef ARMPOSE_ESTIMATOR_SCENARIOS_H
 #define ARMPOSE_ESTIMATOR_SCENARIOS_H
 
-#include "estimator_types.h"
+#include "armpose/estimator_types.h"
 
 typedef uint32_t (*scenario_step_t)(void *estimator, const estimator_sample_t *sample,
                                     estimator_output_t *out);

@@ -7,7 +7,7 @@
 #include <stdint.h>
 #include <stdio.h>
 
-#include "estimator_types.h"
+#include "armpose/estimator_types.h"
 
 #define GOLDEN_DIR TEST_SOURCE_DIR "/golden"
 

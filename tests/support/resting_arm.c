@@ -2,7 +2,7 @@
 
 #include <math.h>
 
-#include "arm_kinematics.h"
+#include "armpose/arm_kinematics.h"
 
 const float resting_theta[7] = {20.0f * RESTING_DEG, 45.0f * RESTING_DEG, 10.0f * RESTING_DEG,
                                 5.0f * RESTING_DEG,  10.0f * RESTING_DEG, 40.0f * RESTING_DEG,

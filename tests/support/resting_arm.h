@@ -3,7 +3,7 @@
 #ifndef ARMPOSE_RESTING_ARM_H
 #define ARMPOSE_RESTING_ARM_H
 
-#include "estimator_types.h"
+#include "armpose/estimator_types.h"
 
 #define RESTING_DEG 0.01745329251994329577f
 

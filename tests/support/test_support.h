@@ -10,7 +10,7 @@
 
 #include <cmocka.h>
 
-#include "quaternion.h"
+#include "armpose/quaternion.h"
 
 typedef struct {
     uint64_t state;

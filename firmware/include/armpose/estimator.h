@@ -10,26 +10,26 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "estimator_types.h"
+#include "armpose/estimator_types.h"
 
 #ifdef ARMPOSE_ARITH_FIXED
 /* The fixed-point build (make ARITH=fixed): the same API over fixed/fixed_estimator.h, in
  * fixed/estimator_on_fixed.c, so the application, the host replay and the tests link either
  * build unchanged. */
-#include "fixed_estimator.h"
+#include "armpose/fixed/fixed_estimator.h"
 
 typedef struct {
     fx_estimator_t fixed;
 } estimator_t;
 #else
-#include "angular_acceleration.h"
-#include "attitude_gauss_newton.h"
-#include "check_result.h"
-#include "ekf.h"
-#include "posture.h"
-#include "sensor_filter.h"
-#include "supervision.h"
-#include "two_point_gravity.h"
+#include "armpose/angular_acceleration.h"
+#include "armpose/attitude_gauss_newton.h"
+#include "armpose/check_result.h"
+#include "armpose/ekf.h"
+#include "armpose/posture.h"
+#include "armpose/sensor_filter.h"
+#include "armpose/supervision.h"
+#include "armpose/two_point_gravity.h"
 
 typedef struct {
     estimator_config_t config;

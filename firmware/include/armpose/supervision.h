@@ -14,7 +14,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "estimator_types.h"
+#include "armpose/estimator_types.h"
 
 typedef struct {
     uint32_t last_flags; /* of the last accepted sample */

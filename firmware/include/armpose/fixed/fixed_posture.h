@@ -8,7 +8,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "fixed_point.h"
+#include "armpose/fixed/fixed_point.h"
 
 #define FX_POSTURE_ANGLE_FRAC 26
 /* 8 pi in Q5.26 (25.1 rad, four turns), leaving one more turn (31.4 rad) below the

@@ -5,7 +5,7 @@
 
 #include <stdbool.h>
 
-#include "quaternion.h"
+#include "armpose/quaternion.h"
 
 typedef struct {
     quat_t qs;

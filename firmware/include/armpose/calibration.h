@@ -14,9 +14,9 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "check_result.h"
-#include "estimator_types.h"
-#include "sensor_filter.h"
+#include "armpose/check_result.h"
+#include "armpose/estimator_types.h"
+#include "armpose/sensor_filter.h"
 
 /* Samples are averaged over windows of this length; at 20 Hz a minute is 1,200 windows. */
 #define CALIBRATION_WINDOW_S 0.05f

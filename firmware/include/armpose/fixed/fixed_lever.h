@@ -19,7 +19,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "fixed_point.h"
+#include "armpose/fixed/fixed_point.h"
 
 #define FX_ANGULAR_ACCEL_FRAC 16 /* Q15.16 rad/s^2 */
 

@@ -7,8 +7,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "check_result.h"
-#include "quaternion.h"
+#include "armpose/check_result.h"
+#include "armpose/quaternion.h"
 
 typedef struct {
     /* Geometry (m): segment lengths, and the accelerometer points' positions in the

@@ -18,8 +18,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "check_result.h"
-#include "estimator.h"
+#include "armpose/check_result.h"
+#include "armpose/estimator.h"
 
 #define SENSOR_FRONTEND_ADC_CODES 4096u    /* 12-bit converter */
 #define SENSOR_FRONTEND_MAX_OVERSAMPLE 64u /* keeps every sum below 2^24: exact in float */

@@ -7,8 +7,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "attitude_gauss_newton.h"
-#include "fixed_point.h"
+#include "armpose/attitude_gauss_newton.h"
+#include "armpose/fixed/fixed_point.h"
 
 typedef struct {
     fx_scaled_t gravity_weight_sq; /* (1 / sigma_g)^2, s^4/m^2 */

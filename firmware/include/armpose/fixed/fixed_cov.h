@@ -23,7 +23,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "fixed_point.h"
+#include "armpose/fixed/fixed_point.h"
 
 #define FX_COV_N 10
 #define FX_COV_RATE 0

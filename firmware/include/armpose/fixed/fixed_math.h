@@ -13,7 +13,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "fixed_point.h"
+#include "armpose/fixed/fixed_point.h"
 
 /* 1 / sqrt(m / 2^32) in Q1.30 for m in [2^30, 2^32): a seed table and three Newton steps,
  * no division, within an LSB. */

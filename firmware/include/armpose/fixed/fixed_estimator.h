@@ -11,14 +11,14 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "check_result.h"
-#include "estimator_types.h"
-#include "fixed_attitude.h"
-#include "fixed_ekf.h"
-#include "fixed_lever.h"
-#include "fixed_point.h"
-#include "fixed_posture.h"
-#include "supervision.h"
+#include "armpose/check_result.h"
+#include "armpose/estimator_types.h"
+#include "armpose/fixed/fixed_attitude.h"
+#include "armpose/fixed/fixed_ekf.h"
+#include "armpose/fixed/fixed_lever.h"
+#include "armpose/fixed/fixed_point.h"
+#include "armpose/fixed/fixed_posture.h"
+#include "armpose/supervision.h"
 
 /* Input-only bit of fx_estimator_sample_t.sensor_flags, beside ESTIMATOR_INPUT_*: a value of
  * the sample did not fit its Q format (or, converted from float, was not finite). The sample

@@ -7,7 +7,7 @@
 
 #include <stdbool.h>
 
-#include "quaternion.h"
+#include "armpose/quaternion.h"
 
 #define EKF_STATE_SIZE 10
 #define EKF_RATE 0

@@ -4,7 +4,7 @@
 
 #include <stdbool.h>
 
-#include "quaternion.h"
+#include "armpose/quaternion.h"
 
 /* Below this |sin(l2/2)| (or |cos(l2/2)|) only l1 + l3 (or l1 - l3) is defined. */
 #define ZXZ_GIMBAL_EPSILON 1e-4f

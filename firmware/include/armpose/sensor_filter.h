@@ -7,7 +7,7 @@
 
 #include <stdbool.h>
 
-#include "quaternion.h"
+#include "armpose/quaternion.h"
 
 typedef struct {
     float time_constant_s; /* 0: disabled, the output is the input */

@@ -13,7 +13,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "quaternion.h"
+#include "armpose/quaternion.h"
 
 typedef struct {
     float gravity_weight; /* 1 / sigma_g, s^2/m */

@@ -13,7 +13,7 @@
 
 #include <stdbool.h>
 
-#include "quaternion.h"
+#include "armpose/quaternion.h"
 
 typedef struct {
     float bandwidth_rad_s;

@@ -10,9 +10,9 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "ekf.h"
-#include "fixed_cov.h"
-#include "fixed_point.h"
+#include "armpose/ekf.h"
+#include "armpose/fixed/fixed_cov.h"
+#include "armpose/fixed/fixed_point.h"
 
 typedef struct {
     fx_scaled_t inverse_time_constant; /* 1 / tau, 1/s */

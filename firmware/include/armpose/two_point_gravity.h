@@ -10,8 +10,8 @@
 
 #include <stdbool.h>
 
-#include "check_result.h"
-#include "quaternion.h"
+#include "armpose/check_result.h"
+#include "armpose/quaternion.h"
 
 typedef struct {
     float weight_a;
