@@ -4,6 +4,7 @@
  * published at their rates) and their sum, and writes the posture file --adc writes. An image
  * of its own so that the plain one, its step counts and memory figures, stay as they are
  * without the bench's code. */
+#include <stdbool.h>
 #include <stdint.h>
 
 #include "emu_board_bench.h"
@@ -15,41 +16,29 @@
 
 static emu_board_bench_t board_bench;
 
-/* ADC mode with the board's CAN work around each step, every part counted. */
-static int replay_board(session_stream_t *session, app_replay_t *app, emu_output_t *out)
+/* The board's CAN work around each step, every part counted. */
+static bool board_row(const session_stream_t *session, app_replay_t *app,
+                      const session_values_t *row, app_step_result_t *result)
 {
-    session_values_t row;
-    app_step_result_t result;
-    uint32_t nonfinite = 0;
-    session_status_t status;
-
-    emu_board_bench_t *bench = &board_bench;
-    emu_board_bench_init(bench);
-    while ((status = session_stream_next(session, &row)) == SESSION_OK) {
-        const double *v = row.value;
-        vec3_t wrist = emu_row_wrist(v);
-        quat_t hand = emu_row_hand(v);
-        emu_board_row_t taken =
-            emu_board_bench_row(bench, app, row.time_us, row.adc, wrist, hand, &result);
-        if (taken != EMU_BOARD_ROW_OK) {
-            /* Counting on would time the reject paths, not the board's normal frame. */
-            emu_replay_error(session->name,
-                             taken == EMU_BOARD_ROW_POSE_UNSENDABLE
-                                 ? ": a hand pose the CAN frames cannot carry (--bench)"
-                                 : ": the CAN receiver did not take a hand pose whole (--bench)",
-                             NULL);
-            return EMU_EXIT_DATA;
-        }
-        emu_row_write_t written =
-            emu_replay_write_row(session, out, v[SESSION_COL_T], &result.output, &nonfinite);
-        if (written == EMU_ROW_RANGE_ERROR) {
-            return EMU_EXIT_DATA;
-        }
-        if (written == EMU_ROW_OUTPUT_FAILED) {
-            break;
-        }
+    static bool started;
+    if (!started) {
+        /* Here, not in main: the counter runs from the program's start-up on. */
+        emu_board_bench_init(&board_bench);
+        started = true;
     }
-    return emu_replay_finish(session, status, out, nonfinite);
+    emu_board_row_t taken =
+        emu_board_bench_row(&board_bench, app, row->time_us, row->adc, emu_row_wrist(row->value),
+                            emu_row_hand(row->value), result);
+    if (taken != EMU_BOARD_ROW_OK) {
+        /* Counting on would time the reject paths, not the board's normal frame. */
+        emu_replay_error(session->name,
+                         taken == EMU_BOARD_ROW_POSE_UNSENDABLE
+                             ? ": a hand pose the CAN frames cannot carry (--bench)"
+                             : ": the CAN receiver did not take a hand pose whole (--bench)",
+                         NULL);
+        return false;
+    }
+    return true;
 }
 
 /* value / 100 with two decimals: "12.34". */
@@ -114,6 +103,6 @@ static void print_board_bench(void)
 int main(void)
 {
     static const emu_replay_image_t image = {SESSION_MODE_SI, emu_step_replay, emu_step_print_bench,
-                                             replay_board, print_board_bench};
+                                             board_row, print_board_bench};
     return emu_replay_main(&image);
 }

@@ -299,8 +299,19 @@ int emu_replay_finish(const session_stream_t *session, session_status_t status, 
     return EMU_EXIT_OK;
 }
 
-/* ADC mode: every row through the board application. */
-static int replay_adc(session_stream_t *session, app_replay_t *app, emu_output_t *out)
+/* The plain ADC mode's row: the application as the host replays it. */
+static bool app_row(const session_stream_t *session, app_replay_t *app, const session_values_t *row,
+                    app_step_result_t *result)
+{
+    (void)session;
+    app_replay_row(app, row->time_us, row->adc, emu_row_wrist(row->value), emu_row_hand(row->value),
+                   result);
+    return true;
+}
+
+/* ADC mode: every row through the board application, by the image's row function. */
+static int replay_adc(session_stream_t *session, app_replay_t *app, emu_output_t *out,
+                      emu_adc_row_t step_row)
 {
     session_values_t row;
     app_step_result_t result;
@@ -308,12 +319,11 @@ static int replay_adc(session_stream_t *session, app_replay_t *app, emu_output_t
     session_status_t status;
 
     while ((status = session_stream_next(session, &row)) == SESSION_OK) {
-        const double *v = row.value;
-        vec3_t wrist = emu_row_wrist(v);
-        quat_t hand = emu_row_hand(v);
-        app_replay_row(app, row.time_us, row.adc, wrist, hand, &result);
-        emu_row_write_t written =
-            emu_replay_write_row(session, out, v[SESSION_COL_T], &result.output, &nonfinite);
+        if (!step_row(session, app, &row, &result)) {
+            return EMU_EXIT_DATA;
+        }
+        emu_row_write_t written = emu_replay_write_row(session, out, row.value[SESSION_COL_T],
+                                                       &result.output, &nonfinite);
         if (written == EMU_ROW_RANGE_ERROR) {
             return EMU_EXIT_DATA;
         }
@@ -416,7 +426,7 @@ int emu_replay_main(const emu_replay_image_t *image)
     int32_t input;
     estimator_config_t config;
     estimator_error_t init_error;
-    int status = parse_options(&options, image->replay_adc_bench != NULL);
+    int status = parse_options(&options, image->adc_bench_row != NULL);
 
     if (status != EMU_EXIT_OK) {
         return status;
@@ -484,10 +494,9 @@ int emu_replay_main(const emu_replay_image_t *image)
     } else {
         if (!output_text(&output, EMU_POSTURE_HEADER, sizeof EMU_POSTURE_HEADER - 1)) {
             status = EMU_EXIT_DATA;
-        } else if (options.adc && options.bench) {
-            status = image->replay_adc_bench(&session, &app, &output);
         } else if (options.adc) {
-            status = replay_adc(&session, &app, &output);
+            status =
+                replay_adc(&session, &app, &output, options.bench ? image->adc_bench_row : app_row);
         } else {
             status = image->replay_si(&session, &estimator, &output, &counts);
         }

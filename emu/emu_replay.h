@@ -66,6 +66,11 @@ typedef struct {
     uint32_t restarts;
 } emu_replay_counts_t;
 
+/* One row of the ADC mode: the application's step on the row into *result; false (reported)
+ * to end the replay with status 1. */
+typedef bool (*emu_adc_row_t)(const session_stream_t *session, app_replay_t *app,
+                              const session_values_t *row, app_step_result_t *result);
+
 /* What an image adds to the program: its linked main passes one of these. */
 typedef struct {
     session_mode_t si_mode; /* the columns the SI replay reads */
@@ -73,8 +78,8 @@ typedef struct {
     int (*replay_si)(session_stream_t *session, estimator_t *estimator, emu_output_t *out,
                      emu_replay_counts_t *counts);
     void (*print_si_bench)(void);
-    /* --adc --bench, or NULL where the image does not carry the board bench. */
-    int (*replay_adc_bench)(session_stream_t *session, app_replay_t *app, emu_output_t *out);
+    /* --adc --bench's row (the board frame bench), or NULL where the image has none. */
+    emu_adc_row_t adc_bench_row;
     void (*print_adc_bench)(void);
 } emu_replay_image_t;
 
