@@ -16,16 +16,15 @@
 
 static emu_board_bench_t board_bench;
 
+static void start_board_bench(void)
+{
+    emu_board_bench_init(&board_bench);
+}
+
 /* The board's CAN work around each step, every part counted. */
 static bool board_row(const session_stream_t *session, app_replay_t *app,
                       const session_values_t *row, app_step_result_t *result)
 {
-    static bool started;
-    if (!started) {
-        /* Here, not in main: the counter runs from the program's start-up on. */
-        emu_board_bench_init(&board_bench);
-        started = true;
-    }
     emu_board_row_t taken =
         emu_board_bench_row(&board_bench, app, row->time_us, row->adc, emu_row_wrist(row->value),
                             emu_row_hand(row->value), result);
@@ -102,7 +101,13 @@ static void print_board_bench(void)
 
 int main(void)
 {
-    static const emu_replay_image_t image = {SESSION_MODE_SI, emu_step_replay, emu_step_print_bench,
-                                             board_row, print_board_bench};
+    static const emu_replay_image_t image = {
+        .si_mode = SESSION_MODE_SI,
+        .replay_si = emu_step_replay,
+        .print_si_bench = emu_step_print_bench,
+        .start_adc_bench = start_board_bench,
+        .adc_bench_row = board_row,
+        .print_adc_bench = print_board_bench,
+    };
     return emu_replay_main(&image);
 }

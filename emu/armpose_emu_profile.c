@@ -119,7 +119,10 @@ static void print_profile(void)
 int main(void)
 {
     /* The front end's cost needs the adc_* sums beside the SI columns. */
-    static const emu_replay_image_t image = {SESSION_MODE_SI_PLUS_ADC, emu_step_replay,
-                                             print_profile, NULL, NULL};
+    static const emu_replay_image_t image = {
+        .si_mode = SESSION_MODE_SI_PLUS_ADC,
+        .replay_si = emu_step_replay,
+        .print_si_bench = print_profile,
+    };
     return emu_replay_main(&image);
 }

@@ -1,6 +1,7 @@
 /* The `name: value unit` lines the emulated benchmarks and harnesses print on semihosting's
- * standard output (emu_calibration_bench.c, emu_board_calibration.c), and their session
- * reader over a semihosting handle. No stdio: newlib's would grow every image. */
+ * standard output (the replay program's --bench and --calibrate, emu_calibration_bench.c,
+ * emu_board_calibration.c), and their session reader over a semihosting handle. No stdio:
+ * newlib's would grow every image. */
 #ifndef ARMPOSE_EMU_FIGURE_H
 #define ARMPOSE_EMU_FIGURE_H
 

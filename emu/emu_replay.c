@@ -494,9 +494,11 @@ int emu_replay_main(const emu_replay_image_t *image)
     } else {
         if (!output_text(&output, EMU_POSTURE_HEADER, sizeof EMU_POSTURE_HEADER - 1)) {
             status = EMU_EXIT_DATA;
+        } else if (options.adc && options.bench) {
+            image->start_adc_bench();
+            status = replay_adc(&session, &app, &output, image->adc_bench_row);
         } else if (options.adc) {
-            status =
-                replay_adc(&session, &app, &output, options.bench ? image->adc_bench_row : app_row);
+            status = replay_adc(&session, &app, &output, app_row);
         } else {
             status = image->replay_si(&session, &estimator, &output, &counts);
         }

@@ -78,7 +78,9 @@ typedef struct {
     int (*replay_si)(session_stream_t *session, estimator_t *estimator, emu_output_t *out,
                      emu_replay_counts_t *counts);
     void (*print_si_bench)(void);
-    /* --adc --bench's row (the board frame bench), or NULL where the image has none. */
+    /* --adc --bench (the board frame bench): set up once the counter runs, then every row,
+     * then the figures; adc_bench_row NULL where the image has none. */
+    void (*start_adc_bench)(void);
     emu_adc_row_t adc_bench_row;
     void (*print_adc_bench)(void);
 } emu_replay_image_t;

@@ -1,6 +1,7 @@
-/* Mean and maximum of instruction counts, for the emulated target's benchmarks (emu_step_replay.c,
- * emu_board_bench.c). The sum is 64-bit: 20,000 steps of ~15,000 instructions already pass
- * 2^28, and a long session would wrap a 32-bit sum. */
+/* Mean and maximum of instruction counts, for the emulated target's benchmarks
+ * (emu_step_replay.c, armpose_emu_profile.c, emu_board_bench.c). The sum is 64-bit: 20,000
+ * steps of ~15,000 instructions already pass 2^28, and a long session would wrap a 32-bit
+ * sum. */
 #ifndef ARMPOSE_EMU_STAT_H
 #define ARMPOSE_EMU_STAT_H
 

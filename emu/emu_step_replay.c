@@ -40,8 +40,7 @@ static inline bool emu_step_profile_row(const session_stream_t *session,
 
 typedef struct {
     emu_stat_t step;
-    uint32_t fit_steps;
-    uint32_t fit_max; /* steps that ran the global initial fit */
+    uint32_t fit_max; /* the steps that ran the global initial fit: the longest */
     uint32_t step_stack_max;
     uint32_t program_stack_max;
 } step_stats_t;
@@ -117,7 +116,6 @@ int emu_step_replay(session_stream_t *session, estimator_t *estimator, emu_outpu
         bool fitted = estimator_started(estimator) &&
                       (!was_started || (flags & ESTIMATOR_FLAG_RESTARTED) != 0u);
         if (fitted) {
-            stats.fit_steps++;
             if (whole > stats.fit_max) {
                 stats.fit_max = whole;
             }

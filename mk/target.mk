@@ -26,7 +26,8 @@ TARGET_CPPFLAGS := $(CORE_INCLUDES) -Ihal/stm32f4 -Iemu $(ARITH_DEFS) -MMD -MP
 # QEMU itself (netduinoplus2, -icount shift=0, semihosting, a timeout) is started by
 # scripts/armpose/emu.py; QEMU_ARM in the environment names another binary.
 
-# Every image: the firmware, the replay code, the port's start-up and the semihosting harness.
+# The port's start-up and the semihosting harness; with the firmware and the replay code, what
+# every image links (EMU_BASE_OBJ).
 EMU_HAL_SRC := hal/stm32f4/startup.c hal/stm32f4/stack_paint.c emu/semihosting.c emu/emu_figure.c \
                emu/emu_platform.c emu/emu_format.c
 EMU_BASE_OBJ := $(patsubst %.c,$(TARGET_EMU)/obj/%.o,$(FIRMWARE_SRC) $(REPLAY_SRC) $(EMU_HAL_SRC))

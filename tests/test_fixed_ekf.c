@@ -743,9 +743,41 @@ static void test_refuses_non_positive_definite(void **state)
     assert_true(fx_ekf_update_attitude_information(&fx, attitude, good, -6));
 }
 
+/* The quaternion's range check, which restarts the estimator: a component at a rail, or a
+ * norm^2 outside [0.5, 1.5], is out; every unit quaternion and the edges of the band are in. */
+static void test_attitude_range(void **state)
+{
+    (void)state;
+    const int32_t one = 1 << 30;
+    const int32_t half = 1 << 29;
+    const struct {
+        fx_quat_t q;
+        bool in_range;
+    } cases[] = {
+        {{one, 0, 0, 0}, true},
+        {{0, 0, 0, -one}, true},
+        {{half, half, half, half}, true}, /* norm^2 = 1 */
+        {{759250125, 0, 0, 0}, true},     /* norm^2 = 0.500000 */
+        {{759250124, 0, 0, 0}, false},    /* just below 0.5 */
+        {{one, 759250124, 0, 0}, true},   /* just below 1.5 */
+        {{one, 759250126, 0, 0}, false},  /* just above 1.5 */
+        {{0, 0, 0, 0}, false},
+        {{INT32_MAX, 0, 0, 0}, false}, /* a rail: the next step overflows */
+        {{0, INT32_MIN, 0, 0}, false},
+        {{one, one, 0, 0}, false}, /* norm^2 = 2 */
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        fx_ekf_t ekf;
+        memset(&ekf, 0, sizeof ekf);
+        ekf.q = cases[i].q;
+        assert_int_equal(fx_ekf_attitude_in_range(&ekf), cases[i].in_range);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_attitude_range),
         cmocka_unit_test(test_process_model),
         cmocka_unit_test(test_refuses_non_positive_definite),
         cmocka_unit_test(test_zero_innovation),

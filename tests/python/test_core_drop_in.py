@@ -3,10 +3,11 @@ firmware/fixed/*.c for the fixed-point build) compiles with firmware/include as 
 include path, behind a folder of decoy headers that carry the core's header names and stop
 the compiler if anything reaches them. So the core includes nothing but the C library and
 its own "armpose/..." headers, and a host firmware's quaternion.h or ekf.h cannot be picked
-up in their place. And the check can fail: a source that includes a bare core name meets
-the decoy."""
+up in their place; the headers name their siblings by the folder too. And the check can
+fail: a source that includes a bare core name meets the decoy."""
 import os
 import pathlib
+import re
 import shutil
 import subprocess
 
@@ -50,6 +51,15 @@ def test_a_core_source_needs_only_its_own_headers(source, decoys):
     fixed = source.parent.name == 'fixed'
     result = compile_only(source, decoys, fixed)
     assert result.returncode == 0, result.stderr
+
+
+def test_the_headers_include_their_siblings_by_the_folder():
+    # A bare "quaternion.h" in a core header would be found beside it before any include
+    # path, so the compile above cannot see it: the text must name the folder.
+    include = re.compile(r'^\s*#\s*include\s*"([^"]+)"', re.M)
+    bare = [f'{header.relative_to(ROOT)}: {name}' for header in sorted(INCLUDE.rglob('*.h'))
+            for name in include.findall(header.read_text()) if not name.startswith('armpose/')]
+    assert not bare
 
 
 @needs_cc

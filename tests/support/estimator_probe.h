@@ -21,13 +21,17 @@ double estimator_probe_carried_time_s(const estimator_t *estimator);
 double estimator_probe_filter_dt_s(const estimator_t *estimator);
 /* Clears the carried time: two states that differ in nothing else then compare equal. */
 void estimator_probe_forget_carried_time(estimator_t *estimator);
-/* Forces a filter state that is not a pose: the quaternion's (NaN in float, at the format's
- * rails in fixed point), or the bias's (infinite); false where the build's numbers cannot
- * hold such a state (a fixed-point bias is always a number). */
+/* Forces a filter state that is not a pose: the quaternion's (NaN), or the bias's
+ * (infinite); false where the build's numbers cannot hold such a state: the fixed-point
+ * filter's are always numbers, and it renormalises its quaternion in every predict and
+ * update, so no state set here would reach its range check (fx_ekf_attitude_in_range,
+ * tested in test_fixed_ekf.c). */
 bool estimator_probe_break_attitude(estimator_t *estimator);
 bool estimator_probe_break_bias(estimator_t *estimator);
 /* The fixed-point results clamped so far (fixed_point.h counts them in the sanitized
- * builds); the float build has nothing to clamp. */
+ * builds, FX_COUNT_SATURATIONS; -1 in a fixed build without the count, which fails
+ * test_no_result_was_clamped rather than passing it unmeasured); the float build has nothing
+ * to clamp. */
 long estimator_probe_clamped_results(void);
 
 #endif

@@ -2,8 +2,10 @@
  * float, fixed/fixed_estimator.c in Q formats): which gyro axes a step may use, whether the
  * attitude fit is gated, and the status word (estimator_types.h). Each pipeline judges a
  * sample in its own numbers (is a reading beyond its limit? is |g| off? is the hold-off still
- * running?) and hands the judgements here, so that the decisions and the flags they raise
- * are written once.
+ * running?) and hands the judgements here, so that the decisions that follow from them (the
+ * gyro axes, the gate, the restart, waiting and accepted steps) and the flags those raise
+ * are written once. What a pipeline decides from its own numbers alone (a gap too long, a
+ * reading beyond its limit, a wrist out of reach, a fit it cannot use) it flags itself.
  *
  * Static inline: both pipelines call these on every 1 kHz step, and the target images are
  * not optimised across files; inline, the calls cost what the code did when it was written
