@@ -97,7 +97,7 @@ help:
 	@echo "make test       every test suite (C with ASan/UBSan, Python, emulated, VM); 'N passed, N failed'"
 	@echo "make demo       simulate a 20 s fast session, replay it, print accuracy, plots in $(BUILD)/demo/"
 	@echo "make bench      speed and memory figures, one 'name: value unit' per line"
-	@echo "make accuracy   the accuracy table of docs/benchmarks.md (seeds 1-5, worst of them)"
+	@echo "make accuracy   the accuracy tables of docs/benchmarks.md (seeds 1-5, worst; float, fixed)"
 	@echo "make calibration-accuracy  calibration errors and calibrated tracking, 12 patients"
 	@echo "make firmware-emu  build $(EMU_ELF) (QEMU netduinoplus2), memory and stack figures"
 	@echo "make test-target   emulated Cortex-M4F output against the host build's (also in make test)"
@@ -247,9 +247,11 @@ demo: deps $(SIM)
 	@echo "  clinical angles $(BUILD)/demo/clinical.csv"
 	@echo "  session report  $(BUILD)/demo/report.html"
 
-# The accuracy table of docs/benchmarks.md: five seeds of each scenario, worst of them.
+# The accuracy tables of docs/benchmarks.md: five seeds of each scenario, worst of them, and
+# the fixed-point build against the float one on the default sessions.
 accuracy: deps $(SIM)
-	@$(PYENV) $(PYTHON) -m armpose.accuracy --sim $(SIM)
+	@$(MAKE) --no-print-directory ARITH=fixed $(BUILD)/host-fixed/armpose-sim
+	@$(PYENV) $(PYTHON) -m armpose.accuracy --sim $(SIM) --fixed-sim $(BUILD)/host-fixed/armpose-sim
 
 # The calibration on twelve simulated patients: each parameter's error, then the calibrated
 # tracking (docs/calibration.md).
