@@ -2,8 +2,9 @@
 (armpose.simulate's patient(seed)), a minute of slow reaching calibrated by the C simulator
 (armpose-sim --calibrate) and each parameter's error against the patient's truth; then
 another slow, fast and wall session of the same patient tracked with that calibration
-(--calibration), its worst joint RMS and Q_s RMS after 2 s. Prints a Markdown table and the
-worst of each column (docs/benchmarks.md, docs/calibration.md).
+(--calibration), its worst joint RMS and Q_s RMS after 2 s, and the same sessions tracked
+with the nominal settings, for comparison. Prints a Markdown table and the worst of each
+column (docs/benchmarks.md).
 
     python -m armpose.calibration_accuracy --sim build/host/armpose-sim [--patients 12]
 
@@ -25,7 +26,7 @@ TRACKING_SEED_OFFSET = 10
 SCENARIOS = ('slow', 'fast', 'wall')
 COLUMNS = ('patient', 'shoulder mm', 'upper arm mm', 'forearm mm', 'mount °',
            'points axial / radial mm', 'bias mrad/s', 'worst joint ° slow / fast / wall',
-           'Q_s ° slow / fast / wall')
+           'Q_s ° slow / fast / wall', 'worst joint ° nominal slow / fast / wall')
 
 
 def simulate_to(path, scenario, duration, seed, patient):
@@ -60,17 +61,22 @@ def measure(sim, workdir, seed):
         'axial': max(error[2] for error in points),
         'radial': max(error[:2].max() for error in points),
         'bias': 1e3 * np.abs(np.subtract(cal['gyro_bias_radps'], bias)).max(),
-        'joint': [], 'qs': [],
+        'joint': [], 'qs': [], 'nominal': [],
     }
     for scenario in SCENARIOS:
         session_path = workdir / f'{scenario}_{seed}.csv'
         posture_path = workdir / f'{scenario}_{seed}_posture.csv'
         tracked = simulate_to(session_path, scenario, 20.0, seed + TRACKING_SEED_OFFSET, patient)
-        subprocess.run([str(sim), '--input', str(session_path), '--output', str(posture_path),
-                        '--calibration', str(calibration_path), '--quiet'], check=True)
-        m = evaluate.evaluate(tracked, session.read_posture(posture_path), settle_s=2.0)
-        row['joint'].append(max(m['joint_rms_deg'].values()))
-        row['qs'].append(m['qs_error_rms_deg'])
+        for calibration in ([str(calibration_path)], []):
+            options = ['--calibration', *calibration] if calibration else []
+            subprocess.run([str(sim), '--input', str(session_path), '--output',
+                            str(posture_path), *options, '--quiet'], check=True)
+            m = evaluate.evaluate(tracked, session.read_posture(posture_path), settle_s=2.0)
+            if calibration:
+                row['joint'].append(max(m['joint_rms_deg'].values()))
+                row['qs'].append(m['qs_error_rms_deg'])
+            else:
+                row['nominal'].append(max(m['joint_rms_deg'].values()))
     return row
 
 
@@ -79,7 +85,8 @@ def format_row(label, row):
         label, f"{row['shoulder']:.3f}", f"{row['upper_arm']:.3f}", f"{row['forearm']:.3f}",
         f"{row['mount']:.3f}", f"{row['axial']:.2f} / {row['radial']:.2f}", f"{row['bias']:.3f}",
         ' / '.join(f'{value:.3f}' for value in row['joint']),
-        ' / '.join(f'{value:.3f}' for value in row['qs'])]) + ' |'
+        ' / '.join(f'{value:.3f}' for value in row['qs']),
+        ' / '.join(f'{value:.1f}' for value in row['nominal'])]) + ' |'
 
 
 def main(argv=None):
@@ -110,6 +117,8 @@ def main(argv=None):
                              'bias')}
         worst['joint'] = [max(row['joint'][i] for row in rows) for i in range(len(SCENARIOS))]
         worst['qs'] = [max(row['qs'][i] for row in rows) for i in range(len(SCENARIOS))]
+        worst['nominal'] = [max(row['nominal'][i] for row in rows)
+                            for i in range(len(SCENARIOS))]
         print(format_row('**worst**', worst))
     if failed:
         raise SystemExit(f'calibration refused for patients {failed}')
