@@ -427,7 +427,7 @@ static void test_solver_from_float(void **state)
     double tol = (double)s.fl.step_tolerance;
     assert_true(fabs(s.ref.tol_sq / (tol * tol) - 1.0) < 2e-9);
     assert_int_equal(s.fx.gravity, fx_from_double((double)s.fl.gravity_mps2, FX_ACCEL_FRAC));
-    /* The magnitudes of the brief: wg^2 ~ 494, ww^2 = 2.5e7. */
+    /* The default weights' magnitudes: wg^2 ~ 494, ww^2 = 2.5e7. */
     assert_true(fabs(s.ref.wg2 - 493.8) < 0.1);
     assert_true(fabs(s.ref.ww2 - 2.5e7) < 1.0);
 }
