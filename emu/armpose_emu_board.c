@@ -25,9 +25,8 @@ static void start_board_bench(void)
 static bool board_row(const session_stream_t *session, app_replay_t *app,
                       const session_values_t *row, app_step_result_t *result)
 {
-    emu_board_row_t taken =
-        emu_board_bench_row(&board_bench, app, row->time_us, row->adc, emu_row_wrist(row->value),
-                            emu_row_hand(row->value), result);
+    emu_board_row_t taken = emu_board_bench_row(&board_bench, app, row->time_us, row->adc,
+                                                session_wrist(row), session_hand(row), result);
     if (taken != EMU_BOARD_ROW_OK) {
         /* Counting on would time the reject paths, not the board's normal frame. */
         emu_replay_error(session->name,

@@ -25,6 +25,7 @@
 #include "emu_figure.h"
 #include "hal_storage.h"
 #include "semihosting.h"
+#include "session_sample.h"
 #include "settings_store.h"
 
 #define PATH_MAX_LENGTH 512u
@@ -189,18 +190,14 @@ int main(void)
         return 1;
     }
     while ((status = session_stream_next(&session, &row)) == SESSION_OK) {
-        const double *v = row.value;
         app_step_result_t result;
         if (row_index++ == start_row &&
             app_calibration_start(&calibration, &settings, seconds) != APP_CALIBRATION_OK) {
             fail("the calibration did not start");
             return 1;
         }
-        vec3_t wrist = {(float)v[SESSION_COL_WRIST_X], (float)v[SESSION_COL_WRIST_Y],
-                        (float)v[SESSION_COL_WRIST_Z]};
-        quat_t hand = {(float)v[SESSION_COL_HAND_Q0], (float)v[SESSION_COL_HAND_Q1],
-                       (float)v[SESSION_COL_HAND_Q2], (float)v[SESSION_COL_HAND_Q3]};
-        app_replay_row(&replay, row.time_us, row.adc, wrist, hand, &result);
+        app_replay_row(&replay, row.time_us, row.adc, session_wrist(&row), session_hand(&row),
+                       &result);
         if (result.estimated && calibration.state == APP_CALIBRATION_COLLECTING) {
             app_calibration_add(&calibration, &result.sample);
             collected_rows++;

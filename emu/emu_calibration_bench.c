@@ -22,6 +22,7 @@
 #include "emu_figure.h"
 #include "emu_stat.h"
 #include "semihosting.h"
+#include "session_sample.h"
 
 #define EMU_TIM5_BASE 0x40000C00u
 #define EMU_TIM5_CR1 (*(volatile uint32_t *)(EMU_TIM5_BASE + 0x00u))
@@ -35,11 +36,6 @@
 
 static calibration_t calibration;
 static session_stream_t session;
-
-static vec3_t column_vector(const double *v, session_column_t first)
-{
-    return (vec3_t){(float)v[first], (float)v[first + 1], (float)v[first + 2]};
-}
 
 static uint32_t passes;
 
@@ -117,13 +113,7 @@ int main(void)
         const double *v = row.value;
         estimator_sample_t sample;
         uint32_t start;
-        memset(&sample, 0, sizeof sample);
-        sample.gyro_radps = column_vector(v, SESSION_COL_GYRO_X);
-        sample.accel_a_mps2 = column_vector(v, SESSION_COL_ACC_A_X);
-        sample.accel_b_mps2 = column_vector(v, SESSION_COL_ACC_B_X);
-        sample.wrist_m = column_vector(v, SESSION_COL_WRIST_X);
-        sample.hand = (quat_t){(float)v[SESSION_COL_HAND_Q0], (float)v[SESSION_COL_HAND_Q1],
-                               (float)v[SESSION_COL_HAND_Q2], (float)v[SESSION_COL_HAND_Q3]};
+        session_sample_from_row(&row, &sample);
         if (rows > 0u) {
             sample.dt_s = (float)(v[SESSION_COL_T] - previous_t);
         }

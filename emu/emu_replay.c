@@ -5,8 +5,6 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
-#include <float.h>
-#include <math.h>
 #include <string.h>
 
 #include "emu_counter.h"
@@ -243,31 +241,6 @@ static bool output_text(emu_output_t *out, const char *text, uint32_t length)
 /* ---------------------------------------------------------------------------------------
  * Replay */
 
-float emu_float(double value)
-{
-    /* As the host reader: beyond the float range is inf, which the estimator rejects. */
-    if (value > (double)FLT_MAX) {
-        return (float)HUGE_VAL;
-    }
-    if (value < -(double)FLT_MAX) {
-        return -(float)HUGE_VAL;
-    }
-    return (float)value;
-}
-
-/* The robot pose of a row, as the application receives it. */
-vec3_t emu_row_wrist(const double *v)
-{
-    return (vec3_t){emu_float(v[SESSION_COL_WRIST_X]), emu_float(v[SESSION_COL_WRIST_Y]),
-                    emu_float(v[SESSION_COL_WRIST_Z])};
-}
-
-quat_t emu_row_hand(const double *v)
-{
-    return (quat_t){emu_float(v[SESSION_COL_HAND_Q0]), emu_float(v[SESSION_COL_HAND_Q1]),
-                    emu_float(v[SESSION_COL_HAND_Q2]), emu_float(v[SESSION_COL_HAND_Q3])};
-}
-
 emu_row_write_t emu_replay_write_row(const session_stream_t *session, emu_output_t *out, double t,
                                      const estimator_output_t *posture, uint32_t *nonfinite)
 {
@@ -304,8 +277,7 @@ static bool app_row(const session_stream_t *session, app_replay_t *app, const se
                     app_step_result_t *result)
 {
     (void)session;
-    app_replay_row(app, row->time_us, row->adc, emu_row_wrist(row->value), emu_row_hand(row->value),
-                   result);
+    app_replay_row(app, row->time_us, row->adc, session_wrist(row), session_hand(row), result);
     return true;
 }
 

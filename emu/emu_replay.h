@@ -40,6 +40,7 @@
 
 #include "app_replay.h"
 #include "armpose/estimator.h"
+#include "session_sample.h"
 #include "session_stream.h"
 
 enum {
@@ -101,11 +102,5 @@ emu_row_write_t emu_replay_write_row(const session_stream_t *session, emu_output
 /* After the last row (or a failed one): the reader's error, the output's, the warning. */
 int emu_replay_finish(const session_stream_t *session, session_status_t status, emu_output_t *out,
                       uint32_t nonfinite);
-
-/* A session value as the target's float: beyond the float range is inf, as on the host. */
-float emu_float(double value);
-/* The robot pose of a row, as the application receives it. */
-vec3_t emu_row_wrist(const double *value);
-quat_t emu_row_hand(const double *value);
 
 #endif

@@ -3,7 +3,6 @@
 
 #include <stdbool.h>
 #include <stdint.h>
-#include <string.h>
 
 #include "emu_counter.h"
 #include "emu_figure.h"
@@ -47,20 +46,6 @@ typedef struct {
 
 static step_stats_t stats;
 
-static void row_to_sample(const session_values_t *row, estimator_sample_t *s)
-{
-    const double *v = row->value;
-    memset(s, 0, sizeof *s);
-    s->gyro_radps = (vec3_t){emu_float(v[SESSION_COL_GYRO_X]), emu_float(v[SESSION_COL_GYRO_Y]),
-                             emu_float(v[SESSION_COL_GYRO_Z])};
-    s->accel_a_mps2 = (vec3_t){emu_float(v[SESSION_COL_ACC_A_X]), emu_float(v[SESSION_COL_ACC_A_Y]),
-                               emu_float(v[SESSION_COL_ACC_A_Z])};
-    s->accel_b_mps2 = (vec3_t){emu_float(v[SESSION_COL_ACC_B_X]), emu_float(v[SESSION_COL_ACC_B_Y]),
-                               emu_float(v[SESSION_COL_ACC_B_Z])};
-    s->wrist_m = emu_row_wrist(v);
-    s->hand = emu_row_hand(v);
-}
-
 int emu_step_replay(session_stream_t *session, estimator_t *estimator, emu_output_t *out,
                     emu_replay_counts_t *counts)
 {
@@ -73,7 +58,7 @@ int emu_step_replay(session_stream_t *session, estimator_t *estimator, emu_outpu
     emu_step_profile_start();
     while ((status = session_stream_next(session, &row)) == SESSION_OK) {
         estimator_sample_t sample;
-        row_to_sample(&row, &sample);
+        session_sample_from_row(&row, &sample);
         if (counts->samples > 0) {
             /* dt as the host computes it: the difference of consecutive t in double. */
             double dt = row.value[SESSION_COL_T] - previous_t;

@@ -1,12 +1,11 @@
 /* Session CSV reader over a FILE: see session_reader.h. */
 #include "session_reader.h"
 
+#include "session_sample.h"
 #include "sim_input.h"
 #include "sim_text.h"
 
 #include <errno.h>
-#include <float.h>
-#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -71,43 +70,16 @@ session_status_t session_reader_open_mode(session_reader_t *reader, FILE *file, 
                                reader->name, mode);
 }
 
-static float to_float(double value)
-{
-    /* Out-of-range double to float conversion is undefined behaviour in C; such a value is
-     * as unusable as inf, so it becomes inf and the estimator rejects the sample. */
-    if (value > (double)FLT_MAX) {
-        return INFINITY;
-    }
-    if (value < -(double)FLT_MAX) {
-        return -INFINITY;
-    }
-    return (float)value;
-}
-
-static vec3_t to_vec3(const double *v)
-{
-    return (vec3_t){to_float(v[0]), to_float(v[1]), to_float(v[2])};
-}
-
 session_status_t session_reader_next(session_reader_t *reader, session_row_t *row)
 {
     session_values_t values;
-    const double *v = values.value;
     session_status_t status = session_stream_next(&reader->stream, &values);
 
     if (status != SESSION_OK) {
         return status;
     }
-    /* The columns a mode does not read are 0, and so are their sample fields. */
-    row->t = v[SESSION_COL_T];
-    row->sample.dt_s = 0.0f;
-    row->sample.sensor_flags = 0;
-    row->sample.gyro_radps = to_vec3(&v[SESSION_COL_GYRO_X]);
-    row->sample.accel_a_mps2 = to_vec3(&v[SESSION_COL_ACC_A_X]);
-    row->sample.accel_b_mps2 = to_vec3(&v[SESSION_COL_ACC_B_X]);
-    row->sample.wrist_m = to_vec3(&v[SESSION_COL_WRIST_X]);
-    row->sample.hand = (quat_t){to_float(v[SESSION_COL_HAND_Q0]), to_float(v[SESSION_COL_HAND_Q1]),
-                                to_float(v[SESSION_COL_HAND_Q2]), to_float(v[SESSION_COL_HAND_Q3])};
+    row->t = values.value[SESSION_COL_T];
+    session_sample_from_row(&values, &row->sample);
     row->time_us = values.time_us;
     memcpy(row->adc, values.adc, sizeof row->adc);
     return SESSION_OK;
