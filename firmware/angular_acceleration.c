@@ -8,6 +8,7 @@
 void angular_acceleration_init(angular_acceleration_t *observer, float bandwidth_hz)
 {
     observer->bandwidth_rad_s = TWO_PI * bandwidth_hz;
+    observer->gains_dt_s = 0.0f; /* none yet: the gains are computed for dt > 0 only */
     angular_acceleration_reset(observer);
 }
 
@@ -42,11 +43,17 @@ void angular_acceleration_update(angular_acceleration_t *observer, vec3_t rate_r
         observer->primed = true;
         return;
     }
-    /* Past wn dt = 1/sqrt(2) (a sample interval of 2.3 ms at 50 Hz) the gains stop growing:
-     * k_w = 1 and k_a dt = 1/2 keep the loop stable over any gap the estimator carries. */
-    float wn_dt = fminf(observer->bandwidth_rad_s * dt_s, 1.0f / SQRT_2);
-    float rate_gain = SQRT_2 * wn_dt;
-    float acceleration_gain = wn_dt * wn_dt / dt_s;
+    if (dt_s != observer->gains_dt_s) {
+        /* Past wn dt = 1/sqrt(2) (a sample interval of 2.3 ms at 50 Hz) the gains stop
+         * growing: k_w = 1 and k_a dt = 1/2 keep the loop stable over any gap the estimator
+         * carries. */
+        float wn_dt = fminf(observer->bandwidth_rad_s * dt_s, 1.0f / SQRT_2);
+        observer->rate_gain = SQRT_2 * wn_dt;
+        observer->acceleration_gain = wn_dt * wn_dt / dt_s;
+        observer->gains_dt_s = dt_s;
+    }
+    float rate_gain = observer->rate_gain;
+    float acceleration_gain = observer->acceleration_gain;
     vec3_t *w = &observer->rate_radps, *a = &observer->acceleration_radps2;
     update_axis(&w->x, &a->x, rate_radps.x, usable[0], rate_gain, acceleration_gain, dt_s);
     update_axis(&w->y, &a->y, rate_radps.y, usable[1], rate_gain, acceleration_gain, dt_s);

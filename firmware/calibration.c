@@ -229,6 +229,7 @@ static void close_window(calibration_t *c)
         w->rotation_rad = (vec3_t){k * q.x, k * q.y, k * q.z};
     }
     w->duration_s = c->duration_s;
+    c->collected_s += w->duration_s;
     w->follows_previous = c->window_follows;
     c->samples_used += c->count;
     start_window(c, true);
@@ -244,7 +245,6 @@ bool calibration_add(calibration_t *calibration, const estimator_sample_t *sampl
         return false;
     }
     n = &c->nominal;
-    c->samples_seen++;
     dt = sample->dt_s;
     if (!sample_usable(n, sample) ||
         (c->started && !(isfinite(dt) && dt >= ESTIMATOR_MIN_DT_S && dt <= n->max_gap_s))) {
@@ -281,15 +281,7 @@ bool calibration_add(calibration_t *calibration, const estimator_sample_t *sampl
 
 float calibration_collected_s(const calibration_t *calibration)
 {
-    float total = 0.0f;
-    uint32_t k;
-    if (calibration == NULL) {
-        return 0.0f;
-    }
-    for (k = 0; k < calibration->window_count; k++) {
-        total += calibration->windows[k].duration_s;
-    }
-    return total;
+    return calibration != NULL ? calibration->collected_s : 0.0f;
 }
 
 /* ---------------------------------------------------------------- the model */
@@ -522,8 +514,7 @@ static void precise_add(precise_sum_t *s, float v)
 typedef struct {
     float normal[PARAMS][PARAMS]; /* J^T W J over the free parameters */
     float gradient[PARAMS];       /* J^T W r */
-    float cost;
-    float group_square[GROUPS]; /* unweighted sums, for the noise levels */
+    float group_square[GROUPS];   /* unweighted sums, for the noise levels */
     uint32_t rows;
 } normal_t;
 
@@ -605,7 +596,6 @@ static float evaluate(const fit_t *fit, const float *x, normal_t *normal)
                 normal->normal[p][j] = normal->normal[j][p];
             }
         }
-        normal->cost = cost.sum;
         normal->rows = rows;
         for (i = 0; i < GROUPS; i++) {
             normal->group_square[i] = group[i].sum;

@@ -180,6 +180,7 @@ estimator_error_t fx_estimator_init(fx_estimator_t *estimator, const estimator_c
     estimator->mount = fx_quat_normalise(
         (fx_quat_t){q_of(c->mount.w, FX_UNIT_FRAC), q_of(c->mount.x, FX_UNIT_FRAC),
                     q_of(c->mount.y, FX_UNIT_FRAC), q_of(c->mount.z, FX_UNIT_FRAC)});
+    fx_quat_to_matrix(estimator->mount, estimator->mount_matrix);
     estimator->mount_is_identity = estimator->mount.w == FX_ONE_UNIT && estimator->mount.x == 0 &&
                                    estimator->mount.y == 0 && estimator->mount.z == 0;
     estimator->handle_offset_is_identity =
@@ -529,7 +530,8 @@ uint32_t fx_estimator_update(fx_estimator_t *e, const fx_estimator_sample_t *sam
     };
     /* The filter and the fit work in the board's axes (as the float build's). */
     if (!e->mount_is_identity) {
-        measurement.wrist_upper_arm = fx_quat_rotate_inverse(e->mount, measurement.wrist_upper_arm);
+        measurement.wrist_upper_arm = fx_matrix_apply_transpose(
+            (const fx_unit_t(*)[3])e->mount_matrix, measurement.wrist_upper_arm);
     }
     /* The fit's weights, but for gravity's off the axis (below). */
     const fx_attitude_solver_t *solver = &e->solver;

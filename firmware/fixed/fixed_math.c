@@ -384,6 +384,11 @@ fx_vec3_t fx_quat_rotate_inverse(fx_quat_t q, fx_vec3_t v)
     return apply((const fx_unit_t(*)[3])m, v, true);
 }
 
+fx_vec3_t fx_matrix_apply_transpose(const fx_unit_t m[3][3], fx_vec3_t v)
+{
+    return apply(m, v, true);
+}
+
 /* round(n / d) for d > 0, halves away from zero. */
 static int64_t divide_round(int64_t n, int64_t d)
 {

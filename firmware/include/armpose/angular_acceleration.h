@@ -17,6 +17,11 @@
 
 typedef struct {
     float bandwidth_rad_s;
+    /* The gains of the last dt: the sample interval rarely changes, so they are computed
+     * again only when it does. */
+    float gains_dt_s;
+    float rate_gain;
+    float acceleration_gain;
     vec3_t rate_radps;
     vec3_t acceleration_radps2;
     bool primed;

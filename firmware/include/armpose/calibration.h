@@ -87,7 +87,7 @@ typedef struct {
     uint32_t count;
     bool window_follows;
     bool started;
-    uint32_t samples_seen;
+    float collected_s; /* the closed windows' durations, summed as they close */
     uint32_t samples_used;
     uint32_t samples_dropped; /* arrived once the windows were full */
     uint32_t window_count;

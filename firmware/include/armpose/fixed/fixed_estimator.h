@@ -70,8 +70,9 @@ typedef struct {
     uint64_t gravity_low_sq;      /* Q16.46, the band of |g|^2 the gate lets through */
     uint64_t gravity_high_sq;
     fx_quat_t handle_offset;
-    fx_vec3_t shoulder; /* Q4.27 m, robot base frame */
-    fx_quat_t mount;    /* board to upper arm */
+    fx_vec3_t shoulder;           /* Q4.27 m, robot base frame */
+    fx_quat_t mount;              /* board to upper arm */
+    fx_unit_t mount_matrix[3][3]; /* R(mount), which turns the wrist model every step */
     bool mount_is_identity;
     bool handle_offset_is_identity;
     fx_scaled_t gyro_variance;

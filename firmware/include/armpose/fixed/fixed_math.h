@@ -48,6 +48,8 @@ fx_quat_t fx_quat_normalise(fx_quat_t q);
 /* R(q) v and R(q)^T v for a unit q; v in any format, the result in the same (saturated). */
 fx_vec3_t fx_quat_rotate(fx_quat_t q, fx_vec3_t v);
 fx_vec3_t fx_quat_rotate_inverse(fx_quat_t q, fx_vec3_t v);
+/* R^T v for an R of fx_quat_to_matrix: fx_quat_rotate_inverse with the matrix kept. */
+fx_vec3_t fx_matrix_apply_transpose(const fx_unit_t m[3][3], fx_vec3_t v);
 /* Row-major R(q) in Q1.30 for a unit q. */
 void fx_quat_to_matrix(fx_quat_t q, fx_unit_t m[3][3]);
 /* Unit quaternion of the rotation vector r in Q2.29 radians (|r| < 4 per component). */
