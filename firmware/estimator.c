@@ -3,7 +3,6 @@
 #include <math.h>
 #include <stddef.h>
 
-#include "armpose/angular_acceleration.h"
 #include "armpose/arm_kinematics.h"
 
 /* The fraction of alpha x p_r the compensation may miss, for the fit's weights. */

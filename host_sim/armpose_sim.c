@@ -118,8 +118,6 @@ static int start_application(const sim_options_t *options, app_replay_t *app)
     char fault[SIM_CONFIG_FAULT_MAX];
 
     app_settings_default(&settings);
-    settings.upper_arm_m = options->config.upper_arm_m;
-    settings.forearm_m = options->config.forearm_m;
     app_settings_take_geometry(&settings, &options->config);
     settings.handle_offset = options->config.handle_offset;
     /* The configuration the application's estimator will be given, checked by this build's

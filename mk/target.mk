@@ -73,20 +73,12 @@ $(TARGET_EMU)/profile/%.o: %.c mk/target.mk mk/common.mk
 	$(ARM_CC) $(TARGET_CPPFLAGS) $(TARGET_CFLAGS) -DEMU_PROFILE -c $< -o $@
 
 $(EMU_ELF): $(EMU_OBJ) hal/stm32f4/stm32f405.ld
-	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_OBJ) $(TARGET_LDLIBS) -o $@
-
 $(EMU_PROFILE_ELF): $(EMU_PROFILE_OBJ) hal/stm32f4/stm32f405.ld
-	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_PROFILE_OBJ) $(TARGET_LDLIBS) -o $@
-
 $(EMU_BOARD_ELF): $(EMU_BOARD_OBJ) hal/stm32f4/stm32f405.ld
-	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_BOARD_OBJ) $(TARGET_LDLIBS) -o $@
-
 $(EMU_CALIBRATION_ELF): $(EMU_CALIBRATION_OBJ) hal/stm32f4/stm32f405.ld
-	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_CALIBRATION_OBJ) $(TARGET_LDLIBS) -o $@
-
 $(EMU_BOARD_CALIBRATION_ELF): $(EMU_BOARD_CALIBRATION_OBJ) hal/stm32f4/stm32f405.ld
-	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(EMU_BOARD_CALIBRATION_OBJ) \
-	    $(TARGET_LDLIBS) -o $@
+$(EMU_ELF) $(EMU_PROFILE_ELF) $(EMU_BOARD_ELF) $(EMU_CALIBRATION_ELF) $(EMU_BOARD_CALIBRATION_ELF):
+	$(ARM_CC) $(TARGET_LDFLAGS) -Wl,-Map=$(@:.elf=.map) $(filter %.o,$^) $(TARGET_LDLIBS) -o $@
 
 # Memory (flash, static RAM, reserved stack) and the worst stack of the 1 kHz path from the
 # -fstack-usage files over the image's call graph.

@@ -71,7 +71,6 @@ typedef enum {
     APP_PARAMETER_ACCEL_B_Y_M = 19,
     APP_PARAMETER_ACCEL_B_Z_M = 20
 } app_parameter_t;
-#define APP_PARAMETER_LAST 20u
 
 typedef enum {
     APP_SETTINGS_OK = 0,

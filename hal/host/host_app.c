@@ -18,11 +18,6 @@ static app_loop_t loop; /* large: not on the stack */
 static calibration_t calibration_store;
 static app_replay_t view; /* for app_replay.h's summary text */
 
-const app_loop_t *host_app_loop(void)
-{
-    return &loop;
-}
-
 static const char *boot_name(app_loop_boot_t boot)
 {
     switch (boot) {

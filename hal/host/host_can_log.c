@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "hal_time.h"
+#include "hand_pose_link.h"
 #include "host_hal.h"
 #include "number_text.h"
 #include "sim_text.h"
@@ -22,8 +23,6 @@
 #define LINE_MAX_BYTES 512u
 #define ERROR_FLAG 0x20000000u /* CAN_ERR_FLAG as candump prints it in an 8-digit id */
 #define EXTENDED_MAX 0x1fffffffu
-#define POSE_WRIST_ID 0x100u
-#define POSE_ORIENTATION_ID 0x101u
 
 typedef enum {
     ENTRY_DATA = 0, /* classic data frame, 11-bit identifier */
@@ -284,8 +283,7 @@ static bool read_entry(host_can_log_t *log, entry_t *e)
 
 static bool is_pose(const entry_t *e)
 {
-    return e->kind == ENTRY_DATA &&
-           (e->frame.id == POSE_WRIST_ID || e->frame.id == POSE_ORIENTATION_ID);
+    return e->kind == ENTRY_DATA && hand_pose_link_handles(e->frame.id);
 }
 
 host_can_log_t *host_can_log_open(const char *input_path, uint64_t first_time_us,

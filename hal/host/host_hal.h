@@ -266,7 +266,5 @@ typedef struct {
  * exit status: 0, 1 on a data error (message printed), 2 for settings the application
  * refuses. */
 int host_app_run(const host_app_config_t *config);
-/* The loop of the last run (for its counters). */
-const app_loop_t *host_app_loop(void);
 
 #endif
