@@ -12,8 +12,6 @@ import pathlib
 import subprocess
 import tempfile
 
-import numpy as np
-
 from armpose import evaluate, session, simulate
 
 SEEDS = (1, 2, 3, 4, 5)
@@ -46,17 +44,6 @@ def measure(sim, workdir, scenario, seed, options):
     return evaluate.evaluate(columns, posture, settle_s=SETTLE_S)
 
 
-def worst_joint_difference_deg(a, b):
-    """The largest per-joint RMS of the wrapped difference of two posture files."""
-    settled = np.asarray(a['t']) >= SETTLE_S
-    worst = 0.0
-    for i in range(1, 8):
-        d = np.asarray(a[f'theta{i}']) - np.asarray(b[f'theta{i}'])
-        d = (d + np.pi) % (2.0 * np.pi) - np.pi
-        worst = max(worst, float(np.degrees(np.sqrt(np.mean(d[settled] ** 2)))))
-    return worst
-
-
 def fixed_row(sim, fixed_sim, workdir, scenario):
     """| scenario | worst joint float | fixed | fixed - float | Q_s RMS | Q_s max | bias |"""
     figures = []
@@ -65,7 +52,8 @@ def fixed_row(sim, fixed_sim, workdir, scenario):
         _, fixed_posture = replay(fixed_sim, workdir, scenario, seed, (), name='fixed')
         builds = [evaluate.evaluate(columns, p, settle_s=SETTLE_S)
                   for p in (float_posture, fixed_posture)]
-        figures.append((builds, worst_joint_difference_deg(fixed_posture, float_posture)))
+        difference = evaluate.joint_difference_rms_deg(fixed_posture, float_posture, SETTLE_S)
+        figures.append((builds, max(difference.values())))
     def worst(build, key):
         return max(builds[build][key] for builds, _ in figures)
     def worst_joint(build):

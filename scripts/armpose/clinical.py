@@ -384,14 +384,15 @@ def add_patient_arguments(parser):
                              "the vertical by DEG (default 0)")
 
 
-def patient_settings(args, calibration=None):
-    """side and thorax yaw: options win over the calibration file's, then the defaults."""
+def patient_settings(side=None, thorax_yaw_deg=None, calibration=None):
+    """side and thorax yaw: the options given win over the calibration file's (a path), then
+    the defaults."""
     settings = {'side': 'right', 'thorax_yaw_deg': 0.0}
     settings.update(settings_from_calibration(calibration))
-    if getattr(args, 'side', None):
-        settings['side'] = args.side
-    if getattr(args, 'thorax_yaw', None) is not None:
-        settings['thorax_yaw_deg'] = args.thorax_yaw
+    if side:
+        settings['side'] = side
+    if thorax_yaw_deg is not None:
+        settings['thorax_yaw_deg'] = thorax_yaw_deg
     return settings
 
 
@@ -405,7 +406,7 @@ def main(argv=None):
     parser.add_argument('--quiet', action='store_true', help='do not print the summary')
     add_patient_arguments(parser)
     args = parser.parse_args(argv)
-    settings = patient_settings(args, args.calibration)
+    settings = patient_settings(args.side, args.thorax_yaw, args.calibration)
     posture = session_io.read_posture(args.posture)
     columns = from_posture(posture, settings['thorax_yaw_deg'], settings['side'])
     if args.output:

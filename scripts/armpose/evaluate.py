@@ -58,6 +58,14 @@ def _rms(values, axis=None):
     return np.sqrt(np.mean(np.square(values), axis=axis))
 
 
+def joint_difference_rms_deg(a, b, settle_s=2.0):
+    """Per-joint RMS (deg) of the wrapped difference of two posture files after settle_s."""
+    settled = np.asarray(a['t']) >= settle_s
+    return {joint: float(np.degrees(_rms(wrap_angle(np.asarray(a[joint]) -
+                                                    np.asarray(b[joint]))[settled])))
+            for joint in JOINTS}
+
+
 def sign_continuous(q):
     """Flip quaternion signs so that consecutive samples have a non-negative dot product."""
     q = np.array(q, dtype=float)
@@ -152,10 +160,10 @@ def gimbal_metrics(theta, true_theta, settled):
     theta must be branch-aligned (align_branches).
     """
     metrics = {}
-    limit = np.sin(np.deg2rad(GIMBAL_ZONE_DEG))
+    scored = gimbal_zone(true_theta)
     for name, first in (('shoulder', 0), ('wrist', 4)):
         middle = true_theta[:, first + 1]
-        zone = settled & (np.abs(np.sin(middle)) < limit)
+        zone = settled & ~scored[:, first]
         if not np.any(zone):
             continue
         near_pi = np.cos(middle) < 0.0

@@ -218,7 +218,7 @@ def make_publisher(args):
         return None
     from . import clinical, osim, recording
     geometry = osim.load_geometry(args.calibration)
-    settings = clinical.patient_settings(args, args.calibration)
+    settings = clinical.patient_settings(args.side, args.thorax_yaw, args.calibration)
     return recording.Recorder(geometry, settings['side'], settings['thorax_yaw_deg'],
                               mcap_path=args.mcap,
                               port=args.port if args.foxglove else None, host=args.host)

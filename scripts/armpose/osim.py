@@ -262,12 +262,7 @@ def export(posture_path, model_path, motion_path, calibration=None, side=None,
            thorax_yaw_deg=None, rate_hz=None, geometry_overrides=None):
     """Model and motion for a posture file; returns (geometry, settings, rows written)."""
     geometry = load_geometry(calibration, **(geometry_overrides or {}))
-    settings = {'side': 'right', 'thorax_yaw_deg': 0.0}
-    settings.update(clinical.settings_from_calibration(calibration))
-    if side:
-        settings['side'] = side
-    if thorax_yaw_deg is not None:
-        settings['thorax_yaw_deg'] = thorax_yaw_deg
+    settings = clinical.patient_settings(side, thorax_yaw_deg, calibration)
     columns = clinical.from_posture(session_io.read_posture(posture_path),
                                     settings['thorax_yaw_deg'], settings['side'])
     columns = subsample(columns, rate_hz)
@@ -311,7 +306,7 @@ def main(argv=None):
                                           args.rate, overrides)
     else:
         geometry = load_geometry(args.calibration, **overrides)
-        settings = clinical.patient_settings(args, args.calibration)
+        settings = clinical.patient_settings(args.side, args.thorax_yaw, args.calibration)
         write_model(args.model, geometry, settings['side'], settings['thorax_yaw_deg'])
         rows = 0
     elapsed = time.perf_counter() - started

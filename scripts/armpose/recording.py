@@ -30,9 +30,6 @@ from foxglove.messages import (Color, FrameTransform, FrameTransforms, LinePrimi
 from armpose import clinical, kinematics, quat as Q
 from armpose.monitor import STATE_NAMES
 
-FRAMES = ('base', 'shoulder', 'thorax', 'upper_arm', 'forearm', 'hand')
-CHAIN = (('base', 'shoulder'), ('shoulder', 'upper_arm'), ('upper_arm', 'forearm'),
-         ('forearm', 'hand'))
 TOPICS = ('/tf', '/arm', '/robot/hand_pose', '/posture/joints', '/posture/clinical',
           '/posture/wrist_check', '/status')
 

@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from armpose import clinical, kinematics, quat as Q, session as session_io
+from armpose import clinical, kinematics, session as session_io
 
 # Rows of the flags timeline: (label, estimator bits, clinical bits).
 TIMELINE = (
@@ -191,12 +191,7 @@ def build(session_path, posture_path, calibration_path=None, side=None, thorax_y
     if calibration_path:
         with open(calibration_path, encoding='utf-8') as handle:
             calibration = json.load(handle)
-    settings = {'side': 'right', 'thorax_yaw_deg': 0.0}
-    settings.update(clinical.settings_from_calibration(calibration_path))
-    if side:
-        settings['side'] = side
-    if thorax_yaw_deg is not None:
-        settings['thorax_yaw_deg'] = thorax_yaw_deg
+    settings = clinical.patient_settings(side, thorax_yaw_deg, calibration_path)
     columns = clinical.from_posture(posture, settings['thorax_yaw_deg'], settings['side'])
     result = clinical.summary(columns)
     truth = truth_angles(session, settings)
@@ -241,7 +236,7 @@ def build(session_path, posture_path, calibration_path=None, side=None, thorax_y
                     + _table(['angle', 'RMS error [deg]'],
                              [(f'<code>{n}</code>', f'{e:.3f}') for n, e in errors.items()]))
     comments = ''.join(f'<li><code>{html.escape(c)}</code></li>' for c in session.comments[:3])
-    heading = html.escape(title or f'Arm posture session report')
+    heading = html.escape(title or 'Arm posture session report')
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta http-equiv="Content-Security-Policy" content="default-src 'none'; img-src data:; style-src 'unsafe-inline'">

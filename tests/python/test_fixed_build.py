@@ -12,7 +12,6 @@ import pathlib
 import re
 import subprocess
 
-import numpy as np
 import pytest
 
 from armpose import evaluate, session, simulate
@@ -26,7 +25,6 @@ JOINT_BAR_DEG = {'slow': 0.15, 'fast': 0.15, 'wall': 0.12}
 # 4) 0.00046-0.00106, 0.00071-0.00090 without the gate. Held to 3x the worst of those, so
 # that a regression shows long before the bar.
 FIXED_TO_FLOAT_BAR_DEG = 0.004
-JOINTS = [f'theta{i}' for i in range(1, 8)]
 SATURATIONS_RE = re.compile(r'^fixed-point saturations: (\d+)$', re.M)
 # Points 4.6 cm off the humeral axis, as test_end_to_end's patient: both builds compensate
 # their lever.
@@ -57,18 +55,6 @@ def saturations(stderr):
     return int(match.group(1))
 
 
-def joint_difference_rms_deg(a, b, settle_s=2.0):
-    """Per-joint RMS of the difference of two posture files after settle_s, wrapped."""
-    t = np.asarray(a['t'])
-    settled = t >= settle_s
-    out = {}
-    for joint in JOINTS:
-        d = np.asarray(a[joint]) - np.asarray(b[joint])
-        d = (d + np.pi) % (2.0 * np.pi) - np.pi
-        out[joint] = float(np.degrees(np.sqrt(np.mean(d[settled] ** 2))))
-    return out
-
-
 def replay_both(armpose_sim, fixed_sim, tmp_path, scenario, seed, duration_s=20.0, *options,
                 patient=None):
     session_path = tmp_path / f'{scenario}_{seed}.csv'
@@ -90,7 +76,7 @@ def test_fixed_meets_the_bars_and_follows_float(armpose_sim, fixed_sim, tmp_path
     columns, float_posture, fixed_posture, stderr = replay_both(
         armpose_sim, fixed_sim, tmp_path, scenario, seed)
     assert saturations(stderr) == 0
-    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    difference = evaluate.joint_difference_rms_deg(fixed_posture, float_posture)
     assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
     m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
     assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG[scenario], m['joint_rms_deg']
@@ -106,7 +92,7 @@ def test_fixed_fast_without_filter_inversion(armpose_sim, fixed_sim, tmp_path):
     assert saturations(stderr) == 0
     m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
     assert m['qs_error_rms_deg'] <= 0.20
-    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    difference = evaluate.joint_difference_rms_deg(fixed_posture, float_posture)
     assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
 
 
@@ -115,7 +101,7 @@ def test_fixed_wall_without_gate(armpose_sim, fixed_sim, tmp_path):
     columns, float_posture, fixed_posture, stderr = replay_both(
         armpose_sim, fixed_sim, tmp_path, 'wall', 1, 20.0, '--no-gate')
     assert saturations(stderr) == 0
-    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    difference = evaluate.joint_difference_rms_deg(fixed_posture, float_posture)
     assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
 
 
@@ -129,7 +115,7 @@ def test_fixed_off_axis_points_follow_float(armpose_sim, fixed_sim, tmp_path, sc
         armpose_sim, fixed_sim, tmp_path, scenario, seed, 20.0, *OFF_AXIS_OPTIONS,
         patient=OFF_AXIS)
     assert saturations(stderr) == 0
-    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    difference = evaluate.joint_difference_rms_deg(fixed_posture, float_posture)
     assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
     m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
     assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG[scenario], m['joint_rms_deg']
@@ -142,7 +128,7 @@ def test_fixed_off_axis_wall_without_gate(armpose_sim, fixed_sim, tmp_path):
         armpose_sim, fixed_sim, tmp_path, 'wall', 1, 20.0, '--no-gate', *OFF_AXIS_OPTIONS,
         patient=OFF_AXIS)
     assert saturations(stderr) == 0
-    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    difference = evaluate.joint_difference_rms_deg(fixed_posture, float_posture)
     assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
 
 
@@ -153,7 +139,7 @@ def test_fixed_ten_minute_session(armpose_sim, fixed_sim, tmp_path):
         armpose_sim, fixed_sim, tmp_path, 'fast', 6, 600.0)
     assert len(fixed_posture['t']) == 600001
     assert saturations(stderr) == 0
-    difference = joint_difference_rms_deg(fixed_posture, float_posture)
+    difference = evaluate.joint_difference_rms_deg(fixed_posture, float_posture)
     assert max(difference.values()) <= FIXED_TO_FLOAT_BAR_DEG, difference
     m = evaluate.evaluate(columns, fixed_posture, settle_s=2.0)
     assert max(m['joint_rms_deg'].values()) <= JOINT_BAR_DEG['fast'], m['joint_rms_deg']
